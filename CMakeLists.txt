@@ -1,0 +1,59 @@
+cmake_minimum_required(VERSION 3.22)
+project(surfront VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(SURFRONT_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(SURFRONT_BUILD_BENCHMARKS "Build the Google Benchmark binaries in bench/" ON)
+option(SURFRONT_BUILD_APPS "Build the surfront command line" ON)
+set(SURFRONT_SANITIZE "" CACHE STRING "Sanitizers to build with: '', 'address;undefined' or 'thread'")
+
+include(GNUInstallDirs)
+include(cmake/SurfrontDependencies.cmake)
+
+if(SURFRONT_SANITIZE)
+  string(REPLACE ";" "," _san "${SURFRONT_SANITIZE}")
+  add_compile_options(-fsanitize=${_san} -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=${_san})
+endif()
+
+# The library: engine, kernels, io, sim. Headers include each other by relative path, so the same
+# `#include <surfront/engine/voxel_store.h>` works in the tree (via the build include dir) and installed.
+file(GLOB SURFRONT_SOURCES CONFIGURE_DEPENDS
+  ${PROJECT_SOURCE_DIR}/engine/*.cpp ${PROJECT_SOURCE_DIR}/kernels/*.cpp
+  ${PROJECT_SOURCE_DIR}/io/*.cpp ${PROJECT_SOURCE_DIR}/sim/*.cpp)
+add_library(surfront ${SURFRONT_SOURCES})
+add_library(surfront::surfront ALIAS surfront)
+target_compile_options(surfront PRIVATE -Wall -Wextra -Wpedantic)
+# In the tree, <surfront/...> resolves through a link to the source root.
+set(SURFRONT_BUILD_INCLUDE ${PROJECT_BINARY_DIR}/include)
+file(MAKE_DIRECTORY ${SURFRONT_BUILD_INCLUDE})
+file(CREATE_LINK ${PROJECT_SOURCE_DIR} ${SURFRONT_BUILD_INCLUDE}/surfront SYMBOLIC)
+target_include_directories(surfront PUBLIC
+  $<BUILD_INTERFACE:${SURFRONT_BUILD_INCLUDE}>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(surfront
+  PUBLIC octomap octomath Eigen3::Eigen TBB::tbb tsl::robin_map embree
+  PRIVATE nlohmann_json::nlohmann_json)
+set_target_properties(surfront PROPERTIES POSITION_INDEPENDENT_CODE ON EXPORT_NAME surfront)
+
+if(SURFRONT_BUILD_APPS)
+  add_subdirectory(apps)
+endif()
+
+if(SURFRONT_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+
+if(SURFRONT_BUILD_BENCHMARKS)
+  add_subdirectory(bench)
+endif()
+
+include(cmake/SurfrontInstall.cmake)

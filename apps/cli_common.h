@@ -1,0 +1,41 @@
+// Shared pieces of the surfront subcommands: exit codes, thread control, map loading, JSON output.
+#pragma once
+
+#include <memory>
+#include <string>
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+#include <tbb/global_control.h>
+
+#include "surfront/io/octomap_io.h"
+
+namespace surfront::cli {
+
+// Exit codes (documented in the README).
+inline constexpr int kExitOk = 0;
+inline constexpr int kExitError = 1;   // bad or unreadable input, failed output
+inline constexpr int kExitUsage = 2;   // bad command line: missing argument, bad value
+inline constexpr int kExitLimit = 3;   // a resource limit (memory budget) refused the work
+
+// Options every subcommand that reads a map takes.
+struct CommonOptions {
+  int threads = 0;                    // 0: all cores
+  std::string max_memory = "4G";      // budget for the map's expansion
+};
+
+void addCommonOptions(CLI::App& app, CommonOptions& o);
+// Applies --threads for the life of the returned object.
+[[nodiscard]] std::unique_ptr<tbb::global_control> applyThreads(const CommonOptions& o);
+// Parses sizes such as 512M, 4G, 1000000 into bytes. Throws ParameterError.
+[[nodiscard]] std::size_t parseBytes(const std::string& text, const std::string& option);
+
+// The `info` facts of a loaded map as JSON (the schema in the README).
+[[nodiscard]] nlohmann::json infoJson(const LoadedMap& map, const std::string& path);
+// Prints them as an aligned table.
+void printInfo(const nlohmann::json& info);
+
+// Writes JSON (2-space indent, trailing newline) atomically.
+void writeJson(const nlohmann::json& j, const std::string& path);
+
+}  // namespace surfront::cli

@@ -1,0 +1,50 @@
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <string>
+
+#include "cli_common.h"
+#include "commands.h"
+#include "surfront/engine/error.h"
+#include "surfront/sim/box_world.h"
+
+namespace surfront::cli {
+
+Runner addDemoCommand(CLI::App& app) {
+  struct Opts {
+    std::string out = "surfront_demo";
+    double resolution = 0.05;
+    CommonOptions common;
+  };
+  auto o = std::make_shared<Opts>();
+  CLI::App* sub = app.add_subcommand(
+      "demo", "The built-in default, no file needed: builds a map by scanning a procedural room with\n"
+              "a simulated RGB-D sensor into a real OctoMap octree, writes it as OUT/demo_map.bt, loads\n"
+              "it back and prints its info.");
+  sub->add_option("--out", o->out, "Output directory")->capture_default_str();
+  sub->add_option("--resolution", o->resolution, "Map resolution in metres")
+      ->capture_default_str()
+      ->check(CLI::Range(0.01, 1.0));
+  addCommonOptions(*sub, o->common);
+  return [o]() {
+    auto threads = applyThreads(o->common);
+    std::error_code ec;
+    std::filesystem::create_directories(o->out, ec);
+    if (ec) throw IoError(o->out, "cannot create the output directory: " + ec.message());
+    std::printf("building the demo map (procedural room, 5 simulated scans, %.2f m)\n", o->resolution);
+    auto tree = makeDemoOctree(o->resolution);
+    const std::string map_path = (std::filesystem::path(o->out) / "demo_map.bt").string();
+    VoxelStore store = fromOctree(*tree);
+    writeBt(store, map_path);
+    std::printf("wrote %s\n\n", map_path.c_str());
+    LoadOptions lo;
+    lo.max_memory_bytes = parseBytes(o->common.max_memory, "--max-memory");
+    const LoadedMap map = loadMap(map_path, lo);
+    const nlohmann::json info = infoJson(map, map_path);
+    printInfo(info);
+    writeJson(info, (std::filesystem::path(o->out) / "info.json").string());
+    return kExitOk;
+  };
+}
+
+}  // namespace surfront::cli

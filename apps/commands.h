@@ -1,0 +1,15 @@
+// Each subcommand registers itself on the app and returns the function that runs it.
+#pragma once
+
+#include <functional>
+
+#include <CLI/CLI.hpp>
+
+namespace surfront::cli {
+
+using Runner = std::function<int()>;
+
+Runner addInfoCommand(CLI::App& app);
+Runner addDemoCommand(CLI::App& app);
+
+}  // namespace surfront::cli

@@ -1,0 +1,13 @@
+# Google Benchmark binaries. Names follow <Group>/<impl>/<case>; an impl starting with "baseline" is the
+# baseline that scripts/bench_summary.py divides by (same group, same case, same binary).
+set(SURFRONT_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH "Folder with maps/ and worlds/")
+
+function(surfront_add_benchmark name)
+  add_executable(${name} ${name}.cpp)
+  target_link_libraries(${name} PRIVATE surfront benchmark::benchmark ${ARGN})
+  target_compile_definitions(${name} PRIVATE SURFRONT_DATA_DIR="${SURFRONT_DATA_DIR}")
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
+endfunction()
+
+surfront_add_benchmark(bench_voxel_store)

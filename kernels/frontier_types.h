@@ -1,0 +1,86 @@
+// Data passed between the surface frontier stages (DESIGN.md §3). Every voxel list is kept in a
+// deterministic order (the store's exposed-voxel order unless stated), so stage outputs do not depend on
+// the thread count.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include <Eigen/Core>
+#include <tsl/robin_map.h>
+
+#include "../engine/voxel_store.h"
+
+namespace surfront {
+
+// Packs a voxel index (each coordinate in [-2^20, 2^20)) into 63 bits, for hash maps of voxels.
+[[nodiscard]] inline std::uint64_t packVoxelIndex(const Index3& v) { return packBlockIndex(v); }
+
+// Position of each voxel of a list, for O(1) lookups of per-voxel attributes by index.
+class VoxelIndexMap {
+ public:
+  VoxelIndexMap() = default;
+  explicit VoxelIndexMap(const std::vector<Index3>& voxels) {
+    map_.reserve(voxels.size());
+    for (std::size_t i = 0; i < voxels.size(); ++i)
+      map_.emplace(packVoxelIndex(voxels[i]), static_cast<std::uint32_t>(i));
+  }
+  // Position of v in the list, or -1.
+  [[nodiscard]] std::int64_t find(const Index3& v) const {
+    auto it = map_.find(packVoxelIndex(v));
+    return it == map_.end() ? -1 : static_cast<std::int64_t>(it->second);
+  }
+  [[nodiscard]] bool contains(const Index3& v) const { return find(v) >= 0; }
+  [[nodiscard]] std::size_t size() const { return map_.size(); }
+
+ private:
+  tsl::robin_map<std::uint64_t, std::uint32_t, BlockKeyHash> map_;
+};
+
+// Stage 1 output: a normal per exposed voxel, aligned with store.exposedVoxels().
+struct SurfaceNormals {
+  std::vector<Index3> voxels;            // = store.exposedVoxels()
+  std::vector<Eigen::Vector3f> normals;  // unit, oriented to open space; zero where !valid
+  std::vector<std::uint8_t> valid;       // 0: fewer than 3 occupied neighbours, no normal
+  VoxelIndexMap index;                   // voxel -> position in the arrays above
+};
+
+// A subset of the surface voxels with their normals (edges, frontier voxels, thinned voxels), in the
+// order of the exposed-voxel list.
+struct VoxelSet {
+  std::vector<Index3> voxels;
+  std::vector<Eigen::Vector3f> normals;
+};
+
+// Stage 5 output: an ordered chain of thinned voxels (26-connected consecutive elements).
+struct Contour {
+  std::vector<Index3> voxels;
+  std::vector<Eigen::Vector3f> normals;  // aligned with voxels
+  bool closed = false;                   // the last voxel is adjacent to the first
+  double length_m = 0.0;                 // sum of distances between consecutive centres (+ closing)
+};
+
+// Stage 6 output: a piece of a contour between two corners (or its ends).
+struct Segment {
+  std::uint32_t contour = 0;  // index into the contour list
+  std::uint32_t begin = 0;    // first element in the contour's voxels
+  std::uint32_t end = 0;      // one past the last element (wraps past the end for closed contours)
+  double length_m = 0.0;
+};
+
+// Stage 7 output (fields as the authors' SurfaceFrontierRepresentative message, DESIGN.md §3.7).
+struct Representative {
+  std::uint32_t id = 0;
+  Eigen::Vector3d p = Eigen::Vector3d::Zero();  // voxel centre, metres
+  double length = 0.0;                          // piece length, metres
+  double parent_length = 0.0;                   // segment length, metres
+  Eigen::Vector3d corner_1 = Eigen::Vector3d::Zero(), corner_2 = Eigen::Vector3d::Zero();
+  Eigen::Vector3d parent_corner_1 = Eigen::Vector3d::Zero(), parent_corner_2 = Eigen::Vector3d::Zero();
+  Eigen::Vector3d f_grad = Eigen::Vector3d::Zero();  // unit contour tangent
+  Eigen::Vector3d n = Eigen::Vector3d::Zero();       // unit normal toward the open side
+  Eigen::Vector3d s = Eigen::Vector3d::Zero();       // unit surface projection: toward the unknown
+  bool is_floor = false;
+  std::uint32_t segment = 0;  // index into the segment list
+};
+
+}  // namespace surfront

@@ -1,0 +1,31 @@
+include(GoogleTest)
+
+# Real data lives beside the repository (DESIGN.md §9); tests read it from there, never copy it.
+set(SURFRONT_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH "Folder with maps/ and worlds/")
+
+add_library(surfront_test_utils STATIC test_utils.cpp)
+target_link_libraries(surfront_test_utils PUBLIC surfront GTest::gtest)
+target_compile_definitions(surfront_test_utils PUBLIC
+  SURFRONT_DATA_DIR="${SURFRONT_DATA_DIR}"
+  SURFRONT_CLI="$<TARGET_FILE:surfront_cli>")
+target_include_directories(surfront_test_utils PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+
+# One tests/test_<module>.cpp per module.
+function(surfront_add_test name)
+  add_executable(${name} ${name}.cpp)
+  target_link_libraries(${name} PRIVATE surfront_test_utils GTest::gtest_main ${ARGN})
+  target_compile_options(${name} PRIVATE -Wall -Wextra)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 900)
+endfunction()
+
+surfront_add_test(test_voxel_store)
+surfront_add_test(test_octomap_io)
+surfront_add_test(test_cli)
+add_dependencies(test_cli surfront_cli)
+
+# The installed package: install into a scratch prefix, build examples/consumer against it, run it.
+add_test(NAME install_consumer
+  COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DBUILD_DIR=${PROJECT_BINARY_DIR}
+          -DWORK_DIR=${PROJECT_BINARY_DIR}/consumer_check -DGENERATOR=${CMAKE_GENERATOR}
+          -P ${PROJECT_SOURCE_DIR}/cmake/CheckConsumer.cmake)
+set_tests_properties(install_consumer PROPERTIES TIMEOUT 600)

@@ -1,0 +1,69 @@
+// Test helpers: real-data paths, serial references, scene builders.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <octomap/OcTree.h>
+
+#include "surfront/engine/voxel_store.h"
+
+namespace surfront::test {
+
+// Path of a file under ../shared/data, or "" when missing. Missing data skips the test with a message,
+// unless SURFRONT_REQUIRE_DATA=1 (set by .ci/run), when it fails.
+std::string dataPath(const std::string& relative);
+#define SURFRONT_DATA_OR_SKIP(var, relative)                                                   \
+  const std::string var = ::surfront::test::dataPath(relative);                                \
+  if (var.empty()) {                                                                            \
+    if (::surfront::test::dataRequired()) FAIL() << "missing required test data: " << relative; \
+    GTEST_SKIP() << "test data not found: " << relative << " (../shared/data beside the repo)"; \
+  }
+bool dataRequired();
+
+// The four real maps in ../shared/data/maps.
+std::vector<std::string> realMapNames();
+
+// Serial reference of the conversion: every leaf of the tree from OctoMap's own leaf iterator,
+// expanded with fillBox.
+VoxelStore referenceStoreFromLeaves(const octomap::OcTree& tree);
+
+struct LeafCounts {
+  std::uint64_t occupied = 0;
+  std::uint64_t free = 0;
+};
+// Voxel counts at full resolution from OctoMap's leaves.
+LeafCounts referenceCounts(const octomap::OcTree& tree);
+
+// Serial reference of the exposed voxel list, in the store's order.
+std::vector<Index3> referenceExposed(const VoxelStore& store);
+
+// A temporary directory removed at destruction.
+class TempDir {
+ public:
+  TempDir();
+  ~TempDir();
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+  [[nodiscard]] const std::string& path() const { return path_; }
+  [[nodiscard]] std::string file(const std::string& name) const { return path_ + "/" + name; }
+
+ private:
+  std::string path_;
+};
+
+void writeBytes(const std::string& path, const std::string& bytes);
+
+// Runs a shell command; returns its exit status, stdout and stderr.
+struct RunResult {
+  int status = -1;
+  std::string out;
+  std::string err;
+};
+RunResult run(const std::string& command);
+// The built surfront binary.
+std::string cliPath();
+
+}  // namespace surfront::test
