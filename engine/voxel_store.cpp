@@ -116,6 +116,7 @@ std::vector<std::size_t> VoxelStore::changedSince(std::uint64_t version) const {
 
 BlockNeighborhood VoxelStore::neighborhood(std::size_t slot) const {
   BlockNeighborhood n;
+  if (exposed_version_ == version_ && neighbor_slots_.size() == blocks_.size()) return fromTable(slot);
   const Index3 c = blocks_[slot].index;
   for (int dz = -1; dz <= 1; ++dz)
     for (int dy = -1; dy <= 1; ++dy)
@@ -126,14 +127,35 @@ BlockNeighborhood VoxelStore::neighborhood(std::size_t slot) const {
   return n;
 }
 
+BlockNeighborhood VoxelStore::fromTable(std::size_t slot) const {
+  BlockNeighborhood n;
+  const auto& t = neighbor_slots_[slot];
+  for (int i = 0; i < 27; ++i) n.blocks[i] = t[i] < 0 ? nullptr : &blocks_[static_cast<std::size_t>(t[i])];
+  return n;
+}
+
 void VoxelStore::refreshExposed(bool threaded) {
+  // The neighbour table first (neighborhood() below falls back to hash lookups while it is stale).
+  neighbor_slots_.resize(blocks_.size());
+  forEachBlock(
+      [&](const VoxelBlock& b, std::size_t slot) {
+        auto& t = neighbor_slots_[slot];
+        for (int dz = -1; dz <= 1; ++dz)
+          for (int dy = -1; dy <= 1; ++dy)
+            for (int dx = -1; dx <= 1; ++dx) {
+              const int i = (dx + 1) + 3 * (dy + 1) + 9 * (dz + 1);
+              t[i] = (i == 13) ? static_cast<std::int32_t>(slot)
+                               : static_cast<std::int32_t>(findSlot(b.index + Index3(dx, dy, dz)));
+            }
+      },
+      threaded, 64);
   // Per block, the exposed voxels in local order; concatenated in slot order, so the result does not
   // depend on the thread count.
   std::vector<std::vector<Index3>> per_block(blocks_.size());
   forEachBlock(
       [&](const VoxelBlock& b, std::size_t slot) {
         if (!b.occupied.any()) return;
-        const BlockNeighborhood nb = neighborhood(slot);
+        const BlockNeighborhood nb = fromTable(slot);
         auto& out = per_block[slot];
         b.occupied.forEachSet([&](int l) {
           const Index3 p = localCoords(l);
@@ -178,7 +200,8 @@ std::size_t VoxelStore::memoryBytes() const {
   // robin_map stores the pair plus a small bucket header per bucket.
   constexpr std::size_t kBucketBytes = sizeof(std::uint64_t) + sizeof(std::uint32_t) + 8;
   return blocks_.capacity() * sizeof(VoxelBlock) + slots_.bucket_count() * kBucketBytes +
-         exposed_.capacity() * sizeof(Index3) + sizeof(*this);
+         exposed_.capacity() * sizeof(Index3) + neighbor_slots_.capacity() * sizeof(neighbor_slots_[0]) +
+         sizeof(*this);
 }
 
 bool VoxelStore::knownBounds(Index3* lo, Index3* hi) const {

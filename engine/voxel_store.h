@@ -137,6 +137,43 @@ struct BlockNeighborhood {
     const VoxelBlock* b = blocks[((x >> 3) + 1) + 3 * ((y >> 3) + 1) + 9 * ((z >> 3) + 1)];
     return b != nullptr && b->occupied.test(localIndex(x & 7, y & 7, z & 7));
   }
+  // Occupancy of the 3 x 3 x 3 cube around local voxel (x, y, z) of the centre block (each in
+  // [0, 8)), bit (dx + 1) + 3 (dy + 1) + 9 (dz + 1); the centre is bit 13. Voxels away from the block's
+  // faces are answered from three mask words of the centre block.
+  [[nodiscard]] std::uint32_t occupancy27(int x, int y, int z) const {
+    if (x >= 1 && x <= 6 && y >= 1 && y <= 6 && z >= 1 && z <= 6) {
+      const auto& w = blocks[13]->occupied.words;
+      std::uint32_t m = 0;
+      for (int dz = 0; dz < 3; ++dz) {
+        const std::uint64_t row = w[z - 1 + dz] >> ((x - 1) + 8 * (y - 1));
+        m |= static_cast<std::uint32_t>((row & 7) | (((row >> 8) & 7) << 3) | (((row >> 16) & 7) << 6))
+             << (9 * dz);
+      }
+      return m;
+    }
+    // On a block face: nine rows of three voxels, each row from one or two blocks.
+    std::uint32_t m = 0;
+    const bool x_inside = x >= 1 && x <= 6;
+    for (int dz = 0; dz < 3; ++dz) {
+      const int zz = z + dz - 1, bz = (zz >> kBlockBits) + 1, lz = zz & 7;
+      for (int dy = 0; dy < 3; ++dy) {
+        const int yy = y + dy - 1, by = (yy >> kBlockBits) + 1, ly = yy & 7;
+        std::uint32_t row = 0;
+        if (x_inside) {
+          const VoxelBlock* b = blocks[1 + 3 * by + 9 * bz];
+          if (b) row = static_cast<std::uint32_t>((b->occupied.words[lz] >> ((x - 1) + 8 * ly)) & 7);
+        } else {
+          for (int dx = 0; dx < 3; ++dx) {
+            const int xx = x + dx - 1;
+            const VoxelBlock* b = blocks[((xx >> kBlockBits) + 1) + 3 * by + 9 * bz];
+            if (b) row |= static_cast<std::uint32_t>((b->occupied.words[lz] >> ((xx & 7) + 8 * ly)) & 1) << dx;
+          }
+        }
+        m |= row << (3 * dy + 9 * dz);
+      }
+    }
+    return m;
+  }
   // Calls visitor(offset, state) for each neighbour of the centre block's voxel `local` in the
   // given connectivity.
   template <class Visitor>
@@ -213,7 +250,8 @@ class VoxelStore {
   template <class Op>
   void forEachBlock(const Op& op, bool threaded = true, std::size_t grain = 16) const {
     if (!threaded) {
-      for (std::size_t s = 0; s < blocks_.size(); ++s) op(blocks_[s], s);
+      Op local = op;
+      for (std::size_t s = 0; s < blocks_.size(); ++s) local(blocks_[s], s);
       return;
     }
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, blocks_.size(), grain),
@@ -228,6 +266,7 @@ class VoxelStore {
 
  private:
   VoxelBlock& touchBlock(const Index3& block_index);
+  [[nodiscard]] BlockNeighborhood fromTable(std::size_t slot) const;
 
   double resolution_m_;
   std::vector<VoxelBlock> blocks_;
@@ -235,6 +274,9 @@ class VoxelStore {
   std::uint64_t version_ = 0;
   std::vector<Index3> exposed_;
   std::uint64_t exposed_version_ = 0;
+  // Per block, the slots of its 27 neighbours (-1: absent), built by refreshExposed and valid while
+  // exposed_version_ == version_; saves the 26 hash lookups of each neighborhood() call.
+  std::vector<std::array<std::int32_t, 27>> neighbor_slots_;
 };
 
 // Reads voxel states, caching the last block it touched. Not thread-safe: one per task.

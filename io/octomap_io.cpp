@@ -512,8 +512,8 @@ class BtEncoder {
 }  // namespace
 
 std::size_t estimateStoreBytes(std::uint64_t blocks) {
-  // A block, plus its hash bucket at robin_map's load factor.
-  constexpr std::size_t kPerBlock = sizeof(VoxelBlock) + 32;
+  // A block, its hash bucket at robin_map's load factor, and its row of the neighbour table.
+  constexpr std::size_t kPerBlock = sizeof(VoxelBlock) + 32 + 27 * sizeof(std::int32_t);
   return static_cast<std::size_t>(blocks) * kPerBlock;
 }
 
@@ -528,7 +528,7 @@ MapHeader validateMapBytes(std::string_view bytes, const std::string& path) {
     if (h.size > 0) {
       // Every node but the root is named by 2 bits of its parent's 2-byte record.
       if ((h.size - 1) > 4 * static_cast<std::uint64_t>(data.size())) {
-        throw IoError(path, "header says " + std::to_string(h.size) + " nodes but " +
+        throw IoError(path, "truncated data: header says " + std::to_string(h.size) + " nodes but the " +
                                 std::to_string(data.size()) + " data bytes cannot hold that many");
       }
       walkBinary(data, h, path);
@@ -541,7 +541,7 @@ MapHeader validateMapBytes(std::string_view bytes, const std::string& path) {
     }
     if (h.size > 0) {
       if (h.size > data.size() / (vb + 1)) {
-        throw IoError(path, "header says " + std::to_string(h.size) + " nodes but " +
+        throw IoError(path, "truncated data: header says " + std::to_string(h.size) + " nodes but the " +
                                 std::to_string(data.size()) + " data bytes cannot hold that many");
       }
       walkFull(data, vb, h, path);

@@ -1,0 +1,7 @@
+# A project using the installed surfront package, as a user's would.
+cmake_minimum_required(VERSION 3.22)
+project(surfront_consumer LANGUAGES CXX)
+set(CMAKE_CXX_STANDARD 20)
+find_package(surfront REQUIRED)
+add_executable(consumer main.cpp)
+target_link_libraries(consumer PRIVATE surfront::surfront)

@@ -1,0 +1,97 @@
+// The surfront command line, run as a child process.
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "surfront/io/atomic_file.h"
+#include "test_utils.h"
+
+namespace surfront {
+namespace {
+
+using test::run;
+
+std::string cli() { return test::cliPath(); }
+
+int lineCount(const std::string& s) {
+  int n = 0;
+  for (char c : s) n += (c == '\n');
+  return n;
+}
+
+TEST(Cli, HelpAndVersion) {
+  auto r = run(cli() + " --help");
+  EXPECT_EQ(r.status, 0);
+  EXPECT_NE(r.out.find("info"), std::string::npos);
+  EXPECT_NE(r.out.find("demo"), std::string::npos);
+  r = run(cli() + " info --help");
+  EXPECT_EQ(r.status, 0);
+  EXPECT_NE(r.out.find("--json"), std::string::npos);
+  EXPECT_EQ(run(cli() + " --version").status, 0);
+}
+
+TEST(Cli, UsageErrorsExitTwoWithOneLine) {
+  for (const char* args : {"", " info", " nosuchcommand", " info a.bt --threads -3", " info a.bt --bogus",
+                           " info a.bt --max-memory 12Q"}) {
+    std::string map_arg = args;
+    const auto r = run(cli() + map_arg);
+    EXPECT_EQ(r.status, 2) << args << ": " << r.err;
+    EXPECT_EQ(lineCount(r.err), 1) << args << ": " << r.err;
+  }
+}
+
+TEST(Cli, BadFilesExitOneWithOneLineNamingTheFile) {
+  test::TempDir d;
+  test::writeBytes(d.file("junk.bt"), "not a map\n");
+  test::writeBytes(d.file("empty.bt"), "");
+  for (const std::string& f : {d.file("missing.bt"), d.file("junk.bt"), d.file("empty.bt"), d.path()}) {
+    const auto r = run(cli() + " info " + f);
+    EXPECT_EQ(r.status, 1) << f << ": " << r.err;
+    EXPECT_EQ(lineCount(r.err), 1) << r.err;
+    EXPECT_NE(r.err.find(f), std::string::npos) << r.err;
+    EXPECT_TRUE(r.out.empty()) << r.out;
+  }
+}
+
+TEST(Cli, DemoWritesAMapThatInfoReads) {
+  test::TempDir d;
+  auto r = run(cli() + " demo --out " + d.file("demo") + " --resolution 0.1");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("occupied voxels"), std::string::npos);
+  r = run(cli() + " info --json " + d.file("demo/demo_map.bt"));
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  for (const char* key : {"resolution", "bounds_min", "bounds_max", "occupied_voxels", "free_voxels",
+                          "exposed_voxels", "blocks", "memory_bytes", "load_ms", "convert_ms"}) {
+    EXPECT_TRUE(j.contains(key)) << key;
+  }
+  EXPECT_DOUBLE_EQ(j["resolution"].get<double>(), 0.1);
+  EXPECT_EQ(j["bounds_min"].size(), 3u);
+  EXPECT_GT(j["occupied_voxels"].get<long>(), 0);
+  const auto saved = nlohmann::json::parse(readFile(d.file("demo/info.json")));
+  EXPECT_EQ(saved["occupied_voxels"], j["occupied_voxels"]);
+}
+
+TEST(Cli, MemoryBudgetRefusalExitsThree) {
+  test::TempDir d;
+  ASSERT_EQ(run(cli() + " demo --out " + d.file("demo") + " --resolution 0.1").status, 0);
+  const auto r = run(cli() + " info " + d.file("demo/demo_map.bt") + " --max-memory 1K");
+  EXPECT_EQ(r.status, 3) << r.err;
+  EXPECT_NE(r.err.find("estimated"), std::string::npos) << r.err;
+  EXPECT_EQ(lineCount(r.err), 1);
+}
+
+TEST(Cli, InfoOnRealMapMatchesKnownExtent) {
+  SURFRONT_DATA_OR_SKIP(path, "maps/geb079.bt");
+  for (int threads : {1, 2}) {
+    const auto r = run(cli() + " info --json --threads " + std::to_string(threads) + " " + path);
+    ASSERT_EQ(r.status, 0) << r.err;
+    const auto j = nlohmann::json::parse(r.out);
+    EXPECT_DOUBLE_EQ(j["resolution"].get<double>(), 0.08);
+    const double ex = j["bounds_max"][0].get<double>() - j["bounds_min"][0].get<double>();
+    EXPECT_NEAR(ex, 39.0, 0.5);  // SOURCES.md: 39 x 15 x 3.1 m
+    EXPECT_EQ(j["threads"].get<int>(), threads);
+  }
+}
+
+}  // namespace
+}  // namespace surfront

@@ -1,0 +1,160 @@
+#include <algorithm>
+#include <random>
+#include <set>
+
+#include <gtest/gtest.h>
+#include <tbb/task_arena.h>
+
+#include "surfront/engine/error.h"
+#include "surfront/engine/voxel_store.h"
+#include "test_utils.h"
+
+namespace surfront {
+namespace {
+
+VoxelStore randomScene(std::uint32_t seed, int n = 20000, int extent = 40) {
+  VoxelStore s(0.1);
+  std::mt19937 rng(seed);
+  std::uniform_int_distribution<int> c(-extent, extent);
+  std::uniform_int_distribution<int> st(0, 2);
+  for (int i = 0; i < n; ++i) s.setState(Index3(c(rng), c(rng), c(rng)), static_cast<VoxelState>(st(rng)));
+  s.refreshExposed();
+  return s;
+}
+
+TEST(VoxelStore, IndexHelpersMatchArithmeticShift) {
+  for (int v : {-17, -9, -8, -1, 0, 1, 7, 8, 15, 16}) {
+    const Index3 i(v, v, v);
+    EXPECT_EQ(blockIndexOf(i).x(), static_cast<int>(std::floor(v / 8.0)));
+    EXPECT_EQ(localIndexOf(i) & 7, ((v % 8) + 8) % 8);
+  }
+  EXPECT_EQ(localIndex(1, 2, 3), 1 + 8 * 2 + 64 * 3);
+  EXPECT_EQ(localCoords(localIndex(5, 6, 7)), Index3(5, 6, 7));
+}
+
+TEST(VoxelStore, PackedBlockIndicesAreDistinct) {
+  std::set<std::uint64_t> seen;
+  for (int z = -3; z <= 3; ++z)
+    for (int y = -3; y <= 3; ++y)
+      for (int x = -3; x <= 3; ++x) EXPECT_TRUE(seen.insert(packBlockIndex(Index3(x, y, z))).second);
+  EXPECT_NE(packBlockIndex(Index3(-4096, 0, 0)), packBlockIndex(Index3(4095, 0, 0)));
+}
+
+TEST(VoxelStore, RejectsBadResolution) {
+  EXPECT_THROW(VoxelStore(0.0), ParameterError);
+  EXPECT_THROW(VoxelStore(-0.1), ParameterError);
+  EXPECT_THROW(VoxelStore(std::nan("")), ParameterError);
+}
+
+TEST(VoxelStore, SetAndFillGiveKnownCounts) {
+  VoxelStore s(0.05);
+  EXPECT_EQ(s.state(Index3(0, 0, 0)), VoxelState::kUnknown);
+  s.fillBox(Index3(-5, -5, -5), Index3(4, 4, 4), VoxelState::kFree);     // 1000 voxels
+  s.fillBox(Index3(-5, -5, -5), Index3(4, 4, -5), VoxelState::kOccupied);  // a 10 x 10 floor
+  EXPECT_EQ(s.knownCount(), 1000u);
+  EXPECT_EQ(s.occupiedCount(), 100u);
+  EXPECT_EQ(s.freeCount(), 900u);
+  EXPECT_EQ(s.blockCount(), 8u);  // [-5, 4] spans blocks -1 and 0 on each axis
+  s.setState(Index3(0, 0, 0), VoxelState::kUnknown);
+  EXPECT_EQ(s.knownCount(), 999u);
+  EXPECT_EQ(s.state(Index3(0, 0, 0)), VoxelState::kUnknown);
+  EXPECT_EQ(s.state(Index3(-5, 3, -5)), VoxelState::kOccupied);
+  Index3 lo, hi;
+  ASSERT_TRUE(s.knownBounds(&lo, &hi));
+  EXPECT_EQ(lo, Index3(-5, -5, -5));
+  EXPECT_EQ(hi, Index3(4, 4, 4));
+  EXPECT_EQ(s.indexOf(Eigen::Vector3d(-0.001, 0.0, 0.049)), Index3(-1, 0, 0));
+  EXPECT_NEAR(s.centre(Index3(-1, 0, 2)).x(), -0.025, 1e-12);
+}
+
+TEST(VoxelStore, AccessorAndNeighborhoodAgreeWithDirectLookup) {
+  const VoxelStore s = randomScene(7);
+  VoxelAccessor acc(s);
+  std::mt19937 rng(3);
+  std::uniform_int_distribution<int> c(-45, 45);
+  for (int i = 0; i < 20000; ++i) {
+    const Index3 v(c(rng), c(rng), c(rng));
+    EXPECT_EQ(acc.state(v), s.state(v));
+  }
+  // Every voxel's 26 neighbours through the 27-block table equal the hash lookups.
+  for (std::size_t slot = 0; slot < s.blockCount(); slot += 3) {
+    const BlockNeighborhood nb = s.neighborhood(slot);
+    const VoxelBlock& b = s.block(slot);
+    for (int l = 0; l < kBlockVoxels; l += 7) {
+      int count = 0;
+      nb.forEachNeighbor(l, Connectivity::k26, [&](const std::array<int, 3>& o, VoxelState st) {
+        EXPECT_EQ(st, s.state(b.voxelIndex(l) + Index3(o[0], o[1], o[2])));
+        ++count;
+      });
+      EXPECT_EQ(count, 26);
+      const Index3 c = localCoords(l);
+      const std::uint32_t m = nb.occupancy27(c.x(), c.y(), c.z());
+      for (int dz = -1; dz <= 1; ++dz)
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dx = -1; dx <= 1; ++dx) {
+            const bool occ = (m >> ((dx + 1) + 3 * (dy + 1) + 9 * (dz + 1))) & 1U;
+            EXPECT_EQ(occ, s.state(b.voxelIndex(l) + Index3(dx, dy, dz)) == VoxelState::kOccupied);
+          }
+    }
+  }
+}
+
+TEST(VoxelStore, ConnectivityPrefixesAreFacesThenEdgesThenCorners) {
+  for (int i = 0; i < 26; ++i) {
+    const auto& o = kNeighborOffsets[i];
+    const int nonzero = (o[0] != 0) + (o[1] != 0) + (o[2] != 0);
+    EXPECT_EQ(nonzero, i < 6 ? 1 : (i < 18 ? 2 : 3)) << i;
+  }
+}
+
+TEST(VoxelStore, VersionsTrackChangedBlocks) {
+  VoxelStore s(0.1);
+  s.fillBox(Index3(0, 0, 0), Index3(31, 7, 7), VoxelState::kFree);  // blocks x = 0..3
+  const std::uint64_t v = s.version();
+  EXPECT_TRUE(s.changedSince(v).empty());
+  s.setState(Index3(17, 1, 1), VoxelState::kOccupied);
+  const auto changed = s.changedSince(v);
+  ASSERT_EQ(changed.size(), 1u);
+  EXPECT_EQ(s.block(changed[0]).index, Index3(2, 0, 0));
+  EXPECT_EQ(s.changedSince(0).size(), 4u);
+}
+
+TEST(VoxelStore, ExposedVoxelsEqualSerialReference) {
+  const VoxelStore s = randomScene(11, 60000, 30);
+  EXPECT_EQ(s.exposedVoxels(), test::referenceExposed(s));
+  VoxelStore solid(0.1);
+  solid.fillBox(Index3(0, 0, 0), Index3(9, 9, 9), VoxelState::kOccupied);
+  solid.refreshExposed();
+  EXPECT_EQ(solid.exposedVoxels().size(), 1000u - 512u);  // all but the 8^3 interior
+  solid.setState(Index3(0, 0, 0), VoxelState::kFree);
+  EXPECT_THROW((void)solid.exposedVoxels(), std::logic_error);
+}
+
+TEST(VoxelStore, ExposedIdenticalForOneAndTwoThreads) {
+  VoxelStore a = randomScene(5, 80000, 50);
+  VoxelStore b = a;
+  tbb::task_arena(1).execute([&] { a.refreshExposed(); });
+  tbb::task_arena(2).execute([&] { b.refreshExposed(); });
+  EXPECT_EQ(a.exposedVoxels(), b.exposedVoxels());
+}
+
+TEST(VoxelStore, ForEachBlockVisitsEveryBlockOnce) {
+  const VoxelStore s = randomScene(9);
+  std::vector<int> visits(s.blockCount(), 0);
+  s.forEachBlock([&](const VoxelBlock&, std::size_t slot) { ++visits[slot]; }, true, 1);
+  EXPECT_TRUE(std::all_of(visits.begin(), visits.end(), [](int v) { return v == 1; }));
+}
+
+TEST(VoxelStore, SameStatesIgnoresOrder) {
+  VoxelStore a(0.1), b(0.1);
+  a.setState(Index3(0, 0, 0), VoxelState::kFree);
+  a.setState(Index3(100, 0, 0), VoxelState::kOccupied);
+  b.setState(Index3(100, 0, 0), VoxelState::kOccupied);
+  b.setState(Index3(0, 0, 0), VoxelState::kFree);
+  EXPECT_TRUE(a.sameStates(b));
+  b.setState(Index3(1, 0, 0), VoxelState::kFree);
+  EXPECT_FALSE(a.sameStates(b));
+}
+
+}  // namespace
+}  // namespace surfront
