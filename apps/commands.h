@@ -11,5 +11,6 @@ using Runner = std::function<int()>;
 
 Runner addInfoCommand(CLI::App& app);
 Runner addDemoCommand(CLI::App& app);
+Runner addRaycastCommand(CLI::App& app);
 
 }  // namespace surfront::cli

@@ -11,3 +11,5 @@ function(surfront_add_benchmark name)
 endfunction()
 
 surfront_add_benchmark(bench_voxel_store)
+surfront_add_benchmark(bench_free_space)
+surfront_add_benchmark(bench_raycast)

@@ -22,6 +22,11 @@ surfront_add_test(test_voxel_store)
 surfront_add_test(test_octomap_io)
 surfront_add_test(test_cli)
 add_dependencies(test_cli surfront_cli)
+surfront_add_test(test_free_space_frontiers)
+surfront_add_test(test_clustering)
+surfront_add_test(test_ray_gain)
+surfront_add_test(test_ray_cast)
+surfront_add_test(test_visibility)
 
 # The installed package: install into a scratch prefix, build examples/consumer against it, run it.
 add_test(NAME install_consumer

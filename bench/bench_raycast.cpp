@@ -1,0 +1,245 @@
+// Ray casting throughput against OctoMap's castRay on the same rays, same maps, same binary.
+//   Raycast/baseline_octomap/<map>_<rays>_t<n>: OcTree::castRay, TBB-parallel over rays (it is const).
+//   Raycast/exact/<map>_<rays>_t<n>:            ExactRayCaster::castRays (same answers as OctoMap).
+//   Raycast/embree/<map>_<rays>_t<n>:           EmbreeRayCaster::castRays (occupancy only).
+// <rays>: `gain`, rays from poses in free space to targets within 3.5 m (the information-gain
+// workload); `long`, rays from free space in random directions with a 20 m range. All rays ignore
+// unknown cells so that the three casters answer the same occupancy question. t<n>: a task_arena of
+// n threads.
+//   SceneBuild/embree/<map>_t<n>:  a full Visibility build (items: quads).
+//   SceneUpdate/embree/<map>_t<n>: update() after toggling one voxel of one block (items: updates).
+//
+// Inputs are frozen (fixed seeds, fixed counts): do not modify them, or the figures stop being
+// comparable. SURFRONT_BENCH_SHORT=1 casts a tenth of the rays and runs two iterations per case, so
+// CI runs the binary in seconds.
+#include <cstdlib>
+#include <map>
+#include <memory>
+#include <random>
+#include <string>
+#include <vector>
+
+#include <benchmark/benchmark.h>
+#include <octomap/OcTree.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include "surfront/engine/ray_cast.h"
+#include "surfront/engine/visibility.h"
+#include "surfront/io/octomap_io.h"
+
+namespace {
+
+using namespace surfront;
+
+bool shortMode() {
+  const char* v = std::getenv("SURFRONT_BENCH_SHORT");
+  return v != nullptr && std::string(v) == "1";
+}
+
+std::string mapPath(const std::string& name) {
+  const char* env = std::getenv("SURFRONT_DATA_DIR");
+  return std::string(env != nullptr ? env : SURFRONT_DATA_DIR) + "/maps/" + name;
+}
+
+struct Loaded {
+  std::unique_ptr<octomap::AbstractOccupancyOcTree> tree;
+  std::unique_ptr<VoxelStore> store;
+  std::unique_ptr<Visibility> visibility;
+  std::map<std::string, std::vector<RayQuery>> rays;
+};
+
+// A random free voxel, by rejection over blocks that hold free voxels.
+class FreeSampler {
+ public:
+  explicit FreeSampler(const VoxelStore& store) : store_(store) {
+    for (std::size_t s = 0; s < store.blockCount(); ++s) {
+      const VoxelBlock& b = store.block(s);
+      if (b.known.count() > b.occupied.count()) slots_.push_back(s);
+    }
+  }
+  Eigen::Vector3f point(std::mt19937_64& rng) const {
+    std::uniform_int_distribution<std::size_t> pick(0, slots_.size() - 1);
+    std::uniform_int_distribution<int> local(0, kBlockVoxels - 1);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    for (;;) {
+      const VoxelBlock& b = store_.block(slots_[pick(rng)]);
+      const int l = local(rng);
+      if (b.state(l) != VoxelState::kFree) continue;
+      const Index3 v = b.voxelIndex(l);
+      const double r = store_.resolution();
+      return Eigen::Vector3d((v.x() + u(rng)) * r, (v.y() + u(rng)) * r, (v.z() + u(rng)) * r)
+          .cast<float>();
+    }
+  }
+
+ private:
+  const VoxelStore& store_;
+  std::vector<std::size_t> slots_;
+};
+
+std::vector<RayQuery> makeRays(const VoxelStore& store, bool gain, std::size_t n,
+                               std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  const FreeSampler free(store);
+  std::normal_distribution<float> g(0.0f, 1.0f);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  std::vector<RayQuery> rays(n);
+  Eigen::Vector3f pose = free.point(rng);
+  for (std::size_t i = 0; i < n; ++i) {
+    // Gain rays come in fans of 64 from one pose, as a sensor's rays do.
+    if (!gain || i % 64 == 0) pose = free.point(rng);
+    Eigen::Vector3f d(g(rng), g(rng), g(rng));
+    if (d.squaredNorm() == 0.0f) d = Eigen::Vector3f::UnitX();
+    d.normalize();
+    rays[i].origin = pose;
+    if (gain) {
+      const float len = static_cast<float>(0.2 + 3.3 * u(rng));
+      rays[i].direction = d * len;  // to the target
+      rays[i].max_range = len;
+    } else {
+      rays[i].direction = d;
+      rays[i].max_range = 20.0;
+    }
+  }
+  return rays;
+}
+
+std::size_t rayCount(bool gain) {
+  const std::size_t n = gain ? 200'000 : 20'000;
+  return shortMode() ? n / 10 : n;
+}
+
+Loaded& loaded(const std::string& name) {
+  static std::map<std::string, Loaded> cache;
+  auto it = cache.find(name);
+  if (it == cache.end()) {
+    Loaded l;
+    l.tree = readOctree(mapPath(name));
+    l.store = std::make_unique<VoxelStore>(fromOctree(*l.tree));
+    l.visibility = std::make_unique<Visibility>(*l.store);
+    l.rays["gain"] = makeRays(*l.store, true, rayCount(true), 42);
+    l.rays["long"] = makeRays(*l.store, false, rayCount(false), 43);
+    it = cache.emplace(name, std::move(l)).first;
+  }
+  return it->second;
+}
+
+enum class Impl { kOctomap, kExact, kEmbree };
+
+void raycast(benchmark::State& state, const std::string& map, const std::string& kind, Impl impl,
+             int threads) {
+  Loaded& l = loaded(map);
+  const std::vector<RayQuery>& rays = l.rays.at(kind);
+  const auto& tree = dynamic_cast<const octomap::OcTree&>(*l.tree);
+  const ExactRayCaster exact(*l.store);
+  const EmbreeRayCaster embree(*l.store, *l.visibility);
+  tbb::task_arena arena(threads);
+  std::size_t hits = 0;
+  for (auto _ : state) {
+    hits = 0;
+    arena.execute([&] {
+      if (impl == Impl::kOctomap) {
+        std::vector<std::uint8_t> hit(rays.size());
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, rays.size(), 64),
+                          [&](const tbb::blocked_range<std::size_t>& r) {
+                            for (std::size_t i = r.begin(); i != r.end(); ++i) {
+                              octomap::point3d end;
+                              hit[i] = tree.castRay(toPoint3d(rays[i].origin),
+                                                    toPoint3d(rays[i].direction), end, true,
+                                                    rays[i].max_range);
+                            }
+                          });
+        for (auto h : hit) hits += h;
+      } else {
+        const std::vector<RayAnswer> a =
+            impl == Impl::kExact ? exact.castRays(rays, true) : embree.castRays(rays, true);
+        for (const RayAnswer& x : a) hits += x.hit;
+      }
+    });
+    benchmark::DoNotOptimize(hits);
+  }
+  state.SetItemsProcessed(static_cast<std::int64_t>(rays.size() * state.iterations()));
+  state.counters["hit_fraction"] = static_cast<double>(hits) / static_cast<double>(rays.size());
+}
+
+void sceneBuild(benchmark::State& state, const std::string& map, int threads) {
+  const Loaded& l = loaded(map);
+  tbb::task_arena arena(threads);
+  std::size_t quads = 0;
+  for (auto _ : state) {
+    arena.execute([&] {
+      const Visibility v(*l.store);
+      quads = v.stats().quads;
+    });
+  }
+  state.SetItemsProcessed(static_cast<std::int64_t>(quads * state.iterations()));
+  state.counters["quads"] = static_cast<double>(quads);
+  state.counters["ns_per_quad"] = benchmark::Counter(
+      static_cast<double>(quads), benchmark::Counter::kIsIterationInvariantRate |
+                                      benchmark::Counter::kInvert);
+}
+
+void sceneUpdate(benchmark::State& state, const std::string& map, int threads) {
+  // Its own copy of the store, so the edits do not touch the frozen inputs of the other cases.
+  const Loaded& l = loaded(map);
+  VoxelStore store = *l.store;
+  tbb::task_arena arena(threads);
+  std::unique_ptr<Visibility> vis;
+  arena.execute([&] { vis = std::make_unique<Visibility>(store); });
+  // One exposed voxel in the middle of the map's exposed list: toggling it changes one block.
+  const Index3 v = l.store->exposedVoxels()[l.store->exposedVoxels().size() / 2];
+  bool occupied = true;
+  std::size_t rebuilt = 0;
+  for (auto _ : state) {
+    state.PauseTiming();
+    occupied = !occupied;
+    store.setState(v, occupied ? VoxelState::kOccupied : VoxelState::kFree);
+    state.ResumeTiming();
+    arena.execute([&] { vis->update(store); });
+    rebuilt = vis->stats().rebuilt_chunks;
+  }
+  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations()));
+  state.counters["rebuilt_chunks"] = static_cast<double>(rebuilt);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  const bool quick = shortMode();
+  for (const std::string map : {"geb079.bt", "fr_078_tidyup.bt"}) {
+    const std::string tag = map.substr(0, map.find('.'));
+    for (int t : {1, 2}) {
+      const std::string ts = "_t" + std::to_string(t);
+      for (const std::string kind : {"gain", "long"}) {
+        const std::string c = tag + "_" + kind + ts;
+        auto* a = benchmark::RegisterBenchmark(("Raycast/baseline_octomap/" + c).c_str(), raycast,
+                                               map, kind, Impl::kOctomap, t);
+        auto* b = benchmark::RegisterBenchmark(("Raycast/exact/" + c).c_str(), raycast, map, kind,
+                                               Impl::kExact, t);
+        auto* e = benchmark::RegisterBenchmark(("Raycast/embree/" + c).c_str(), raycast, map,
+                                               kind, Impl::kEmbree, t);
+        for (auto* x : {a, b, e}) {
+          x->UseRealTime()->Unit(benchmark::kMillisecond);
+          if (quick) x->Iterations(2);
+        }
+      }
+      auto* sb = benchmark::RegisterBenchmark(("SceneBuild/embree/" + tag + ts).c_str(),
+                                              sceneBuild, map, t);
+      auto* su = benchmark::RegisterBenchmark(("SceneUpdate/embree/" + tag + ts).c_str(),
+                                              sceneUpdate, map, t);
+      sb->UseRealTime()->Unit(benchmark::kMillisecond);
+      su->UseRealTime()->Unit(benchmark::kMicrosecond);
+      if (quick) {
+        sb->Iterations(2);
+        su->Iterations(20);
+      }
+    }
+  }
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

@@ -1,0 +1,116 @@
+// Drop-in replacements for octomap::OcTree::castRay and computeRayKeys (DESIGN.md §5).
+//
+// ExactRayCaster walks the VoxelStore with OctoMap's own DDA arithmetic (voxel_traversal.h), so it
+// visits the same cells and returns the same answer and end point as OcTree::castRay on the tree the
+// store was converted from. EmbreeRayCaster answers occupancy-only queries (ignoreUnknownCells = true)
+// by tracing the Visibility scene; it agrees with OctoMap except on rays that graze voxel edges and
+// corners, where the two resolve the tie differently.
+//
+// Arguments OctoMap leaves undefined get a ParameterError: NaN or infinite coordinates in origin or
+// direction. Everything else behaves as OctoMap documents: an origin outside the key range returns
+// false and leaves `end` unchanged; a zero direction returns false and leaves `end` unchanged after
+// the origin's cell was checked (an occupied origin cell still returns true); maxRange <= 0 means
+// unlimited.
+#pragma once
+
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include <Eigen/Core>
+#include <octomap/OcTreeKey.h>
+#include <octomap/octomap_types.h>
+
+#include "visibility.h"
+#include "voxel_store.h"
+#include "voxel_traversal.h"
+
+namespace surfront {
+
+// One castRay call of a batch.
+struct RayQuery {
+  Eigen::Vector3f origin = Eigen::Vector3f::Zero();
+  Eigen::Vector3f direction = Eigen::Vector3f::UnitX();
+  double max_range = -1.0;  // <= 0: unlimited
+};
+
+// castRay's return value and `end`. `end` is (0, 0, 0) where castRay would leave it unchanged.
+struct RayAnswer {
+  bool hit = false;
+  Eigen::Vector3f end = Eigen::Vector3f::Zero();
+};
+
+// Throws ParameterError when origin or direction holds a NaN or an infinity.
+void checkRayArguments(const octomap::point3d& origin, const octomap::point3d& direction);
+
+class ExactRayCaster {
+ public:
+  // Keeps a reference: the store must outlive the caster and must not be edited while it casts.
+  explicit ExactRayCaster(const VoxelStore& store);
+
+  // OcTree::castRay on the store, with its exact semantics: true when an occupied cell is hit, `end`
+  // its centre; an Unknown cell stops the ray (false, `end` its centre) unless ignored; the origin's
+  // cell counts; beyond maxRange (> 0) the ray stops at the first cell whose centre lies farther,
+  // returning false with `end` that centre. Thread-safe.
+  [[nodiscard]] bool castRay(const octomap::point3d& origin, const octomap::point3d& direction,
+                             octomap::point3d& end, bool ignore_unknown_cells = false,
+                             double max_range = -1.0) const;
+
+  // castRay for each query, in parallel over rays.
+  [[nodiscard]] std::vector<RayAnswer> castRays(std::span<const RayQuery> rays,
+                                                bool ignore_unknown_cells) const;
+
+  [[nodiscard]] double resolution() const { return store_->resolution(); }
+
+ private:
+  template <class Accessor>
+  bool cast(Accessor& accessor, const Eigen::Vector3f& origin, const Eigen::Vector3f& direction,
+            Eigen::Vector3f* end, bool ignore_unknown, double max_range) const;
+
+  const VoxelStore* store_;
+  Index3 lo_;  // voxel bounds of the store's blocks: outside them every cell is Unknown
+  Index3 hi_;
+};
+
+class EmbreeRayCaster {
+ public:
+  // Keeps references to both; `visibility` must be the scene of `store` (kept up to date).
+  EmbreeRayCaster(const VoxelStore& store, const Visibility& visibility);
+
+  // castRay for occupancy-only queries: `ignore_unknown_cells` must be true (the scene holds
+  // surfaces, not unknown space), else ParameterError. Hit, miss and the hit cell are OctoMap's up
+  // to grazing ties. On a miss `end` is the centre of the cell containing the point where the ray
+  // leaves maxRange (or OctoMap's key range), which may differ from OctoMap's end by a cell.
+  [[nodiscard]] bool castRay(const octomap::point3d& origin, const octomap::point3d& direction,
+                             octomap::point3d& end, bool ignore_unknown_cells = false,
+                             double max_range = -1.0) const;
+
+  [[nodiscard]] std::vector<RayAnswer> castRays(std::span<const RayQuery> rays,
+                                                bool ignore_unknown_cells) const;
+
+ private:
+  bool cast(VoxelAccessor& accessor, const Eigen::Vector3f& origin,
+            const Eigen::Vector3f& direction, Eigen::Vector3f* end, double max_range) const;
+
+  const VoxelStore* store_;
+  const Visibility* visibility_;
+};
+
+// OcTreeBaseImpl::computeRayKeys(origin, end, ray) at `resolution`: the cells from origin's up to
+// but excluding end's (none when they share a cell). False, `ray` empty, when either point lies
+// outside the key range. Throws ParameterError for non-finite coordinates, and when the ray has
+// more keys than a KeyRay holds (OctoMap would overrun it).
+[[nodiscard]] bool computeRayKeys(const octomap::point3d& origin, const octomap::point3d& end,
+                                  double resolution, octomap::KeyRay& ray);
+// The same cells as voxel indices, appended to `cells` after clearing it.
+[[nodiscard]] bool computeRayKeys(const Eigen::Vector3f& origin, const Eigen::Vector3f& end,
+                                  double resolution, std::vector<Index3>* cells);
+
+[[nodiscard]] inline Eigen::Vector3f toEigen(const octomap::point3d& p) {
+  return Eigen::Vector3f(p.x(), p.y(), p.z());
+}
+[[nodiscard]] inline octomap::point3d toPoint3d(const Eigen::Vector3f& p) {
+  return octomap::point3d(p.x(), p.y(), p.z());
+}
+
+}  // namespace surfront

@@ -1,0 +1,188 @@
+#include "ray_gain.h"
+
+#include <cmath>
+#include <string>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tsl/robin_set.h>
+
+#include "error.h"
+#include "voxel_traversal.h"
+
+namespace surfront {
+
+namespace {
+
+// Dense cubes up to 2 MiB: at 0.1 m and 3.5 m the cube is 73^3 bits (48 KiB), cleared once per pose.
+constexpr std::size_t kMaxDenseBits = std::size_t{1} << 24;
+
+// The distinct voxels one pose's rays have counted: a bit cube around the sensor's cell, where every
+// cell a ray reaches within range lies, and a hash set for cells outside it (only float rounding at the
+// range's edge could put one there) or for all cells when the cube would be too large to clear per
+// pose (fine resolutions).
+class VisitedSet {
+ public:
+  void reset(const Index3& centre, int half) {
+    const std::size_t side = 2 * static_cast<std::size_t>(half) + 1;
+    side_ = side * side * side <= kMaxDenseBits ? static_cast<int>(side) : 0;
+    lo_ = centre - Index3::Constant(half);
+    const std::size_t bits = static_cast<std::size_t>(side_) * side_ * side_;
+    bits_.assign((bits + 63) / 64, 0);
+    overflow_.clear();
+  }
+  // True when v was not in the set.
+  bool insert(const Index3& v) {
+    const Index3 d = v - lo_;
+    if (d.x() >= 0 && d.y() >= 0 && d.z() >= 0 && d.x() < side_ && d.y() < side_ && d.z() < side_) {
+      const std::size_t i =
+          (static_cast<std::size_t>(d.z()) * side_ + static_cast<std::size_t>(d.y())) * side_ + d.x();
+      const std::uint64_t bit = std::uint64_t{1} << (i & 63);
+      if (bits_[i >> 6] & bit) return false;
+      bits_[i >> 6] |= bit;
+      return true;
+    }
+    return overflow_.insert(packBlockIndex(v)).second;
+  }
+
+ private:
+  Index3 lo_ = Index3::Zero();
+  int side_ = 0;
+  std::vector<std::uint64_t> bits_;
+  tsl::robin_set<std::uint64_t, BlockKeyHash> overflow_;
+};
+
+[[nodiscard]] int anglesFor(double fov, double spacing) {
+  // The tolerance keeps a field of view that is an exact multiple of the spacing from gaining a ray.
+  return static_cast<int>(std::ceil(fov / spacing - 1e-9)) + 1;
+}
+
+// The grid at yaw 0. Every pose's grid is this one rotated about z, so all yaws share one rounding.
+[[nodiscard]] std::vector<Eigen::Vector3d> baseGrid(const RayGainParams& p) {
+  const int nh = anglesFor(p.fov_h_rad, p.ray_spacing_rad);
+  const int nv = anglesFor(p.fov_v_rad, p.ray_spacing_rad);
+  std::vector<Eigen::Vector3d> dirs;
+  dirs.reserve(static_cast<std::size_t>(nh) * static_cast<std::size_t>(nv));
+  for (int j = 0; j < nv; ++j) {
+    const double el = -0.5 * p.fov_v_rad + p.fov_v_rad * j / (nv - 1);
+    for (int i = 0; i < nh; ++i) {
+      const double az = -0.5 * p.fov_h_rad + p.fov_h_rad * i / (nh - 1);
+      dirs.emplace_back(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
+    }
+  }
+  return dirs;
+}
+
+[[nodiscard]] Eigen::Vector3d rotateYaw(const Eigen::Vector3d& d, double c, double s) {
+  return Eigen::Vector3d(c * d.x() - s * d.y(), s * d.x() + c * d.y(), d.z());
+}
+
+void validatePose(const SensorPose& pose) {
+  if (!pose.position_m.allFinite() || !std::isfinite(pose.yaw_rad)) {
+    throw ParameterError("SensorPose: position_m and yaw_rad must be finite");
+  }
+}
+
+// One pose's gain. `acc` and `visited` are the calling task's own.
+struct PoseGainOp {
+  const std::vector<Eigen::Vector3d>* base;
+  double resolution_m;
+  double range_m;
+  int half;  // half width of the visited cube, in voxels
+
+  [[nodiscard]] std::uint64_t operator()(VoxelAccessor& acc, VisitedSet& visited,
+                                         const SensorPose& pose) const {
+    const Eigen::Vector3f origin = pose.position_m.cast<float>();
+    Index3 origin_cell;
+    if (!octomapIndexChecked(origin, resolution_m, &origin_cell)) return 0;
+    visited.reset(origin_cell, half);
+    const double c = std::cos(pose.yaw_rad), s = std::sin(pose.yaw_rad);
+    std::uint64_t gain = 0;
+    auto visit = [&](const Index3& v) {
+      const VoxelState state = acc.state(v);
+      if (state == VoxelState::kOccupied) return false;
+      if (state == VoxelState::kUnknown && visited.insert(v)) ++gain;
+      return true;
+    };
+    for (const Eigen::Vector3d& d : *base) {
+      (void)traverseCastRay(origin, rotateYaw(d, c, s).cast<float>(), resolution_m, range_m, visit);
+    }
+    return gain;
+  }
+};
+
+[[nodiscard]] PoseGainOp makeOp(const VoxelStore& store, const RayGainParams& params,
+                                const std::vector<Eigen::Vector3d>* base) {
+  // A visited cell's centre is within range of the position, so it is within range / resolution + 1
+  // cells of the position's cell on each axis; one more absorbs float rounding.
+  const int half = static_cast<int>(std::ceil(params.range_m / store.resolution())) + 2;
+  return PoseGainOp{base, store.resolution(), params.range_m, half};
+}
+
+}  // namespace
+
+void validateRayGainParams(const RayGainParams& p) {
+  auto fail = [](const std::string& name, const std::string& what, double v) {
+    throw ParameterError("RayGainParams::" + name + " " + what + ", got " + std::to_string(v));
+  };
+  if (!std::isfinite(p.fov_h_rad) || !(p.fov_h_rad > 0.0) || p.fov_h_rad > 2.0 * std::numbers::pi) {
+    fail("fov_h_rad", "must be in (0, 2 pi] radians", p.fov_h_rad);
+  }
+  if (!std::isfinite(p.fov_v_rad) || !(p.fov_v_rad > 0.0) || !(p.fov_v_rad < std::numbers::pi)) {
+    fail("fov_v_rad", "must be in (0, pi) radians", p.fov_v_rad);
+  }
+  if (!std::isfinite(p.range_m) || !(p.range_m > 0.0)) {
+    fail("range_m", "must be a finite positive number of metres", p.range_m);
+  }
+  if (!std::isfinite(p.ray_spacing_rad) || !(p.ray_spacing_rad > 0.0)) {
+    fail("ray_spacing_rad", "must be a finite positive angle in radians", p.ray_spacing_rad);
+  }
+  const double rays = (std::ceil(p.fov_h_rad / p.ray_spacing_rad) + 1) *
+                      (std::ceil(p.fov_v_rad / p.ray_spacing_rad) + 1);
+  if (rays > static_cast<double>(kMaxGainRays)) {
+    fail("ray_spacing_rad", "gives more than " + std::to_string(kMaxGainRays) + " rays",
+         p.ray_spacing_rad);
+  }
+}
+
+std::vector<Eigen::Vector3d> gainRayDirections(double yaw_rad, const RayGainParams& params) {
+  validateRayGainParams(params);
+  std::vector<Eigen::Vector3d> dirs = baseGrid(params);
+  const double c = std::cos(yaw_rad), s = std::sin(yaw_rad);
+  for (Eigen::Vector3d& d : dirs) d = rotateYaw(d, c, s);
+  return dirs;
+}
+
+std::uint64_t rayCastGain(const VoxelStore& store, const SensorPose& pose,
+                          const RayGainParams& params) {
+  validateRayGainParams(params);
+  validatePose(pose);
+  const std::vector<Eigen::Vector3d> base = baseGrid(params);
+  VoxelAccessor acc(store);
+  VisitedSet visited;
+  return makeOp(store, params, &base)(acc, visited, pose);
+}
+
+std::vector<std::uint64_t> rayCastGains(const VoxelStore& store,
+                                        const std::vector<SensorPose>& poses,
+                                        const RayGainParams& params, bool threaded) {
+  validateRayGainParams(params);
+  for (const SensorPose& p : poses) validatePose(p);
+  const std::vector<Eigen::Vector3d> base = baseGrid(params);
+  const PoseGainOp op = makeOp(store, params, &base);
+  std::vector<std::uint64_t> gains(poses.size(), 0);
+  auto run = [&](const tbb::blocked_range<std::size_t>& r) {
+    VoxelAccessor acc(store);
+    VisitedSet visited;
+    for (std::size_t i = r.begin(); i != r.end(); ++i) gains[i] = op(acc, visited, poses[i]);
+  };
+  const tbb::blocked_range<std::size_t> all(0, poses.size(), 1);
+  if (threaded) {
+    tbb::parallel_for(all, run);
+  } else {
+    run(all);
+  }
+  return gains;
+}
+
+}  // namespace surfront

@@ -1,0 +1,500 @@
+#include "visibility.h"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <utility>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+namespace surfront {
+namespace {
+
+const char* errorName(RTCError code) {
+  switch (code) {
+    case RTC_ERROR_NONE: return "no error";
+    case RTC_ERROR_UNKNOWN: return "unknown error";
+    case RTC_ERROR_INVALID_ARGUMENT: return "invalid argument";
+    case RTC_ERROR_INVALID_OPERATION: return "invalid operation";
+    case RTC_ERROR_OUT_OF_MEMORY: return "out of memory";
+    case RTC_ERROR_UNSUPPORTED_CPU: return "unsupported CPU";
+    case RTC_ERROR_CANCELLED: return "cancelled";
+  }
+  return "unrecognised error";
+}
+
+void onEmbreeError(void* user, RTCError code, const char* message) {
+  auto* state = static_cast<EmbreeDevice::ErrorState*>(user);
+  std::lock_guard lock(state->mutex);
+  if (state->code != RTC_ERROR_NONE) return;  // keep the first: later ones are usually its echoes
+  state->code = code;
+  state->message = message != nullptr ? message : "";
+}
+
+std::uint64_t packChunkKey(const Index3& chunk) { return packBlockIndex(chunk); }
+
+Index3 chunkOfBlock(const Index3& block) {
+  constexpr int b = Visibility::kChunkBlockBits;
+  return Index3(block.x() >> b, block.y() >> b, block.z() >> b);
+}
+
+constexpr int kChunkMask = (1 << Visibility::kChunkVoxelBits) - 1;
+
+std::uint32_t packPrim(const Index3& voxel, int face) {
+  constexpr int s = Visibility::kChunkVoxelBits;
+  const std::uint32_t local = static_cast<std::uint32_t>(voxel.x() & kChunkMask) |
+                              (static_cast<std::uint32_t>(voxel.y() & kChunkMask) << s) |
+                              (static_cast<std::uint32_t>(voxel.z() & kChunkMask) << (2 * s));
+  return (local << 3) | static_cast<std::uint32_t>(face);
+}
+
+Index3 primVoxel(const Index3& chunk_key, std::uint32_t prim) {
+  constexpr int s = Visibility::kChunkVoxelBits;
+  const std::uint32_t local = prim >> 3;
+  return chunk_key * (1 << s) + Index3(static_cast<int>(local & kChunkMask),
+                                       static_cast<int>((local >> s) & kChunkMask),
+                                       static_cast<int>((local >> (2 * s)) & kChunkMask));
+}
+
+// Exact squared distance from p to the face `face` of voxel v (an axis-aligned square).
+float faceDistanceSq(const Eigen::Vector3f& p, const Index3& v, int face, double res) {
+  const int axis = face >> 1;
+  float d2 = 0.0f;
+  for (int a = 0; a < 3; ++a) {
+    // The same rounding as the quad's vertices.
+    float lo = static_cast<float>(static_cast<double>(v[a]) * res);
+    float hi = static_cast<float>(static_cast<double>(v[a] + 1) * res);
+    if (a == axis) lo = hi = (face & 1) ? hi : lo;
+    const float e = p[a] < lo ? lo - p[a] : (p[a] > hi ? p[a] - hi : 0.0f);
+    d2 += e * e;
+  }
+  return d2;
+}
+
+RTCRay makeRay(const Eigen::Vector3f& o, const Eigen::Vector3f& d, float tfar) {
+  RTCRay ray;
+  ray.org_x = o.x();
+  ray.org_y = o.y();
+  ray.org_z = o.z();
+  ray.dir_x = d.x();
+  ray.dir_y = d.y();
+  ray.dir_z = d.z();
+  ray.tnear = 0.0f;
+  ray.tfar = tfar;
+  ray.time = 0.0f;
+  ray.mask = 0xFFFFFFFFu;
+  ray.id = 0;
+  ray.flags = 0;
+  return ray;
+}
+
+}  // namespace
+
+// --- EmbreeDevice ----------------------------------------------------------------------------------
+
+EmbreeDevice::EmbreeDevice(const std::string& config) : errors_(std::make_unique<ErrorState>()) {
+  device_ = rtcNewDevice(config.empty() ? nullptr : config.c_str());
+  if (device_ == nullptr) {
+    throw EmbreeError(std::string("cannot create the Embree device (config '") + config +
+                      "'): " + errorName(rtcGetDeviceError(nullptr)));
+  }
+  rtcSetDeviceErrorFunction(device_, onEmbreeError, errors_.get());
+}
+
+EmbreeDevice::~EmbreeDevice() {
+  if (device_ != nullptr) rtcReleaseDevice(device_);
+}
+
+EmbreeDevice::EmbreeDevice(EmbreeDevice&& other) noexcept
+    : device_(std::exchange(other.device_, nullptr)), errors_(std::move(other.errors_)) {}
+
+EmbreeDevice& EmbreeDevice::operator=(EmbreeDevice&& other) noexcept {
+  if (this != &other) {
+    if (device_ != nullptr) rtcReleaseDevice(device_);
+    device_ = std::exchange(other.device_, nullptr);
+    errors_ = std::move(other.errors_);
+  }
+  return *this;
+}
+
+void EmbreeDevice::check(const char* what) const {
+  if (!errors_) return;
+  std::lock_guard lock(errors_->mutex);
+  if (errors_->code == RTC_ERROR_NONE) return;
+  const std::string msg = std::string("Embree error in ") + what + ": " +
+                          errorName(errors_->code) +
+                          (errors_->message.empty() ? "" : " (" + errors_->message + ")");
+  errors_->code = RTC_ERROR_NONE;
+  errors_->message.clear();
+  throw EmbreeError(msg);
+}
+
+// --- EmbreeScene -----------------------------------------------------------------------------------
+
+EmbreeScene::EmbreeScene(const EmbreeDevice& device, RTCSceneFlags flags, RTCBuildQuality quality)
+    : device_(&device) {
+  scene_ = rtcNewScene(device.get());
+  device.check("rtcNewScene");
+  if (scene_ == nullptr) throw EmbreeError("rtcNewScene returned no scene");
+  rtcSetSceneFlags(scene_, flags);
+  rtcSetSceneBuildQuality(scene_, quality);
+  device.check("rtcSetSceneFlags");
+}
+
+EmbreeScene::~EmbreeScene() {
+  if (scene_ != nullptr) rtcReleaseScene(scene_);
+}
+
+EmbreeScene::EmbreeScene(EmbreeScene&& other) noexcept
+    : device_(other.device_), scene_(std::exchange(other.scene_, nullptr)) {}
+
+EmbreeScene& EmbreeScene::operator=(EmbreeScene&& other) noexcept {
+  if (this != &other) {
+    if (scene_ != nullptr) rtcReleaseScene(scene_);
+    device_ = other.device_;
+    scene_ = std::exchange(other.scene_, nullptr);
+  }
+  return *this;
+}
+
+void EmbreeScene::commit() {
+  rtcCommitScene(scene_);
+  device_->check("rtcCommitScene");
+}
+
+// --- Visibility: building ---------------------------------------------------------------------------
+
+namespace {
+
+RTCSceneFlags sceneFlags(const VisibilityOptions& o) {
+  // DYNAMIC: chunks are rebuilt one by one between commits, and Embree then keeps one BVH per
+  // geometry under a top-level BVH instead of one flat BVH it would rebuild whole.
+  int f = RTC_SCENE_FLAG_DYNAMIC;
+  if (o.robust) f |= RTC_SCENE_FLAG_ROBUST;
+  return static_cast<RTCSceneFlags>(f);
+}
+
+}  // namespace
+
+Visibility::Visibility(const VoxelStore& store, const VisibilityOptions& options)
+    : resolution_m_(store.resolution()),
+      options_(options),
+      device_(),
+      scene_(device_, sceneFlags(options), options.build_quality) {
+  built_version_ = store.version();
+  assignNewBlocks(store);
+  std::vector<std::uint32_t> all(chunks_.size());
+  for (std::uint32_t i = 0; i < all.size(); ++i) all[i] = i;
+  rebuild(store, std::move(all));
+}
+
+Visibility::~Visibility() = default;
+
+void Visibility::assignNewBlocks(const VoxelStore& store) {
+  for (std::size_t s = assigned_blocks_; s < store.blockCount(); ++s) {
+    const Index3 key = chunkOfBlock(store.block(s).index);
+    auto [it, inserted] =
+        chunk_of_key_.try_emplace(packChunkKey(key), static_cast<std::uint32_t>(chunks_.size()));
+    if (inserted) {
+      chunks_.emplace_back();
+      chunks_.back().key = key;
+    }
+    chunks_[it->second].blocks.push_back(s);
+  }
+  assigned_blocks_ = store.blockCount();
+}
+
+void Visibility::update(const VoxelStore& store) {
+  if (store.resolution() != resolution_m_) {
+    throw ParameterError("Visibility::update: the store's resolution " +
+                         std::to_string(store.resolution()) + " m differs from the scene's " +
+                         std::to_string(resolution_m_) + " m");
+  }
+  const std::vector<std::size_t> changed = store.changedSince(built_version_);
+  built_version_ = store.version();
+  assignNewBlocks(store);
+  std::vector<std::uint32_t> dirty;
+  auto mark = [&](const Index3& block) {
+    auto it = chunk_of_key_.find(packChunkKey(chunkOfBlock(block)));
+    if (it != chunk_of_key_.end()) dirty.push_back(it->second);
+  };
+  for (std::size_t slot : changed) {
+    const Index3 b = store.block(slot).index;
+    mark(b);
+    // A voxel on the block's border covers or uncovers the face of its neighbour across it.
+    for (int f = 0; f < 6; ++f) {
+      const auto& o = kNeighborOffsets[static_cast<std::size_t>(f)];
+      mark(b + Index3(o[0], o[1], o[2]));
+    }
+  }
+  std::sort(dirty.begin(), dirty.end());
+  dirty.erase(std::unique(dirty.begin(), dirty.end()), dirty.end());
+  rebuild(store, std::move(dirty));
+}
+
+void Visibility::rebuild(const VoxelStore& store, std::vector<std::uint32_t> dirty) {
+  const auto t0 = std::chrono::steady_clock::now();
+  // Phase 1, per block: the exposed faces of its occupied voxels.
+  struct BlockJob {
+    std::uint32_t chunk;
+    std::size_t slot;
+  };
+  std::vector<BlockJob> jobs;
+  for (std::uint32_t c : dirty) {
+    for (std::size_t s : chunks_[c].blocks) jobs.push_back({c, s});
+  }
+  std::vector<std::vector<std::uint32_t>> faces(jobs.size());
+  auto faceJob = [&](std::size_t j) {
+    const VoxelBlock& block = store.block(jobs[j].slot);
+    if (!block.occupied.any()) return;
+    const BlockNeighborhood nb = store.neighborhood(jobs[j].slot);
+    std::vector<std::uint32_t>& out = faces[j];
+    block.occupied.forEachSet([&](int local) {
+      const Index3 l = localCoords(local);
+      for (int f = 0; f < 6; ++f) {
+        const auto& o = kNeighborOffsets[static_cast<std::size_t>(f)];
+        if (!nb.occupied(l.x() + o[0], l.y() + o[1], l.z() + o[2])) {
+          out.push_back(packPrim(block.voxelIndex(local), f));
+        }
+      }
+    });
+  };
+  if (options_.threaded) {
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, jobs.size(), 8),
+                      [&](const tbb::blocked_range<std::size_t>& r) {
+                        for (std::size_t j = r.begin(); j != r.end(); ++j) faceJob(j);
+                      });
+  } else {
+    for (std::size_t j = 0; j < jobs.size(); ++j) faceJob(j);
+  }
+
+  // Phase 2, per chunk: gather its blocks' faces (jobs are grouped by chunk) and build a geometry.
+  std::vector<std::size_t> first_job(dirty.size() + 1, 0);
+  for (std::size_t i = 0; i < dirty.size(); ++i) {
+    first_job[i + 1] = first_job[i] + chunks_[dirty[i]].blocks.size();
+  }
+  std::vector<RTCGeometry> geometries(dirty.size(), nullptr);
+  std::atomic<bool> failed{false};
+  auto chunkJob = [&](std::size_t i) {
+    Chunk& chunk = chunks_[dirty[i]];
+    chunk.prims.clear();
+    for (std::size_t j = first_job[i]; j < first_job[i + 1]; ++j) {
+      chunk.prims.insert(chunk.prims.end(), faces[j].begin(), faces[j].end());
+    }
+    if (chunk.prims.empty()) return;
+    const std::size_t n = chunk.prims.size();
+    RTCGeometry g = rtcNewGeometry(device_.get(), RTC_GEOMETRY_TYPE_QUAD);
+    if (g == nullptr) {
+      failed = true;
+      return;
+    }
+    geometries[i] = g;
+    auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_VERTEX, 0,
+                                                          RTC_FORMAT_FLOAT3, 3 * sizeof(float),
+                                                          4 * n));
+    auto* q = static_cast<std::uint32_t*>(rtcSetNewGeometryBuffer(
+        g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT4, 4 * sizeof(std::uint32_t), n));
+    if (v == nullptr || q == nullptr) {
+      failed = true;
+      return;
+    }
+    for (std::size_t p = 0; p < n; ++p) {
+      const std::uint32_t prim = chunk.prims[p];
+      const Index3 vox = primVoxel(chunk.key, prim);
+      const int face = static_cast<int>(prim & 7);
+      const int axis = face >> 1;
+      const int u = (axis + 1) % 3;
+      const int w = (axis + 2) % 3;
+      // Corners from integer voxel corners through one expression, so faces sharing an edge share
+      // its coordinates bit for bit (watertight under robust traversal).
+      Index3 c = vox;
+      c[axis] += face & 1;
+      const int du[4] = {0, 1, 1, 0};
+      const int dw[4] = {0, 0, 1, 1};
+      for (int k = 0; k < 4; ++k) {
+        Index3 corner = c;
+        corner[u] += du[k];
+        corner[w] += dw[k];
+        float* out = v + 3 * (4 * p + static_cast<std::size_t>(k));
+        for (int a = 0; a < 3; ++a) {
+          out[a] = static_cast<float>(static_cast<double>(corner[a]) * resolution_m_);
+        }
+        q[4 * p + static_cast<std::size_t>(k)] = static_cast<std::uint32_t>(4 * p + k);
+      }
+    }
+    rtcSetGeometryBuildQuality(g, options_.build_quality);
+    rtcCommitGeometry(g);
+  };
+  if (options_.threaded) {
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, dirty.size(), 1),
+                      [&](const tbb::blocked_range<std::size_t>& r) {
+                        for (std::size_t i = r.begin(); i != r.end(); ++i) chunkJob(i);
+                      });
+  } else {
+    for (std::size_t i = 0; i < dirty.size(); ++i) chunkJob(i);
+  }
+
+  // Phase 3, serial: swap the geometries in the scene under the chunk's id.
+  for (std::size_t i = 0; i < dirty.size(); ++i) {
+    Chunk& chunk = chunks_[dirty[i]];
+    if (chunk.attached) {
+      rtcDetachGeometry(scene_.get(), dirty[i]);
+      chunk.attached = false;
+    }
+    if (geometries[i] != nullptr) {
+      rtcAttachGeometryByID(scene_.get(), geometries[i], dirty[i]);
+      rtcReleaseGeometry(geometries[i]);  // the scene holds it now
+      chunk.attached = true;
+    }
+  }
+  device_.check("building the visibility scene");
+  if (failed) throw EmbreeError("building the visibility scene: Embree returned no geometry");
+  scene_.commit();
+
+  stats_.rebuilt_chunks = dirty.size();
+  stats_.chunks = chunks_.size();
+  stats_.quads = 0;
+  for (const Chunk& c : chunks_) stats_.quads += c.prims.size();
+  stats_.build_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// --- Visibility: queries ----------------------------------------------------------------------------
+
+SurfaceHit Visibility::decodeHit(unsigned geom_id, unsigned prim_id) const {
+  const Chunk& chunk = chunks_[geom_id];
+  const std::uint32_t prim = chunk.prims[prim_id];
+  SurfaceHit h;
+  h.voxel = primVoxel(chunk.key, prim);
+  h.face = static_cast<VoxelFace>(prim & 7);
+  return h;
+}
+
+bool Visibility::occluded(const Eigen::Vector3f& a, const Eigen::Vector3f& b) const {
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  RTCRay ray = makeRay(a, b - a, 1.0f);
+  rtcOccluded1(scene_.get(), &context, &ray);
+  return ray.tfar < 0.0f;  // Embree sets tfar to -inf on an occlusion
+}
+
+std::vector<std::uint8_t> Visibility::occluded(std::span<const LineSegment> segments) const {
+  std::vector<std::uint8_t> out(segments.size(), 0);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, segments.size(), 256),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+                      for (std::size_t i = r.begin(); i != r.end(); ++i) {
+                        out[i] = occluded(segments[i].a, segments[i].b) ? 1 : 0;
+                      }
+                    });
+  return out;
+}
+
+std::optional<SurfaceHit> Visibility::firstHit(const Eigen::Vector3f& origin,
+                                               const Eigen::Vector3f& direction,
+                                               float max_distance, float min_distance) const {
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  RTCRayHit rh;
+  rh.ray = makeRay(origin, direction, max_distance);
+  rh.ray.tnear = min_distance;
+  rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+  rh.hit.primID = RTC_INVALID_GEOMETRY_ID;
+  rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+  rtcIntersect1(scene_.get(), &context, &rh);
+  if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return std::nullopt;
+  SurfaceHit h = decodeHit(rh.hit.geomID, rh.hit.primID);
+  h.distance = rh.ray.tfar;
+  return h;
+}
+
+namespace {
+
+struct NearestQuery {
+  const Visibility* self;
+  Eigen::Vector3f p;
+  double res;
+  float best_sq;  // starts at the squared search radius
+  bool found = false;
+};
+
+}  // namespace
+
+bool Visibility::nearestCallback(RTCPointQueryFunctionArguments* args) {
+  auto* q = static_cast<NearestQuery*>(args->userPtr);
+  const Chunk& chunk = q->self->chunks_[args->geomID];
+  const std::uint32_t prim = chunk.prims[args->primID];
+  const float d2 =
+      faceDistanceSq(q->p, primVoxel(chunk.key, prim), static_cast<int>(prim & 7), q->res);
+  if (!(d2 <= q->best_sq)) return false;
+  q->best_sq = d2;
+  q->found = true;
+  const float d = std::sqrt(d2);
+  if (!(d < args->query->radius)) return false;
+  args->query->radius = d;
+  return true;
+}
+
+float Visibility::nearestSurfaceDistance(const Eigen::Vector3f& p, float max_radius_m) const {
+  RTCPointQuery query;
+  query.x = p.x();
+  query.y = p.y();
+  query.z = p.z();
+  query.radius = max_radius_m;
+  query.time = 0.0f;
+  RTCPointQueryContext context;
+  rtcInitPointQueryContext(&context);
+  const float inf = std::numeric_limits<float>::infinity();
+  NearestQuery data{this, p, resolution_m_,
+                    max_radius_m == inf ? inf : max_radius_m * max_radius_m, false};
+  rtcPointQuery(scene_.get(), &query, &context, nearestCallback, &data);
+  if (!data.found) return inf;
+  return std::sqrt(data.best_sq);
+}
+
+bool Visibility::visible(const Eigen::Vector3f& point, const Index3& target) const {
+  const double r = resolution_m_;
+  const Eigen::Vector3f lo = (target.cast<double>() * r).cast<float>();
+  const Eigen::Vector3f hi = ((target.cast<double>().array() + 1.0) * r).matrix().cast<float>();
+  const Eigen::Vector3f centre = ((target.cast<double>().array() + 0.5) * r).matrix().cast<float>();
+  if ((point.array() >= lo.array()).all() && (point.array() <= hi.array()).all()) return true;
+  const Eigen::Vector3f d = centre - point;
+  // Slab entry into the target's box: the largest of the per-axis entry parameters.
+  float t_enter = 0.0f;
+  for (int a = 0; a < 3; ++a) {
+    if (d[a] == 0.0f) continue;
+    const float t0 = (lo[a] - point[a]) / d[a];
+    const float t1 = (hi[a] - point[a]) / d[a];
+    t_enter = std::max(t_enter, std::min(t0, t1));
+  }
+  // Stop a hair before the boundary so the target's entry face (and coplanar neighbours' edges
+  // touching it) cannot count; 1e-3 voxel is far above float error at map scales.
+  const float len = d.norm();
+  const float t_end = t_enter - static_cast<float>(1e-3 * r) / len;
+  if (t_end <= 0.0f) return true;
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  RTCRay ray = makeRay(point, d, t_end);
+  rtcOccluded1(scene_.get(), &context, &ray);
+  return !(ray.tfar < 0.0f);
+}
+
+std::vector<std::uint8_t> Visibility::visible(std::span<const Eigen::Vector3f> points,
+                                              std::span<const Index3> targets) const {
+  if (points.size() != targets.size()) {
+    throw ParameterError("Visibility::visible: " + std::to_string(points.size()) + " points but " +
+                         std::to_string(targets.size()) + " targets");
+  }
+  std::vector<std::uint8_t> out(points.size(), 0);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, points.size(), 256),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+                      for (std::size_t i = r.begin(); i != r.end(); ++i) {
+                        out[i] = visible(points[i], targets[i]) ? 1 : 0;
+                      }
+                    });
+  return out;
+}
+
+}  // namespace surfront

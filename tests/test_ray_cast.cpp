@@ -1,0 +1,608 @@
+// The drop-in castRay and computeRayKeys against OctoMap's own, on hand-made scenes with known answers
+// and on the real maps.
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <array>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <map>
+#include <memory>
+#include <random>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <octomap/OcTree.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
+
+#include "surfront/engine/error.h"
+#include "surfront/engine/ray_cast.h"
+#include "surfront/engine/visibility.h"
+#include "surfront/engine/voxel_traversal.h"
+#include "surfront/io/octomap_io.h"
+#include "test_utils.h"
+
+namespace surfront {
+namespace {
+
+using octomap::point3d;
+
+// OctoMap prints a warning for every ray that reaches the edge of its key range; those rays are
+// expected here, so their noise is discarded.
+class QuietStderr {
+ public:
+  QuietStderr() {
+    std::fflush(stderr);
+    saved_ = dup(2);
+    const int null_fd = open("/dev/null", O_WRONLY);
+    if (null_fd >= 0) {
+      dup2(null_fd, 2);
+      close(null_fd);
+    }
+  }
+  ~QuietStderr() {
+    std::fflush(stderr);
+    if (saved_ >= 0) {
+      dup2(saved_, 2);
+      close(saved_);
+    }
+  }
+
+ private:
+  int saved_ = -1;
+};
+
+struct Cast {
+  bool hit = false;
+  point3d end{0, 0, 0};
+  bool operator==(const Cast& o) const {
+    return hit == o.hit && end.x() == o.end.x() && end.y() == o.end.y() && end.z() == o.end.z();
+  }
+};
+
+std::string str(const point3d& p) {
+  char buf[128];
+  std::snprintf(buf, sizeof buf, "(%.9g, %.9g, %.9g)", p.x(), p.y(), p.z());
+  return buf;
+}
+
+Cast octomapCast(const octomap::OcTree& tree, const point3d& o, const point3d& d, bool ignore,
+                 double range, point3d end0 = point3d(0, 0, 0)) {
+  Cast c;
+  c.end = end0;
+  c.hit = tree.castRay(o, d, c.end, ignore, range);
+  return c;
+}
+
+Cast exactCast(const ExactRayCaster& caster, const point3d& o, const point3d& d, bool ignore,
+               double range, point3d end0 = point3d(0, 0, 0)) {
+  Cast c;
+  c.end = end0;
+  c.hit = caster.castRay(o, d, c.end, ignore, range);
+  return c;
+}
+
+// A 0.1 m scene: free box [-20, 20)^3 voxels, an occupied wall at voxel x = 10, an occupied cube
+// [-6, -4]^3, an unknown hole at voxel (0, 5, 0), everything outside the box unknown.
+struct Scene {
+  static constexpr double kRes = 0.1;
+  VoxelStore store{kRes};
+  std::unique_ptr<octomap::OcTree> tree;
+  Scene() {
+    store.fillBox(Index3::Constant(-20), Index3::Constant(19), VoxelState::kFree);
+    store.fillBox(Index3(10, -20, -20), Index3(10, 19, 19), VoxelState::kOccupied);
+    store.fillBox(Index3::Constant(-6), Index3::Constant(-4), VoxelState::kOccupied);
+    store.setState(Index3(0, 5, 0), VoxelState::kUnknown);
+    store.refreshExposed();
+    tree = toOctree(store);
+  }
+};
+
+// The exact back end equals OctoMap on one ray, both ignore modes, and with the given end input.
+void expectSameAsOctomap(const Scene& s, const ExactRayCaster& c, const point3d& o, const point3d& d,
+                         double range) {
+  for (bool ignore : {false, true}) {
+    const point3d end0(7, 7, 7);
+    const Cast want = octomapCast(*s.tree, o, d, ignore, range, end0);
+    const Cast got = exactCast(c, o, d, ignore, range, end0);
+    EXPECT_EQ(got.hit, want.hit) << "origin " << str(o) << " dir " << str(d) << " ignore " << ignore
+                                 << " range " << range;
+    EXPECT_TRUE(got == want) << "origin " << str(o) << " dir " << str(d) << " ignore " << ignore
+                             << " range " << range << ": end " << str(got.end) << " vs OctoMap "
+                             << str(want.end);
+  }
+}
+
+TEST(ExactRayCast, HitsWallAndReturnsCellCentre) {
+  Scene s;
+  ExactRayCaster c(s.store);
+  point3d end;
+  ASSERT_TRUE(c.castRay(point3d(0.05f, 0.05f, 0.05f), point3d(1, 0, 0), end));
+  EXPECT_FLOAT_EQ(end.x(), 1.05f);
+  EXPECT_FLOAT_EQ(end.y(), 0.05f);
+  EXPECT_FLOAT_EQ(end.z(), 0.05f);
+  expectSameAsOctomap(s, c, point3d(0.05f, 0.05f, 0.05f), point3d(1, 0, 0), -1);
+  // Out of range: the wall's centre is 1.0 m away, so 0.99 stops one cell short, 1.0 reaches it.
+  EXPECT_FALSE(c.castRay(point3d(0.05f, 0.05f, 0.05f), point3d(1, 0, 0), end, false, 0.95));
+  EXPECT_TRUE(c.castRay(point3d(0.05f, 0.05f, 0.05f), point3d(1, 0, 0), end, false, 1.0));
+  for (double r : {0.95, 0.99, 1.0, 1.01}) {
+    expectSameAsOctomap(s, c, point3d(0.05f, 0.05f, 0.05f), point3d(1, 0, 0), r);
+  }
+}
+
+TEST(ExactRayCast, OriginCellCounts) {
+  Scene s;
+  ExactRayCaster c(s.store);
+  point3d end(9, 9, 9);
+  // Inside the occupied cube: a hit at once, for any direction, the zero direction included.
+  EXPECT_TRUE(c.castRay(point3d(-0.47f, -0.52f, -0.43f), point3d(0, 0, 0), end));
+  EXPECT_FLOAT_EQ(end.x(), -0.45f);
+  // Inside the unknown hole: stops there unless unknown cells are ignored.
+  EXPECT_FALSE(c.castRay(point3d(0.02f, 0.51f, 0.03f), point3d(1, 0, 0), end));
+  EXPECT_FLOAT_EQ(end.y(), 0.55f);
+  EXPECT_TRUE(c.castRay(point3d(0.02f, 0.51f, 0.03f), point3d(1, 0, 0), end, true));
+  EXPECT_FLOAT_EQ(end.x(), 1.05f);
+  for (const point3d& o : {point3d(-0.47f, -0.52f, -0.43f), point3d(0.02f, 0.51f, 0.03f)}) {
+    for (const point3d& d : {point3d(0, 0, 0), point3d(1, 0, 0), point3d(-1, 2, 0.5f)}) {
+      QuietStderr quiet;
+      expectSameAsOctomap(s, c, o, d, -1);
+    }
+  }
+}
+
+TEST(ExactRayCast, ZeroDirectionLeavesEndUnchanged) {
+  Scene s;
+  ExactRayCaster c(s.store);
+  point3d end(9, 9, 9);
+  QuietStderr quiet;  // OctoMap reports the zero direction on stderr
+  EXPECT_FALSE(c.castRay(point3d(0.05f, 0.05f, 0.05f), point3d(0, 0, 0), end));
+  EXPECT_EQ(end.x(), 9.0f);
+  expectSameAsOctomap(s, c, point3d(0.05f, 0.05f, 0.05f), point3d(0, 0, 0), -1);
+  // A direction whose squared norm overflows float normalises to zero in OctoMap too.
+  expectSameAsOctomap(s, c, point3d(0.05f, 0.05f, 0.05f), point3d(3e19f, 3e19f, 0), -1);
+  // One whose squared norm underflows keeps its raw components.
+  expectSameAsOctomap(s, c, point3d(0.05f, 0.05f, 0.05f), point3d(1e-30f, 2e-30f, 0), -1);
+}
+
+TEST(ExactRayCast, OriginOutsideKeyRangeReturnsFalse) {
+  Scene s;
+  ExactRayCaster c(s.store);
+  point3d end(9, 9, 9);
+  const float far = static_cast<float>(40000 * Scene::kRes);
+  EXPECT_FALSE(c.castRay(point3d(far, 0, 0), point3d(-1, 0, 0), end, true));
+  EXPECT_EQ(end.x(), 9.0f);
+  {
+    QuietStderr quiet;
+    expectSameAsOctomap(s, c, point3d(far, 0, 0), point3d(-1, 0, 0), -1);
+    expectSameAsOctomap(s, c, point3d(0, -far, 0), point3d(0, 1, 0), 5.0);
+  }
+}
+
+TEST(ExactRayCast, NonFiniteArgumentsThrow) {
+  Scene s;
+  ExactRayCaster c(s.store);
+  point3d end;
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const float inf = std::numeric_limits<float>::infinity();
+  EXPECT_THROW((void)c.castRay(point3d(nan, 0, 0), point3d(1, 0, 0), end), ParameterError);
+  EXPECT_THROW((void)c.castRay(point3d(0, 0, 0), point3d(0, nan, 0), end), ParameterError);
+  EXPECT_THROW((void)c.castRay(point3d(inf, 0, 0), point3d(1, 0, 0), end), ParameterError);
+  EXPECT_THROW((void)c.castRay(point3d(0, 0, 0), point3d(0, 0, -inf), end), ParameterError);
+  // A NaN range is "not set", as in OctoMap.
+  expectSameAsOctomap(s, c, point3d(0.05f, 0.05f, 0.05f), point3d(1, 0, 0), nan);
+}
+
+TEST(ExactRayCast, LeavingTheMap) {
+  Scene s;
+  ExactRayCaster c(s.store);
+  point3d end;
+  // Stops at the first unknown cell outside the free box.
+  EXPECT_FALSE(c.castRay(point3d(0.05f, 0.05f, 0.05f), point3d(0, 0, 1), end));
+  EXPECT_FLOAT_EQ(end.z(), 2.05f);
+  expectSameAsOctomap(s, c, point3d(0.05f, 0.05f, 0.05f), point3d(0, 0, 1), 10.0);
+  QuietStderr quiet;
+  // Ignoring unknown cells, an unlimited ray runs to the edge of the key range.
+  EXPECT_FALSE(c.castRay(point3d(0.05f, 0.05f, 0.05f), point3d(0, 0, 1), end, true));
+  EXPECT_FLOAT_EQ(end.z(), static_cast<float>((32767 + 0.5) * Scene::kRes));
+  expectSameAsOctomap(s, c, point3d(0.05f, 0.05f, 0.05f), point3d(0, 0, 1), -1);
+  expectSameAsOctomap(s, c, point3d(0.05f, 0.05f, 0.05f), point3d(-0.3f, 0.2f, 1), -1);
+  expectSameAsOctomap(s, c, point3d(0.05f, 0.05f, 0.05f), point3d(-1, -1, -1), -1);
+}
+
+// Rays through voxel corners and edges, along faces, starting on faces: the ties OctoMap resolves by
+// its comparison order. The exact back end must resolve them identically.
+TEST(ExactRayCast, GrazingEdgesCornersAndFaces) {
+  Scene s;
+  ExactRayCaster c(s.store);
+  const float r = static_cast<float>(Scene::kRes);
+  std::vector<point3d> origins;
+  for (float fx : {0.0f, 0.5f, 1.0f}) {
+    for (float fy : {0.0f, 0.5f}) {
+      for (float fz : {0.0f, 0.5f}) origins.emplace_back(fx * r, fy * r, fz * r);
+    }
+  }
+  origins.emplace_back(-0.7f, -0.7f, -0.7f);  // exactly on the cube's corner plane
+  origins.emplace_back(-0.3f, -0.3f, -0.3f);  // the cube's far corner
+  origins.emplace_back(0.9f, 0.2f, 0.0f);     // on the wall's entry face
+  origins.emplace_back(1.0f, 0.2f, 0.0f);     // on the wall's exit face plane
+  std::vector<point3d> dirs;
+  for (int x = -1; x <= 1; ++x) {
+    for (int y = -1; y <= 1; ++y) {
+      for (int z = -1; z <= 1; ++z) {
+        if (x || y || z) dirs.emplace_back(x, y, z);
+      }
+    }
+  }
+  dirs.emplace_back(1, 2, 0);
+  dirs.emplace_back(2, 1, 1);
+  dirs.emplace_back(-1, -1, -2);
+  QuietStderr quiet;  // unlimited ignore-unknown rays reach the key range's edge
+  for (const point3d& o : origins) {
+    for (const point3d& d : dirs) {
+      for (double range : {-1.0, 0.3, 1.5}) expectSameAsOctomap(s, c, o, d, range);
+    }
+  }
+  // Through the occupied cube's edge and corner from outside: corner (-0.3, -0.3, -0.3).
+  expectSameAsOctomap(s, c, point3d(0, 0, 0), point3d(-1, -1, -1), -1);
+  expectSameAsOctomap(s, c, point3d(0.05f, 0, 0), point3d(-1, -1, -1), -1);
+  expectSameAsOctomap(s, c, point3d(-0.3f, 0.2f, -0.5f), point3d(0, -1, 0), -1);  // along a face
+  expectSameAsOctomap(s, c, point3d(-0.3f, -0.3f, 0.2f), point3d(0, 0, -1), -1);  // along an edge
+}
+
+TEST(ComputeRayKeys, MatchesOctomap) {
+  Scene s;
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> u(-2.0f, 2.0f);
+  std::uniform_int_distribution<int> lattice(-20, 20);
+  octomap::KeyRay want;
+  octomap::KeyRay got;
+  auto check = [&](const point3d& a, const point3d& b) {
+    const bool w = s.tree->computeRayKeys(a, b, want);
+    const bool g = computeRayKeys(a, b, Scene::kRes, got);
+    ASSERT_EQ(g, w) << str(a) << " -> " << str(b);
+    ASSERT_EQ(got.size(), want.size()) << str(a) << " -> " << str(b);
+    auto wi = want.begin();
+    for (auto gi = got.begin(); gi != got.end(); ++gi, ++wi) {
+      ASSERT_TRUE(*gi == *wi) << str(a) << " -> " << str(b);
+    }
+  };
+  for (int i = 0; i < 20000; ++i) check(point3d(u(rng), u(rng), u(rng)), point3d(u(rng), u(rng), u(rng)));
+  // Ends on cell faces, edges and corners.
+  const float h = static_cast<float>(Scene::kRes / 2);
+  for (int i = 0; i < 20000; ++i) {
+    check(point3d(lattice(rng) * h, lattice(rng) * h, lattice(rng) * h),
+          point3d(lattice(rng) * h, lattice(rng) * h, lattice(rng) * h));
+  }
+  check(point3d(0.05f, 0.05f, 0.05f), point3d(0.05f, 0.05f, 0.05f));  // zero length
+  check(point3d(0.05f, 0.05f, 0.05f), point3d(0.06f, 0.07f, 0.08f));  // same cell
+  {
+    QuietStderr quiet;
+    check(point3d(0, 0, 0), point3d(5000, 0, 0));  // end outside the key range
+  }
+  std::vector<Index3> cells;
+  EXPECT_TRUE(computeRayKeys(Eigen::Vector3f(0.05f, 0.05f, 0.05f), Eigen::Vector3f(0.35f, 0.05f, 0.05f),
+                             Scene::kRes, &cells));
+  ASSERT_EQ(cells.size(), 3u);
+  EXPECT_EQ(cells[2], Index3(2, 0, 0));
+  // More cells than a KeyRay holds: a clear error instead of OctoMap's overrun.
+  EXPECT_THROW((void)computeRayKeys(point3d(-30, -30, 0), point3d(30, 30, 0), 0.001, got),
+               ParameterError);
+}
+
+// --- Real maps --------------------------------------------------------------------------------------
+
+struct RayCase {
+  point3d origin;
+  point3d direction;
+  double range;
+  bool ignore;
+  bool lattice;  // origin on cell faces/edges/corners, axis or diagonal direction
+};
+
+// Random points in random free voxels (rejection over blocks, no list of all free voxels).
+class FreeSampler {
+ public:
+  explicit FreeSampler(const VoxelStore& store) : store_(store) {
+    for (std::size_t s = 0; s < store.blockCount(); ++s) {
+      const VoxelBlock& b = store.block(s);
+      BlockMask free = b.known;
+      for (int w = 0; w < kMaskWords; ++w) free.words[w] &= ~b.occupied.words[w];
+      if (free.any()) slots_.push_back(s);
+    }
+  }
+  template <class Rng>
+  Index3 freeVoxel(Rng& rng) const {
+    std::uniform_int_distribution<std::size_t> pick(0, slots_.size() - 1);
+    std::uniform_int_distribution<int> local(0, kBlockVoxels - 1);
+    for (;;) {
+      const VoxelBlock& b = store_.block(slots_[pick(rng)]);
+      for (int k = 0; k < 64; ++k) {
+        const int l = local(rng);
+        if (b.state(l) == VoxelState::kFree) return b.voxelIndex(l);
+      }
+    }
+  }
+
+ private:
+  const VoxelStore& store_;
+  std::vector<std::size_t> slots_;
+};
+
+// The mix of rays: mostly short rays from free space (the information-gain workload), long rays
+// with and without a range, rays from unknown space and from surfaces, and lattice-aligned rays
+// (origins on cell faces, edges and corners; axis and diagonal directions) that provoke ties.
+std::vector<RayCase> makeRays(const VoxelStore& store, std::size_t n, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  FreeSampler free(store);
+  Index3 lo;
+  Index3 hi;
+  (void)store.knownBounds(&lo, &hi);
+  const double res = store.resolution();
+  const auto& exposed = store.exposedVoxels();
+  std::uniform_real_distribution<double> u01(0.0, 1.0);
+  std::normal_distribution<float> gauss(0.0f, 1.0f);
+  std::uniform_int_distribution<int> half(0, 2);
+  std::vector<RayCase> rays;
+  rays.reserve(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const double kind = u01(rng);
+    Index3 v;
+    if (kind < 0.75) {
+      v = free.freeVoxel(rng);
+    } else if (kind < 0.85 && !exposed.empty()) {
+      v = exposed[std::uniform_int_distribution<std::size_t>(0, exposed.size() - 1)(rng)];
+    } else {
+      for (int a = 0; a < 3; ++a) v[a] = std::uniform_int_distribution<int>(lo[a], hi[a])(rng);
+    }
+    RayCase r;
+    const bool lattice = u01(rng) < 0.08;
+    r.lattice = lattice;
+    for (int a = 0; a < 3; ++a) {
+      const double f = lattice ? 0.5 * half(rng) : u01(rng);
+      r.origin(a) = static_cast<float>((v[a] + f) * res);
+    }
+    if (lattice) {
+      std::uniform_int_distribution<int> comp(-1, 1);
+      do {
+        r.direction = point3d(static_cast<float>(comp(rng)), static_cast<float>(comp(rng)),
+                              static_cast<float>(comp(rng)));
+      } while (r.direction.norm() == 0.0);
+      if (u01(rng) < 0.5) r.direction(half(rng)) *= 2.0f;
+    } else {
+      r.direction = point3d(gauss(rng), gauss(rng), gauss(rng));
+    }
+    r.ignore = u01(rng) < 0.5;
+    const double len = u01(rng);
+    if (len < 0.85) {
+      r.range = 0.1 + 3.4 * u01(rng);  // information-gain rays: within the sensor's 3.5 m
+    } else if (len < 0.97 || !r.ignore) {
+      r.range = 3.5 + 16.5 * u01(rng);
+    } else {
+      r.range = -1.0;  // unlimited, stops at the first unknown cell
+      r.ignore = false;
+    }
+    rays.push_back(r);
+  }
+  return rays;
+}
+
+// Classifies why two traversals could legitimately differ on a ray: an exact float tie between two
+// axes' crossing distances, or a cell centre exactly at maxRange. Returns "" when there is no tie
+// before the cell `stop`.
+std::string tieKind(const RayCase& r, double res, const Index3& stop) {
+  const Eigen::Vector3f o = toEigen(r.origin);
+  const Eigen::Vector3f d = octomapNormalized(toEigen(r.direction));
+  Index3 start;
+  if (!octomapIndexChecked(o, res, &start)) return "";
+  detail::OctomapDda dda;
+  dda.init<false>(start, o, d, res);
+  const double range_sq = r.range * r.range;
+  for (int steps = 0; steps < 3 * 65536 && dda.moving(); ++steps) {
+    const double* t = dda.tMax();
+    const double lo = std::min({t[0], t[1], t[2]});
+    int close = 0;
+    for (int a = 0; a < 3; ++a) close += std::abs(t[a] - lo) <= 1e-6 * res;
+    if (close >= 2) return close == 3 ? "corner tie" : "edge tie";
+    if (dda.cell() == stop) return "";
+    const int axis = dda.nextAxis();
+    if (dda.stepLeavesKeyRange(axis)) return "";
+    dda.advance(axis);
+    if (r.range > 0) {
+      const Eigen::Vector3f c = octomapCentre(dda.cell(), res);
+      double dsq = 0;
+      for (int j = 0; j < 3; ++j) dsq += (c[j] - o[j]) * (c[j] - o[j]);
+      if (std::abs(dsq - range_sq) <= 1e-6 * res * res) return "range tie";
+    }
+  }
+  return "";
+}
+
+Index3 cellOf(const point3d& p, double res) {
+  Index3 c = Index3::Zero();
+  (void)octomapIndexChecked(toEigen(p), res, &c);
+  return c;
+}
+
+class RealMapRayCast : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(RealMapRayCast, ExactAgreesWithOctomapAndEmbreeAlmost) {
+  SURFRONT_DATA_OR_SKIP(path, "maps/" + GetParam());
+  using Clock = std::chrono::steady_clock;
+  const auto t0 = Clock::now();
+  const std::unique_ptr<octomap::AbstractOccupancyOcTree> abstract = readOctree(path);
+  const auto* tree = dynamic_cast<const octomap::OcTree*>(abstract.get());
+  ASSERT_NE(tree, nullptr);
+  const VoxelStore store = fromOctree(*tree);
+  const double res = store.resolution();
+  constexpr std::size_t kRays = 1'000'000;
+  const std::vector<RayCase> rays = makeRays(store, kRays, 20240613);
+  const auto t1 = Clock::now();
+
+  // OctoMap's castRay is const and only reads the tree (search, keyToCoord), so it runs in parallel.
+  std::vector<Cast> want(rays.size());
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, rays.size(), 512),
+                    [&](const tbb::blocked_range<std::size_t>& b) {
+                      for (std::size_t i = b.begin(); i != b.end(); ++i) {
+                        const RayCase& r = rays[i];
+                        want[i] = octomapCast(*tree, r.origin, r.direction, r.ignore, r.range);
+                      }
+                    });
+  const auto t2 = Clock::now();
+
+  ExactRayCaster exact(store);
+  std::vector<RayQuery> queries(rays.size());
+  for (std::size_t i = 0; i < rays.size(); ++i) {
+    queries[i] = {toEigen(rays[i].origin), toEigen(rays[i].direction), rays[i].range};
+  }
+  // castRays takes one ignore flag per batch.
+  std::vector<RayQuery> by_flag[2];
+  std::vector<std::size_t> flag_index[2];
+  for (std::size_t i = 0; i < rays.size(); ++i) {
+    by_flag[rays[i].ignore].push_back(queries[i]);
+    flag_index[rays[i].ignore].push_back(i);
+  }
+  std::vector<RayAnswer> got(rays.size());
+  for (int f = 0; f < 2; ++f) {
+    const std::vector<RayAnswer> a = exact.castRays(by_flag[f], f == 1);
+    for (std::size_t k = 0; k < a.size(); ++k) got[flag_index[f][k]] = a[k];
+  }
+  const auto t3 = Clock::now();
+
+  std::size_t exact_mismatch = 0;
+  std::map<std::string, std::size_t> tie_classes;
+  for (std::size_t i = 0; i < rays.size(); ++i) {
+    const RayAnswer& a = got[i];
+    if (a.hit == want[i].hit && toPoint3d(a.end) == want[i].end) continue;
+    const std::string tie = tieKind(rays[i], res, cellOf(want[i].end, res));
+    if (tie.empty()) {
+      ++exact_mismatch;
+      if (exact_mismatch <= 5) {
+        ADD_FAILURE() << GetParam() << " ray " << i << " origin " << str(rays[i].origin) << " dir "
+                      << str(rays[i].direction) << " range " << rays[i].range << " ignore "
+                      << rays[i].ignore << ": exact " << a.hit << " " << str(toPoint3d(a.end))
+                      << ", OctoMap " << want[i].hit << " " << str(want[i].end);
+      }
+    } else {
+      ++tie_classes[tie];
+    }
+  }
+  EXPECT_EQ(exact_mismatch, 0u);
+
+  // Embree answers the occupancy queries (ignoreUnknownCells = true).
+  Visibility vis(store);
+  EmbreeRayCaster embree(store, vis);
+  const std::vector<RayQuery>& occ = by_flag[1];
+  const std::vector<std::size_t>& occ_index = flag_index[1];
+  const auto t4 = Clock::now();
+  const std::vector<RayAnswer> em = embree.castRays(occ, true);
+  const auto t5 = Clock::now();
+  std::size_t agree_by[2] = {0, 0};
+  std::size_t total[2] = {0, 0};
+  std::map<std::string, std::size_t> classes;
+  for (std::size_t k = 0; k < occ.size(); ++k) {
+    const std::size_t i = occ_index[k];
+    const Cast& w = want[i];
+    ++total[rays[i].lattice];
+    if (em[k].hit == w.hit && (!w.hit || toPoint3d(em[k].end) == w.end)) {
+      ++agree_by[rays[i].lattice];
+      continue;
+    }
+    // Classify by where the two answers part: a tie along the exact path (the ray passes within
+    // 1e-6 voxel of an edge or corner), else by how close the ray passes to the nearest voxel edge
+    // of the cell either answer hit.
+    std::string cls = tieKind(rays[i], res, cellOf(w.end, res));
+    if (cls.empty()) {
+      const Eigen::Vector3f o = toEigen(rays[i].origin);
+      const Eigen::Vector3f d = toEigen(rays[i].direction).normalized();
+      const Index3 cell = em[k].hit ? cellOf(toPoint3d(em[k].end), res) : cellOf(w.end, res);
+      // Distance, in voxels, from the line to the cell's edges: the two smallest per-axis
+      // distances to the cell's boundary planes at the closest approach to its centre.
+      const Eigen::Vector3f c = octomapCentre(cell, res);
+      const float t = (c - o).dot(d);
+      const Eigen::Vector3f p = o + t * d;
+      std::array<float, 3> gap;
+      for (int a = 0; a < 3; ++a) {
+        gap[a] = std::abs(std::abs(p[a] - c[a]) - static_cast<float>(res / 2)) /
+                 static_cast<float>(res);
+      }
+      std::sort(gap.begin(), gap.end());
+      if (gap[1] < 0.05f) {
+        cls = "corner/edge (within 0.05 voxel)";
+      } else if (gap[0] < 0.05f) {
+        cls = "grazing a face";
+      } else if (w.hit != em[k].hit && rays[i].range > 0) {
+        cls = "at max range";
+      } else {
+        cls = "other";
+      }
+    }
+    ++classes[std::string(rays[i].lattice ? "lattice " : "random ") + cls +
+              (em[k].hit ? " (embree hit)" : " (embree miss)")];
+  }
+  const std::size_t agree = agree_by[0] + agree_by[1];
+  const double rate = occ.empty() ? 1.0 : static_cast<double>(agree) / occ.size();
+  const double random_rate = total[0] == 0 ? 1.0 : static_cast<double>(agree_by[0]) / total[0];
+  const double s_octo = std::chrono::duration<double>(t2 - t1).count();
+  const double s_exact = std::chrono::duration<double>(t3 - t2).count();
+  const double s_embree = std::chrono::duration<double>(t5 - t4).count();
+  std::printf("[%s] %zu rays: exact vs OctoMap %zu mismatches", GetParam().c_str(), rays.size(),
+              exact_mismatch);
+  for (const auto& [k, v] : tie_classes) std::printf(", %zu %s", v, k.c_str());
+  std::printf("\n[%s] Embree agrees on %zu / %zu occupancy rays (%.4f%%): random rays %zu / %zu "
+              "(%.4f%%), lattice rays %zu / %zu",
+              GetParam().c_str(), agree, occ.size(), 100.0 * rate, agree_by[0], total[0],
+              100.0 * random_rate, agree_by[1], total[1]);
+  for (const auto& [k, v] : classes) std::printf("; %zu %s", v, k.c_str());
+  std::printf("\n[%s] load+rays %.2fs, OctoMap %.2fs, exact (2 passes) %.2fs, embree %.3fs\n",
+              GetParam().c_str(), std::chrono::duration<double>(t1 - t0).count(), s_octo, s_exact,
+              s_embree);
+  // Random rays meet an exact edge or corner tie with probability ~1e-6: Embree must agree on them.
+  // Lattice rays are built to run through edges and along faces, where Embree and the DDA resolve
+  // exact ties differently; they are held to a looser bound and their classes printed above.
+  EXPECT_GE(random_rate, 0.999);
+  EXPECT_GE(rate, 0.99);
+}
+
+INSTANTIATE_TEST_SUITE_P(Maps, RealMapRayCast, ::testing::ValuesIn(test::realMapNames()),
+                         [](const ::testing::TestParamInfo<std::string>& p) {
+                           std::string n = p.param.substr(0, p.param.find('.'));
+                           for (char& ch : n) {
+                             if (!std::isalnum(static_cast<unsigned char>(ch))) ch = '_';
+                           }
+                           return n;
+                         });
+
+TEST(ExactRayCast, BatchEqualsSingleAndThreadCountsAgree) {
+  Scene s;
+  ExactRayCaster c(s.store);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(-2.0f, 2.0f);
+  std::vector<RayQuery> q(5000);
+  for (auto& r : q) {
+    r.origin = Eigen::Vector3f(u(rng), u(rng), u(rng));
+    r.direction = Eigen::Vector3f(u(rng), u(rng), u(rng));
+    r.max_range = u(rng) + 1.0;
+  }
+  std::vector<RayAnswer> one;
+  std::vector<RayAnswer> two;
+  tbb::task_arena(1).execute([&] { one = c.castRays(q, false); });
+  tbb::task_arena(2).execute([&] { two = c.castRays(q, false); });
+  for (std::size_t i = 0; i < q.size(); ++i) {
+    point3d end(0, 0, 0);
+    const bool hit = c.castRay(toPoint3d(q[i].origin), toPoint3d(q[i].direction), end, false,
+                               q[i].max_range);
+    ASSERT_EQ(one[i].hit, hit);
+    ASSERT_EQ(toPoint3d(one[i].end), end);
+    ASSERT_EQ(two[i].hit, hit);
+    ASSERT_EQ(toPoint3d(two[i].end), end);
+  }
+}
+
+}  // namespace
+}  // namespace surfront

@@ -1,0 +1,258 @@
+// The Embree visibility scene: faces, queries with known answers, batched vs single, thread counts,
+// and incremental updates against scenes built from scratch.
+#include <cmath>
+#include <memory>
+#include <random>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <tbb/task_arena.h>
+
+#include "surfront/engine/error.h"
+#include "surfront/engine/visibility.h"
+#include "surfront/io/octomap_io.h"
+#include "test_utils.h"
+
+namespace surfront {
+namespace {
+
+using Vec = Eigen::Vector3f;
+
+VoxelStore oneVoxel() {
+  VoxelStore s(0.1);
+  s.setState(Index3(0, 0, 0), VoxelState::kOccupied);
+  s.refreshExposed();
+  return s;
+}
+
+TEST(EmbreeDevice, ErrorsBecomeExceptions) {
+  EmbreeDevice device;
+  RTCGeometry g = rtcNewGeometry(device.get(), static_cast<RTCGeometryType>(12345));
+  EXPECT_EQ(g, nullptr);
+  EXPECT_THROW(device.check("rtcNewGeometry"), EmbreeError);
+  EXPECT_NO_THROW(device.check("nothing"));  // the error was reported once
+}
+
+TEST(Visibility, CountsExposedFaces) {
+  VoxelStore s(0.1);
+  s.setState(Index3(0, 0, 0), VoxelState::kOccupied);
+  EXPECT_EQ(Visibility(s).stats().quads, 6u);
+  s.setState(Index3(1, 0, 0), VoxelState::kOccupied);
+  EXPECT_EQ(Visibility(s).stats().quads, 10u);
+  // A solid 3^3 cube across a block border (voxels 6..8): only its 54 outer faces.
+  VoxelStore c(0.1);
+  c.fillBox(Index3(6, 6, 6), Index3(8, 8, 8), VoxelState::kOccupied);
+  EXPECT_EQ(Visibility(c).stats().quads, 54u);
+  VoxelStore empty(0.1);
+  Visibility e(empty);
+  EXPECT_EQ(e.stats().quads, 0u);
+  EXPECT_FALSE(e.occluded(Vec(0, 0, 0), Vec(1, 1, 1)));
+  EXPECT_FALSE(e.firstHit(Vec(0, 0, 0), Vec(1, 0, 0)).has_value());
+  EXPECT_TRUE(std::isinf(e.nearestSurfaceDistance(Vec(0, 0, 0))));
+}
+
+TEST(Visibility, OcclusionAndFirstHit) {
+  const VoxelStore s = oneVoxel();  // occupies [0, 0.1]^3
+  Visibility v(s);
+  EXPECT_TRUE(v.occluded(Vec(-0.5f, 0.05f, 0.05f), Vec(0.5f, 0.05f, 0.05f)));
+  EXPECT_FALSE(v.occluded(Vec(-0.5f, 0.15f, 0.05f), Vec(0.5f, 0.15f, 0.05f)));
+  EXPECT_FALSE(v.occluded(Vec(-0.5f, 0.05f, 0.05f), Vec(-0.01f, 0.05f, 0.05f)));
+  // The segment is closed: ending exactly on the face counts.
+  EXPECT_TRUE(v.occluded(Vec(-0.5f, 0.05f, 0.05f), Vec(0.0f, 0.05f, 0.05f)));
+  const auto hit = v.firstHit(Vec(-0.5f, 0.05f, 0.05f), Vec(1, 0, 0));
+  ASSERT_TRUE(hit.has_value());
+  EXPECT_NEAR(hit->distance, 0.5f, 1e-6f);
+  EXPECT_EQ(hit->voxel, Index3(0, 0, 0));
+  EXPECT_EQ(hit->face, VoxelFace::kMinusX);
+  const auto top = v.firstHit(Vec(0.03f, 0.07f, 2.0f), Vec(0, 0, -2));
+  ASSERT_TRUE(top.has_value());
+  EXPECT_NEAR(top->distance, 0.95f, 1e-6f);  // in units of |direction|
+  EXPECT_EQ(top->face, VoxelFace::kPlusZ);
+  EXPECT_FALSE(v.firstHit(Vec(-0.5f, 0.05f, 0.05f), Vec(1, 0, 0), 0.4f).has_value());
+  // Through the voxel's corner edge: robust traversal does not let it slip between the faces.
+  EXPECT_TRUE(v.occluded(Vec(-0.5f, -0.5f, 0.05f), Vec(0.5f, 0.5f, 0.05f)));
+}
+
+TEST(Visibility, NearestSurfaceDistance) {
+  const VoxelStore s = oneVoxel();
+  Visibility v(s);
+  EXPECT_NEAR(v.nearestSurfaceDistance(Vec(0.05f, 0.05f, 0.35f)), 0.25f, 1e-6f);
+  EXPECT_NEAR(v.nearestSurfaceDistance(Vec(0.4f, 0.5f, 0.05f)), 0.5f, 1e-6f);  // to an edge
+  EXPECT_NEAR(v.nearestSurfaceDistance(Vec(-0.3f, -0.4f, 0.1f)), 0.5f, 1e-6f);  // to a corner
+  EXPECT_NEAR(v.nearestSurfaceDistance(Vec(0.05f, 0.05f, 0.02f)), 0.02f, 1e-6f);  // inside
+  EXPECT_TRUE(std::isinf(v.nearestSurfaceDistance(Vec(0.05f, 0.05f, 0.35f), 0.2f)));
+  EXPECT_NEAR(v.nearestSurfaceDistance(Vec(0.05f, 0.05f, 0.35f), 0.3f), 0.25f, 1e-6f);
+}
+
+TEST(Visibility, TargetVoxelDoesNotOccludeItself) {
+  // A wall at z = 0 (voxels z = 0), target in it, and a blocker above part of it.
+  VoxelStore s(0.1);
+  s.fillBox(Index3(-10, -10, 0), Index3(10, 10, 0), VoxelState::kOccupied);
+  s.setState(Index3(5, 0, 3), VoxelState::kOccupied);
+  s.refreshExposed();
+  Visibility v(s);
+  const Index3 target(0, 0, 0);
+  EXPECT_TRUE(v.visible(Vec(0.05f, 0.05f, 1.0f), target));
+  // The plain segment to the centre is blocked by the target's own top face.
+  EXPECT_TRUE(v.occluded(Vec(0.05f, 0.05f, 1.0f), Vec(0.05f, 0.05f, 0.05f)));
+  // A view entering the target exactly at the edge it shares with its neighbour's top face: the
+  // neighbour's coplanar face does not occlude it either.
+  EXPECT_TRUE(v.visible(Vec(-0.95f, 0.05f, 1.05f), target));
+  // A low view along the wall is blocked by the neighbours' top faces before it reaches the target.
+  EXPECT_FALSE(v.visible(Vec(-0.95f, 0.05f, 0.11f), target));
+  // Behind the blocker at (5, 0, 3): the line from (1.05, 0.05, 0.6) to target passes through it.
+  EXPECT_FALSE(v.visible(Vec(1.05f, 0.05f, 0.6f), target));
+  // From below the wall: the neighbouring wall voxels' bottom faces block... only if not the
+  // target's; straight below, the target's own bottom face is the entry and does not count.
+  EXPECT_TRUE(v.visible(Vec(0.05f, 0.05f, -1.0f), target));
+  EXPECT_FALSE(v.visible(Vec(1.05f, 0.05f, -0.5f), target));  // enters through (1..,0,0)
+  EXPECT_TRUE(v.visible(Vec(0.02f, 0.03f, 0.04f), target));   // inside the target
+}
+
+struct RandomQueries {
+  std::vector<LineSegment> segments;
+  std::vector<Vec> points;
+  std::vector<Index3> targets;
+};
+
+RandomQueries randomQueries(const VoxelStore& store, std::size_t n, unsigned seed) {
+  Index3 lo;
+  Index3 hi;
+  RandomQueries q;
+  if (!store.knownBounds(&lo, &hi)) return q;
+  const double r = store.resolution();
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  auto point = [&] {
+    Vec p;
+    for (int a = 0; a < 3; ++a) p[a] = static_cast<float>((lo[a] + u(rng) * (hi[a] - lo[a] + 1)) * r);
+    return p;
+  };
+  const auto& exposed = store.exposedVoxels();
+  std::uniform_int_distribution<std::size_t> pick(0, exposed.empty() ? 0 : exposed.size() - 1);
+  for (std::size_t i = 0; i < n; ++i) {
+    const Vec a = point();
+    Vec dir(static_cast<float>(u(rng) - 0.5), static_cast<float>(u(rng) - 0.5),
+            static_cast<float>(u(rng) - 0.5));
+    q.segments.push_back({a, a + dir.normalized() * static_cast<float>(0.2 + 4.0 * u(rng))});
+    q.points.push_back(point());
+    q.targets.push_back(exposed.empty() ? Index3::Zero() : exposed[pick(rng)]);
+  }
+  return q;
+}
+
+// Every query kind on the same inputs; two scenes answer identically when these agree.
+struct Answers {
+  std::vector<std::uint8_t> occluded;
+  std::vector<std::uint8_t> visible;
+  std::vector<float> hit_distance;
+  std::vector<Index3> hit_voxel;
+  std::vector<float> nearest;
+  bool operator==(const Answers&) const = default;
+};
+
+Answers answer(const Visibility& v, const RandomQueries& q, bool batched) {
+  Answers a;
+  if (batched) {
+    a.occluded = v.occluded(q.segments);
+    a.visible = v.visible(q.points, q.targets);
+  } else {
+    for (const LineSegment& s : q.segments) a.occluded.push_back(v.occluded(s.a, s.b) ? 1 : 0);
+    for (std::size_t i = 0; i < q.points.size(); ++i) {
+      a.visible.push_back(v.visible(q.points[i], q.targets[i]) ? 1 : 0);
+    }
+  }
+  for (std::size_t i = 0; i < q.segments.size(); i += 4) {
+    const auto h = v.firstHit(q.segments[i].a, q.segments[i].b - q.segments[i].a);
+    a.hit_distance.push_back(h ? h->distance : -1.0f);
+    a.hit_voxel.push_back(h ? h->voxel : Index3::Constant(-99999));
+    a.nearest.push_back(v.nearestSurfaceDistance(q.points[i], 1.0f));
+  }
+  return a;
+}
+
+TEST(Visibility, BatchedEqualsSingleAndThreadCountsAgree) {
+  SURFRONT_DATA_OR_SKIP(path, "maps/geb079.bt");
+  const LoadedMap map = loadMap(path);
+  const RandomQueries q = randomQueries(map.store, 20000, 11);
+  Answers one;
+  Answers two;
+  Answers single;
+  tbb::task_arena(1).execute([&] {
+    Visibility v(map.store);
+    one = answer(v, q, true);
+    single = answer(v, q, false);
+  });
+  tbb::task_arena(2).execute([&] {
+    Visibility v(map.store);
+    two = answer(v, q, true);
+  });
+  EXPECT_TRUE(one == single);
+  EXPECT_TRUE(one == two);
+  std::size_t occluded = 0;
+  for (auto o : one.occluded) occluded += o;
+  // The queries must exercise both answers for the comparison to mean anything.
+  EXPECT_GT(occluded, q.segments.size() / 50);
+  EXPECT_LT(occluded, q.segments.size());
+  Visibility serial(map.store, VisibilityOptions{.threaded = false});
+  Visibility threaded(map.store);
+  EXPECT_EQ(serial.stats().quads, threaded.stats().quads);
+  EXPECT_TRUE(answer(serial, q, true) == one);
+}
+
+// Edits that reach into neighbouring blocks and chunks: the updated scene must answer exactly as a
+// scene built from scratch over the edited store.
+void editAndCompare(VoxelStore& store, const std::vector<std::pair<Index3, VoxelState>>& edits,
+                    std::size_t queries) {
+  Visibility incremental(store);
+  for (const auto& [v, s] : edits) store.setState(v, s);
+  store.refreshExposed();
+  incremental.update(store);
+  Visibility scratch(store);
+  EXPECT_EQ(incremental.stats().quads, scratch.stats().quads);
+  EXPECT_LT(incremental.stats().rebuilt_chunks, scratch.stats().rebuilt_chunks + 1);
+  RandomQueries q = randomQueries(store, queries, 5);
+  // Aim part of the queries at the edited voxels.
+  for (std::size_t i = 0; i < edits.size(); ++i) {
+    const Vec c = store.centre(edits[i].first).cast<float>();
+    q.segments.push_back({c + Vec(0.7f, 0.3f, 0.2f), c - Vec(0.7f, 0.31f, 0.18f)});
+    q.points.push_back(c + Vec(0.3f, 0.4f, 0.5f));
+    q.targets.push_back(edits[i].first);
+  }
+  EXPECT_TRUE(answer(incremental, q, true) == answer(scratch, q, true));
+}
+
+TEST(Visibility, UpdateAfterEditEqualsScratchBuild) {
+  VoxelStore s(0.1);
+  s.fillBox(Index3(-40, -40, 0), Index3(40, 40, 0), VoxelState::kOccupied);
+  s.fillBox(Index3(-40, -40, 1), Index3(40, 40, 20), VoxelState::kFree);
+  s.refreshExposed();
+  // Voxel 31 / 32 straddle a chunk border (32 voxels), 7 / 8 a block border; z = 1 sits on the floor
+  // and covers its top face; removing a floor voxel uncovers its neighbours' side faces.
+  editAndCompare(s,
+                 {{Index3(31, 5, 1), VoxelState::kOccupied},
+                  {Index3(32, 5, 1), VoxelState::kOccupied},
+                  {Index3(7, 7, 1), VoxelState::kOccupied},
+                  {Index3(-32, 0, 0), VoxelState::kFree},
+                  {Index3(0, 31, 0), VoxelState::kUnknown},
+                  {Index3(60, 60, 60), VoxelState::kOccupied}},  // a new block and chunk
+                 5000);
+}
+
+TEST(Visibility, UpdateAfterEditOnRealMap) {
+  SURFRONT_DATA_OR_SKIP(path, "maps/geb079.bt");
+  LoadedMap map = loadMap(path);
+  const std::vector<Index3>& exposed = map.store.exposedVoxels();
+  std::vector<std::pair<Index3, VoxelState>> edits;
+  std::mt19937 rng(9);
+  std::uniform_int_distribution<std::size_t> pick(0, exposed.size() - 1);
+  for (int i = 0; i < 8; ++i) {
+    const Index3 v = exposed[pick(rng)];
+    edits.push_back({v, VoxelState::kFree});
+    edits.push_back({v + Index3(0, 0, 1), VoxelState::kOccupied});
+  }
+  editAndCompare(map.store, edits, 20000);
+}
+
+}  // namespace
+}  // namespace surfront
