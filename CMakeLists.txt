@@ -14,6 +14,15 @@ option(SURFRONT_BUILD_BENCHMARKS "Build the Google Benchmark binaries in bench/"
 option(SURFRONT_BUILD_APPS "Build the surfront command line" ON)
 set(SURFRONT_SANITIZE "" CACHE STRING "Sanitizers to build with: '', 'address;undefined' or 'thread'")
 
+# Hardware popcount: the kernels count mask bits in their inner loops, and x86-64's baseline ABI turns
+# std::popcount into a library call. Every x86-64 CPU since 2008 has the instruction.
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
+  option(SURFRONT_POPCNT "Compile with -mpopcnt (x86-64)" ON)
+  if(SURFRONT_POPCNT)
+    add_compile_options(-mpopcnt)
+  endif()
+endif()
+
 include(GNUInstallDirs)
 include(cmake/SurfrontDependencies.cmake)
 
@@ -40,7 +49,7 @@ target_include_directories(surfront PUBLIC
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(surfront
   PUBLIC octomap octomath Eigen3::Eigen TBB::tbb tsl::robin_map embree
-  PRIVATE nlohmann_json::nlohmann_json)
+  PUBLIC nlohmann_json::nlohmann_json)
 set_target_properties(surfront PROPERTIES POSITION_INDEPENDENT_CODE ON EXPORT_NAME surfront)
 
 if(SURFRONT_BUILD_APPS)

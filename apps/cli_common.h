@@ -8,6 +8,7 @@
 #include <nlohmann/json.hpp>
 #include <tbb/global_control.h>
 
+#include "surfront/engine/pipeline.h"
 #include "surfront/io/octomap_io.h"
 
 namespace surfront::cli {
@@ -34,6 +35,9 @@ void addCommonOptions(CLI::App& app, CommonOptions& o);
 [[nodiscard]] nlohmann::json infoJson(const LoadedMap& map, const std::string& path);
 // Prints them as an aligned table.
 void printInfo(const nlohmann::json& info);
+
+// Prints a pipeline result's per-stage counts and times as a table.
+void printStageTable(const FrontierResult& r);
 
 // Writes JSON (2-space indent, trailing newline) atomically.
 void writeJson(const nlohmann::json& j, const std::string& path);

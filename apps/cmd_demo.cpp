@@ -6,6 +6,8 @@
 #include "cli_common.h"
 #include "commands.h"
 #include "surfront/engine/error.h"
+#include "surfront/engine/pipeline.h"
+#include "surfront/io/frontier_writers.h"
 #include "surfront/sim/box_world.h"
 
 namespace surfront::cli {
@@ -20,7 +22,8 @@ Runner addDemoCommand(CLI::App& app) {
   CLI::App* sub = app.add_subcommand(
       "demo", "The built-in default, no file needed: builds a map by scanning a procedural room with\n"
               "a simulated RGB-D sensor into a real OctoMap octree, writes it as OUT/demo_map.bt, loads\n"
-              "it back and prints its info.");
+              "it back, prints its info, runs the surface frontier pipeline and writes OUT/info.json,\n"
+              "OUT/frontiers.json and OUT/frontiers.ply.");
   sub->add_option("--out", o->out, "Output directory")->capture_default_str();
   sub->add_option("--resolution", o->resolution, "Map resolution in metres")
       ->capture_default_str()
@@ -43,6 +46,16 @@ Runner addDemoCommand(CLI::App& app) {
     const nlohmann::json info = infoJson(map, map_path);
     printInfo(info);
     writeJson(info, (std::filesystem::path(o->out) / "info.json").string());
+
+    const PipelineParams params;
+    const FrontierResult r = Pipeline(params).run(map.store);
+    std::printf("\nsurface frontiers\n");
+    printStageTable(r);
+    const std::filesystem::path dir(o->out);
+    writeFrontierJson(r, map.store, params, (dir / "frontiers.json").string());
+    writeFrontierPly(r, map.store, (dir / "frontiers.ply").string());
+    std::printf("\nwrote %s, %s and %s\n", (dir / "info.json").c_str(), (dir / "frontiers.json").c_str(),
+                (dir / "frontiers.ply").c_str());
     return kExitOk;
   };
 }

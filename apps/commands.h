@@ -11,6 +11,7 @@ using Runner = std::function<int()>;
 
 Runner addInfoCommand(CLI::App& app);
 Runner addDemoCommand(CLI::App& app);
+Runner addFrontiersCommand(CLI::App& app);
 Runner addRaycastCommand(CLI::App& app);
 
 }  // namespace surfront::cli

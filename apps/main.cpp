@@ -22,6 +22,7 @@ int main(int argc, char** argv) {
   auto add = [&](cli::Runner r) { runners[app.get_subcommands({}).back()] = std::move(r); };
   add(cli::addInfoCommand(app));
   add(cli::addDemoCommand(app));
+  add(cli::addFrontiersCommand(app));
   add(cli::addRaycastCommand(app));
   try {
     app.parse(argc, argv);

@@ -22,7 +22,10 @@ void writeFileAtomic(const std::string& path, std::string_view data) {
   std::error_code ec;
   if (fs::is_directory(target, ec)) throw IoError(path, "is a directory, expected a file path");
   const fs::path dir = target.has_parent_path() ? target.parent_path() : fs::path(".");
-  std::string tmpl = (dir / ("." + target.filename().string() + ".tmp.XXXXXX")).string();
+  std::string hidden(".");
+  hidden += target.filename().string();
+  hidden += ".tmp.XXXXXX";
+  std::string tmpl = (dir / hidden).string();
   std::vector<char> name(tmpl.begin(), tmpl.end());
   name.push_back('\0');
   const int fd = ::mkstemp(name.data());

@@ -52,11 +52,12 @@ struct VoxelSet {
   std::vector<Eigen::Vector3f> normals;
 };
 
-// Stage 5 output: an ordered chain of thinned voxels (26-connected consecutive elements).
+// Stage 5 output: an ordered chain of thinned voxels. Consecutive elements are 26-adjacent except
+// across a gap that contour merging bridged (at most d_merge_m).
 struct Contour {
   std::vector<Index3> voxels;
   std::vector<Eigen::Vector3f> normals;  // aligned with voxels
-  bool closed = false;                   // the last voxel is adjacent to the first
+  bool closed = false;                   // a loop: the last element joins the first (adjacent or merged)
   double length_m = 0.0;                 // sum of distances between consecutive centres (+ closing)
 };
 

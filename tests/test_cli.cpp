@@ -93,5 +93,40 @@ TEST(Cli, InfoOnRealMapMatchesKnownExtent) {
   }
 }
 
+TEST(Cli, FrontiersWritesJsonAndPly) {
+  SURFRONT_DATA_OR_SKIP(path, "maps/geb079.bt");
+  test::TempDir d;
+  auto r = run(cli() + " frontiers " + path + " --out " + d.file("f.json") + " --ply " + d.file("f.ply"));
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("representatives"), std::string::npos);
+  EXPECT_NE(r.out.find("total"), std::string::npos);
+  const auto j = nlohmann::json::parse(readFile(d.file("f.json")));
+  EXPECT_FALSE(j["representatives"].empty());
+  EXPECT_EQ(readFile(d.file("f.ply")).substr(0, 4), "ply\n");
+  r = run(cli() + " frontiers --json " + path);
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto k = nlohmann::json::parse(r.out);
+  EXPECT_EQ(k["stages"].size(), 7u);
+  EXPECT_TRUE(k.contains("total_ms"));
+}
+
+TEST(Cli, FrontiersParameterErrors) {
+  auto r = run(cli() + " frontiers --list-params");
+  EXPECT_EQ(r.status, 0);
+  EXPECT_NE(r.out.find("edges.kappa"), std::string::npos);
+  test::TempDir d;
+  ASSERT_EQ(run(cli() + " demo --out " + d.file("demo") + " --resolution 0.1").status, 0);
+  const std::string map = d.file("demo/demo_map.bt");
+  for (const char* bad : {" --set edges.kappa=7", " --set nosuch=1", " --set edges.kappa", " --method xx", ""}) {
+    const std::string cmd = std::string(bad).empty() ? cli() + " frontiers" : cli() + " frontiers " + map + bad;
+    r = run(cmd);
+    EXPECT_EQ(r.status, 2) << bad << ": " << r.err;
+    EXPECT_EQ(lineCount(r.err), 1) << r.err;
+  }
+  r = run(cli() + " frontiers " + map + " --out " + d.file("no/such/dir/f.json"));
+  EXPECT_EQ(r.status, 1) << r.err;
+  EXPECT_EQ(lineCount(r.err), 1) << r.err;
+}
+
 }  // namespace
 }  // namespace surfront

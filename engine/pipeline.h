@@ -1,0 +1,84 @@
+// The surface frontier pipeline (DESIGN.md §3): runs the seven stages in order, keeps every stage's
+// output, and records each stage's wall time and output count (the paper's Fig. 6 breakdown).
+#pragma once
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "../kernels/boundary_filter.h"
+#include "../kernels/contours.h"
+#include "../kernels/edges.h"
+#include "../kernels/frontier_types.h"
+#include "../kernels/normals.h"
+#include "../kernels/representatives.h"
+#include "../kernels/segmentation.h"
+#include "../kernels/thinning.h"
+#include "voxel_store.h"
+
+namespace surfront {
+
+struct PipelineParams {
+  NormalParams normals;
+  EdgeParams edges;
+  BoundaryParams boundary;
+  ThinningParams thinning;
+  ContourParams contours;
+  SegmentationParams segmentation;
+  RepresentativeParams representatives;
+
+  // Throws ParameterError naming the first parameter out of its range.
+  void validate() const;
+};
+
+// One tunable parameter: `stage.name` as used by `--set`, with its unit, range and why its default is
+// what it is.
+struct ParamInfo {
+  std::string name;    // e.g. "edges.kappa"
+  std::string unit;    // "m", "rad", "voxels", "count", "bool", "1"
+  std::string reason;  // one line: why the default
+  double min = 0.0;    // inclusive range
+  double max = 0.0;
+  bool integer = false;
+  std::function<double(const PipelineParams&)> get;
+  std::function<void(PipelineParams&, double)> set;
+};
+
+// Every parameter of the pipeline, in stage order.
+[[nodiscard]] const std::vector<ParamInfo>& pipelineParamInfo();
+// Applies "name=value". Throws ParameterError naming the parameter for an unknown name, a value that
+// does not parse, or one out of range (never clamped).
+void setPipelineParam(PipelineParams& params, const std::string& assignment);
+
+struct StageRecord {
+  std::string name;
+  std::size_t count = 0;  // the stage's output count (voxels, contours, segments, representatives)
+  double ms = 0.0;
+};
+
+struct FrontierResult {
+  SurfaceNormals normals;
+  VoxelSet edges;
+  VoxelSet frontier;  // boundary-filtered: the surface frontier voxels
+  VoxelSet thinned;
+  std::vector<Contour> contours;
+  std::vector<Segment> segments;
+  std::vector<Representative> representatives;
+  std::vector<StageRecord> stages;
+  double total_ms = 0.0;
+};
+
+class Pipeline {
+ public:
+  // Validates the parameters (throws ParameterError).
+  explicit Pipeline(const PipelineParams& params = {});
+
+  [[nodiscard]] const PipelineParams& params() const { return params_; }
+  // Runs every stage on the store, whose exposed list must be up to date.
+  [[nodiscard]] FrontierResult run(const VoxelStore& store, bool threaded = true) const;
+
+ private:
+  PipelineParams params_;
+};
+
+}  // namespace surfront

@@ -1,0 +1,246 @@
+#include "boundary_filter.h"
+
+#include <cmath>
+#include <string>
+
+#include <Eigen/Eigenvalues>
+
+#include "../engine/error.h"
+#include "surface_index.h"
+
+namespace surfront {
+
+void BoundaryParams::validate() const {
+  using std::numbers::pi;
+  if (!(d_thickness_m > 0.0 && d_thickness_m <= 10.0)) {
+    throw ParameterError("BoundaryParams.d_thickness_m must be in (0, 10] metres, got " +
+                         std::to_string(d_thickness_m));
+  }
+  if (edge_axis_radius_vox < 1 || edge_axis_radius_vox > kRowPad) {
+    throw ParameterError("BoundaryParams.edge_axis_radius_vox must be 1 or 2 (voxels), got " +
+                         std::to_string(edge_axis_radius_vox));
+  }
+  if (!(max_step_angle_rad > 0.0 && max_step_angle_rad < pi / 2)) {
+    throw ParameterError("BoundaryParams.max_step_angle_rad must be in (0, pi/2) radians, got " +
+                         std::to_string(max_step_angle_rad));
+  }
+  if (!(fold_angle_rad > 0.0 && fold_angle_rad < pi / 2)) {
+    throw ParameterError("BoundaryParams.fold_angle_rad must be in (0, pi/2) radians, got " +
+                         std::to_string(fold_angle_rad));
+  }
+}
+
+namespace {
+
+// A re-projected direction shorter than this (the trace direction along the new normal) is kept as it
+// was: the tangent plane says nothing about where to go on.
+constexpr float kMinProjection = 1e-3f;
+
+// Walks voxels in global coordinates through a 27-block table, recentred only when a voxel's
+// neighbours leave it, so a step costs no hash lookup.
+class Cursor {
+ public:
+  Cursor(const VoxelStore& store, const Index3& block_index, const BlockNeighborhood& nb)
+      : store_(&store), base_(block_index * kBlockSide), nb_(nb) {}
+
+  // Makes the 26 neighbours of voxel v addressable.
+  void cover(const Index3& v) {
+    const Index3 r = v - base_;
+    if ((r.array() >= -(kBlockSide - 1)).all() && (r.array() < 2 * kBlockSide - 1).all()) return;
+    const Index3 b = blockIndexOf(v);
+    base_ = b * kBlockSide;
+    nb_ = neighborhoodOf(*store_, b);
+  }
+  // Block holding voxel v (covered) and v's local index in it.
+  [[nodiscard]] const VoxelBlock* block(const Index3& v, int* local) const {
+    const Index3 r = v - base_;
+    *local = localIndex(r.x() & 7, r.y() & 7, r.z() & 7);
+    return nb_.blocks[neighborBlockSlot(r.x(), r.y(), r.z())];
+  }
+
+ private:
+  const VoxelStore* store_;
+  Index3 base_;
+  BlockNeighborhood nb_;
+};
+
+struct Trace {
+  Index3 p, prev;
+  Eigen::Vector3f u;
+  float run_vox = 0.0f;
+  bool done = false;
+};
+
+class BoundaryOp {
+ public:
+  BoundaryOp(const VoxelStore& store, const SlotIndex& exposed, const SurfaceNormals& normals,
+             const SlotIndex& edges, const BoundaryParams& p, std::uint8_t* flags)
+      : store_(&store),
+        exposed_(&exposed),
+        normals_(normals.normals.data()),
+        valid_(normals.valid.data()),
+        edges_(&edges),
+        flags_(flags),
+        axis_radius_(p.edge_axis_radius_vox),
+        d_vox_(static_cast<float>(p.d_thickness_m / store.resolution())),
+        cos_step_(static_cast<float>(std::cos(p.max_step_angle_rad))),
+        cos_fold_(static_cast<float>(std::cos(p.fold_angle_rad))) {}
+
+  void operator()(const VoxelBlock& block, std::size_t slot) {
+    if (edges_->empty(slot)) return;
+    const BlockNeighborhood nb = store_->neighborhood(slot);
+    known_.build(nb, [](const VoxelBlock& b) { return &b.known; }, 1);
+    bool edge_rows_built = false;
+    std::uint32_t pos = edges_->begin(slot);
+    edges_->mask(slot).forEachSet([&](int l) {
+      const Index3 c = localCoords(l);
+      std::uint8_t keep = 0;
+      const std::int64_t j = exposed_->find(&block, l);
+      if (j >= 0 && touchesUnknown(c)) {
+        if (valid_[j] == 0) {
+          keep = 1;  // no tangent plane to trace on: nothing shows a surface going on
+        } else {
+          if (!edge_rows_built) {
+            edge_.build(nb, [this](const VoxelBlock& b) { return &edges_->mask(edges_->slotOf(&b)); });
+            edge_rows_built = true;
+          }
+          Cursor cursor(*store_, block.index, nb);
+          keep = onBoundary(block.voxelIndex(l), c, normals_[j], &cursor);
+        }
+      }
+      flags_[pos++] = keep;
+    });
+  }
+
+ private:
+  bool touchesUnknown(const Index3& c) const {
+    for (int i = 0; i < 6; ++i) {
+      const auto& o = kNeighborOffsets[i];
+      if (!known_.test(c.x() + o[0], c.y() + o[1], c.z() + o[2])) return true;
+    }
+    return false;
+  }
+
+  // Principal axis of the edge voxels in the cube around c; false when c has no edge neighbour.
+  bool edgeAxis(const Index3& c, Eigen::Vector3f* e) const {
+    const int r = axis_radius_;
+    int n = 0, sx = 0, sy = 0, sz = 0, sxx = 0, syy = 0, szz = 0, sxy = 0, sxz = 0, syz = 0;
+    for (int dz = -r; dz <= r; ++dz)
+      for (int dy = -r; dy <= r; ++dy)
+        for (int dx = -r; dx <= r; ++dx) {
+          if (!edge_.test(c.x() + dx, c.y() + dy, c.z() + dz)) continue;
+          ++n;
+          sx += dx, sy += dy, sz += dz;
+          sxx += dx * dx, syy += dy * dy, szz += dz * dz;
+          sxy += dx * dy, sxz += dx * dz, syz += dy * dz;
+        }
+    if (n < 2) return false;
+    // n^2 times the covariance, exact in integers.
+    Eigen::Matrix3f m;
+    m(0, 0) = static_cast<float>(n * sxx - sx * sx);
+    m(1, 1) = static_cast<float>(n * syy - sy * sy);
+    m(2, 2) = static_cast<float>(n * szz - sz * sz);
+    m(0, 1) = m(1, 0) = static_cast<float>(n * sxy - sx * sy);
+    m(0, 2) = m(2, 0) = static_cast<float>(n * sxz - sx * sz);
+    m(1, 2) = m(2, 1) = static_cast<float>(n * syz - sy * sz);
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3f> es;
+    es.computeDirect(m, Eigen::ComputeEigenvectors);
+    *e = es.eigenvectors().col(2);
+    return true;
+  }
+
+  bool onBoundary(const Index3& v, const Index3& c, const Eigen::Vector3f& n, Cursor* cursor) const {
+    Eigen::Vector3f t1, t2;
+    tangentBasis(n, &t1, &t2);
+    Eigen::Vector3f e;
+    Eigen::Vector3f u = t1;
+    if (edgeAxis(c, &e)) {
+      const Eigen::Vector3f w = e.cross(n);
+      if (w.norm() > kMinProjection) u = w.normalized();
+    }
+    Trace a{v, v, u}, b{v, v, -u};
+    for (;;) {
+      if (!a.done) {
+        if (!step(&a, cursor)) return true;
+        a.done = a.run_vox >= d_vox_;
+      }
+      if (!b.done) {
+        if (!step(&b, cursor)) return true;
+        b.done = b.run_vox >= d_vox_;
+      }
+      if (a.u.dot(b.u) > cos_fold_) return true;
+      if (a.done && b.done) return false;
+    }
+  }
+
+  // Moves t onto the exposed neighbour best aligned with t->u (first in kNeighborOffsets order on
+  // ties); false when none lies within max_step_angle.
+  bool step(Trace* t, Cursor* cursor) const {
+    cursor->cover(t->p);
+    int best = -1;
+    float best_score = cos_step_;
+    const VoxelBlock* best_block = nullptr;
+    int best_local = 0;
+    for (int k = 0; k < 26; ++k) {
+      const auto& o = kNeighborOffsets[k];
+      const Index3 q = t->p + Index3(o[0], o[1], o[2]);
+      if (q == t->prev) continue;
+      const float score = t->u.dot(kNeighborTables.offsets[k]) * kNeighborTables.inv_len[k];
+      if (score <= best_score) continue;
+      int local;
+      const VoxelBlock* b = cursor->block(q, &local);
+      if (!exposed_->contains(b, local)) continue;
+      best = k;
+      best_score = score;
+      best_block = b;
+      best_local = local;
+    }
+    if (best < 0) return false;
+    const auto& o = kNeighborOffsets[best];
+    t->prev = t->p;
+    t->p += Index3(o[0], o[1], o[2]);
+    t->run_vox += kNeighborTables.len[best];
+    const std::int64_t j = exposed_->find(best_block, best_local);
+    if (valid_[j] != 0) {
+      const Eigen::Vector3f& m = normals_[j];
+      const Eigen::Vector3f w = t->u - t->u.dot(m) * m;
+      if (w.norm() > kMinProjection) t->u = w.normalized();
+    }
+    return true;
+  }
+
+  const VoxelStore* store_;
+  const SlotIndex* exposed_;
+  const Eigen::Vector3f* normals_;
+  const std::uint8_t* valid_;
+  const SlotIndex* edges_;
+  std::uint8_t* flags_;
+  int axis_radius_;
+  float d_vox_, cos_step_, cos_fold_;
+  PaddedRows known_;
+  PaddedRows edge_;
+};
+
+}  // namespace
+
+VoxelSet filterBoundary(const VoxelStore& store, const SurfaceNormals& normals, const VoxelSet& edges,
+                        const BoundaryParams& params, bool threaded) {
+  params.validate();
+  checkNormalsMatch(store, normals, "filterBoundary");
+  if (edges.normals.size() != edges.voxels.size()) {
+    throw ParameterError("filterBoundary: edges.normals and edges.voxels differ in length");
+  }
+  const SlotIndex exposed(store, normals.voxels);
+  const SlotIndex edge_index(store, edges.voxels);
+  std::vector<std::uint8_t> flags(edges.voxels.size(), 0);
+  store.forEachBlock(BoundaryOp(store, exposed, normals, edge_index, params, flags.data()), threaded, 4);
+  VoxelSet out;
+  for (std::size_t i = 0; i < flags.size(); ++i) {
+    if (flags[i] == 0) continue;
+    out.voxels.push_back(edges.voxels[i]);
+    out.normals.push_back(edges.normals[i]);
+  }
+  return out;
+}
+
+}  // namespace surfront

@@ -1,0 +1,49 @@
+// Chaining of the thinned frontier voxels into ordered contours (DESIGN.md §3.5, paper §III-D).
+#pragma once
+
+#include <vector>
+
+#include "frontier_types.h"
+
+namespace surfront {
+
+struct ContourParams {
+  // Contour ends closer than this, and mutually nearest, are joined. 0.3 m is three voxels at the
+  // paper's 0.1 m map: it bridges the one- or two-voxel holes that sensor noise leaves in a rim,
+  // while staying well below the 0.5 m representative interval, so distinct boundaries are not
+  // fused.
+  double d_merge_m = 0.3;
+  // Contours shorter than this (after merging) are dropped. 0.2 m removes the one- and two-voxel
+  // fragments and spurs that noise and thinning leave at 0.1 m, but keeps any real rim a robot
+  // could usefully look at (three voxels or more).
+  double min_contour_length_m = 0.2;
+  // Branches from a junction to a free end shorter than this are pruned before chaining for good.
+  // The hit-or-miss thinning leaves such bars and forks at the ends of bands and at corners (about
+  // half the band's width long); 0.3 m clears them for bands up to six voxels wide at 0.1 m, while
+  // a real side branch a robot should look at is longer. 0 disables pruning.
+  double max_spur_length_m = 0.3;
+};
+
+// Throws ParameterError naming the parameter when a value is out of range (negative or not finite).
+void validateContourParams(const ContourParams& params);
+
+// Chains the voxels of `thinned` (26-connectivity) into contours. The voxel graph is first reduced
+// to the edges that no shorter two-edge path replaces (a diagonal step beside a face step is not a
+// branch), then walked from every end point and junction to the next one; the cycles left over
+// become closed contours. A junction voxel ends each contour that reaches it. Spurs (junction to
+// free end, shorter than max_spur_length_m) are removed, but for their junction voxel, and the rest
+// is walked again; a walk that returns to its own junction is a closed contour. Ends are then
+// merged in rounds: two ends of different contours are joined when each is the other's nearest end
+// within d_merge_m (equal distances prefer the straighter continuation, then the canonical order);
+// a contour at least 4 d_merge_m long whose two ends are each other's nearest is closed. A merged
+// contour may have consecutive elements up to d_merge_m apart; its length counts the gap. Contours
+// shorter than min_contour_length_m are dropped last.
+//
+// Output is canonical, so it does not depend on the thread count or on the order of `thinned`: an
+// open contour runs from its lexicographically smaller end; a closed one starts at its smallest
+// voxel and runs toward the smaller of that voxel's two contour neighbours; contours are sorted by
+// their first voxel. Parallel over voxels where the work is per voxel.
+[[nodiscard]] std::vector<Contour> extractContours(const VoxelSet& thinned, double resolution_m,
+                                                   const ContourParams& params = {});
+
+}  // namespace surfront

@@ -1,0 +1,199 @@
+#include "edges.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <string>
+
+#include "../engine/error.h"
+#include "surface_index.h"
+
+namespace surfront {
+
+void EdgeParams::validate() const {
+  using std::numbers::pi;
+  if (!(theta_gap_rad > 0.0 && theta_gap_rad < pi)) {
+    throw ParameterError("EdgeParams.theta_gap_rad must be in (0, pi) radians, got " +
+                         std::to_string(theta_gap_rad));
+  }
+  if (!(theta_t_rad > 0.0 && theta_t_rad < pi / 2)) {
+    throw ParameterError("EdgeParams.theta_t_rad must be in (0, pi/2) radians, got " +
+                         std::to_string(theta_t_rad));
+  }
+  if (!(kappa > 0.0 && kappa < 1.0)) {
+    throw ParameterError("EdgeParams.kappa must be in (0, 1) (mean sine of the normal deviation), got " +
+                         std::to_string(kappa));
+  }
+}
+
+namespace {
+
+// Rounding slack of the gap test: grid-aligned gaps of exactly theta_gap stay non-edges, and two
+// neighbours projecting onto the same direction do not read as a gap of 2 pi.
+constexpr double kAngleSlackRad = 1e-3;
+constexpr float kSinSlack = 1e-4f;
+// Neighbours whose projection is shorter than 0.2 of their distance (within 11.5 degrees of the
+// normal) carry no reliable direction in the tangent plane.
+constexpr float kMinProjected2 = 0.2f * 0.2f;
+
+// Pseudo-angle of (x, y) in [0, 4), monotonic in the true angle, with p(angle + pi) = p(angle) + 2,
+// so sorting and the half-plane test need no atan2.
+inline float diamondAngle(float x, float y) {
+  if (y >= 0.0f) return x >= 0.0f ? y / (x + y) : 1.0f - x / (y - x);
+  return x < 0.0f ? 2.0f - y / (-x - y) : 3.0f + x / (x - y);
+}
+
+// Sectors of the pseudo-angle for a quick gap bound: 32 sectors of 1/8 pseudo unit each, 7.1 to 14.1
+// degrees of true angle. A largest gap spanning r empty sectors is at least the narrowest r
+// consecutive sectors and at most the widest r + 2, which decides most voxels without sorting.
+constexpr int kSectors = 32;
+
+struct SectorSpans {
+  std::array<float, kSectors + 3> min_span{}, max_span{};
+  SectorSpans() {
+    const auto true_angle = [](double p) {
+      const double q = std::floor(p), f = p - q;
+      return q * std::numbers::pi / 2 + std::atan2(f, 1.0 - f);
+    };
+    for (int k = 0; k <= kSectors + 2; ++k) {
+      double lo = 1e9, hi = 0;
+      for (int s = 0; s < kSectors; ++s) {
+        const double a = true_angle(s / 8.0), b = true_angle((s + k) / 8.0 - 4.0 * ((s + k) / kSectors)) +
+                                                  2 * std::numbers::pi * ((s + k) / kSectors);
+        lo = std::min(lo, b - a);
+        hi = std::max(hi, b - a);
+      }
+      // Rounding margins: the sector of a vector on a border may go either way.
+      min_span[k] = static_cast<float>(lo - 1e-4);
+      max_span[k] = static_cast<float>(hi + 1e-4);
+    }
+  }
+};
+const SectorSpans kSectorSpans;
+
+// Longest circular run of set bits of a 32-bit mask (32 when all set).
+inline int longestCircularRun(std::uint32_t m) {
+  int run = 0;
+  while (m != 0 && run < kSectors) {
+    m &= (m << 1) | (m >> 31);
+    ++run;
+  }
+  return run;
+}
+
+class EdgeOp {
+ public:
+  EdgeOp(const VoxelStore& store, const SlotIndex& exposed, const SurfaceNormals& normals,
+         const EdgeParams& p, std::uint8_t* flags)
+      : store_(&store),
+        exposed_(&exposed),
+        normals_(normals.normals.data()),
+        valid_(normals.valid.data()),
+        flags_(flags),
+        // Gaps of exactly theta_gap (grid-aligned neighbours) are not edges, whatever the rounding.
+        cos_gap_(static_cast<float>(std::cos(p.theta_gap_rad + kAngleSlackRad))),
+        gap_limit_(static_cast<float>(p.theta_gap_rad + kAngleSlackRad)),
+        sin_t_(static_cast<float>(std::sin(p.theta_t_rad))),
+        kappa_(static_cast<float>(p.kappa)) {}
+
+  void operator()(const VoxelBlock&, std::size_t slot) {
+    if (exposed_->empty(slot)) return;
+    nb_ = store_->neighborhood(slot);
+    occ_.build(nb_, [](const VoxelBlock& b) { return &b.occupied; }, 1);
+    std::uint32_t pos = exposed_->begin(slot);
+    exposed_->mask(slot).forEachSet([&](int l) {
+      flags_[pos] = valid_[pos] != 0 && isEdge(localCoords(l), pos);
+      ++pos;
+    });
+  }
+
+ private:
+  bool isEdge(const Index3& c, std::uint32_t pos) const {
+    const Eigen::Vector3f n = normals_[pos];
+    int ks[26];
+    int m = 0;
+    for (int k = 0; k < 26; ++k) {
+      const auto& o = kNeighborOffsets[k];
+      if (occ_.test(c.x() + o[0], c.y() + o[1], c.z() + o[2])) ks[m++] = k;
+    }
+    return largestGapExceeds(n, ks, m) || deviates(n, c, ks, m);
+  }
+
+  bool largestGapExceeds(const Eigen::Vector3f& n, const int* ks, int m) const {
+    Eigen::Vector3f t1, t2;
+    tangentBasis(n, &t1, &t2);
+    struct Projected {
+      float a, x, y;
+    };
+    Projected p[26];
+    int c = 0;
+    for (int i = 0; i < m; ++i) {
+      const Eigen::Vector3f& d = kNeighborTables.offsets[ks[i]];
+      const float px = d.dot(t1), py = d.dot(t2);
+      if (px * px + py * py < kMinProjected2 * kNeighborTables.len2[ks[i]]) continue;
+      p[c++] = Projected{diamondAngle(px, py), px, py};
+    }
+    if (c < 2) return true;
+    std::uint32_t sectors = 0;
+    for (int i = 0; i < c; ++i) sectors |= 1U << std::min(kSectors - 1, static_cast<int>(p[i].a * 8.0f));
+    const int empty_run = longestCircularRun(~sectors);
+    if (kSectorSpans.max_span[empty_run + 2] <= gap_limit_) return false;
+    if (kSectorSpans.min_span[empty_run] > gap_limit_) return true;
+    for (int i = 1; i < c; ++i) {
+      const Projected q = p[i];
+      int j = i;
+      for (; j > 0 && p[j - 1].a > q.a; --j) p[j] = p[j - 1];
+      p[j] = q;
+    }
+    // All within less than a half plane: the gap from the last back to the first exceeds pi.
+    if (p[c - 1].a - p[0].a < 2.0f) return true;
+    for (int i = 0; i < c; ++i) {
+      const Projected& a = p[i];
+      const Projected& b = p[i + 1 == c ? 0 : i + 1];
+      const float norms = std::sqrt((a.x * a.x + a.y * a.y) * (b.x * b.x + b.y * b.y));
+      const float cross = a.x * b.y - a.y * b.x, dot = a.x * b.x + a.y * b.y;
+      if (cross < -kSinSlack * norms) return true;  // counter-clockwise gap beyond pi
+      if (dot < cos_gap_ * norms) return true;
+    }
+    return false;
+  }
+
+  bool deviates(const Eigen::Vector3f& n, const Index3& c, const int* ks, int m) const {
+    float sum = 0.0f;
+    int count = 0;
+    for (int i = 0; i < m; ++i) {
+      const int k = ks[i];
+      if (std::abs(n.dot(kNeighborTables.offsets[k])) * kNeighborTables.inv_len[k] > sin_t_) continue;
+      const auto& o = kNeighborOffsets[k];
+      const int x = c.x() + o[0], y = c.y() + o[1], z = c.z() + o[2];
+      const std::int64_t j = exposed_->find(nb_.blocks[neighborBlockSlot(x, y, z)], localIndex(x & 7, y & 7, z & 7));
+      if (j < 0 || valid_[j] == 0) continue;
+      sum += normals_[j].cross(n).norm();
+      ++count;
+    }
+    return count > 0 && sum > static_cast<float>(count) * kappa_;
+  }
+
+  const VoxelStore* store_;
+  const SlotIndex* exposed_;
+  const Eigen::Vector3f* normals_;
+  const std::uint8_t* valid_;
+  std::uint8_t* flags_;
+  float cos_gap_, gap_limit_, sin_t_, kappa_;
+  BlockNeighborhood nb_;
+  PaddedRows occ_;
+};
+
+}  // namespace
+
+VoxelSet detectEdges(const VoxelStore& store, const SurfaceNormals& normals, const EdgeParams& params,
+                     bool threaded) {
+  params.validate();
+  checkNormalsMatch(store, normals, "detectEdges");
+  const SlotIndex exposed(store, normals.voxels);
+  std::vector<std::uint8_t> flags(normals.voxels.size(), 0);
+  store.forEachBlock(EdgeOp(store, exposed, normals, params, flags.data()), threaded, 4);
+  return selectVoxels(normals, flags);
+}
+
+}  // namespace surfront

@@ -1,0 +1,203 @@
+#include "normals.h"
+
+#include <array>
+#include <bit>
+#include <cmath>
+#include <string>
+
+#include <Eigen/Eigenvalues>
+
+#include "../engine/error.h"
+#include "surface_index.h"
+
+namespace surfront {
+
+void NormalParams::validate() const {
+  if (radius_vox < 1 || radius_vox > kRowPad) {
+    throw ParameterError("NormalParams.radius_vox must be 1 or 2 (voxels), got " +
+                         std::to_string(radius_vox));
+  }
+}
+
+namespace {
+
+// Per bit pattern of a (2R+1)-wide row: the sum and the sum of squares of the set bits' offsets
+// from the row's centre, so a row contributes to the PCA sums with two table reads.
+template <int R>
+struct RowTables {
+  static constexpr int kWidth = 2 * R + 1;
+  std::array<int, 1 << kWidth> count{}, sum{}, sq{};
+  constexpr RowTables() {
+    for (int b = 0; b < (1 << kWidth); ++b)
+      for (int i = 0; i < kWidth; ++i)
+        if (b & (1 << i)) {
+          ++count[b];
+          sum[b] += i - R;
+          sq[b] += (i - R) * (i - R);
+        }
+  }
+};
+
+// |n . s| below this (voxel units) is a tie: it only arises from symmetric neighbourhoods, where
+// float noise of order 1e-6 decides the sign.
+constexpr float kTie = 1e-3f;
+// Two smallest eigenvalues closer than this fraction of the largest are one plane of fit.
+constexpr float kDegenerate = 1e-2f;
+
+// The covariance is formed exactly in integers (n^2 times the covariance), so any summation order,
+// serial or parallel, gives the same float matrix and the same eigenvector.
+Eigen::Vector3f fitNormal(int n, int sx, int sy, int sz, int sxx, int syy, int szz, int sxy, int sxz,
+                          int syz) {
+  Eigen::Matrix3f c;
+  c(0, 0) = static_cast<float>(n * sxx - sx * sx);
+  c(1, 1) = static_cast<float>(n * syy - sy * sy);
+  c(2, 2) = static_cast<float>(n * szz - sz * sz);
+  c(0, 1) = c(1, 0) = static_cast<float>(n * sxy - sx * sy);
+  c(0, 2) = c(2, 0) = static_cast<float>(n * sxz - sx * sz);
+  c(1, 2) = c(2, 1) = static_cast<float>(n * syz - sy * sz);
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3f> es;
+  es.computeDirect(c, Eigen::ComputeEigenvectors);
+  const Eigen::Vector3f& lambda = es.eigenvalues();
+  if (lambda[1] - lambda[0] <= kDegenerate * lambda[2]) {
+    // Any direction of the plane of the two smallest axes fits equally (a thick slab's square rim, a
+    // thick crease), or any direction at all (a box corner); the solver's pick is arbitrary and may lie
+    // along one face, so take the direction of that plane (or space) pointing away from the occupied
+    // centroid: the diagonal of the rim or corner.
+    const Eigen::Vector3f s(static_cast<float>(sx), static_cast<float>(sy), static_cast<float>(sz));
+    Eigen::Vector3f away = -s;
+    if (lambda[2] - lambda[0] > kDegenerate * lambda[2]) {
+      const Eigen::Vector3f major = es.eigenvectors().col(2);
+      away += major * major.dot(s);
+    }
+    if (away.norm() > kTie) return away.normalized();
+  }
+  return es.eigenvectors().col(0).normalized();
+}
+
+float orientationDot(const Eigen::Vector3f& v, const Eigen::Vector3i& s) {
+  return v.x() * static_cast<float>(s.x()) + v.y() * static_cast<float>(s.y()) +
+         v.z() * static_cast<float>(s.z());
+}
+
+Eigen::Vector3f orientationFallback(const Eigen::Vector3f& v) {
+  for (int a = 2; a >= 0; --a) {
+    if (v[a] > kTie) return v;
+    if (v[a] < -kTie) return -v;
+  }
+  return v;
+}
+
+template <int R>
+class NormalOp {
+ public:
+  NormalOp(const VoxelStore& store, const SlotIndex& exposed, Eigen::Vector3f* normals, std::uint8_t* valid)
+      : store_(&store), exposed_(&exposed), normals_(normals), valid_(valid) {}
+
+  void operator()(const VoxelBlock&, std::size_t slot) {
+    if (exposed_->empty(slot)) return;
+    nb_ = store_->neighborhood(slot);
+    pad_.occupied.build(nb_, [](const VoxelBlock& b) { return &b.occupied; }, R);
+    known_built_ = false;  // only ties of the orientation read Free and Unknown cells
+    std::uint32_t pos = exposed_->begin(slot);
+    exposed_->mask(slot).forEachSet([&](int l) {
+      const Index3 p = localCoords(l);
+      compute(p.x(), p.y(), p.z(), pos++);
+    });
+  }
+
+ private:
+  static constexpr RowTables<R> kTables{};
+  static constexpr unsigned kRowMask = (1U << (2 * R + 1)) - 1;
+
+  // Sums of the offsets of the cube cells selected by bits_of(occupied row, known row).
+  template <class BitsOf>
+  Eigen::Vector3i offsetSum(int x, int y, int z, BitsOf&& bits_of) {
+    if (!known_built_) {
+      pad_.known.build(nb_, [](const VoxelBlock& b) { return &b.known; }, R);
+      known_built_ = true;
+    }
+    const unsigned shift = static_cast<unsigned>(x + kRowPad - R);
+    Eigen::Vector3i s = Eigen::Vector3i::Zero();
+    for (int dz = -R; dz <= R; ++dz)
+      for (int dy = -R; dy <= R; ++dy) {
+        const unsigned bits = bits_of(static_cast<unsigned>(pad_.occupied.row(y + dy, z + dz)),
+                                      static_cast<unsigned>(pad_.known.row(y + dy, z + dz))) >>
+                                  shift & kRowMask;
+        const int c = kTables.count[bits];
+        s += Eigen::Vector3i(kTables.sum[bits], dy * c, dz * c);
+      }
+    return s;
+  }
+
+  void compute(int x, int y, int z, std::uint32_t pos) {
+    const unsigned shift = static_cast<unsigned>(x + kRowPad - R);
+    int n = 0, sx = 0, sy = 0, sz = 0, sxx = 0, syy = 0, szz = 0, sxy = 0, sxz = 0, syz = 0;
+    for (int dz = -R; dz <= R; ++dz) {
+      for (int dy = -R; dy <= R; ++dy) {
+        const unsigned bits = (static_cast<unsigned>(pad_.occupied.row(y + dy, z + dz)) >> shift) & kRowMask;
+        if (bits == 0) continue;
+        const int c = kTables.count[bits], t1 = kTables.sum[bits], t2 = kTables.sq[bits];
+        n += c;
+        sx += t1;
+        sy += dy * c;
+        sz += dz * c;
+        sxx += t2;
+        syy += dy * dy * c;
+        szz += dz * dz * c;
+        sxy += dy * t1;
+        sxz += dz * t1;
+        syz += dy * dz * c;
+      }
+    }
+    // n counts the voxel itself.
+    if (n - 1 < 3) {
+      normals_[pos] = Eigen::Vector3f::Zero();
+      valid_[pos] = 0;
+      return;
+    }
+    const Eigen::Vector3f fit = fitNormal(n, sx, sy, sz, sxx, syy, szz, sxy, sxz, syz);
+    normals_[pos] = orient(fit, Eigen::Vector3i(sx, sy, sz), x, y, z);
+    valid_[pos] = 1;
+  }
+
+  Eigen::Vector3f orient(Eigen::Vector3f v, const Eigen::Vector3i& occ_sum, int x, int y, int z) {
+    float d = orientationDot(v, occ_sum);
+    if (d > kTie) return -v;
+    if (d < -kTie) return v;
+    d = orientationDot(v, offsetSum(x, y, z, [](unsigned occ, unsigned known) { return known & ~occ; }));
+    if (std::abs(d) <= kTie) {
+      d = orientationDot(v, offsetSum(x, y, z, [](unsigned, unsigned known) { return ~known; }));
+    }
+    if (d < -kTie) return -v;
+    if (d > kTie) return v;
+    return orientationFallback(v);
+  }
+
+  const VoxelStore* store_;
+  const SlotIndex* exposed_;
+  Eigen::Vector3f* normals_;
+  std::uint8_t* valid_;
+  BlockNeighborhood nb_;
+  PaddedBlock pad_;
+  bool known_built_ = false;
+};
+
+}  // namespace
+
+SurfaceNormals computeNormals(const VoxelStore& store, const NormalParams& params, bool threaded) {
+  params.validate();
+  SurfaceNormals out;
+  out.voxels = store.exposedVoxels();
+  out.normals.resize(out.voxels.size());
+  out.valid.resize(out.voxels.size());
+  const SlotIndex exposed(store, out.voxels);
+  if (params.radius_vox == 1) {
+    store.forEachBlock(NormalOp<1>(store, exposed, out.normals.data(), out.valid.data()), threaded, 4);
+  } else {
+    store.forEachBlock(NormalOp<2>(store, exposed, out.normals.data(), out.valid.data()), threaded, 4);
+  }
+  out.index = VoxelIndexMap(out.voxels);
+  return out;
+}
+
+}  // namespace surfront

@@ -1,0 +1,159 @@
+// Shared machinery of the surface stencil kernels (normals, edges, boundary filter): where each exposed
+// voxel sits in the per-voxel arrays, without a hash lookup per neighbour, and a block with a margin
+// of its neighbours' bits laid out as rows, so a stencil reads a row of neighbours with one shift.
+#pragma once
+
+#include <array>
+#include <bit>
+#include <cmath>
+#include <cstdint>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+#include "../engine/voxel_store.h"
+#include "frontier_types.h"
+
+namespace surfront {
+
+// Bit count without a library call: the project builds for baseline x86-64, where std::popcount
+// compiles to a call into libgcc (measured as 5% of the edge stage).
+[[nodiscard]] inline int bitCount(std::uint64_t x) {
+  x = x - ((x >> 1) & 0x5555555555555555ULL);
+  x = (x & 0x3333333333333333ULL) + ((x >> 2) & 0x3333333333333333ULL);
+  x = (x + (x >> 4)) & 0x0f0f0f0f0f0f0f0fULL;
+  return static_cast<int>((x * 0x0101010101010101ULL) >> 56);
+}
+
+// Position of every voxel of a list in exposed-voxel order (the exposed list itself, or a subset such
+// as the edges), found from a block pointer and a local index by a popcount: the list is sorted by
+// (block slot, local index), so a voxel's position is its block's first position plus the number of
+// listed voxels before it in the block.
+class SlotIndex {
+ public:
+  SlotIndex() = default;
+  // `voxels` must be in the store's exposed order (sorted by slot, then local index) and name only
+  // voxels of existing blocks. One hash lookup per block run.
+  SlotIndex(const VoxelStore& store, const std::vector<Index3>& voxels);
+
+  [[nodiscard]] const BlockMask& mask(std::size_t slot) const { return masks_[slot]; }
+  [[nodiscard]] std::uint32_t begin(std::size_t slot) const { return word_begin_[slot][0]; }
+  [[nodiscard]] bool empty(std::size_t slot) const { return count_[slot] == 0; }
+  [[nodiscard]] std::uint32_t count(std::size_t slot) const { return count_[slot]; }
+  [[nodiscard]] std::size_t slotOf(const VoxelBlock* b) const {
+    return static_cast<std::size_t>(b - base_);
+  }
+  // Position of voxel `local` of block b in the list, or -1 (b may be nullptr).
+  [[nodiscard]] std::int64_t find(const VoxelBlock* b, int local) const {
+    if (b == nullptr) return -1;
+    const std::size_t s = slotOf(b);
+    const BlockMask& m = masks_[s];
+    const int w = local >> 6;
+    const std::uint64_t bit = std::uint64_t{1} << (local & 63);
+    if ((m.words[w] & bit) == 0) return -1;
+    return static_cast<std::int64_t>(word_begin_[s][w]) + bitCount(m.words[w] & (bit - 1));
+  }
+  [[nodiscard]] bool contains(const VoxelBlock* b, int local) const {
+    return b != nullptr && masks_[slotOf(b)].test(local);
+  }
+
+ private:
+  const VoxelBlock* base_ = nullptr;
+  std::vector<BlockMask> masks_;
+  // Per slot and mask word, the position of the word's first listed voxel.
+  std::vector<std::array<std::uint32_t, kMaskWords>> word_begin_;
+  std::vector<std::uint32_t> count_;
+};
+
+// Margin of neighbour voxels kept around a block: enough for a (2r+1)^3 stencil with r <= 2.
+inline constexpr int kRowPad = 2;
+inline constexpr int kRowSide = kBlockSide + 2 * kRowPad;  // 12
+
+// One bit mask of a block and a kRowPad margin, as kRowSide x kRowSide rows of kRowSide bits along x.
+// Row (y, z) holds local coordinates x in [-kRowPad, 8 + kRowPad) at bits x + kRowPad.
+struct PaddedRows {
+  std::array<std::uint16_t, kRowSide * kRowSide> rows{};
+
+  [[nodiscard]] std::uint16_t row(int y, int z) const {
+    return rows[(y + kRowPad) + kRowSide * (z + kRowPad)];
+  }
+  [[nodiscard]] bool test(int x, int y, int z) const { return (row(y, z) >> (x + kRowPad)) & 1U; }
+
+  // Fills the rows of y, z in [-pad, 8 + pad) from the 27 blocks of nb (the rest stay as they were);
+  // mask_of(block) gives the mask to read (nullptr: empty). A 3^3 stencil needs pad 1: 100 rows of 144.
+  template <class MaskOf>
+  void build(const BlockNeighborhood& nb, MaskOf&& mask_of, int pad = kRowPad) {
+    for (int pz = kRowPad - pad; pz < kRowSide - kRowPad + pad; ++pz) {
+      const int z = pz - kRowPad;
+      const int bz = (z >> kBlockBits) + 1, lz = z & 7;
+      for (int py = kRowPad - pad; py < kRowSide - kRowPad + pad; ++py) {
+        const int y = py - kRowPad;
+        const int by = (y >> kBlockBits) + 1, ly = y & 7;
+        std::uint32_t r8[3];
+        for (int bx = 0; bx < 3; ++bx) {
+          const VoxelBlock* b = nb.blocks[bx + 3 * by + 9 * bz];
+          const BlockMask* m = b == nullptr ? nullptr : mask_of(*b);
+          r8[bx] = m == nullptr ? 0U : static_cast<std::uint32_t>((m->words[lz] >> (ly * 8)) & 0xffU);
+        }
+        rows[py + kRowSide * pz] = static_cast<std::uint16_t>(
+            (r8[0] >> (8 - kRowPad)) | (r8[1] << kRowPad) | ((r8[2] & ((1U << kRowPad) - 1)) << 10));
+      }
+    }
+  }
+};
+
+// Occupied and known bits around a block.
+struct PaddedBlock {
+  PaddedRows occupied;
+  PaddedRows known;
+
+  void build(const BlockNeighborhood& nb, int pad = kRowPad) {
+    occupied.build(nb, [](const VoxelBlock& b) { return &b.occupied; }, pad);
+    known.build(nb, [](const VoxelBlock& b) { return &b.known; }, pad);
+  }
+  [[nodiscard]] bool isOccupied(int x, int y, int z) const { return occupied.test(x, y, z); }
+  [[nodiscard]] bool isKnown(int x, int y, int z) const { return known.test(x, y, z); }
+  // True when one of the six faces of (x, y, z) is Unknown.
+  [[nodiscard]] bool touchesUnknown(int x, int y, int z) const {
+    const unsigned sh = static_cast<unsigned>(x + kRowPad);
+    const unsigned xs = (known.row(y, z) >> (sh - 1)) & 5U;  // bits of x - 1 and x + 1
+    return xs != 5U || !known.test(x, y - 1, z) || !known.test(x, y + 1, z) ||
+           !known.test(x, y, z - 1) || !known.test(x, y, z + 1);
+  }
+};
+
+// A fixed right-handed tangent frame (t1, t2, n) for a unit normal. t1 comes from the global axis
+// least aligned with n, so neighbouring voxels with similar normals get similar frames.
+inline void tangentBasis(const Eigen::Vector3f& n, Eigen::Vector3f* t1, Eigen::Vector3f* t2) {
+  const Eigen::Vector3f a = std::abs(n.x()) <= std::abs(n.y()) && std::abs(n.x()) <= std::abs(n.z())
+                                ? Eigen::Vector3f::UnitX()
+                                : (std::abs(n.y()) <= std::abs(n.z()) ? Eigen::Vector3f::UnitY()
+                                                                      : Eigen::Vector3f::UnitZ());
+  *t1 = (a - a.dot(n) * n).normalized();
+  *t2 = n.cross(*t1);
+}
+
+// Slot in BlockNeighborhood::blocks of the block holding local coordinates (x, y, z), each in [-8, 16).
+[[nodiscard]] constexpr int neighborBlockSlot(int x, int y, int z) {
+  return ((x >> kBlockBits) + 1) + 3 * ((y >> kBlockBits) + 1) + 9 * ((z >> kBlockBits) + 1);
+}
+
+// kNeighborOffsets as float vectors, their squared lengths and inverse lengths.
+struct NeighborTables {
+  std::array<Eigen::Vector3f, 26> offsets;
+  std::array<float, 26> len2, len, inv_len;
+  NeighborTables();
+};
+extern const NeighborTables kNeighborTables;
+
+// Throws ParameterError when `normals` was not computed for the store's current exposed voxels.
+void checkNormalsMatch(const VoxelStore& store, const SurfaceNormals& normals, const char* caller);
+
+// The voxels of `normals` whose flag is non-zero, in order, with their normals.
+[[nodiscard]] VoxelSet selectVoxels(const SurfaceNormals& normals, const std::vector<std::uint8_t>& flags);
+
+// The 27-block neighbourhood of any block index, including absent centres.
+[[nodiscard]] BlockNeighborhood neighborhoodOf(const VoxelStore& store, const Index3& block_index);
+
+}  // namespace surfront

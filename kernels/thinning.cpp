@@ -1,0 +1,207 @@
+#include "thinning.h"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include "../engine/error.h"
+
+namespace surfront {
+
+namespace {
+
+// Beyond this |n_z| the projection of +z onto the tangent plane is too short to define an axis
+// reliably; +x is used instead (floors and ceilings).
+constexpr float kVerticalNormalCos = 0.9f;
+// Chunk of voxels per task: the per-voxel work is ~30 bit operations, so chunks must be large for
+// scheduling not to dominate.
+constexpr std::size_t kGrain = 1024;
+constexpr ThinningGrid kCentreBit = 1u << 4;
+
+bool lexLess(const Index3& a, const Index3& b) {
+  return std::lexicographical_compare(a.data(), a.data() + 3, b.data(), b.data() + 3);
+}
+
+constexpr int cellBit(int a, int b) { return (b + 1) * 3 + (a + 1); }
+
+// Grid rows are written top (b = +1) to bottom (b = -1), left (a = -1) to right; '1' hit, '0' miss.
+ThinningElement elementFromRows(const char* top, const char* mid, const char* bottom) {
+  ThinningElement e;
+  const char* rows[3] = {top, mid, bottom};
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) {
+      const ThinningGrid bit = static_cast<ThinningGrid>(1u << cellBit(c - 1, 1 - r));
+      if (rows[r][c] == '1') e.hit |= bit;
+      if (rows[r][c] == '0') e.miss |= bit;
+    }
+  }
+  return e;
+}
+
+// Rotation by 90 degrees counter-clockwise: the cell (a, b) moves to (-b, a).
+ThinningGrid rotateGrid(ThinningGrid g) {
+  ThinningGrid out = 0;
+  for (int b = -1; b <= 1; ++b)
+    for (int a = -1; a <= 1; ++a)
+      if (g & (1u << cellBit(a, b))) out |= static_cast<ThinningGrid>(1u << cellBit(-b, a));
+  return out;
+}
+
+std::array<ThinningElement, 8> makeElements() {
+  std::array<ThinningElement, 8> out;
+  ThinningElement b1 = elementFromRows("000", ".1.", "111");
+  ThinningElement b2 = elementFromRows(".00", "110", ".1.");
+  for (int r = 0; r < 4; ++r) {
+    out[2 * r] = b1;
+    out[2 * r + 1] = b2;
+    b1 = {rotateGrid(b1.hit), rotateGrid(b1.miss)};
+    b2 = {rotateGrid(b2.hit), rotateGrid(b2.miss)};
+  }
+  return out;
+}
+
+// Per voxel, its frontier 26-neighbours (positions in the set) and the grid cell each projects to.
+struct Neighbourhood {
+  std::array<std::int32_t, 26> index;
+  std::array<std::uint8_t, 26> cell;
+  std::uint8_t count = 0;
+  bool has_normal = false;
+};
+
+template <class Body>
+void forEachVoxel(std::size_t n, bool threaded, const Body& body) {
+  if (!threaded) {
+    for (std::size_t i = 0; i < n; ++i) body(i);
+    return;
+  }
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, kGrain),
+                    [&](const tbb::blocked_range<std::size_t>& r) {
+                      for (std::size_t i = r.begin(); i != r.end(); ++i) body(i);
+                    });
+}
+
+}  // namespace
+
+void validateThinningParams(const ThinningParams& params) {
+  if (params.max_passes < 1) {
+    throw ParameterError("thinning.max_passes must be at least 1, got " +
+                         std::to_string(params.max_passes));
+  }
+}
+
+const std::array<ThinningElement, 8>& thinningElements() {
+  static const std::array<ThinningElement, 8> elements = makeElements();
+  return elements;
+}
+
+void tangentFrame(const Eigen::Vector3f& n, Eigen::Vector3f* u, Eigen::Vector3f* w) {
+  const Eigen::Vector3f ref =
+      std::abs(n.z()) > kVerticalNormalCos ? Eigen::Vector3f::UnitX() : Eigen::Vector3f::UnitZ();
+  *u = (ref - ref.dot(n) * n).normalized();
+  *w = n.cross(*u);
+}
+
+int thinningCell(const Eigen::Vector3f& d, const Eigen::Vector3f& u, const Eigen::Vector3f& w) {
+  const int a = std::clamp(static_cast<int>(std::lround(d.dot(u))), -1, 1);
+  const int b = std::clamp(static_cast<int>(std::lround(d.dot(w))), -1, 1);
+  return cellBit(a, b);
+}
+
+VoxelSet thinFrontier(const VoxelSet& frontier, const ThinningParams& params, bool threaded) {
+  validateThinningParams(params);
+  if (frontier.normals.size() != frontier.voxels.size()) {
+    throw ParameterError("thinFrontier: frontier.normals must be aligned with frontier.voxels");
+  }
+  const std::size_t n = frontier.voxels.size();
+  const VoxelIndexMap index(frontier.voxels);
+
+  // Neighbours and their cells never change (the frame depends on the voxel's own normal only), so
+  // they are found once; the sub-passes then only test liveness bits.
+  std::vector<Neighbourhood> hood(n);
+  // A voxel with a stacked neighbour above it, i.e. on its open side along the normal.
+  std::vector<std::uint8_t> covered(n, 0);
+  std::vector<Eigen::Vector3f> frame_u(n, Eigen::Vector3f::Zero()),
+      frame_w(n, Eigen::Vector3f::Zero());
+  forEachVoxel(n, threaded, [&](std::size_t i) {
+    Neighbourhood& h = hood[i];
+    const Eigen::Vector3f& normal = frontier.normals[i];
+    h.has_normal = normal.squaredNorm() > 0.5f;
+    if (!h.has_normal) return;
+    const Eigen::Vector3f nn = normal.normalized();
+    Eigen::Vector3f& u = frame_u[i];
+    Eigen::Vector3f& w = frame_w[i];
+    tangentFrame(nn, &u, &w);
+    for (const auto& o : kNeighborOffsets) {
+      const Index3 q = frontier.voxels[i] + Index3(o[0], o[1], o[2]);
+      const std::int64_t j = index.find(q);
+      if (j < 0) continue;
+      const Eigen::Vector3f d(static_cast<float>(o[0]), static_cast<float>(o[1]),
+                              static_cast<float>(o[2]));
+      h.index[h.count] = static_cast<std::int32_t>(j);
+      h.cell[h.count] = static_cast<std::uint8_t>(thinningCell(d, u, w));
+      if (h.cell[h.count] == 4 && d.dot(nn) > 0.0f) covered[i] = 1;
+      ++h.count;
+    }
+  });
+
+  std::vector<std::uint8_t> alive(n, 1), next(n, 1);
+  const auto grid = [&](std::size_t i) {
+    ThinningGrid g = kCentreBit;
+    const Neighbourhood& h = hood[i];
+    for (int k = 0; k < h.count; ++k)
+      if (alive[static_cast<std::size_t>(h.index[k])])
+        g |= static_cast<ThinningGrid>(1u << h.cell[k]);
+    return g;
+  };
+  // Runs one sub-pass: next = alive minus the voxels `remove` selects, judged on `alive` only.
+  const auto subPass = [&](const auto& remove) {
+    forEachVoxel(n, threaded,
+                 [&](std::size_t i) { next[i] = alive[i] && !(hood[i].has_normal && remove(i)); });
+    const bool changed = next != alive;
+    alive.swap(next);
+    return changed;
+  };
+
+  for (int pass = 0; pass < params.max_passes; ++pass) {
+    bool changed = false;
+    if (params.remove_stacked) {
+      // Stacks are resolved from the open side inward: the outermost voxel of a stack is never
+      // covered, so every stack keeps at least one voxel.
+      changed |= subPass([&](std::size_t i) {
+        if (!covered[i]) return false;
+        const Neighbourhood& h = hood[i];
+        for (int k = 0; k < h.count; ++k) {
+          const std::size_t j = static_cast<std::size_t>(h.index[k]);
+          if (h.cell[k] != 4 || !alive[j]) continue;
+          const Eigen::Vector3f d = (frontier.voxels[j] - frontier.voxels[i]).cast<float>();
+          if (d.dot(frontier.normals[i]) <= 0.0f) continue;
+          // Two voxels whose normals point at each other cover each other; only one may go.
+          const bool mutual = hood[j].has_normal && d.dot(frontier.normals[j]) < 0.0f &&
+                              thinningCell(-d, frame_u[j], frame_w[j]) == 4;
+          if (!mutual || lexLess(frontier.voxels[j], frontier.voxels[i])) return true;
+        }
+        return false;
+      });
+    }
+    for (const ThinningElement& e : thinningElements()) {
+      changed |= subPass([&](std::size_t i) {
+        const ThinningGrid g = grid(i);
+        return (g & e.hit) == e.hit && (g & e.miss) == 0;
+      });
+    }
+    if (!changed) break;
+  }
+
+  VoxelSet out;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (!alive[i]) continue;
+    out.voxels.push_back(frontier.voxels[i]);
+    out.normals.push_back(frontier.normals[i]);
+  }
+  return out;
+}
+
+}  // namespace surfront

@@ -1,0 +1,221 @@
+#include <cmath>
+#include <random>
+#include <set>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "surface_frontier_scenes.h"
+#include "surfront/engine/error.h"
+#include "surfront/kernels/contours.h"
+#include "surfront/kernels/thinning.h"
+
+namespace surfront {
+namespace {
+
+constexpr double kRes = 0.1;
+
+bool adjacent26(const Index3& a, const Index3& b) {
+  return a != b && (a - b).cwiseAbs().maxCoeff() <= 1;
+}
+
+double chainLength(const Contour& c) {
+  double len = 0.0;
+  for (std::size_t i = 1; i < c.voxels.size(); ++i)
+    len += (c.voxels[i] - c.voxels[i - 1]).cast<double>().norm();
+  if (c.closed) len += (c.voxels.front() - c.voxels.back()).cast<double>().norm();
+  return len * kRes;
+}
+
+void expectSame(const std::vector<Contour>& a, const std::vector<Contour>& b) {
+  ASSERT_EQ(a.size(), b.size());
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    EXPECT_EQ(a[i].voxels, b[i].voxels) << "contour " << i;
+    EXPECT_EQ(a[i].normals, b[i].normals) << "contour " << i;
+    EXPECT_EQ(a[i].closed, b[i].closed) << "contour " << i;
+    EXPECT_EQ(a[i].length_m, b[i].length_m) << "contour " << i;
+  }
+}
+
+VoxelSet line(int x0, int x1, int y = 0) {
+  VoxelSet s;
+  for (int x = x0; x <= x1; ++x) test::addVoxel(&s, Index3(x, y, 0), Eigen::Vector3f::UnitZ());
+  return s;
+}
+
+VoxelSet join(VoxelSet a, const VoxelSet& b) {
+  a.voxels.insert(a.voxels.end(), b.voxels.begin(), b.voxels.end());
+  a.normals.insert(a.normals.end(), b.normals.begin(), b.normals.end());
+  return a;
+}
+
+TEST(Contours, ThinnedRimBandIsOneOpenContour) {
+  for (int width : {1, 2, 3}) {
+    const VoxelSet thin = thinFrontier(test::rimBand(39, width, 0, 29));
+    const std::vector<Contour> cs = extractContours(thin, kRes, {});
+    ASSERT_EQ(cs.size(), 1u) << "width " << width;
+    const Contour& c = cs[0];
+    EXPECT_FALSE(c.closed);
+    // The band spans y = 0 .. 29; the end bars the thinning leaves may cost the last voxel or so.
+    EXPECT_NEAR(c.length_m, 2.9, 0.25) << "width " << width;
+    EXPECT_NEAR(c.length_m, chainLength(c), 1e-12);
+    for (std::size_t i = 1; i < c.voxels.size(); ++i)
+      EXPECT_TRUE(adjacent26(c.voxels[i - 1], c.voxels[i]));
+    // Canonical direction: from the lexicographically smaller end.
+    EXPECT_LT(c.voxels.front().y(), c.voxels.back().y());
+  }
+}
+
+TEST(Contours, SquareRingIsOneClosedContour) {
+  const std::vector<Contour> thin_ring = extractContours(test::squareRing(10, 1), kRes, {});
+  ASSERT_EQ(thin_ring.size(), 1u);
+  EXPECT_TRUE(thin_ring[0].closed);
+  EXPECT_EQ(thin_ring[0].voxels.size(), 36u);
+  EXPECT_NEAR(thin_ring[0].length_m, 3.6, 1e-9);
+  EXPECT_EQ(thin_ring[0].voxels.front(), Index3(0, 0, 0));  // starts at its smallest voxel
+  for (std::size_t i = 0; i < 36; ++i)
+    EXPECT_TRUE(adjacent26(thin_ring[0].voxels[i], thin_ring[0].voxels[(i + 1) % 36]));
+
+  // A three-voxel-wide ring, thinned first (its corners keep short spurs, which are pruned).
+  const std::vector<Contour> wide =
+      extractContours(thinFrontier(test::squareRing(16, 3)), kRes, {});
+  ASSERT_EQ(wide.size(), 1u);
+  EXPECT_TRUE(wide[0].closed);
+}
+
+TEST(Contours, CollinearPiecesAcrossASmallGapAreMerged) {
+  // Ends at x = 9 and x = 11: 0.2 m apart, below the default d_merge of 0.3 m.
+  const VoxelSet two = join(line(0, 9), line(11, 20));
+  const std::vector<Contour> merged = extractContours(two, kRes, {});
+  ASSERT_EQ(merged.size(), 1u);
+  EXPECT_EQ(merged[0].voxels.size(), 20u);
+  EXPECT_NEAR(merged[0].length_m, 2.0, 1e-9);  // 0.9 + the 0.2 gap + 0.9
+  EXPECT_EQ(merged[0].voxels.front(), Index3(0, 0, 0));
+  EXPECT_EQ(merged[0].voxels.back(), Index3(20, 0, 0));
+
+  ContourParams tight;
+  tight.d_merge_m = 0.15;
+  EXPECT_EQ(extractContours(two, kRes, tight).size(), 2u);
+}
+
+TEST(Contours, MergingPrefersTheMutualNearestEnd) {
+  // Three pieces in a row: the middle one's ends are nearest to one outer piece each.
+  const VoxelSet three = join(join(line(0, 9), line(11, 20)), line(22, 31));
+  const std::vector<Contour> merged = extractContours(three, kRes, {});
+  ASSERT_EQ(merged.size(), 1u);
+  EXPECT_EQ(merged[0].voxels.size(), 30u);
+  // A side piece near the first end but farther than d_merge stays apart.
+  const VoxelSet apart = join(line(0, 9), line(0, 9, 5));
+  EXPECT_EQ(extractContours(apart, kRes, {}).size(), 2u);
+}
+
+TEST(Contours, ShortContoursAreDropped) {
+  const VoxelSet s = join(line(0, 1), line(10, 12));  // 0.1 m and 0.2 m long, 0.8 m apart
+  const std::vector<Contour> cs = extractContours(s, kRes, {});
+  ASSERT_EQ(cs.size(), 1u);
+  EXPECT_EQ(cs[0].voxels.front(), Index3(10, 0, 0));
+  ContourParams keep_all;
+  keep_all.min_contour_length_m = 0.0;
+  EXPECT_EQ(extractContours(s, kRes, keep_all).size(), 2u);
+}
+
+TEST(Contours, SpursArePrunedAndTheLineStaysWhole) {
+  // A long line with a one-voxel stub and a fork at its end.
+  VoxelSet s = line(0, 30);
+  test::addVoxel(&s, Index3(15, 1, 0), Eigen::Vector3f::UnitZ());
+  test::addVoxel(&s, Index3(31, 1, 0), Eigen::Vector3f::UnitZ());
+  test::addVoxel(&s, Index3(31, -1, 0), Eigen::Vector3f::UnitZ());
+  const std::vector<Contour> cs = extractContours(s, kRes, {});
+  ASSERT_EQ(cs.size(), 1u);
+  EXPECT_EQ(cs[0].voxels.size(), 31u);
+  // A long side branch is a real junction: the straight pair is merged through it, the branch
+  // stays.
+  VoxelSet t = line(0, 30);
+  for (int y = 1; y <= 10; ++y) test::addVoxel(&t, Index3(15, y, 0), Eigen::Vector3f::UnitZ());
+  const std::vector<Contour> ct = extractContours(t, kRes, {});
+  ASSERT_EQ(ct.size(), 2u);
+  std::size_t straight = ct[0].voxels.size() > ct[1].voxels.size() ? 0 : 1;
+  EXPECT_EQ(ct[straight].voxels.size(), 31u);
+  for (const Index3& v : ct[straight].voxels) EXPECT_EQ(v.y(), 0);
+}
+
+TEST(Contours, LShapedRimIsOneContour) {
+  const VoxelSet l = test::wallOnFloorFrontier(19, 10, 29, 15);
+  const std::vector<Contour> cs = extractContours(l, kRes, {});
+  ASSERT_EQ(cs.size(), 1u);
+  EXPECT_EQ(cs[0].voxels.size(), l.voxels.size());
+  EXPECT_NEAR(cs[0].length_m, 3.4, 1e-9);
+}
+
+TEST(Contours, IndependentOfInputOrderAndThreadCount) {
+  for (std::uint32_t seed = 1; seed <= 4; ++seed) {
+    const VoxelSet thin = thinFrontier(test::randomFloorBlobs(seed, 40, 120));
+    const std::vector<Contour> ref = extractContours(thin, kRes, {});
+    EXPECT_FALSE(ref.empty());
+    VoxelSet shuffled = thin;
+    std::mt19937 rng(seed);
+    std::vector<std::size_t> perm(thin.voxels.size());
+    for (std::size_t i = 0; i < perm.size(); ++i) perm[i] = i;
+    std::shuffle(perm.begin(), perm.end(), rng);
+    for (std::size_t i = 0; i < perm.size(); ++i) {
+      shuffled.voxels[i] = thin.voxels[perm[i]];
+      shuffled.normals[i] = thin.normals[perm[i]];
+    }
+    expectSame(extractContours(shuffled, kRes, {}), ref);
+    expectSame(test::inArena(1, [&] { return extractContours(thin, kRes, {}); }), ref);
+    expectSame(test::inArena(2, [&] { return extractContours(thin, kRes, {}); }), ref);
+  }
+}
+
+TEST(Contours, WithoutMergingPruningOrDroppingEveryVoxelIsChained) {
+  // Serial reference of the chaining's invariants: every voxel in some contour, consecutive
+  // elements 26-adjacent, each voxel of degree two in exactly one contour.
+  ContourParams raw;
+  raw.d_merge_m = 0.0;
+  raw.min_contour_length_m = 0.0;
+  raw.max_spur_length_m = 0.0;
+  for (std::uint32_t seed = 5; seed <= 8; ++seed) {
+    const VoxelSet thin = thinFrontier(test::randomFloorBlobs(seed, 30, 100));
+    const std::vector<Contour> cs = extractContours(thin, kRes, raw);
+    std::set<test::Key> covered;
+    for (const Contour& c : cs) {
+      for (std::size_t i = 0; i < c.voxels.size(); ++i) {
+        covered.insert(test::keyOf(c.voxels[i]));
+        if (i > 0) {
+          EXPECT_TRUE(adjacent26(c.voxels[i - 1], c.voxels[i]));
+        }
+      }
+      if (c.closed) {
+        EXPECT_TRUE(adjacent26(c.voxels.front(), c.voxels.back()));
+      }
+      EXPECT_NEAR(c.length_m, chainLength(c), 1e-12);
+    }
+    EXPECT_EQ(covered, test::keySet(thin));
+  }
+}
+
+TEST(Contours, BadParametersThrowNamingThem) {
+  const VoxelSet s = line(0, 5);
+  const auto expectNamed = [&](const ContourParams& p, const std::string& name) {
+    try {
+      (void)extractContours(s, kRes, p);
+      ADD_FAILURE() << "expected ParameterError for " << name;
+    } catch (const ParameterError& e) {
+      EXPECT_NE(std::string(e.what()).find(name), std::string::npos) << e.what();
+    }
+  };
+  ContourParams p;
+  p.d_merge_m = -0.1;
+  expectNamed(p, "d_merge_m");
+  p = {};
+  p.min_contour_length_m = std::nan("");
+  expectNamed(p, "min_contour_length_m");
+  p = {};
+  p.max_spur_length_m = -1.0;
+  expectNamed(p, "max_spur_length_m");
+  EXPECT_THROW((void)extractContours(s, 0.0, {}), ParameterError);
+}
+
+}  // namespace
+}  // namespace surfront
