@@ -13,3 +13,9 @@ endfunction()
 surfront_add_benchmark(bench_voxel_store)
 surfront_add_benchmark(bench_free_space)
 surfront_add_benchmark(bench_raycast)
+
+# Experiment drivers (plain programs writing CSV for the plots in scripts/).
+add_executable(sf_vs_ff sf_vs_ff.cpp)
+target_link_libraries(sf_vs_ff PRIVATE surfront)
+target_compile_definitions(sf_vs_ff PRIVATE SURFRONT_DATA_DIR="${SURFRONT_DATA_DIR}")
+set_target_properties(sf_vs_ff PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench/drivers)
