@@ -55,7 +55,8 @@ Runner addFrontiersCommand(CLI::App& app) {
   sub->add_option("--out", o->out, "Write the result JSON (representatives, contours, segments, stages)");
   sub->add_option("--ply", o->ply, "Write a coloured PLY of the surface, edge, frontier and thinned voxels "
                                    "and the representatives' s vectors");
-  sub->add_option("--set", o->sets, "Set a pipeline parameter, name=value (repeatable; see --list-params)");
+  sub->add_option("--set", o->sets, "Set a pipeline parameter, name=value (repeatable; see --list-params)")
+      ->allow_extra_args(false);  // one name=value per --set, so a MAP after it stays the MAP
   sub->add_flag("--json", o->json, "Print the stage table as JSON (method, stages, total_ms, counts; with\n"
                                    "--method both one object with keys sf and ff)");
   sub->add_flag("--list-params", o->list_params, "List every parameter with its default, unit, range and reason");

@@ -123,6 +123,16 @@ TEST(Cli, FrontiersParameterErrors) {
     EXPECT_EQ(r.status, 2) << bad << ": " << r.err;
     EXPECT_EQ(lineCount(r.err), 1) << r.err;
   }
+  // --set takes one name=value each time, so the map may follow it.
+  r = run(cli() + " frontiers --set edges.kappa=0.4 --set normals.radius_vox=2 " + map + " --json");
+  EXPECT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(run(cli() + " frontiers --method ff --set edges.kappa=0.4 " + map).status, 2);
+  EXPECT_EQ(run(cli() + " frontiers --radius 0.3 " + map).status, 2);
+  r = run(cli() + " frontiers --method both --json " + map);
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto both = nlohmann::json::parse(r.out);
+  EXPECT_TRUE(both.contains("sf") && both.contains("ff"));
+  EXPECT_TRUE(both["ff"].contains("stages") && both["ff"].contains("total_ms") && both["ff"].contains("counts"));
   r = run(cli() + " frontiers " + map + " --out " + d.file("no/such/dir/f.json"));
   EXPECT_EQ(r.status, 1) << r.err;
   EXPECT_EQ(lineCount(r.err), 1) << r.err;
