@@ -26,6 +26,15 @@ endif()
 include(GNUInstallDirs)
 include(cmake/SurfrontDependencies.cmake)
 
+option(SURFRONT_FUZZ "Build the libFuzzer targets in fuzz/ (needs clang)" OFF)
+if(SURFRONT_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "SURFRONT_FUZZ needs clang (configure with CXX=clang++)")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
 if(SURFRONT_SANITIZE)
   string(REPLACE ";" "," _san "${SURFRONT_SANITIZE}")
   add_compile_options(-fsanitize=${_san} -fno-omit-frame-pointer -g)
@@ -50,6 +59,8 @@ target_include_directories(surfront PUBLIC
 target_link_libraries(surfront
   PUBLIC octomap octomath Eigen3::Eigen TBB::tbb tsl::robin_map embree
   PUBLIC nlohmann_json::nlohmann_json)
+# stb_image_write for PNG renders (libstb-dev ships it compiled in libstb).
+target_link_libraries(surfront PRIVATE stb)
 set_target_properties(surfront PROPERTIES POSITION_INDEPENDENT_CODE ON EXPORT_NAME surfront)
 
 if(SURFRONT_BUILD_APPS)
@@ -63,6 +74,10 @@ endif()
 
 if(SURFRONT_BUILD_BENCHMARKS)
   add_subdirectory(bench)
+endif()
+
+if(SURFRONT_FUZZ)
+  add_subdirectory(fuzz)
 endif()
 
 include(cmake/SurfrontInstall.cmake)

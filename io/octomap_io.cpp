@@ -553,7 +553,13 @@ MapHeader validateMapBytes(std::string_view bytes, const std::string& path) {
 std::unique_ptr<octomap::AbstractOccupancyOcTree> readOctree(const std::string& path,
                                                              const LoadOptions& options,
                                                              MapHeader* header_out) {
-  const std::string bytes = readFile(path);
+  return readOctreeBytes(readFile(path), path, options, header_out);
+}
+
+std::unique_ptr<octomap::AbstractOccupancyOcTree> readOctreeBytes(std::string_view bytes,
+                                                                  const std::string& path,
+                                                                  const LoadOptions& options,
+                                                                  MapHeader* header_out) {
   MapHeader h = validateMapBytes(bytes, path);
   checkBudget(h.block_count, options.max_memory_bytes, path + ": the map");
   SpanBuf buf(bytes.data() + h.data_offset, bytes.size() - h.data_offset);

@@ -52,6 +52,11 @@ struct LoadOptions {
 [[nodiscard]] std::unique_ptr<octomap::AbstractOccupancyOcTree> readOctree(
     const std::string& path, const LoadOptions& options = {}, MapHeader* header = nullptr);
 
+// readOctree on bytes already in memory; `name` stands for the file in error messages.
+[[nodiscard]] std::unique_ptr<octomap::AbstractOccupancyOcTree> readOctreeBytes(
+    std::string_view bytes, const std::string& name, const LoadOptions& options = {},
+    MapHeader* header = nullptr);
+
 struct ConvertOptions {
   bool threaded = true;
   std::size_t max_memory_bytes = kDefaultMaxMemoryBytes;

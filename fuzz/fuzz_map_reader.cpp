@@ -1,0 +1,26 @@
+// libFuzzer target: the .bt/.ot reader (validation walk, OctoMap's parse, conversion to a store).
+#include <cstddef>
+#include <cstdint>
+#include <string_view>
+
+#include "surfront/engine/error.h"
+#include "surfront/io/octomap_io.h"
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  const std::string_view bytes(reinterpret_cast<const char*>(data), size);
+  surfront::LoadOptions options;
+  options.max_memory_bytes = std::size_t{64} << 20;  // keep each input's expansion small
+  try {
+    const auto tree = surfront::readOctreeBytes(bytes, "fuzz-input", options);
+    surfront::ConvertOptions co;
+    co.max_memory_bytes = options.max_memory_bytes;
+    const surfront::VoxelStore store = surfront::fromOctree(*tree, co);
+    // The round trip must hold for anything that was accepted.
+    const std::string bt = surfront::encodeBt(store);
+    const auto back = surfront::readOctreeBytes(bt, "fuzz-roundtrip", options);
+    if (!surfront::fromOctree(*back, co).sameStates(store)) __builtin_trap();
+  } catch (const surfront::Error&) {
+    // A clear error is the expected outcome for bad input.
+  }
+  return 0;
+}
