@@ -1,13 +1,19 @@
 // Ray casting throughput against OctoMap's castRay on the same rays, same maps, same binary.
 //   Raycast/baseline_octomap/<map>_<rays>_t<n>: OcTree::castRay, TBB-parallel over rays (it is const).
 //   Raycast/exact/<map>_<rays>_t<n>:            ExactRayCaster::castRays (same answers as OctoMap).
-//   Raycast/embree/<map>_<rays>_t<n>:           EmbreeRayCaster::castRays (occupancy only).
+//   Raycast/embree/<map>_<rays>_t<n>:           EmbreeRayCaster::castRays (occupancy only), on the
+//                                               default scene (incremental, RTC_BUILD_QUALITY_LOW).
+//   Raycast/embree_medium/...:                  the same on a scene built with
+//                                               RTC_BUILD_QUALITY_MEDIUM.
 // <rays>: `gain`, rays from poses in free space to targets within 3.5 m (the information-gain
 // workload); `long`, rays from free space in random directions with a 20 m range. All rays ignore
 // unknown cells so that the three casters answer the same occupancy question. t<n>: a task_arena of
 // n threads.
-//   SceneBuild/embree/<map>_t<n>:  a full Visibility build (items: quads).
-//   SceneUpdate/embree/<map>_t<n>: update() after toggling one voxel of one block (items: updates).
+//   SceneBuild/<scene>/<map>_t<n>:  a full Visibility build on an existing device (items: quads;
+//                                   faces_ms: the part spent on faces and per-chunk geometries).
+//   SceneUpdate/<scene>/<map>_t<n>: update() after toggling one voxel of one block (items: updates;
+//                                   first_update_ms: the one-off first update, see VisibilityOptions).
+//   EmbreeDevice/create: rtcNewDevice + rtcReleaseDevice, which the scene builds above exclude.
 //
 // Inputs are frozen (fixed seeds, fixed counts): do not modify them, or the figures stop being
 // comparable. SURFRONT_BENCH_SHORT=1 casts a tenth of the rays and runs two iterations per case, so
@@ -15,6 +21,7 @@
 #include <cstdlib>
 #include <map>
 #include <memory>
+#include <optional>
 #include <random>
 #include <string>
 #include <vector>
@@ -43,11 +50,33 @@ std::string mapPath(const std::string& name) {
   return std::string(env != nullptr ? env : SURFRONT_DATA_DIR) + "/maps/" + name;
 }
 
+// Scene configurations compared by the benchmarks; "embree" is Visibility's default.
+const std::map<std::string, VisibilityOptions>& sceneVariants() {
+  static const std::map<std::string, VisibilityOptions> v = {
+      {"embree", VisibilityOptions{}},
+      {"embree_medium", VisibilityOptions{.build_quality = RTC_BUILD_QUALITY_MEDIUM}},
+      {"embree_flat", VisibilityOptions{.incremental = false}},  // differs in update() only
+  };
+  return v;
+}
+
+// One device for every scene, made before any timing: its creation is not part of a build.
+const std::shared_ptr<const EmbreeDevice>& sharedDevice() {
+  static const auto device = std::make_shared<const EmbreeDevice>();
+  return device;
+}
+
 struct Loaded {
   std::unique_ptr<octomap::AbstractOccupancyOcTree> tree;
   std::unique_ptr<VoxelStore> store;
-  std::unique_ptr<Visibility> visibility;
+  std::map<std::string, std::unique_ptr<Visibility>> scenes;  // by variant, made on first use
   std::map<std::string, std::vector<RayQuery>> rays;
+
+  const Visibility& scene(const std::string& variant) {
+    std::unique_ptr<Visibility>& v = scenes[variant];
+    if (!v) v = std::make_unique<Visibility>(sharedDevice(), *store, sceneVariants().at(variant));
+    return *v;
+  }
 };
 
 // A random free voxel, by rejection over blocks that hold free voxels.
@@ -118,7 +147,6 @@ Loaded& loaded(const std::string& name) {
     Loaded l;
     l.tree = readOctree(mapPath(name));
     l.store = std::make_unique<VoxelStore>(fromOctree(*l.tree));
-    l.visibility = std::make_unique<Visibility>(*l.store);
     l.rays["gain"] = makeRays(*l.store, true, rayCount(true), 42);
     l.rays["long"] = makeRays(*l.store, false, rayCount(false), 43);
     it = cache.emplace(name, std::move(l)).first;
@@ -129,12 +157,14 @@ Loaded& loaded(const std::string& name) {
 enum class Impl { kOctomap, kExact, kEmbree };
 
 void raycast(benchmark::State& state, const std::string& map, const std::string& kind, Impl impl,
-             int threads) {
+             const std::string& variant, int threads) {
   Loaded& l = loaded(map);
   const std::vector<RayQuery>& rays = l.rays.at(kind);
   const auto& tree = dynamic_cast<const octomap::OcTree&>(*l.tree);
   const ExactRayCaster exact(*l.store);
-  const EmbreeRayCaster embree(*l.store, *l.visibility);
+  // Only the Embree cases build a scene: `variant` is empty for the others.
+  std::optional<EmbreeRayCaster> embree;
+  if (impl == Impl::kEmbree) embree.emplace(*l.store, l.scene(variant));
   tbb::task_arena arena(threads);
   std::size_t hits = 0;
   for (auto _ : state) {
@@ -154,7 +184,7 @@ void raycast(benchmark::State& state, const std::string& map, const std::string&
         for (auto h : hit) hits += h;
       } else {
         const std::vector<RayAnswer> a =
-            impl == Impl::kExact ? exact.castRays(rays, true) : embree.castRays(rays, true);
+            impl == Impl::kExact ? exact.castRays(rays, true) : embree->castRays(rays, true);
         for (const RayAnswer& x : a) hits += x.hit;
       }
     });
@@ -164,30 +194,46 @@ void raycast(benchmark::State& state, const std::string& map, const std::string&
   state.counters["hit_fraction"] = static_cast<double>(hits) / static_cast<double>(rays.size());
 }
 
-void sceneBuild(benchmark::State& state, const std::string& map, int threads) {
+void sceneBuild(benchmark::State& state, const std::string& map, const std::string& variant,
+                int threads) {
   const Loaded& l = loaded(map);
+  const VisibilityOptions& options = sceneVariants().at(variant);
+  const std::shared_ptr<const EmbreeDevice>& device = sharedDevice();
   tbb::task_arena arena(threads);
   std::size_t quads = 0;
+  std::size_t chunks = 0;
+  double faces_ms = 0.0;
   for (auto _ : state) {
     arena.execute([&] {
-      const Visibility v(*l.store);
+      const Visibility v(device, *l.store, options);
       quads = v.stats().quads;
+      chunks = v.stats().chunks;
+      faces_ms += v.stats().faces_ms;
     });
   }
   state.SetItemsProcessed(static_cast<std::int64_t>(quads * state.iterations()));
   state.counters["quads"] = static_cast<double>(quads);
+  state.counters["chunks"] = static_cast<double>(chunks);
+  state.counters["faces_ms"] = faces_ms / static_cast<double>(state.iterations());
   state.counters["ns_per_quad"] = benchmark::Counter(
       static_cast<double>(quads), benchmark::Counter::kIsIterationInvariantRate |
                                       benchmark::Counter::kInvert);
 }
 
-void sceneUpdate(benchmark::State& state, const std::string& map, int threads) {
+void sceneUpdate(benchmark::State& state, const std::string& map, const std::string& variant,
+                 int threads) {
   // Its own copy of the store, so the edits do not touch the frozen inputs of the other cases.
   const Loaded& l = loaded(map);
   VoxelStore store = *l.store;
   tbb::task_arena arena(threads);
   std::unique_ptr<Visibility> vis;
-  arena.execute([&] { vis = std::make_unique<Visibility>(store); });
+  arena.execute([&] {
+    vis = std::make_unique<Visibility>(sharedDevice(), store, sceneVariants().at(variant));
+    // The first update moves an incremental scene from its flat BVH to the two-level layout; time
+    // it apart, so the loop measures the per-edit cost.
+    vis->update(store);
+  });
+  state.counters["first_update_ms"] = vis->stats().build_ms;
   // One exposed voxel in the middle of the map's exposed list: toggling it changes one block.
   const Index3 v = l.store->exposedVoxels()[l.store->exposedVoxels().size() / 2];
   bool occupied = true;
@@ -204,38 +250,55 @@ void sceneUpdate(benchmark::State& state, const std::string& map, int threads) {
   state.counters["rebuilt_chunks"] = static_cast<double>(rebuilt);
 }
 
+void deviceCreate(benchmark::State& state) {
+  for (auto _ : state) {
+    const EmbreeDevice device;
+    benchmark::DoNotOptimize(device.get());
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   const bool quick = shortMode();
+  auto* dc = benchmark::RegisterBenchmark("EmbreeDevice/create", deviceCreate);
+  dc->UseRealTime()->Unit(benchmark::kMillisecond);
+  if (quick) dc->Iterations(3);
   for (const std::string map : {"geb079.bt", "fr_078_tidyup.bt"}) {
     const std::string tag = map.substr(0, map.find('.'));
     for (int t : {1, 2}) {
       const std::string ts = "_t" + std::to_string(t);
       for (const std::string kind : {"gain", "long"}) {
         const std::string c = tag + "_" + kind + ts;
-        auto* a = benchmark::RegisterBenchmark(("Raycast/baseline_octomap/" + c).c_str(), raycast,
-                                               map, kind, Impl::kOctomap, t);
-        auto* b = benchmark::RegisterBenchmark(("Raycast/exact/" + c).c_str(), raycast, map, kind,
-                                               Impl::kExact, t);
-        auto* e = benchmark::RegisterBenchmark(("Raycast/embree/" + c).c_str(), raycast, map,
-                                               kind, Impl::kEmbree, t);
-        for (auto* x : {a, b, e}) {
+        std::vector<benchmark::internal::Benchmark*> cases = {
+            benchmark::RegisterBenchmark(("Raycast/baseline_octomap/" + c).c_str(), raycast, map,
+                                         kind, Impl::kOctomap, std::string(), t),
+            benchmark::RegisterBenchmark(("Raycast/exact/" + c).c_str(), raycast, map, kind,
+                                         Impl::kExact, std::string(), t)};
+        // embree_flat traces the same flat BVH as embree: it differs in update() only.
+        for (const std::string variant : {"embree", "embree_medium"}) {
+          cases.push_back(benchmark::RegisterBenchmark(("Raycast/" + variant + "/" + c).c_str(),
+                                                       raycast, map, kind, Impl::kEmbree, variant,
+                                                       t));
+        }
+        for (auto* x : cases) {
           x->UseRealTime()->Unit(benchmark::kMillisecond);
           if (quick) x->Iterations(2);
         }
       }
-      auto* sb = benchmark::RegisterBenchmark(("SceneBuild/embree/" + tag + ts).c_str(),
-                                              sceneBuild, map, t);
-      auto* su = benchmark::RegisterBenchmark(("SceneUpdate/embree/" + tag + ts).c_str(),
-                                              sceneUpdate, map, t);
-      sb->UseRealTime()->Unit(benchmark::kMillisecond);
-      su->UseRealTime()->Unit(benchmark::kMicrosecond);
-      if (quick) {
-        sb->Iterations(2);
-        su->Iterations(20);
+      for (const auto& [variant, options] : sceneVariants()) {
+        auto* sb = benchmark::RegisterBenchmark(
+            ("SceneBuild/" + variant + "/" + tag + ts).c_str(), sceneBuild, map, variant, t);
+        auto* su = benchmark::RegisterBenchmark(
+            ("SceneUpdate/" + variant + "/" + tag + ts).c_str(), sceneUpdate, map, variant, t);
+        sb->UseRealTime()->Unit(benchmark::kMillisecond);
+        su->UseRealTime()->Unit(benchmark::kMicrosecond);
+        if (quick) {
+          sb->Iterations(2);
+          su->Iterations(20);
+        }
       }
     }
   }

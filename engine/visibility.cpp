@@ -1,7 +1,9 @@
 #include "visibility.h"
 
 #include <algorithm>
+#include <array>
 #include <atomic>
+#include <bit>
 #include <chrono>
 #include <cmath>
 #include <cstring>
@@ -42,14 +44,6 @@ Index3 chunkOfBlock(const Index3& block) {
 }
 
 constexpr int kChunkMask = (1 << Visibility::kChunkVoxelBits) - 1;
-
-std::uint32_t packPrim(const Index3& voxel, int face) {
-  constexpr int s = Visibility::kChunkVoxelBits;
-  const std::uint32_t local = static_cast<std::uint32_t>(voxel.x() & kChunkMask) |
-                              (static_cast<std::uint32_t>(voxel.y() & kChunkMask) << s) |
-                              (static_cast<std::uint32_t>(voxel.z() & kChunkMask) << (2 * s));
-  return (local << 3) | static_cast<std::uint32_t>(face);
-}
 
 Index3 primVoxel(const Index3& chunk_key, std::uint32_t prim) {
   constexpr int s = Visibility::kChunkVoxelBits;
@@ -169,21 +163,85 @@ void EmbreeScene::commit() {
 
 namespace {
 
-RTCSceneFlags sceneFlags(const VisibilityOptions& o) {
+RTCSceneFlags sceneFlags(const VisibilityOptions& o, bool two_level) {
   // DYNAMIC: chunks are rebuilt one by one between commits, and Embree then keeps one BVH per
   // geometry under a top-level BVH instead of one flat BVH it would rebuild whole.
-  int f = RTC_SCENE_FLAG_DYNAMIC;
+  int f = two_level ? RTC_SCENE_FLAG_DYNAMIC : RTC_SCENE_FLAG_NONE;
   if (o.robust) f |= RTC_SCENE_FLAG_ROBUST;
   return static_cast<RTCSceneFlags>(f);
+}
+
+// Slots in BlockNeighborhood::blocks of the six face neighbours, in VoxelFace order.
+constexpr std::array<int, 6> kFaceNeighborSlot = {12, 14, 10, 16, 4, 22};
+constexpr std::uint64_t kColumnX0 = 0x0101010101010101ULL;  // x = 0 of every row of a mask word
+constexpr std::uint64_t kColumnX7 = 0x8080808080808080ULL;
+
+// Appends the exposed faces of the block's occupied voxels to `prims`, in the order voxel by voxel
+// (increasing local index), faces in VoxelFace order within a voxel. Word-level: mask word z is the
+// 8 x 8 slice at local z (bit x + 8 y), so the occupancy of each voxel's neighbour across face f is the
+// block's words shifted by one voxel, with the edge row or slice taken from the neighbour block.
+void appendBlockFaces(const VoxelBlock& block, const BlockNeighborhood& nb,
+                      std::vector<std::uint32_t>* prims) {
+  const auto& w = block.occupied.words;
+  std::array<const std::uint64_t*, 6> side{};
+  static constexpr std::array<std::uint64_t, kMaskWords> kEmpty{};
+  for (int f = 0; f < 6; ++f) {
+    const VoxelBlock* b = nb.blocks[static_cast<std::size_t>(kFaceNeighborSlot[f])];
+    side[f] = b != nullptr ? b->occupied.words.data() : kEmpty.data();
+  }
+  std::array<std::array<std::uint64_t, 6>, kMaskWords> exposed;
+  std::size_t total = 0;
+  for (int z = 0; z < kMaskWords; ++z) {
+    const std::uint64_t o = w[z];
+    std::array<std::uint64_t, 6>& e = exposed[z];
+    e[0] = o & ~(((o << 1) & ~kColumnX0) | ((side[0][z] >> 7) & kColumnX0));
+    e[1] = o & ~(((o >> 1) & ~kColumnX7) | ((side[1][z] << 7) & kColumnX7));
+    e[2] = o & ~((o << 8) | (side[2][z] >> 56));
+    e[3] = o & ~((o >> 8) | (side[3][z] << 56));
+    e[4] = o & ~(z > 0 ? w[z - 1] : side[4][kMaskWords - 1]);
+    e[5] = o & ~(z < kMaskWords - 1 ? w[z + 1] : side[5][0]);
+    for (std::uint64_t x : e) total += static_cast<std::size_t>(std::popcount(x));
+  }
+  if (total == 0) return;
+  // The block's voxel offset inside its chunk, already shifted into Chunk::prims' layout.
+  constexpr int s = Visibility::kChunkVoxelBits;
+  constexpr int kChunkBlockMask = (1 << Visibility::kChunkBlockBits) - 1;
+  const std::uint32_t base =
+      (static_cast<std::uint32_t>(block.index.x() & kChunkBlockMask) << kBlockBits) |
+      (static_cast<std::uint32_t>(block.index.y() & kChunkBlockMask) << (kBlockBits + s)) |
+      (static_cast<std::uint32_t>(block.index.z() & kChunkBlockMask) << (kBlockBits + 2 * s));
+  std::size_t n = prims->size();
+  prims->resize(n + total);
+  std::uint32_t* out = prims->data();
+  for (int z = 0; z < kMaskWords; ++z) {
+    const std::array<std::uint64_t, 6>& e = exposed[z];
+    const std::uint64_t any = e[0] | e[1] | e[2] | e[3] | e[4] | e[5];
+    for (std::uint64_t m = any; m != 0; m &= m - 1) {
+      const int bit = std::countr_zero(m);
+      const std::uint32_t local =
+          base + (static_cast<std::uint32_t>(bit & 7) |
+                  (static_cast<std::uint32_t>(bit >> 3) << s) |
+                  (static_cast<std::uint32_t>(z) << (2 * s)));
+      for (int f = 0; f < 6; ++f) {
+        if ((e[static_cast<std::size_t>(f)] >> bit) & 1U) {
+          out[n++] = (local << 3) | static_cast<std::uint32_t>(f);
+        }
+      }
+    }
+  }
 }
 
 }  // namespace
 
 Visibility::Visibility(const VoxelStore& store, const VisibilityOptions& options)
+    : Visibility(std::make_shared<const EmbreeDevice>(), store, options) {}
+
+Visibility::Visibility(std::shared_ptr<const EmbreeDevice> device, const VoxelStore& store,
+                       const VisibilityOptions& options)
     : resolution_m_(store.resolution()),
       options_(options),
-      device_(),
-      scene_(device_, sceneFlags(options), options.build_quality) {
+      device_(std::move(device)),
+      scene_(*device_, sceneFlags(options, false), options.build_quality) {
   built_version_ = store.version();
   assignNewBlocks(store);
   std::vector<std::uint32_t> all(chunks_.size());
@@ -230,6 +288,15 @@ void Visibility::update(const VoxelStore& store) {
       mark(b + Index3(o[0], o[1], o[2]));
     }
   }
+  if (options_.incremental && !two_level_) {
+    // A fresh scene rather than new flags on the old one: Embree documents no change of layout
+    // after a commit. Every chunk is rebuilt into it once.
+    scene_ = EmbreeScene(*device_, sceneFlags(options_, true), options_.build_quality);
+    two_level_ = true;
+    for (Chunk& c : chunks_) c.attached = false;
+    dirty.resize(chunks_.size());
+    for (std::uint32_t i = 0; i < dirty.size(); ++i) dirty[i] = i;
+  }
   std::sort(dirty.begin(), dirty.end());
   dirty.erase(std::unique(dirty.begin(), dirty.end()), dirty.end());
   rebuild(store, std::move(dirty));
@@ -237,56 +304,21 @@ void Visibility::update(const VoxelStore& store) {
 
 void Visibility::rebuild(const VoxelStore& store, std::vector<std::uint32_t> dirty) {
   const auto t0 = std::chrono::steady_clock::now();
-  // Phase 1, per block: the exposed faces of its occupied voxels.
-  struct BlockJob {
-    std::uint32_t chunk;
-    std::size_t slot;
-  };
-  std::vector<BlockJob> jobs;
-  for (std::uint32_t c : dirty) {
-    for (std::size_t s : chunks_[c].blocks) jobs.push_back({c, s});
-  }
-  std::vector<std::vector<std::uint32_t>> faces(jobs.size());
-  auto faceJob = [&](std::size_t j) {
-    const VoxelBlock& block = store.block(jobs[j].slot);
-    if (!block.occupied.any()) return;
-    const BlockNeighborhood nb = store.neighborhood(jobs[j].slot);
-    std::vector<std::uint32_t>& out = faces[j];
-    block.occupied.forEachSet([&](int local) {
-      const Index3 l = localCoords(local);
-      for (int f = 0; f < 6; ++f) {
-        const auto& o = kNeighborOffsets[static_cast<std::size_t>(f)];
-        if (!nb.occupied(l.x() + o[0], l.y() + o[1], l.z() + o[2])) {
-          out.push_back(packPrim(block.voxelIndex(local), f));
-        }
-      }
-    });
-  };
-  if (options_.threaded) {
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, jobs.size(), 8),
-                      [&](const tbb::blocked_range<std::size_t>& r) {
-                        for (std::size_t j = r.begin(); j != r.end(); ++j) faceJob(j);
-                      });
-  } else {
-    for (std::size_t j = 0; j < jobs.size(); ++j) faceJob(j);
-  }
-
-  // Phase 2, per chunk: gather its blocks' faces (jobs are grouped by chunk) and build a geometry.
-  std::vector<std::size_t> first_job(dirty.size() + 1, 0);
-  for (std::size_t i = 0; i < dirty.size(); ++i) {
-    first_job[i + 1] = first_job[i] + chunks_[dirty[i]].blocks.size();
-  }
+  const RTCDevice device = device_->get();
   std::vector<RTCGeometry> geometries(dirty.size(), nullptr);
   std::atomic<bool> failed{false};
+  // One task per chunk: its blocks' faces, then its geometry. Chunks are independent, so the
+  // result does not depend on the thread count.
   auto chunkJob = [&](std::size_t i) {
     Chunk& chunk = chunks_[dirty[i]];
     chunk.prims.clear();
-    for (std::size_t j = first_job[i]; j < first_job[i + 1]; ++j) {
-      chunk.prims.insert(chunk.prims.end(), faces[j].begin(), faces[j].end());
+    for (std::size_t slot : chunk.blocks) {
+      const VoxelBlock& block = store.block(slot);
+      if (block.occupied.any()) appendBlockFaces(block, store.neighborhood(slot), &chunk.prims);
     }
     if (chunk.prims.empty()) return;
     const std::size_t n = chunk.prims.size();
-    RTCGeometry g = rtcNewGeometry(device_.get(), RTC_GEOMETRY_TYPE_QUAD);
+    RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_QUAD);
     if (g == nullptr) {
       failed = true;
       return;
@@ -301,27 +333,38 @@ void Visibility::rebuild(const VoxelStore& store, std::vector<std::uint32_t> dir
       failed = true;
       return;
     }
+    // Every corner coordinate of the chunk from one table per axis, each entry computed from the
+    // integer corner in double as before, so faces sharing an edge share its coordinates bit for bit
+    // (watertight under robust traversal).
+    constexpr int kSide = 1 << kChunkVoxelBits;
+    std::array<std::array<float, kSide + 1>, 3> coord;
+    for (int a = 0; a < 3; ++a) {
+      for (int k = 0; k <= kSide; ++k) {
+        coord[a][k] = static_cast<float>(
+            static_cast<double>(chunk.key[a] * kSide + k) * resolution_m_);
+      }
+    }
+    constexpr int s = kChunkVoxelBits;
+    constexpr int du[4] = {0, 1, 1, 0};
+    constexpr int dw[4] = {0, 0, 1, 1};
     for (std::size_t p = 0; p < n; ++p) {
       const std::uint32_t prim = chunk.prims[p];
-      const Index3 vox = primVoxel(chunk.key, prim);
+      const std::uint32_t local = prim >> 3;
       const int face = static_cast<int>(prim & 7);
       const int axis = face >> 1;
-      const int u = (axis + 1) % 3;
-      const int w = (axis + 2) % 3;
-      // Corners from integer voxel corners through one expression, so faces sharing an edge share
-      // its coordinates bit for bit (watertight under robust traversal).
-      Index3 c = vox;
+      const int u = axis == 2 ? 0 : axis + 1;
+      const int w = axis == 0 ? 2 : axis - 1;
+      int c[3] = {static_cast<int>(local & kChunkMask), static_cast<int>((local >> s) & kChunkMask),
+                  static_cast<int>((local >> (2 * s)) & kChunkMask)};
       c[axis] += face & 1;
-      const int du[4] = {0, 1, 1, 0};
-      const int dw[4] = {0, 0, 1, 1};
+      float* out = v + 12 * p;
       for (int k = 0; k < 4; ++k) {
-        Index3 corner = c;
+        int corner[3] = {c[0], c[1], c[2]};
         corner[u] += du[k];
         corner[w] += dw[k];
-        float* out = v + 3 * (4 * p + static_cast<std::size_t>(k));
-        for (int a = 0; a < 3; ++a) {
-          out[a] = static_cast<float>(static_cast<double>(corner[a]) * resolution_m_);
-        }
+        out[3 * k + 0] = coord[0][corner[0]];
+        out[3 * k + 1] = coord[1][corner[1]];
+        out[3 * k + 2] = coord[2][corner[2]];
         q[4 * p + static_cast<std::size_t>(k)] = static_cast<std::uint32_t>(4 * p + k);
       }
     }
@@ -336,8 +379,9 @@ void Visibility::rebuild(const VoxelStore& store, std::vector<std::uint32_t> dir
   } else {
     for (std::size_t i = 0; i < dirty.size(); ++i) chunkJob(i);
   }
+  const auto t1 = std::chrono::steady_clock::now();
 
-  // Phase 3, serial: swap the geometries in the scene under the chunk's id.
+  // Serial: swap the geometries in the scene under the chunk's id.
   for (std::size_t i = 0; i < dirty.size(); ++i) {
     Chunk& chunk = chunks_[dirty[i]];
     if (chunk.attached) {
@@ -350,7 +394,7 @@ void Visibility::rebuild(const VoxelStore& store, std::vector<std::uint32_t> dir
       chunk.attached = true;
     }
   }
-  device_.check("building the visibility scene");
+  device_->check("building the visibility scene");
   if (failed) throw EmbreeError("building the visibility scene: Embree returned no geometry");
   scene_.commit();
 
@@ -358,8 +402,9 @@ void Visibility::rebuild(const VoxelStore& store, std::vector<std::uint32_t> dir
   stats_.chunks = chunks_.size();
   stats_.quads = 0;
   for (const Chunk& c : chunks_) stats_.quads += c.prims.size();
-  stats_.build_ms =
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  const auto t2 = std::chrono::steady_clock::now();
+  stats_.faces_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
+  stats_.build_ms = std::chrono::duration<double, std::milli>(t2 - t0).count();
 }
 
 // --- Visibility: queries ----------------------------------------------------------------------------

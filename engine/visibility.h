@@ -80,6 +80,14 @@ struct VisibilityOptions {
   // LOW: planners rebuild the scene every step (DESIGN.md §5). Not yet compared with MEDIUM on
   // trace speed.
   RTCBuildQuality build_quality = RTC_BUILD_QUALITY_LOW;
+  // A scene is built as one flat BVH over all quads: it traced 5-14% faster than Embree's two-level
+  // layout (RTC_SCENE_FLAG_DYNAMIC, one BVH per chunk under a top-level BVH) on gain rays, and built
+  // no slower (same instruction count; CPU times within the noise of a shared machine). true: the
+  // first update() moves the scene to the two-level layout (a one-off rebuild of every chunk), so
+  // that it and later updates rebuild only the dirty chunks' BVHs.
+  // false: the scene stays flat, and every update() rebuilds the whole BVH (the unchanged chunks'
+  // faces are kept).
+  bool incremental = true;
   // Embree's robust mode makes edges between adjacent quads watertight, so grazing rays do not slip
   // through the cracks between voxel faces.
   bool robust = true;
@@ -104,6 +112,7 @@ struct VisibilityStats {
   std::size_t chunks = 0;          // chunks with at least one block
   std::size_t rebuilt_chunks = 0;  // by the last build or update
   double build_ms = 0.0;           // wall time of the last build or update
+  double faces_ms = 0.0;           // of which face extraction and per-chunk geometries
 };
 
 class Visibility {
@@ -115,6 +124,11 @@ class Visibility {
 
   // Builds the scene over the store's exposed faces.
   explicit Visibility(const VoxelStore& store, const VisibilityOptions& options = {});
+  // The same on a device shared with other scenes: creating a device starts Embree's thread pool
+  // and costs more than building a small scene. Errors of all scenes on a device are reported
+  // through it, so share one only between scenes used from one thread of control.
+  Visibility(std::shared_ptr<const EmbreeDevice> device, const VoxelStore& store,
+             const VisibilityOptions& options = {});
   ~Visibility();
   Visibility(const Visibility&) = delete;
   Visibility& operator=(const Visibility&) = delete;
@@ -166,12 +180,13 @@ class Visibility {
 
   double resolution_m_;
   VisibilityOptions options_;
-  EmbreeDevice device_;
+  std::shared_ptr<const EmbreeDevice> device_;
   EmbreeScene scene_;
   std::vector<Chunk> chunks_;  // index = Embree geometry id
   tsl::robin_map<std::uint64_t, std::uint32_t, BlockKeyHash> chunk_of_key_;
   std::size_t assigned_blocks_ = 0;  // store slots [0, assigned_blocks_) are in chunks
   std::uint64_t built_version_ = 0;
+  bool two_level_ = false;  // the scene has RTC_SCENE_FLAG_DYNAMIC (see VisibilityOptions)
   VisibilityStats stats_;
 };
 
