@@ -13,5 +13,6 @@ Runner addInfoCommand(CLI::App& app);
 Runner addDemoCommand(CLI::App& app);
 Runner addFrontiersCommand(CLI::App& app);
 Runner addRaycastCommand(CLI::App& app);
+Runner addNbvCommand(CLI::App& app);
 
 }  // namespace surfront::cli

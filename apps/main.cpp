@@ -24,6 +24,7 @@ int main(int argc, char** argv) {
   add(cli::addDemoCommand(app));
   add(cli::addFrontiersCommand(app));
   add(cli::addRaycastCommand(app));
+  add(cli::addNbvCommand(app));
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

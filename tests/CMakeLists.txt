@@ -36,6 +36,10 @@ surfront_add_test(test_visibility)
 surfront_add_test(test_normals)
 surfront_add_test(test_edges)
 surfront_add_test(test_boundary_filter)
+surfront_add_test(test_ground_map)
+surfront_add_test(test_path_cost)
+surfront_add_test(test_nbv)
+add_dependencies(test_nbv surfront_cli)
 
 # The installed package: install into a scratch prefix, build examples/consumer against it, run it.
 add_test(NAME install_consumer

@@ -1,0 +1,132 @@
+#include <cstdio>
+#include <cstdlib>
+#include <memory>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "cli_common.h"
+#include "commands.h"
+#include "surfront/engine/error.h"
+#include "surfront/engine/free_space_pipeline.h"
+#include "surfront/engine/pipeline.h"
+#include "surfront/engine/planner.h"
+#include "surfront/io/nbv_writers.h"
+#include "surfront/io/png_writer.h"
+
+namespace surfront::cli {
+
+namespace {
+
+// "x,y,z,yaw" in metres and radians. "nan" parses, so that the planner's finiteness check names it.
+RobotPose parsePose(const std::string& text) {
+  std::vector<double> v;
+  std::stringstream ss(text);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    char* end = nullptr;
+    const double x = std::strtod(item.c_str(), &end);
+    if (item.empty() || end == item.c_str() || *end != '\0')
+      throw ParameterError("--pose: expected x,y,z,yaw (metres, radians), got '" + text + "'");
+    v.push_back(x);
+  }
+  if (v.size() != 4) throw ParameterError("--pose: expected 4 numbers x,y,z,yaw, got '" + text + "'");
+  RobotPose p;
+  p.position_m = Eigen::Vector3d(v[0], v[1], v[2]);
+  p.yaw_rad = v[3];
+  return p;
+}
+
+void printParams(const NbvParams& p) {
+  std::printf("%-24s %10s  %-6s %-18s %s\n", "parameter", "value", "unit", "range", "why the default");
+  for (const NbvParamInfo& info : nbvParamInfo()) {
+    char range[64];
+    std::snprintf(range, sizeof range, "[%g, %g]", info.min, info.max);
+    std::printf("%-24s %10g  %-6s %-18s %s\n", info.name.c_str(), info.get(p), info.unit.c_str(), range,
+                info.reason.c_str());
+  }
+}
+
+}  // namespace
+
+Runner addNbvCommand(CLI::App& app) {
+  struct Opts {
+    std::string map;
+    std::string pose;
+    std::string method = "sf";
+    std::string out;
+    std::string png;
+    std::uint64_t seed = 1;
+    std::vector<std::string> sets;
+    bool list_params = false;
+    CommonOptions common;
+  };
+  auto o = std::make_shared<Opts>();
+  CLI::App* sub = app.add_subcommand(
+      "nbv",
+      "Rank next-best views for a ground robot (paper §IV): ground map, path cost, view sampling\n"
+      "(Alg. 1) around the frontiers, utility U = gamma I - (1 - gamma) C. Prints the best view.");
+  sub->add_option("MAP", o->map, "OctoMap file (.bt or .ot)");
+  sub->add_option("--pose", o->pose, "Robot pose x,y,z,yaw: the sensor's position (m) and heading (rad)");
+  sub->add_option("--method", o->method,
+                  "sf: views around surface frontier representatives, I = visible frontier length;\n"
+                  "ff: views around free-space frontier patches, I = ray-cast Unknown count")
+      ->check(CLI::IsMember({"sf", "ff"}))
+      ->capture_default_str();
+  sub->add_option("--out", o->out, "Write the views JSON (views best first, representatives, timings)");
+  sub->add_option("--png", o->png, "Write a top-down PNG: ground map, frontiers, views, the path to the best");
+  sub->add_option("--seed", o->seed, "Seed of the view sampling")->capture_default_str();
+  sub->add_option("--set", o->sets, "Set a planner parameter, name=value (repeatable; see --list-params)");
+  sub->add_flag("--list-params", o->list_params, "List every parameter with its default, unit, range and reason");
+  addCommonOptions(*sub, o->common);
+  return [o]() {
+    NbvParams params;
+    for (const auto& s : o->sets) setNbvParam(params, s);
+    params.validate();
+    if (o->list_params) {
+      printParams(params);
+      return kExitOk;
+    }
+    if (o->map.empty()) throw ParameterError("nbv: MAP is required (see --help)");
+    if (o->pose.empty()) throw ParameterError("nbv: --pose x,y,z,yaw is required");
+    const RobotPose pose = parsePose(o->pose);
+    auto threads = applyThreads(o->common);
+    LoadOptions lo;
+    lo.max_memory_bytes = parseBytes(o->common.max_memory, "--max-memory");
+    const LoadedMap map = loadMap(o->map, lo);
+    NbvResult result;
+    std::vector<ViewTarget> targets;
+    double detection_ms = 0;
+    if (o->method == "sf") {
+      const FrontierResult fr = Pipeline().run(map.store);
+      detection_ms = fr.total_ms;
+      targets = representativeTargets(map.store, fr.representatives);
+      result = planNextBestView(map.store, fr, pose, params, o->seed);
+    } else {
+      const FreeSpaceResult fr = runFreeSpacePipeline(map.store);
+      detection_ms = fr.total_ms;
+      targets = patchTargets(fr.patches);
+      result = planNextBestView(map.store, fr.patches, pose, params, o->seed);
+    }
+    nlohmann::json j = nbvResultJson(result, targets, pose, params, o->method, o->seed);
+    j["timings_ms"]["detection"] = detection_ms;
+    if (!o->out.empty()) writeJson(j, o->out);
+    if (!o->png.empty()) writePng(renderNbv(result, targets, pose), o->png);
+    const NbvTimings& t = result.timings;
+    std::printf("targets %zu, views %zu, floor z %.3f m (%s)\n", result.targets, result.views.size(),
+                result.ground.floorZ(), result.ground.floorEstimated() ? "estimated" : "parameter");
+    if (result.views.empty()) {
+      std::printf("no view: %s\n", result.reason.c_str());
+    } else {
+      const NbvView& b = result.views.front();
+      std::printf("best view: position %.2f %.2f %.2f yaw %.3f rad  I %.3f C %.3f U %.3f  sees %zu, path %.2f m\n",
+                  b.pose.position_m.x(), b.pose.position_m.y(), b.pose.position_m.z(), b.pose.yaw_rad, b.info,
+                  b.cost, b.utility, b.visible.size(), b.cost_m);
+    }
+    std::printf("ms: detection %.1f ground %.1f path %.1f visibility %.1f sampling %.1f utility %.1f\n",
+                detection_ms, t.ground_ms, t.path_ms, t.visibility_ms, t.sampling_ms, t.utility_ms);
+    return kExitOk;
+  };
+}
+
+}  // namespace surfront::cli

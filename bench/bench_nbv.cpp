@@ -1,0 +1,119 @@
+// Time per next-best-view decision (paper §IV; issue 6): detection + ground map + path cost +
+// visibility scene + sampling + utility, on real maps from fixed poses, both methods. The total is
+// the benchmark's time; each part is a counter (ms per decision).
+//
+// Frozen inputs, do not modify or the numbers are not comparable: the maps, the seed, and the poses,
+// found once by taking, on a 15-cell lattice of the default ground map, the C_free cell with at least
+// 0.6 m clearance whose Dijkstra reaches the most cells.
+//
+// SURFRONT_BENCH_SHORT=1: one iteration per case.
+#include <cstdlib>
+#include <map>
+#include <memory>
+#include <string>
+
+#include <benchmark/benchmark.h>
+
+#include "surfront/engine/free_space_pipeline.h"
+#include "surfront/engine/pipeline.h"
+#include "surfront/engine/planner.h"
+#include "surfront/io/octomap_io.h"
+
+namespace surfront {
+namespace {
+
+bool shortMode() {
+  const char* v = std::getenv("SURFRONT_BENCH_SHORT");
+  return v != nullptr && std::string(v) == "1";
+}
+
+std::string mapPath(const std::string& name) { return std::string(SURFRONT_DATA_DIR) + "/maps/" + name; }
+
+const VoxelStore* loaded(const std::string& name) {
+  static std::map<std::string, std::unique_ptr<VoxelStore>> cache;
+  auto it = cache.find(name);
+  if (it == cache.end()) {
+    std::unique_ptr<VoxelStore> s;
+    try {
+      s = std::make_unique<VoxelStore>(std::move(loadMap(mapPath(name)).store));
+    } catch (const std::exception&) {
+    }
+    it = cache.emplace(name, std::move(s)).first;
+  }
+  return it->second.get();
+}
+
+struct Case {
+  std::string map;
+  RobotPose pose;  // sensor at floor + 0.5 m
+};
+
+constexpr std::uint64_t kSeed = 1;
+
+void decision(benchmark::State& state, const Case& c, bool surface) {
+  const VoxelStore* s = loaded(c.map);
+  if (s == nullptr) {
+    state.SkipWithError(("cannot read " + mapPath(c.map)).c_str());
+    return;
+  }
+  NbvTimings sum;
+  double detection = 0;
+  std::size_t views = 0, targets = 0;
+  for (auto _ : state) {
+    NbvResult r;
+    if (surface) {
+      const FrontierResult fr = Pipeline().run(*s);
+      detection += fr.total_ms;
+      r = planNextBestView(*s, fr, c.pose, NbvParams{}, kSeed);
+    } else {
+      const FreeSpaceResult fr = runFreeSpacePipeline(*s);
+      detection += fr.total_ms;
+      r = planNextBestView(*s, fr.patches, c.pose, NbvParams{}, kSeed);
+    }
+    sum.ground_ms += r.timings.ground_ms;
+    sum.path_ms += r.timings.path_ms;
+    sum.visibility_ms += r.timings.visibility_ms;
+    sum.sampling_ms += r.timings.sampling_ms;
+    sum.utility_ms += r.timings.utility_ms;
+    views = r.views.size();
+    targets = r.targets;
+    benchmark::DoNotOptimize(r);
+  }
+  const double n = static_cast<double>(state.iterations());
+  state.counters["detection_ms"] = detection / n;
+  state.counters["ground_ms"] = sum.ground_ms / n;
+  state.counters["path_ms"] = sum.path_ms / n;
+  state.counters["visibility_ms"] = sum.visibility_ms / n;
+  state.counters["sampling_ms"] = sum.sampling_ms / n;
+  state.counters["utility_ms"] = sum.utility_ms / n;
+  state.counters["views"] = static_cast<double>(views);
+  state.counters["targets"] = static_cast<double>(targets);
+}
+
+void registerAll() {
+  const bool quick = shortMode();
+  const Case cases[] = {
+      {"geb079.bt", RobotPose{Eigen::Vector3d(12.36, -0.36, 0.5), 0.0}},         // floor 0.0 m
+      {"fr_078_tidyup.bt", RobotPose{Eigen::Vector3d(-6.725, -3.875, 0.3), 0.0}},  // floor -0.2 m
+  };
+  for (const Case& c : cases) {
+    const std::string tag = c.map.substr(0, c.map.find('.'));
+    for (const bool surface : {true, false}) {
+      auto* b = benchmark::RegisterBenchmark(("NbvDecision/" + std::string(surface ? "sf" : "ff") + "/" + tag).c_str(),
+                                             decision, c, surface);
+      b->UseRealTime()->Unit(benchmark::kMillisecond);
+      if (quick) b->Iterations(1);
+    }
+  }
+}
+
+}  // namespace
+}  // namespace surfront
+
+int main(int argc, char** argv) {
+  benchmark::Initialize(&argc, argv);
+  surfront::registerAll();
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}

@@ -1,0 +1,199 @@
+#include "ground_map.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <limits>
+#include <string>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#include "error.h"
+
+namespace surfront {
+
+namespace {
+
+// A cell is infinitely far from a feature; large enough to lose every min, small enough not to
+// overflow when a squared offset is added.
+constexpr std::int64_t kFar = std::int64_t{1} << 60;
+
+// Squared distance transform of one line in place (Felzenszwalb & Huttenlocher 2012, Alg. 1), on
+// integer values. v and z are scratch buffers of n and n + 1 entries.
+void transformLine(std::int64_t* f, int n, std::int64_t stride, std::vector<std::int64_t>& d,
+                   std::vector<int>& v, std::vector<double>& z) {
+  d.resize(n);
+  v.resize(n);
+  z.resize(n + 1);
+  int k = -1;
+  for (int q = 0; q < n; ++q) {
+    const std::int64_t fq = f[q * stride];
+    if (fq >= kFar) continue;  // no parabola from an empty cell
+    const double fqd = static_cast<double>(fq) + static_cast<double>(q) * q;
+    double s = 0;
+    while (k >= 0) {
+      const int p = v[k];
+      const double fpd = static_cast<double>(f[p * stride]) + static_cast<double>(p) * p;
+      s = (fqd - fpd) / (2.0 * (q - p));
+      if (s > z[k]) break;
+      --k;
+    }
+    ++k;
+    v[k] = q;
+    z[k] = k == 0 ? -std::numeric_limits<double>::infinity() : s;
+    z[k + 1] = std::numeric_limits<double>::infinity();
+  }
+  if (k < 0) return;  // the line has no finite value: stays far
+  int j = 0;
+  for (int q = 0; q < n; ++q) {
+    while (z[j + 1] < q) ++j;
+    const std::int64_t dq = q - v[j];
+    d[q] = dq * dq + f[v[j] * stride];
+  }
+  for (int q = 0; q < n; ++q) f[q * stride] = d[q];
+}
+
+}  // namespace
+
+std::vector<std::int64_t> squaredDistanceTransform(const std::vector<std::uint8_t>& feature, int width,
+                                                   int height, bool threaded) {
+  std::vector<std::int64_t> g(feature.size());
+  for (std::size_t i = 0; i < feature.size(); ++i) g[i] = feature[i] ? 0 : kFar;
+  auto columns = [&](const tbb::blocked_range<int>& r) {
+    std::vector<std::int64_t> d;
+    std::vector<int> v;
+    std::vector<double> z;
+    for (int x = r.begin(); x != r.end(); ++x) transformLine(g.data() + x, height, width, d, v, z);
+  };
+  auto rows = [&](const tbb::blocked_range<int>& r) {
+    std::vector<std::int64_t> d;
+    std::vector<int> v;
+    std::vector<double> z;
+    for (int y = r.begin(); y != r.end(); ++y)
+      transformLine(g.data() + static_cast<std::int64_t>(y) * width, width, 1, d, v, z);
+  };
+  if (threaded) {
+    tbb::parallel_for(tbb::blocked_range<int>(0, width, 16), columns);
+    tbb::parallel_for(tbb::blocked_range<int>(0, height, 16), rows);
+  } else {
+    columns(tbb::blocked_range<int>(0, width));
+    rows(tbb::blocked_range<int>(0, height));
+  }
+  for (auto& x : g)
+    if (x >= kFar) x = -1;
+  return g;
+}
+
+void validateGroundMapParams(const GroundMapParams& p) {
+  if (!std::isfinite(p.floor_z_m)) throw ParameterError("ground.floor_z_m: must be finite");
+  if (!std::isfinite(p.step_height_m) || p.step_height_m < 0)
+    throw ParameterError("robot.step_height_m: must be finite and >= 0");
+  if (!std::isfinite(p.robot_height_m) || p.robot_height_m <= p.step_height_m)
+    throw ParameterError("robot.height_m: must be finite and above robot.step_height_m");
+}
+
+bool estimateFloorZ(const VoxelStore& store, double* floor_z_m) {
+  // Histogram over z indices; a map spans far fewer than 2^16 layers in practice, but keep it sparse.
+  Index3 lo, hi;
+  if (!store.knownBounds(&lo, &hi)) return false;
+  const int layers = hi.z() - lo.z() + 1;
+  std::vector<std::atomic<std::uint64_t>> hist(static_cast<std::size_t>(layers));
+  store.forEachBlock([&, acc = VoxelAccessor(store)](const VoxelBlock& b, std::size_t) mutable {
+    b.occupied.forEachSet([&](int local) {
+      const Index3 v = b.voxelIndex(local);
+      if (acc.state(Index3(v.x(), v.y(), v.z() + 1)) == VoxelState::kFree)
+        hist[v.z() - lo.z()].fetch_add(1, std::memory_order_relaxed);
+    });
+  });
+  std::uint64_t best = 0;
+  int best_z = 0;
+  for (int i = 0; i < layers; ++i) {
+    const std::uint64_t c = hist[i].load();
+    if (c > best) {
+      best = c;
+      best_z = lo.z() + i;
+    }
+  }
+  if (best == 0) return false;
+  *floor_z_m = (best_z + 1) * store.resolution();
+  return true;
+}
+
+GroundMap::GroundMap(const VoxelStore& store, const GroundMapParams& params, bool threaded)
+    : resolution_m_(store.resolution()), floor_z_m_(params.floor_z_m) {
+  validateGroundMapParams(params);
+  if (params.estimate_floor) floor_estimated_ = estimateFloorZ(store, &floor_z_m_);
+  Index3 lo, hi;
+  if (!store.knownBounds(&lo, &hi)) return;
+  origin_ = Eigen::Vector2i(lo.x() - 1, lo.y() - 1);
+  width_ = hi.x() - lo.x() + 3;
+  height_ = hi.y() - lo.y() + 3;
+  const double res = resolution_m_;
+  // Band voxels by centre height; the tolerance keeps a bound that is a multiple of the resolution
+  // from flipping with rounding.
+  const int z_lo = static_cast<int>(std::ceil((floor_z_m_ + params.step_height_m) / res - 0.5 - 1e-9));
+  const int z_hi = static_cast<int>(std::floor((floor_z_m_ + params.robot_height_m) / res - 0.5 + 1e-9));
+  const int band = std::max(0, z_hi - z_lo + 1);
+  const std::size_t n = static_cast<std::size_t>(width_) * height_;
+  std::vector<std::uint8_t> obstacle(n, 0);
+  std::vector<std::uint16_t> free_count(n, 0);
+  const int bz_lo = z_lo >> kBlockBits, bz_hi = z_hi >> kBlockBits;
+  // Blocks of one column at different z write the same cells: atomic updates keep it exact.
+  store.forEachBlock(
+      [&](const VoxelBlock& b, std::size_t) {
+        if (band == 0 || b.index.z() < bz_lo || b.index.z() > bz_hi) return;
+        for (int lz = 0; lz < kBlockSide; ++lz) {
+          const int z = b.index.z() * kBlockSide + lz;
+          if (z < z_lo || z > z_hi) continue;
+          for (int ly = 0; ly < kBlockSide; ++ly) {
+            for (int lx = 0; lx < kBlockSide; ++lx) {
+              const int local = localIndex(lx, ly, lz);
+              if (!b.known.test(local)) continue;
+              const int cx = b.index.x() * kBlockSide + lx - origin_.x();
+              const int cy = b.index.y() * kBlockSide + ly - origin_.y();
+              const std::size_t i = static_cast<std::size_t>(cy) * width_ + cx;
+              if (b.occupied.test(local)) {
+                std::atomic_ref<std::uint8_t>(obstacle[i]).store(1, std::memory_order_relaxed);
+              } else {
+                std::atomic_ref<std::uint16_t>(free_count[i]).fetch_add(1, std::memory_order_relaxed);
+              }
+            }
+          }
+        }
+      },
+      threaded);
+  cells_.assign(n, static_cast<std::uint8_t>(GroundCell::kUnknown));
+  for (std::size_t i = 0; i < n; ++i) {
+    // Every band voxel known Free: a column with an Unknown voxel may hide a table top or a shelf.
+    if (obstacle[i]) cells_[i] = static_cast<std::uint8_t>(GroundCell::kObstacle);
+    else if (band > 0 && free_count[i] == band) cells_[i] = static_cast<std::uint8_t>(GroundCell::kTraversable);
+  }
+  dist2_ = squaredDistanceTransform(obstacle, width_, height_, threaded);
+}
+
+Eigen::Vector2i GroundMap::cellOf(double x_m, double y_m) const {
+  return Eigen::Vector2i(static_cast<int>(std::floor(x_m / resolution_m_)) - origin_.x(),
+                         static_cast<int>(std::floor(y_m / resolution_m_)) - origin_.y());
+}
+
+Eigen::Vector2d GroundMap::cellCentre(int cx, int cy) const {
+  return Eigen::Vector2d((cx + origin_.x() + 0.5) * resolution_m_, (cy + origin_.y() + 0.5) * resolution_m_);
+}
+
+double GroundMap::clearance(int cx, int cy) const {
+  const std::int64_t d2 = dist2_[linear(cx, cy)];
+  if (d2 < 0) return std::numeric_limits<double>::infinity();
+  return std::sqrt(static_cast<double>(d2)) * resolution_m_;
+}
+
+bool GroundMap::inCFree(int cx, int cy, double radius_m) const {
+  if (!inside(cx, cy) || cell(cx, cy) != GroundCell::kTraversable) return false;
+  const std::int64_t d2 = dist2_[linear(cx, cy)];
+  if (d2 < 0) return true;
+  // Compare in cells^2, exactly, so a radius that is a whole number of cells is not lost to rounding.
+  const double r = radius_m / resolution_m_;
+  return static_cast<double>(d2) >= r * r - 1e-9;
+}
+
+}  // namespace surfront

@@ -1,0 +1,318 @@
+#include "planner.h"
+
+#include <chrono>
+#include <cmath>
+#include <cstdlib>
+#include <optional>
+#include <sstream>
+
+#include <tbb/parallel_for.h>
+
+#include "error.h"
+#include "path_cost.h"
+#include "ray_gain.h"
+#include "visibility.h"
+
+namespace surfront {
+
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+
+template <class T>
+NbvParamInfo param(std::string name, std::string unit, std::string reason, double min, double max,
+                   T NbvParams::*member) {
+  NbvParamInfo p;
+  p.name = std::move(name);
+  p.unit = std::move(unit);
+  p.reason = std::move(reason);
+  p.min = min;
+  p.max = max;
+  p.integer = !std::is_floating_point_v<T>;
+  p.get = [member](const NbvParams& q) { return static_cast<double>(q.*member); };
+  p.set = [member](NbvParams& q, double v) {
+    if constexpr (std::is_same_v<T, bool>) q.*member = v != 0;
+    else q.*member = static_cast<T>(v);
+  };
+  return p;
+}
+
+std::vector<NbvParamInfo> buildInfo() {
+  using P = NbvParams;
+  std::vector<NbvParamInfo> v;
+  v.push_back(param("sensor.fov_h_rad", "rad", "58 deg: the paper's RGB-D sensor", 1e-3, kPi, &P::fov_h_rad));
+  v.push_back(param("sensor.fov_v_rad", "rad", "45 deg: the paper's RGB-D sensor", 1e-3, kPi, &P::fov_v_rad));
+  v.push_back(param("sensor.range_m", "m", "3.5 m: the paper's RGB-D sensor", 1e-3, 1000, &P::range_m));
+  v.push_back(param("sensor.height_m", "m", "0.5 m above the floor: the paper's Pioneer-mounted sensor", 0, 100,
+                    &P::sensor_height_m));
+  v.push_back(param("robot.radius_m", "m", "0.3 m: a Pioneer 3-AT's footprint", 0, 100, &P::robot_radius_m));
+  v.push_back(param("robot.height_m", "m", "0.6 m: the sensor at 0.5 m plus its housing", 1e-3, 100,
+                    &P::robot_height_m));
+  v.push_back(param("robot.step_height_m", "m", "0.1 m: skips the voxel layer on the floor (floor noise, bumps)",
+                    0, 100, &P::step_height_m));
+  v.push_back(param("ground.floor_z_m", "m", "0 m: a simulated world's floor; used when not estimated", -1e5, 1e5,
+                    &P::floor_z_m));
+  v.push_back(param("ground.estimate_floor", "bool", "true: real maps do not sit at z = 0", 0, 1,
+                    &P::estimate_floor));
+  v.push_back(param("sampling.n_q", "count", "50: the paper's value", 1, 1e6, &P::n_q));
+  v.push_back(param("sampling.n_w", "count", "100: the paper's value", 1, 1e6, &P::n_w));
+  v.push_back(param("sampling.n_w_test", "count", "10: the paper's value (ray casts per frontier)", 1, 1e6,
+                    &P::n_w_test));
+  v.push_back(param("sampling.theta_b_rad", "rad", "60 deg: views at most 60 deg off -s still face the frontier",
+                    1e-6, kPi / 2, &P::theta_b_rad));
+  v.push_back(param("sampling.sigma_m", "m", "0.5 m, the representative interval: next neighbours weigh 0.61",
+                    1e-3, 100, &P::sigma_m));
+  v.push_back(param("sampling.r_min_m", "m", "0.5 m: an RGB-D sensor's minimum range", 0, 1000, &P::r_min_m));
+  v.push_back(param("sampling.r_max_m", "m", "3.5 m: the sensor's range", 1e-3, 1000, &P::r_max_m));
+  v.push_back(param("utility.gamma", "1", "0.35: the paper's value", 0, 1, &P::gamma));
+  v.push_back(param("ff.ray_spacing_rad", "rad", "2 deg: rays 0.12 m apart at 3.5 m, about one voxel", 1e-4, kPi,
+                    &P::ray_spacing_rad));
+  return v;
+}
+
+std::string formatValue(double v) {
+  std::ostringstream s;
+  s.precision(10);
+  s << v;
+  return s.str();
+}
+
+void checkRange(const NbvParamInfo& p, double v) {
+  if (!std::isfinite(v)) throw ParameterError(p.name + ": must be a finite number, got " + formatValue(v));
+  if (p.integer && v != std::floor(v))
+    throw ParameterError(p.name + ": must be a whole number (" + p.unit + "), got " + formatValue(v));
+  if (v < p.min || v > p.max)
+    throw ParameterError(p.name + ": " + formatValue(v) + " " + p.unit + " is out of range [" + formatValue(p.min) +
+                         ", " + formatValue(p.max) + "]");
+}
+
+double msSince(std::chrono::steady_clock::time_point t) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count();
+}
+
+// Gain of each view for the ff method; empty for sf (I is the visible length).
+using GainFn = std::function<std::vector<double>(const std::vector<SensorPose>&)>;
+
+NbvResult plan(const VoxelStore& store, const std::vector<ViewTarget>& targets, const RobotPose& pose,
+               const NbvParams& params, std::uint64_t seed, std::vector<ViewSample>* samples, bool threaded,
+               const GainFn& gain) {
+  using Clock = std::chrono::steady_clock;
+  const auto start = Clock::now();
+  params.validate();
+  const Eigen::Vector3d& x = pose.position_m;
+  if (!x.allFinite() || !std::isfinite(pose.yaw_rad)) {
+    throw ParameterError("pose: every coordinate and the yaw must be finite numbers, got " + formatValue(x.x()) +
+                         "," + formatValue(x.y()) + "," + formatValue(x.z()) + "," + formatValue(pose.yaw_rad));
+  }
+  NbvResult r;
+  r.targets = targets.size();
+  auto t = Clock::now();
+  r.ground = GroundMap(store, params.ground(), threaded);
+  r.timings.ground_ms = msSince(t);
+  const GroundMap& g = r.ground;
+  const Eigen::Vector2i cell = g.cellOf(x.x(), x.y());
+  if (!g.inside(cell.x(), cell.y())) {
+    const Eigen::Vector2d lo = g.cellCentre(0, 0), hi = g.cellCentre(g.width() - 1, g.height() - 1);
+    throw ParameterError("pose: (" + formatValue(x.x()) + ", " + formatValue(x.y()) +
+                         ") lies outside the map's ground grid x in [" + formatValue(lo.x()) + ", " +
+                         formatValue(hi.x()) + "], y in [" + formatValue(lo.y()) + ", " + formatValue(hi.y()) + "]");
+  }
+  if (g.cell(cell.x(), cell.y()) == GroundCell::kObstacle || store.state(store.indexOf(x)) == VoxelState::kOccupied) {
+    throw ParameterError("pose: (" + formatValue(x.x()) + ", " + formatValue(x.y()) + ", " + formatValue(x.z()) +
+                         ") lies inside an obstacle (floor at z = " + formatValue(g.floorZ()) + " m)");
+  }
+  if (targets.empty()) {
+    r.reason = "no frontier: the map has no frontier targets to view";
+    r.timings.total_ms = msSince(start);
+    return r;
+  }
+  t = Clock::now();
+  const PathCostField paths(g, cell, params.robot_radius_m);
+  r.timings.path_ms = msSince(t);
+  t = Clock::now();
+  VisibilityOptions vo;
+  vo.threaded = threaded;
+  const Visibility visibility(store, vo);
+  r.timings.visibility_ms = msSince(t);
+
+  t = Clock::now();
+  const GroundViewSampler sampler(g, paths, visibility, params.sampler(), threaded);
+  const std::vector<SampledView> sampled = sampler.sample(targets, x, seed, samples);
+  r.timings.sampling_ms = msSince(t);
+  if (sampled.empty()) {
+    r.reason = "no reachable view: none of the " + std::to_string(targets.size()) +
+               " frontier targets has a sampled view in C_free reachable from the pose";
+    r.timings.total_ms = msSince(start);
+    return r;
+  }
+
+  t = Clock::now();
+  std::vector<ScoredView> scored(sampled.size());
+  const SensorModel sensor = params.sensor();
+  auto score = [&](std::size_t i) {
+    ScoredView& s = scored[i];
+    s.pose = sampled[i].pose;
+    s.target = sampled[i].target;
+    s.visible = visibleTargets(s.pose, targets, sensor, visibility);
+    s.info_raw = visibleLength(s.visible, targets);
+    const Eigen::Vector2i c = g.cellOf(s.pose.position_m.x(), s.pose.position_m.y());
+    s.cost_m = paths.cost(c.x(), c.y());
+  };
+  if (threaded) tbb::parallel_for(std::size_t{0}, scored.size(), score);
+  else for (std::size_t i = 0; i < scored.size(); ++i) score(i);
+  if (gain) {
+    std::vector<SensorPose> poses;
+    for (const auto& s : scored) poses.push_back(s.pose);
+    const std::vector<double> gains = gain(poses);
+    for (std::size_t i = 0; i < scored.size(); ++i) scored[i].info_raw = gains[i];
+  }
+  rankViews(scored, params.gamma);
+  for (const ScoredView& s : scored) {
+    NbvView v;
+    v.pose = s.pose;
+    v.target_id = targets[s.target].id;
+    v.info = s.info;
+    v.cost = s.cost;
+    v.utility = s.utility;
+    v.info_raw = s.info_raw;
+    v.cost_m = s.cost_m;
+    for (std::uint32_t i : s.visible) v.visible.push_back(targets[i].id);
+    r.views.push_back(std::move(v));
+  }
+  const Eigen::Vector2i best = g.cellOf(r.views[0].pose.position_m.x(), r.views[0].pose.position_m.y());
+  r.path = paths.path(best.x(), best.y());
+  r.timings.utility_ms = msSince(t);
+  r.timings.total_ms = msSince(start);
+  return r;
+}
+
+}  // namespace
+
+const std::vector<NbvParamInfo>& nbvParamInfo() {
+  static const std::vector<NbvParamInfo> info = buildInfo();
+  return info;
+}
+
+void NbvParams::validate() const {
+  for (const NbvParamInfo& p : nbvParamInfo()) checkRange(p, p.get(*this));
+  if (r_min_m > r_max_m) {
+    throw ParameterError("sampling.r_min_m: " + formatValue(r_min_m) + " m is above sampling.r_max_m (" +
+                         formatValue(r_max_m) + " m)");
+  }
+  if (robot_height_m <= step_height_m) {
+    throw ParameterError("robot.height_m: " + formatValue(robot_height_m) + " m must be above robot.step_height_m (" +
+                         formatValue(step_height_m) + " m)");
+  }
+}
+
+GroundMapParams NbvParams::ground() const {
+  GroundMapParams g;
+  g.floor_z_m = floor_z_m;
+  g.estimate_floor = estimate_floor;
+  g.step_height_m = step_height_m;
+  g.robot_height_m = robot_height_m;
+  return g;
+}
+
+GroundSamplerParams NbvParams::sampler() const {
+  GroundSamplerParams s;
+  s.sensor = sensor();
+  s.sensor_height_m = sensor_height_m;
+  s.robot_radius_m = robot_radius_m;
+  s.n_q = n_q;
+  s.n_w = n_w;
+  s.n_w_test = n_w_test;
+  s.theta_b_rad = theta_b_rad;
+  s.sigma_m = sigma_m;
+  s.r_min_m = r_min_m;
+  s.r_max_m = r_max_m;
+  return s;
+}
+
+void setNbvParam(NbvParams& params, const std::string& assignment) {
+  const std::size_t eq = assignment.find('=');
+  if (eq == std::string::npos || eq == 0) throw ParameterError("--set expects name=value, got '" + assignment + "'");
+  const std::string name = assignment.substr(0, eq), text = assignment.substr(eq + 1);
+  for (const NbvParamInfo& p : nbvParamInfo()) {
+    if (p.name != name) continue;
+    double v = 0;
+    if (p.unit == "bool" && (text == "true" || text == "false")) {
+      v = text == "true" ? 1 : 0;
+    } else {
+      char* end = nullptr;
+      v = std::strtod(text.c_str(), &end);
+      if (text.empty() || end == text.c_str() || *end != '\0')
+        throw ParameterError(name + ": expected a number in " + p.unit + ", got '" + text + "'");
+    }
+    checkRange(p, v);
+    p.set(params, v);
+    return;
+  }
+  throw ParameterError("unknown parameter '" + name + "' (run 'surfront nbv --list-params')");
+}
+
+std::vector<ViewTarget> representativeTargets(const VoxelStore& store, const std::vector<Representative>& reps) {
+  std::vector<ViewTarget> out;
+  out.reserve(reps.size());
+  for (const Representative& r : reps) {
+    ViewTarget t;
+    t.id = r.id;
+    t.p = r.p;
+    // Aim at the open-side neighbour along n: a ray to the surface voxel's own centre meets the
+    // coplanar faces of its neighbours first at any grazing angle (a floor rim seen from 0.5 m would
+    // never be visible). Without a normal, or where that neighbour is occupied, the voxel itself.
+    t.voxel = store.indexOf(r.p);
+    if (r.n.squaredNorm() > 0) {
+      const Index3 open = t.voxel + Index3(static_cast<int>(std::lround(r.n.x())), static_cast<int>(std::lround(r.n.y())),
+                                           static_cast<int>(std::lround(r.n.z())));
+      if (store.state(open) != VoxelState::kOccupied) t.voxel = open;
+    }
+    t.view_dir = -r.s;
+    t.length_m = r.length;
+    out.push_back(t);
+  }
+  return out;
+}
+
+std::vector<ViewTarget> patchTargets(const std::vector<FrontierPatch>& patches) {
+  std::vector<ViewTarget> out;
+  out.reserve(patches.size());
+  for (const FrontierPatch& p : patches) {
+    if (p.voxels.empty()) continue;
+    ViewTarget t;
+    t.id = p.id;
+    t.p = p.p;
+    // The seed voxel: a Free frontier voxel of the patch (the centroid may fall in another voxel).
+    t.voxel = p.voxels[0];
+    t.view_dir = -p.n;
+    t.length_m = 0.0;  // unused: the baseline's gain is the ray-cast Unknown count
+    out.push_back(t);
+  }
+  return out;
+}
+
+NbvResult planNextBestView(const VoxelStore& store, const FrontierResult& frontiers, const RobotPose& pose,
+                           const NbvParams& params, std::uint64_t seed, std::vector<ViewSample>* samples,
+                           bool threaded) {
+  return plan(store, representativeTargets(store, frontiers.representatives), pose, params, seed, samples, threaded,
+              nullptr);
+}
+
+NbvResult planNextBestView(const VoxelStore& store, const std::vector<FrontierPatch>& patches, const RobotPose& pose,
+                           const NbvParams& params, std::uint64_t seed, std::vector<ViewSample>* samples,
+                           bool threaded) {
+  params.validate();
+  RayGainParams rg;
+  rg.fov_h_rad = params.fov_h_rad;
+  rg.fov_v_rad = params.fov_v_rad;
+  rg.range_m = params.range_m;
+  rg.ray_spacing_rad = params.ray_spacing_rad;
+  validateRayGainParams(rg);
+  auto gain = [&](const std::vector<SensorPose>& poses) {
+    const std::vector<std::uint64_t> g = rayCastGains(store, poses, rg, threaded);
+    return std::vector<double>(g.begin(), g.end());
+  };
+  return plan(store, patchTargets(patches), pose, params, seed, samples, threaded, gain);
+}
+
+}  // namespace surfront

@@ -1,0 +1,118 @@
+// Next best view for a ground robot (paper §IV; DESIGN.md §6): ground map, path cost from the robot,
+// Alg. 1's view samples around the frontiers, their utility, and the path to the best.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <numbers>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "../kernels/clustering.h"
+#include "ground_map.h"
+#include "pipeline.h"
+#include "utility.h"
+#include "view_sampler.h"
+#include "voxel_store.h"
+
+namespace surfront {
+
+// The robot's pose: the position of its sensor (z is used for the distance order of Alg. 1 only; the
+// views are sampled at the floor plus sensor_height_m) and its heading.
+using RobotPose = SensorPose;
+
+// Every sensor, robot, sampling and utility parameter. Defaults and the reasons for them are in
+// nbvParamInfo() (and `surfront nbv --list-params`).
+struct NbvParams {
+  double fov_h_rad = 58.0 * std::numbers::pi / 180.0;
+  double fov_v_rad = 45.0 * std::numbers::pi / 180.0;
+  double range_m = 3.5;
+  double sensor_height_m = 0.5;
+  double robot_radius_m = 0.3;
+  double robot_height_m = 0.6;
+  double step_height_m = 0.1;
+  double floor_z_m = 0.0;
+  bool estimate_floor = true;
+  int n_q = 50;
+  int n_w = 100;
+  int n_w_test = 10;
+  double theta_b_rad = std::numbers::pi / 3;
+  double sigma_m = 0.5;
+  double r_min_m = 0.5;
+  double r_max_m = 3.5;
+  double gamma = 0.35;
+  double ray_spacing_rad = 2.0 * std::numbers::pi / 180.0;
+
+  // Throws ParameterError naming the first parameter out of its range or inconsistent with another.
+  void validate() const;
+  [[nodiscard]] SensorModel sensor() const { return {fov_h_rad, fov_v_rad, range_m}; }
+  [[nodiscard]] GroundMapParams ground() const;
+  [[nodiscard]] GroundSamplerParams sampler() const;
+};
+
+// One NBV parameter as `--set` names it; the same shape as the pipeline's ParamInfo.
+struct NbvParamInfo {
+  std::string name;    // e.g. "sensor.range_m"
+  std::string unit;    // "m", "rad", "count", "bool", "1"
+  std::string reason;  // one line: why the default
+  double min = 0.0;    // inclusive range
+  double max = 0.0;
+  bool integer = false;
+  std::function<double(const NbvParams&)> get;
+  std::function<void(NbvParams&, double)> set;
+};
+
+[[nodiscard]] const std::vector<NbvParamInfo>& nbvParamInfo();
+// Applies "name=value"; throws ParameterError naming the parameter (unknown, unparsable, out of range).
+void setNbvParam(NbvParams& params, const std::string& assignment);
+
+struct NbvView {
+  SensorPose pose;               // sensor position (x, y, floor + sensor height) and yaw
+  std::uint32_t target_id = 0;   // the representative or patch it was sampled for
+  double info = 0.0, cost = 0.0, utility = 0.0;  // normalised I, C and U
+  double info_raw = 0.0;         // visible frontier length (sf, m) or Unknown voxel count (ff)
+  double cost_m = 0.0;           // path length
+  std::vector<std::uint32_t> visible;  // ids of the representatives (patches) it sees
+};
+
+struct NbvTimings {
+  double visibility_ms = 0.0;  // Embree scene build
+  double ground_ms = 0.0;      // ground map and distance transform
+  double path_ms = 0.0;        // Dijkstra
+  double sampling_ms = 0.0;    // Alg. 1
+  double utility_ms = 0.0;     // I, C, U and the ranking
+  double total_ms = 0.0;
+};
+
+struct NbvResult {
+  std::vector<NbvView> views;         // best first; empty with a reason when there is none
+  std::vector<Eigen::Vector2d> path;  // cell centres from the robot to the best view
+  std::string reason;                 // why `views` is empty; "" otherwise
+  GroundMap ground;
+  NbvTimings timings;
+  std::size_t targets = 0;            // representatives or patches considered
+};
+
+// Surface frontier method: targets are the representatives (view_dir -s, weight `length`; seen when
+// the voxel beside the representative along n is, see representativeTargets), I is the visible length. The pose must be finite, on the ground map, not in an obstacle cell and not in an
+// occupied voxel (ParameterError otherwise). Deterministic for a seed at any thread count. When
+// `samples` is given it receives every workspace sample Alg. 1 drew.
+[[nodiscard]] NbvResult planNextBestView(const VoxelStore& store, const FrontierResult& frontiers,
+                                         const RobotPose& pose, const NbvParams& params = {},
+                                         std::uint64_t seed = 1, std::vector<ViewSample>* samples = nullptr,
+                                         bool threaded = true);
+// Free-space baseline: targets are the patches (view_dir -n, weight the voxel count), I the ray-cast
+// Unknown count (rayCastGain) of each view.
+[[nodiscard]] NbvResult planNextBestView(const VoxelStore& store, const std::vector<FrontierPatch>& patches,
+                                         const RobotPose& pose, const NbvParams& params = {},
+                                         std::uint64_t seed = 1, std::vector<ViewSample>* samples = nullptr,
+                                         bool threaded = true);
+
+// The targets each method samples around, as the planner builds them.
+[[nodiscard]] std::vector<ViewTarget> representativeTargets(const VoxelStore& store,
+                                                            const std::vector<Representative>& reps);
+[[nodiscard]] std::vector<ViewTarget> patchTargets(const std::vector<FrontierPatch>& patches);
+
+}  // namespace surfront

@@ -1,0 +1,174 @@
+#include "view_sampler.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <optional>
+#include <random>
+
+#include <tbb/parallel_for.h>
+
+namespace surfront {
+
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+// Below this the projected viewing direction is noise (a vertical s on a wall's top rim).
+constexpr double kMinDirXy = 1e-3;
+// Targets evaluated per parallel batch: fixed, so that which targets get evaluated does not depend on
+// the thread count (only results up to the n_q-th accepted view are used either way).
+constexpr std::size_t kBatch = 32;
+
+[[nodiscard]] double wrapAngle(double a) { return std::remainder(a, 2.0 * kPi); }
+
+// 53 random bits to [0, 1): written out, not std::uniform_real_distribution, whose algorithm the
+// standard leaves to the library, so the views are the same with any standard library.
+[[nodiscard]] double unitDraw(std::mt19937_64& rng) { return static_cast<double>(rng() >> 11) * 0x1.0p-53; }
+
+struct Draw {
+  double l = 0, theta = 0;
+};
+
+struct TargetOutcome {
+  std::optional<SampledView> view;
+  std::vector<ViewSample> samples;
+};
+
+}  // namespace
+
+bool inRange(const Eigen::Vector3d& sensor, const Eigen::Vector3d& p, const SensorModel& m) {
+  return (p - sensor).squaredNorm() <= m.range_m * m.range_m;
+}
+
+bool inVerticalFov(const Eigen::Vector3d& sensor, const Eigen::Vector3d& p, const SensorModel& m) {
+  const Eigen::Vector3d d = p - sensor;
+  return std::abs(std::atan2(d.z(), d.head<2>().norm())) <= 0.5 * m.fov_v_rad;
+}
+
+bool inHorizontalFov(const SensorPose& pose, const Eigen::Vector3d& p, const SensorModel& m) {
+  const Eigen::Vector3d d = p - pose.position_m;
+  if (d.head<2>().squaredNorm() == 0) return true;  // straight above or below: the vertical test decides
+  return std::abs(wrapAngle(std::atan2(d.y(), d.x()) - pose.yaw_rad)) <= 0.5 * m.fov_h_rad + 1e-9;
+}
+
+bool seesTarget(const SensorPose& pose, const ViewTarget& t, const SensorModel& m, const Visibility& visibility) {
+  return inRange(pose.position_m, t.p, m) && inVerticalFov(pose.position_m, t.p, m) &&
+         inHorizontalFov(pose, t.p, m) && visibility.visible(pose.position_m.cast<float>(), t.voxel);
+}
+
+GroundViewSampler::GroundViewSampler(const GroundMap& ground, const PathCostField& paths,
+                                     const Visibility& visibility, const GroundSamplerParams& params,
+                                     bool threaded)
+    : ground_(&ground), paths_(&paths), visibility_(&visibility), params_(params), threaded_(threaded) {}
+
+std::vector<std::uint32_t> GroundViewSampler::order(const std::vector<ViewTarget>& targets,
+                                                    const Eigen::Vector3d& sensor) {
+  std::vector<std::uint32_t> idx(targets.size());
+  std::iota(idx.begin(), idx.end(), 0U);
+  std::vector<double> d2(targets.size());
+  for (std::size_t i = 0; i < targets.size(); ++i) d2[i] = (targets[i].p - sensor).squaredNorm();
+  std::stable_sort(idx.begin(), idx.end(), [&](std::uint32_t a, std::uint32_t b) { return d2[a] < d2[b]; });
+  return idx;
+}
+
+std::vector<SampledView> GroundViewSampler::sample(const std::vector<ViewTarget>& targets,
+                                                   const Eigen::Vector3d& sensor, std::uint64_t seed,
+                                                   std::vector<ViewSample>* samples) const {
+  const GroundSamplerParams& P = params_;
+  const std::vector<std::uint32_t> sorted = order(targets, sensor);
+  const double z = sensorZ();
+  const Eigen::Vector3d sensor_xy0(sensor.x(), sensor.y(), 0.0);
+  const double neighbour_r2 = 9.0 * P.sigma_m * P.sigma_m;
+  const double half_h = 0.5 * P.sensor.fov_h_rad;
+  const std::size_t n_w = static_cast<std::size_t>(P.n_w);
+
+  // Everything that depends on the target and its pre-drawn numbers only.
+  auto evaluate = [&](std::uint32_t ti, const Draw* draws) {
+    TargetOutcome out;
+    const ViewTarget& f = targets[ti];
+    Eigen::Vector2d dir = f.view_dir.head<2>();
+    if (dir.norm() < kMinDirXy) dir = (sensor_xy0 - Eigen::Vector3d(f.p.x(), f.p.y(), 0)).head<2>();
+    if (dir.norm() < kMinDirXy) dir = Eigen::Vector2d(1, 0);  // the sensor stands on f: any side
+    dir.normalize();
+    const double base = std::atan2(dir.y(), dir.x());
+    int tests = 0;
+    for (std::size_t k = 0; k < n_w && tests < P.n_w_test; ++k) {
+      const double a = base + draws[k].theta;
+      ViewSample s;
+      s.target = ti;
+      s.w = Eigen::Vector3d(f.p.x() + draws[k].l * std::cos(a), f.p.y() + draws[k].l * std::sin(a), z);
+      const Eigen::Vector2i c = ground_->cellOf(s.w.x(), s.w.y());
+      if (!ground_->inside(c.x(), c.y()) || ground_->clearance(c.x(), c.y()) < P.robot_radius_m) {
+        s.outcome = ViewSample::Outcome::kTooClose;
+        if (samples) out.samples.push_back(s);
+        continue;
+      }
+      ++tests;
+      if (!inRange(s.w, f.p, P.sensor) || !inVerticalFov(s.w, f.p, P.sensor) ||
+          !visibility_->visible(s.w.cast<float>(), f.voxel)) {
+        s.outcome = ViewSample::Outcome::kNotVisible;
+        if (samples) out.samples.push_back(s);
+        continue;
+      }
+      // N_{f,w,visible}: f and its visible neighbours, each weighted by closeness to f.
+      const Eigen::Vector2d to_f = (f.p - s.w).head<2>();
+      const double az_f = std::atan2(to_f.y(), to_f.x());
+      Eigen::Vector2d sum = to_f.normalized();  // omega(f) = 1
+      for (std::size_t j = 0; j < targets.size(); ++j) {
+        if (j == ti) continue;
+        const ViewTarget& g = targets[j];
+        const double d2 = (g.p - f.p).squaredNorm();
+        if (d2 > neighbour_r2) continue;
+        const Eigen::Vector2d to_g = (g.p - s.w).head<2>();
+        if (to_g.squaredNorm() == 0) continue;
+        if (std::abs(wrapAngle(std::atan2(to_g.y(), to_g.x()) - az_f)) > half_h) continue;
+        if (!inRange(s.w, g.p, P.sensor) || !inVerticalFov(s.w, g.p, P.sensor)) continue;
+        if (!visibility_->visible(s.w.cast<float>(), g.voxel)) continue;
+        sum += std::exp(-d2 / (2.0 * P.sigma_m * P.sigma_m)) * to_g.normalized();
+      }
+      // The mean of unit vectors within +-fov_h/2 of to_f stays within it; the sum's scale is irrelevant.
+      s.yaw_rad = sum.squaredNorm() > 0 ? std::atan2(sum.y(), sum.x()) : az_f;
+      const SensorPose pose{s.w, s.yaw_rad};
+      if (!ground_->inCFree(c.x(), c.y(), P.robot_radius_m) || !paths_->reachable(c.x(), c.y()) ||
+          !inHorizontalFov(pose, f.p, P.sensor)) {
+        s.outcome = ViewSample::Outcome::kNotFree;
+        if (samples) out.samples.push_back(s);
+        continue;
+      }
+      s.outcome = ViewSample::Outcome::kAccepted;
+      if (samples) out.samples.push_back(s);
+      out.view = SampledView{pose, ti};
+      break;  // Alg. 1 line 21: next f
+    }
+    return out;
+  };
+
+  std::mt19937_64 rng(seed);
+  std::vector<SampledView> views;
+  std::vector<Draw> draws;
+  std::vector<TargetOutcome> outcomes;
+  for (std::size_t begin = 0; begin < sorted.size() && views.size() < static_cast<std::size_t>(P.n_q);
+       begin += kBatch) {
+    const std::size_t end = std::min(sorted.size(), begin + kBatch);
+    draws.resize((end - begin) * n_w);
+    for (auto& d : draws) {
+      d.l = P.r_min_m + (P.r_max_m - P.r_min_m) * unitDraw(rng);
+      d.theta = P.theta_b_rad * (2.0 * unitDraw(rng) - 1.0);
+    }
+    outcomes.assign(end - begin, {});
+    auto run = [&](std::size_t i) { outcomes[i] = evaluate(sorted[begin + i], draws.data() + i * n_w); };
+    if (threaded_) {
+      tbb::parallel_for(std::size_t{0}, end - begin, run);
+    } else {
+      for (std::size_t i = 0; i < end - begin; ++i) run(i);
+    }
+    for (auto& o : outcomes) {
+      if (views.size() >= static_cast<std::size_t>(P.n_q)) break;
+      if (samples) samples->insert(samples->end(), o.samples.begin(), o.samples.end());
+      if (o.view) views.push_back(*o.view);
+    }
+  }
+  return views;
+}
+
+}  // namespace surfront

@@ -1,0 +1,144 @@
+#include "surfront/engine/ground_map.h"
+
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <random>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "surfront/engine/error.h"
+
+namespace surfront {
+namespace {
+
+// O(n^2) reference: the nearest feature by exhaustive search.
+std::vector<std::int64_t> bruteForceEdt(const std::vector<std::uint8_t>& f, int w, int h) {
+  std::vector<std::int64_t> out(f.size(), -1);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x)
+      for (int v = 0; v < h; ++v)
+        for (int u = 0; u < w; ++u) {
+          if (!f[v * w + u]) continue;
+          const std::int64_t d = std::int64_t{x - u} * (x - u) + std::int64_t{y - v} * (y - v);
+          std::int64_t& o = out[y * w + x];
+          if (o < 0 || d < o) o = d;
+        }
+  return out;
+}
+
+TEST(DistanceTransform, EqualsBruteForceOnRandomGrids) {
+  std::mt19937 rng(7);
+  for (int trial = 0; trial < 40; ++trial) {
+    const int w = 1 + static_cast<int>(rng() % 37), h = 1 + static_cast<int>(rng() % 29);
+    const double density = (trial % 5) * 0.08;  // 0 included: no feature at all
+    std::vector<std::uint8_t> f(static_cast<std::size_t>(w) * h);
+    for (auto& c : f) c = std::uniform_real_distribution<double>(0, 1)(rng) < density ? 1 : 0;
+    const auto ref = bruteForceEdt(f, w, h);
+    EXPECT_EQ(squaredDistanceTransform(f, w, h, true), ref) << "trial " << trial << " " << w << "x" << h;
+    EXPECT_EQ(squaredDistanceTransform(f, w, h, false), ref) << "trial " << trial;
+  }
+}
+
+TEST(DistanceTransform, SingleFeatureGivesSquaredOffsets) {
+  const int w = 9, h = 7;
+  std::vector<std::uint8_t> f(w * h, 0);
+  f[3 * w + 4] = 1;
+  const auto d = squaredDistanceTransform(f, w, h);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) EXPECT_EQ(d[y * w + x], (x - 4) * (x - 4) + (y - 3) * (y - 3));
+}
+
+// Floor voxels at z = 0 (top at 0.1 m) over x, y in [0, 39], Free above up to z = 15 over [2, 37]^2.
+VoxelStore roomFloor() {
+  VoxelStore s(0.1);
+  s.fillBox(Index3(0, 0, 0), Index3(39, 39, 0), VoxelState::kOccupied);
+  s.fillBox(Index3(2, 2, 1), Index3(37, 37, 15), VoxelState::kFree);
+  s.refreshExposed();
+  return s;
+}
+
+TEST(GroundMap, EstimatesTheFloorFromTheDominantLayer) {
+  VoxelStore s = roomFloor();
+  s.fillBox(Index3(10, 10, 5), Index3(14, 14, 5), VoxelState::kOccupied);  // a small table top
+  double z = 0;
+  ASSERT_TRUE(estimateFloorZ(s, &z));
+  EXPECT_NEAR(z, 0.1, 1e-12);
+  GroundMapParams p;
+  const GroundMap g(s, p);
+  EXPECT_TRUE(g.floorEstimated());
+  EXPECT_NEAR(g.floorZ(), 0.1, 1e-12);
+  p.estimate_floor = false;
+  p.floor_z_m = -0.4;
+  EXPECT_NEAR(GroundMap(s, p).floorZ(), -0.4, 1e-12);
+  VoxelStore empty(0.1);
+  EXPECT_FALSE(estimateFloorZ(empty, &z));
+}
+
+TEST(GroundMap, ClassifiesTheHeightBand) {
+  VoxelStore s = roomFloor();
+  // Floor at 0.1 m; band = voxel centres in [0.2, 0.7]: z indices 2..6.
+  s.setState(Index3(10, 20, 1), VoxelState::kOccupied);  // centre 0.15: below the step, drivable
+  s.setState(Index3(12, 20, 2), VoxelState::kOccupied);  // centre 0.25: obstacle
+  s.setState(Index3(14, 20, 6), VoxelState::kOccupied);  // centre 0.65: obstacle (robot height 0.6)
+  s.setState(Index3(16, 20, 7), VoxelState::kOccupied);  // centre 0.75: overhang above the robot
+  s.setState(Index3(18, 20, 4), VoxelState::kUnknown);   // a hole in the band: not known free
+  s.refreshExposed();
+  const GroundMap g(s, GroundMapParams{});
+  auto at = [&](int x, int y) {
+    const Eigen::Vector2i c = g.cellOf((x + 0.5) * 0.1, (y + 0.5) * 0.1);
+    return g.cell(c.x(), c.y());
+  };
+  EXPECT_EQ(at(10, 20), GroundCell::kTraversable);
+  EXPECT_EQ(at(12, 20), GroundCell::kObstacle);
+  EXPECT_EQ(at(14, 20), GroundCell::kObstacle);
+  EXPECT_EQ(at(16, 20), GroundCell::kTraversable);
+  EXPECT_EQ(at(18, 20), GroundCell::kUnknown);
+  EXPECT_EQ(at(20, 20), GroundCell::kTraversable);
+  EXPECT_EQ(at(1, 20), GroundCell::kUnknown);  // floor without known free space above it
+  EXPECT_EQ(at(20, 38), GroundCell::kUnknown);
+  // Margin: one Unknown cell around the known bounds.
+  EXPECT_EQ(g.width(), 42);
+  EXPECT_EQ(g.height(), 42);
+  EXPECT_EQ(g.cell(0, 0), GroundCell::kUnknown);
+}
+
+TEST(GroundMap, ClearanceAndCFree) {
+  VoxelStore s = roomFloor();
+  s.fillBox(Index3(20, 2, 1), Index3(20, 37, 10), VoxelState::kOccupied);  // a wall x = 20
+  s.refreshExposed();
+  const GroundMap g(s, GroundMapParams{});
+  for (int x = 10; x <= 30; ++x) {
+    const Eigen::Vector2i c = g.cellOf((x + 0.5) * 0.1, 2.05);
+    EXPECT_NEAR(g.clearance(c.x(), c.y()), std::abs(x - 20) * 0.1, 1e-12) << x;
+    // Exactly 3 cells (0.3 m) is in C_free for a 0.3 m robot.
+    EXPECT_EQ(g.inCFree(c.x(), c.y(), 0.3), std::abs(x - 20) >= 3) << x;
+  }
+  // Without obstacles the clearance is unbounded.
+  const GroundMap open(roomFloor(), GroundMapParams{});
+  EXPECT_TRUE(std::isinf(open.clearance(20, 20)));
+  EXPECT_TRUE(open.inCFree(20, 20, 0.3));
+}
+
+TEST(GroundMap, SameForAnyThreading) {
+  VoxelStore s = roomFloor();
+  s.fillBox(Index3(5, 5, 1), Index3(9, 30, 4), VoxelState::kOccupied);
+  s.refreshExposed();
+  const GroundMap a(s, GroundMapParams{}, true), b(s, GroundMapParams{}, false);
+  EXPECT_EQ(a.cells(), b.cells());
+  for (int y = 0; y < a.height(); ++y)
+    for (int x = 0; x < a.width(); ++x) EXPECT_EQ(a.clearanceSquaredCells(x, y), b.clearanceSquaredCells(x, y));
+}
+
+TEST(GroundMap, RejectsBadParameters) {
+  GroundMapParams p;
+  p.robot_height_m = 0.05;
+  EXPECT_THROW(validateGroundMapParams(p), ParameterError);
+  p = {};
+  p.floor_z_m = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_THROW(validateGroundMapParams(p), ParameterError);
+}
+
+}  // namespace
+}  // namespace surfront
