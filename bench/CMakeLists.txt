@@ -13,6 +13,7 @@ endfunction()
 surfront_add_benchmark(bench_voxel_store)
 surfront_add_benchmark(bench_free_space)
 surfront_add_benchmark(bench_raycast)
+surfront_add_benchmark(bench_pipeline)
 surfront_add_benchmark(bench_nbv)
 
 # Experiment drivers (plain programs writing CSV for the plots in scripts/).

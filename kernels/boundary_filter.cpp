@@ -182,11 +182,12 @@ class BoundaryOp {
     const VoxelBlock* best_block = nullptr;
     int best_local = 0;
     for (int k = 0; k < 26; ++k) {
+      // The score test first: it rejects most neighbours, and both tests only skip.
+      const float score = t->u.dot(kNeighborTables.offsets[k]) * kNeighborTables.inv_len[k];
+      if (score <= best_score) continue;
       const auto& o = kNeighborOffsets[k];
       const Index3 q = t->p + Index3(o[0], o[1], o[2]);
       if (q == t->prev) continue;
-      const float score = t->u.dot(kNeighborTables.offsets[k]) * kNeighborTables.inv_len[k];
-      if (score <= best_score) continue;
       int local;
       const VoxelBlock* b = cursor->block(q, &local);
       if (!exposed_->contains(b, local)) continue;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <bit>
 #include <cmath>
 #include <string>
 
@@ -81,6 +82,45 @@ inline int longestCircularRun(std::uint32_t m) {
   return run;
 }
 
+// Results of the gap test by (occupied-neighbour mask, normal bits), the whole input of the test for
+// given angles. Surfaces repeat few neighbourhoods and a pattern's normal is nearly always the same,
+// so most voxels skip the projection and sorting. Direct-mapped; an entry is only used when its key
+// matches exactly, so the cache changes no result. Per thread, so tasks share it without locks or
+// per-task copies; reset when the angles change.
+struct GapCache {
+  struct Entry {
+    std::uint32_t tag = 0;  // neighbour mask | kFilled; 0: empty
+    std::array<std::uint32_t, 3> n{};
+    bool result = false;
+  };
+  static constexpr std::uint32_t kFilled = 1U << 26;
+  static constexpr int kBits = 15;
+  bool configured = false;
+  float cos_gap = 0.0f, gap_limit = 0.0f;
+  std::array<Entry, 1 << kBits> entries{};
+
+  void configure(float c, float g) {
+    if (configured && c == cos_gap && g == gap_limit) return;
+    entries.fill(Entry{});
+    configured = true;
+    cos_gap = c;
+    gap_limit = g;
+  }
+  Entry& slot(std::uint32_t tag, const std::array<std::uint32_t, 3>& n) {
+    std::uint32_t h = tag * 0x9E3779B1U;
+    h ^= n[0] * 0x85EBCA77U;
+    h ^= n[1] * 0xC2B2AE3DU;
+    h ^= n[2] * 0x27D4EB2FU;
+    h ^= h >> 15;
+    return entries[(h * 0x9E3779B1U) >> (32 - kBits)];
+  }
+};
+
+GapCache& gapCache() {
+  static thread_local GapCache cache;
+  return cache;
+}
+
 class EdgeOp {
  public:
   EdgeOp(const VoxelStore& store, const SlotIndex& exposed, const SurfaceNormals& normals,
@@ -100,6 +140,8 @@ class EdgeOp {
     if (exposed_->empty(slot)) return;
     nb_ = store_->neighborhood(slot);
     occ_.build(nb_, [](const VoxelBlock& b) { return &b.occupied; }, 1);
+    cache_ = &gapCache();
+    cache_->configure(cos_gap_, gap_limit_);
     std::uint32_t pos = exposed_->begin(slot);
     exposed_->mask(slot).forEachSet([&](int l) {
       flags_[pos] = valid_[pos] != 0 && isEdge(localCoords(l), pos);
@@ -112,11 +154,24 @@ class EdgeOp {
     const Eigen::Vector3f n = normals_[pos];
     int ks[26];
     int m = 0;
+    std::uint32_t tag = GapCache::kFilled;
     for (int k = 0; k < 26; ++k) {
       const auto& o = kNeighborOffsets[k];
-      if (occ_.test(c.x() + o[0], c.y() + o[1], c.z() + o[2])) ks[m++] = k;
+      if (occ_.test(c.x() + o[0], c.y() + o[1], c.z() + o[2])) {
+        ks[m++] = k;
+        tag |= 1U << k;
+      }
     }
-    return largestGapExceeds(n, ks, m) || deviates(n, c, ks, m);
+    const std::array<std::uint32_t, 3> nbits = {std::bit_cast<std::uint32_t>(n.x()),
+                                                 std::bit_cast<std::uint32_t>(n.y()),
+                                                 std::bit_cast<std::uint32_t>(n.z())};
+    GapCache::Entry& e = cache_->slot(tag, nbits);
+    if (e.tag != tag || e.n != nbits) {
+      e.tag = tag;
+      e.n = nbits;
+      e.result = largestGapExceeds(n, ks, m);
+    }
+    return e.result || deviates(n, c, ks, m);
   }
 
   bool largestGapExceeds(const Eigen::Vector3f& n, const int* ks, int m) const {
@@ -182,6 +237,7 @@ class EdgeOp {
   float cos_gap_, gap_limit_, sin_t_, kappa_;
   BlockNeighborhood nb_;
   PaddedRows occ_;
+  GapCache* cache_ = nullptr;
 };
 
 }  // namespace

@@ -87,6 +87,28 @@ Eigen::Vector3f orientationFallback(const Eigen::Vector3f& v) {
   return v;
 }
 
+// Fitted (unoriented) normals by 3^3 occupancy pattern. The fit is a pure function of the pattern and
+// surfaces repeat few patterns, so most voxels skip the eigen solve (about half the stage's
+// instructions). Direct-mapped; an entry is only used when its full pattern matches, so the cache
+// changes no result. Per thread, so tasks share it without locks or per-task copies.
+struct FitCache {
+  struct Entry {
+    std::uint32_t pattern = 0;  // 0: empty (a real pattern has the centre bit)
+    Eigen::Vector3f fit = Eigen::Vector3f::Zero();
+  };
+  static constexpr int kBits = 15;
+  std::array<Entry, 1 << kBits> entries{};
+
+  Entry& slot(std::uint32_t pattern) {
+    return entries[(pattern * 0x9E3779B1U) >> (32 - kBits)];
+  }
+};
+
+FitCache& fitCache() {
+  static thread_local FitCache cache;
+  return cache;
+}
+
 template <int R>
 class NormalOp {
  public:
@@ -132,9 +154,12 @@ class NormalOp {
   void compute(int x, int y, int z, std::uint32_t pos) {
     const unsigned shift = static_cast<unsigned>(x + kRowPad - R);
     int n = 0, sx = 0, sy = 0, sz = 0, sxx = 0, syy = 0, szz = 0, sxy = 0, sxz = 0, syz = 0;
+    // For R = 1 the 3^3 occupancy pattern decides the fit: key of the fit cache.
+    std::uint32_t pattern = 0;
     for (int dz = -R; dz <= R; ++dz) {
       for (int dy = -R; dy <= R; ++dy) {
         const unsigned bits = (static_cast<unsigned>(pad_.occupied.row(y + dy, z + dz)) >> shift) & kRowMask;
+        if constexpr (R == 1) pattern |= bits << (3 * ((dy + 1) + 3 * (dz + 1)));
         if (bits == 0) continue;
         const int c = kTables.count[bits], t1 = kTables.sum[bits], t2 = kTables.sq[bits];
         n += c;
@@ -155,7 +180,17 @@ class NormalOp {
       valid_[pos] = 0;
       return;
     }
-    const Eigen::Vector3f fit = fitNormal(n, sx, sy, sz, sxx, syy, szz, sxy, sxz, syz);
+    Eigen::Vector3f fit;
+    if constexpr (R == 1) {
+      FitCache::Entry& e = fitCache().slot(pattern);
+      if (e.pattern != pattern) {
+        e.pattern = pattern;
+        e.fit = fitNormal(n, sx, sy, sz, sxx, syy, szz, sxy, sxz, syz);
+      }
+      fit = e.fit;
+    } else {
+      fit = fitNormal(n, sx, sy, sz, sxx, syy, szz, sxy, sxz, syz);
+    }
     normals_[pos] = orient(fit, Eigen::Vector3i(sx, sy, sz), x, y, z);
     valid_[pos] = 1;
   }

@@ -84,6 +84,9 @@ struct PaddedRows {
   // mask_of(block) gives the mask to read (nullptr: empty). A 3^3 stencil needs pad 1: 100 rows of 144.
   template <class MaskOf>
   void build(const BlockNeighborhood& nb, MaskOf&& mask_of, int pad = kRowPad) {
+    // The 27 masks once, not three per row: a row costs loads and shifts only.
+    std::array<const BlockMask*, 27> masks;
+    for (int i = 0; i < 27; ++i) masks[i] = nb.blocks[i] == nullptr ? nullptr : mask_of(*nb.blocks[i]);
     for (int pz = kRowPad - pad; pz < kRowSide - kRowPad + pad; ++pz) {
       const int z = pz - kRowPad;
       const int bz = (z >> kBlockBits) + 1, lz = z & 7;
@@ -92,8 +95,7 @@ struct PaddedRows {
         const int by = (y >> kBlockBits) + 1, ly = y & 7;
         std::uint32_t r8[3];
         for (int bx = 0; bx < 3; ++bx) {
-          const VoxelBlock* b = nb.blocks[bx + 3 * by + 9 * bz];
-          const BlockMask* m = b == nullptr ? nullptr : mask_of(*b);
+          const BlockMask* m = masks[bx + 3 * by + 9 * bz];
           r8[bx] = m == nullptr ? 0U : static_cast<std::uint32_t>((m->words[lz] >> (ly * 8)) & 0xffU);
         }
         rows[py + kRowSide * pz] = static_cast<std::uint16_t>(
