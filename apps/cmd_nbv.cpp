@@ -76,7 +76,8 @@ Runner addNbvCommand(CLI::App& app) {
   sub->add_option("--out", o->out, "Write the views JSON (views best first, representatives, timings)");
   sub->add_option("--png", o->png, "Write a top-down PNG: ground map, frontiers, views, the path to the best");
   sub->add_option("--seed", o->seed, "Seed of the view sampling")->capture_default_str();
-  sub->add_option("--set", o->sets, "Set a planner parameter, name=value (repeatable; see --list-params)");
+  sub->add_option("--set", o->sets, "Set a planner parameter, name=value (repeatable; see --list-params)")
+      ->allow_extra_args(false);  // one name=value per --set, so a MAP after it stays the MAP
   sub->add_flag("--list-params", o->list_params, "List every parameter with its default, unit, range and reason");
   addCommonOptions(*sub, o->common);
   return [o]() {
