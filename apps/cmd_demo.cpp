@@ -7,7 +7,10 @@
 #include "commands.h"
 #include "surfront/engine/error.h"
 #include "surfront/engine/pipeline.h"
+#include "surfront/engine/planner.h"
 #include "surfront/io/frontier_writers.h"
+#include "surfront/io/nbv_writers.h"
+#include "surfront/io/png_writer.h"
 #include "surfront/sim/box_world.h"
 
 namespace surfront::cli {
@@ -22,8 +25,9 @@ Runner addDemoCommand(CLI::App& app) {
   CLI::App* sub = app.add_subcommand(
       "demo", "The built-in default, no file needed: builds a map by scanning a procedural room with\n"
               "a simulated RGB-D sensor into a real OctoMap octree, writes it as OUT/demo_map.bt, loads\n"
-              "it back, prints its info, runs the surface frontier pipeline and writes OUT/info.json,\n"
-              "OUT/frontiers.json and OUT/frontiers.ply.");
+              "it back, prints its info, runs the surface frontier pipeline, plans the next best view from\n"
+              "the scan pose, and writes OUT/info.json, OUT/frontiers.json, OUT/frontiers.ply,\n"
+              "OUT/views.json and OUT/views.png (top-down: ground map, frontiers, views, path).");
   sub->add_option("--out", o->out, "Output directory")->capture_default_str();
   sub->add_option("--resolution", o->resolution, "Map resolution in metres")
       ->capture_default_str()
@@ -34,7 +38,7 @@ Runner addDemoCommand(CLI::App& app) {
     std::error_code ec;
     std::filesystem::create_directories(o->out, ec);
     if (ec) throw IoError(o->out, "cannot create the output directory: " + ec.message());
-    std::printf("building the demo map (procedural room, 5 simulated scans, %.2f m)\n", o->resolution);
+    std::printf("building the demo map (procedural room, 22 simulated scans, %.2f m)\n", o->resolution);
     auto tree = makeDemoOctree(o->resolution);
     const std::string map_path = (std::filesystem::path(o->out) / "demo_map.bt").string();
     VoxelStore store = fromOctree(*tree);
@@ -54,8 +58,27 @@ Runner addDemoCommand(CLI::App& app) {
     const std::filesystem::path dir(o->out);
     writeFrontierJson(r, map.store, params, (dir / "frontiers.json").string());
     writeFrontierPly(r, map.store, (dir / "frontiers.ply").string());
-    std::printf("\nwrote %s, %s and %s\n", (dir / "info.json").c_str(), (dir / "frontiers.json").c_str(),
-                (dir / "frontiers.ply").c_str());
+
+    // The next best view from where the demo's scans were taken (paper §IV).
+    RobotPose pose;
+    pose.position_m = Eigen::Vector3d(1.2, 1.2, 0.5);
+    pose.yaw_rad = 0.0;
+    const NbvParams nbv_params;
+    const NbvResult nbv = planNextBestView(map.store, r, pose, nbv_params, /*seed=*/1);
+    const std::vector<ViewTarget> targets = representativeTargets(map.store, r.representatives);
+    writeJson(nbvResultJson(nbv, targets, pose, nbv_params, "sf", 1), (dir / "views.json").string());
+    writePng(renderNbv(nbv, targets, pose), (dir / "views.png").string());
+    if (nbv.views.empty()) {
+      std::printf("\nnext best view: none (%s)\n", nbv.reason.c_str());
+    } else {
+      const NbvView& best = nbv.views.front();
+      std::printf("\nnext best view from (1.2, 1.2): %zu candidates; best at (%.2f, %.2f) yaw %.2f rad, "
+                  "sees %zu representatives, path %.2f m, U %.3f\n",
+                  nbv.views.size(), best.pose.position_m.x(), best.pose.position_m.y(), best.pose.yaw_rad,
+                  best.visible.size(), best.cost_m, best.utility);
+    }
+    std::printf("\nwrote %s: info.json, frontiers.json, frontiers.ply, views.json, views.png\n",
+                dir.c_str());
     return kExitOk;
   };
 }

@@ -56,18 +56,21 @@ BoxWorld BoxWorld::demoRoom() {
 }
 
 void scanInto(const BoxWorld& world, const Eigen::Vector3d& origin, double yaw_rad,
-              const PinholeSpec& sensor, octomap::OcTree& tree) {
+              const PinholeSpec& sensor, octomap::OcTree& tree, double pitch_rad) {
   octomap::Pointcloud cloud;
   const double fx = (sensor.width / 2.0) / std::tan(sensor.fov_h_rad / 2.0);
   const double fy = (sensor.height / 2.0) / std::tan(sensor.fov_v_rad / 2.0);
   const double c = std::cos(yaw_rad), s = std::sin(yaw_rad);
+  const double cp = std::cos(pitch_rad), sp = std::sin(pitch_rad);
   for (int v = 0; v < sensor.height; ++v) {
     for (int u = 0; u < sensor.width; ++u) {
       // Camera frame: x forward, y left, z up.
       const double left = -((u + 0.5) - sensor.width / 2.0) / fx;
       const double up = -((v + 0.5) - sensor.height / 2.0) / fy;
-      Eigen::Vector3d d(1.0, left, up);
-      d.normalize();
+      Eigen::Vector3d d0(1.0, left, up);
+      d0.normalize();
+      // Pitch about the camera's y axis, then yaw about z.
+      const Eigen::Vector3d d(cp * d0.x() - sp * d0.z(), d0.y(), sp * d0.x() + cp * d0.z());
       const Eigen::Vector3d dw(c * d.x() - s * d.y(), s * d.x() + c * d.y(), d.z());
       if (auto t = world.cast(origin, dw, sensor.range_m)) {
         // A hair past the surface, so the hit lands in the voxel of the surface, not the one before it.
@@ -88,8 +91,28 @@ std::unique_ptr<octomap::OcTree> makeDemoOctree(double resolution_m) {
   const PinholeSpec sensor;
   const Eigen::Vector3d origin(1.2, 1.2, 0.5);
   const double pi = 3.14159265358979323846;
-  for (double yaw : {0.0, pi / 6, pi / 3, pi / 2}) scanInto(world, origin, yaw, sensor, *tree);
-  scanInto(world, Eigen::Vector3d(3.5, 1.0, 0.5), pi / 4, sensor, *tree);
+  const Eigen::Vector3d second(3.5, 1.0, 0.5);
+  for (int k = 0; k < 8; ++k) {
+    for (double pitch : {0.0, -0.5}) scanInto(world, origin, k * pi / 4, sensor, *tree, pitch);
+  }
+  for (double yaw : {0.0, pi / 4, pi / 2}) {
+    for (double pitch : {0.0, -0.5}) scanInto(world, second, yaw, sensor, *tree, pitch);
+  }
+  // The sensor cannot see the floor right under the robot; the space the robot stood in is free, as
+  // a mapping stack's footprint clearing would mark it (0.6 m around each pose, floor to 0.7 m).
+  const int n = static_cast<int>(std::ceil(0.6 / resolution_m));
+  for (const Eigen::Vector3d& o : {origin, second}) {
+    const octomap::OcTreeKey c = tree->coordToKey(octomap::point3d(
+        static_cast<float>(o.x()), static_cast<float>(o.y()), static_cast<float>(0.5 * resolution_m)));
+    for (int dz = 0; (dz + 0.5) * resolution_m < 0.7; ++dz)
+      for (int dy = -n; dy <= n; ++dy)
+        for (int dx = -n; dx <= n; ++dx) {
+          if ((dx * dx + dy * dy) * resolution_m * resolution_m > 0.36) continue;
+          const octomap::OcTreeKey k(static_cast<octomap::key_type>(c[0] + dx), static_cast<octomap::key_type>(c[1] + dy),
+                                     static_cast<octomap::key_type>(c[2] + dz));
+          tree->updateNode(k, false);
+        }
+  }
   return tree;
 }
 

@@ -40,14 +40,16 @@ class BoxWorld {
   std::vector<Box> boxes_;
 };
 
-// Scans the world from a sensor at `origin` looking along yaw (rad, about +z, level) and inserts
+// Scans the world from a sensor at `origin` looking along yaw (rad, about +z) and pitch (rad, positive
+// up; 0 level) and inserts
 // the returns into the tree with insertPointCloud(cloud, origin, range): rays without a return clear
 // nothing, as OctoMap does.
 void scanInto(const BoxWorld& world, const Eigen::Vector3d& origin, double yaw_rad,
-              const PinholeSpec& sensor, octomap::OcTree& tree);
+              const PinholeSpec& sensor, octomap::OcTree& tree, double pitch_rad = 0.0);
 
-// The built-in demo map: the demo room at `resolution_m`, scanned from a few poses of one corner,
-// so it holds surfaces, free space and unknown space beyond the views.
+// The built-in demo map: the demo room at `resolution_m`, scanned from two poses of one corner (a full
+// turn, level and pitched down so the floor around the robot is seen), so it holds surfaces, free
+// space and unknown space beyond the views.
 [[nodiscard]] std::unique_ptr<octomap::OcTree> makeDemoOctree(double resolution_m = 0.05);
 
 }  // namespace surfront
