@@ -6,6 +6,7 @@
 #include <string>
 
 #include <Eigen/Eigenvalues>
+#include <tbb/parallel_invoke.h>
 
 #include "../engine/error.h"
 #include "surface_index.h"
@@ -226,12 +227,22 @@ SurfaceNormals computeNormals(const VoxelStore& store, const NormalParams& param
   out.normals.resize(out.voxels.size());
   out.valid.resize(out.voxels.size());
   const SlotIndex exposed(store, out.voxels);
-  if (params.radius_vox == 1) {
-    store.forEachBlock(NormalOp<1>(store, exposed, out.normals.data(), out.valid.data()), threaded, 4);
+  auto fit = [&] {
+    if (params.radius_vox == 1) {
+      store.forEachBlock(NormalOp<1>(store, exposed, out.normals.data(), out.valid.data()), threaded, 4);
+    } else {
+      store.forEachBlock(NormalOp<2>(store, exposed, out.normals.data(), out.valid.data()), threaded, 4);
+    }
+  };
+  // The voxel -> position map is a serial hash build of the whole exposed list; it needs only the
+  // list, so it overlaps the parallel fits.
+  auto index = [&] { out.index = VoxelIndexMap(out.voxels); };
+  if (threaded) {
+    tbb::parallel_invoke(fit, index);
   } else {
-    store.forEachBlock(NormalOp<2>(store, exposed, out.normals.data(), out.valid.data()), threaded, 4);
+    fit();
+    index();
   }
-  out.index = VoxelIndexMap(out.voxels);
   return out;
 }
 
