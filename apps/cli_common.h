@@ -1,13 +1,17 @@
 // Shared pieces of the surfront subcommands: exit codes, thread control, map loading, JSON output.
 #pragma once
 
+#include <algorithm>
+#include <cstdio>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 #include <tbb/global_control.h>
 
+#include "surfront/engine/param_table.h"
 #include "surfront/engine/pipeline.h"
 #include "surfront/io/octomap_io.h"
 
@@ -38,6 +42,21 @@ void printInfo(const nlohmann::json& info);
 
 // Prints a pipeline result's per-stage counts and times as a table.
 void printStageTable(const FrontierResult& r);
+
+// Prints a parameter table (`--list-params`): name, current value, unit, range, reason.
+template <class Params>
+void printParamTable(const std::vector<ParamSpec<Params>>& table, const Params& values) {
+  std::size_t w = 9;
+  for (const auto& info : table) w = std::max(w, info.name.size());
+  const int width = static_cast<int>(w);
+  std::printf("%-*s %10s  %-7s %-22s %s\n", width, "parameter", "value", "unit", "range", "why the default");
+  for (const auto& info : table) {
+    char range[64];
+    std::snprintf(range, sizeof range, "[%g, %g]", info.min, info.max);
+    std::printf("%-*s %10g  %-7s %-22s %s\n", width, info.name.c_str(), info.get(values), info.unit.c_str(),
+                range, info.reason.c_str());
+  }
+}
 
 // Writes JSON (2-space indent, trailing newline) atomically.
 void writeJson(const nlohmann::json& j, const std::string& path);

@@ -14,19 +14,6 @@
 
 namespace surfront::cli {
 
-namespace {
-
-void printParams(const PipelineParams& p) {
-  std::printf("%-38s %10s  %-7s %-22s %s\n", "parameter", "value", "unit", "range", "why the default");
-  for (const ParamInfo& info : pipelineParamInfo()) {
-    char range[64];
-    std::snprintf(range, sizeof range, "[%g, %g]", info.min, info.max);
-    std::printf("%-38s %10g  %-7s %-22s %s\n", info.name.c_str(), info.get(p), info.unit.c_str(), range,
-                info.reason.c_str());
-  }
-}
-
-}  // namespace
 
 void printStageTable(const FrontierResult& r) {
   std::printf("%-16s %10s %10s\n", "stage", "count", "ms");
@@ -79,7 +66,7 @@ Runner addFrontiersCommand(CLI::App& app) {
     PipelineParams params;
     for (const auto& s : o->sets) setPipelineParam(params, s);
     if (o->list_params) {
-      printParams(params);
+      printParamTable(pipelineParamInfo(), params);
       return kExitOk;
     }
     if (o->map.empty()) throw ParameterError("frontiers: MAP is required (see --help)");

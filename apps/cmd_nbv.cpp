@@ -37,15 +37,6 @@ RobotPose parsePose(const std::string& text) {
   return p;
 }
 
-void printParams(const NbvParams& p) {
-  std::printf("%-24s %10s  %-6s %-18s %s\n", "parameter", "value", "unit", "range", "why the default");
-  for (const NbvParamInfo& info : nbvParamInfo()) {
-    char range[64];
-    std::snprintf(range, sizeof range, "[%g, %g]", info.min, info.max);
-    std::printf("%-24s %10g  %-6s %-18s %s\n", info.name.c_str(), info.get(p), info.unit.c_str(), range,
-                info.reason.c_str());
-  }
-}
 
 }  // namespace
 
@@ -85,7 +76,7 @@ Runner addNbvCommand(CLI::App& app) {
     for (const auto& s : o->sets) setNbvParam(params, s);
     params.validate();
     if (o->list_params) {
-      printParams(params);
+      printParamTable(nbvParamInfo(), params);
       return kExitOk;
     }
     if (o->map.empty()) throw ParameterError("nbv: MAP is required (see --help)");

@@ -86,24 +86,6 @@ std::vector<ParamInfo> buildInfo() {
   return v;
 }
 
-std::string formatValue(double v) {
-  std::ostringstream s;
-  s.precision(10);
-  s << v;
-  return s.str();
-}
-
-void checkRange(const ParamInfo& p, double v) {
-  if (!std::isfinite(v)) throw ParameterError(p.name + ": must be a finite number, got " + formatValue(v));
-  if (p.integer && v != std::floor(v)) {
-    throw ParameterError(p.name + ": must be a whole number of " + p.unit + ", got " + formatValue(v));
-  }
-  if (v < p.min || v > p.max) {
-    throw ParameterError(p.name + ": " + formatValue(v) + " " + p.unit + " is out of range [" +
-                         formatValue(p.min) + ", " + formatValue(p.max) + "]");
-  }
-}
-
 }  // namespace
 
 const std::vector<ParamInfo>& pipelineParamInfo() {
@@ -112,7 +94,7 @@ const std::vector<ParamInfo>& pipelineParamInfo() {
 }
 
 void PipelineParams::validate() const {
-  for (const ParamInfo& p : pipelineParamInfo()) checkRange(p, p.get(*this));
+  checkAllParams(pipelineParamInfo(), *this);
   // The kernels' own checks, for constraints between parameters.
   normals.validate();
   edges.validate();
@@ -124,29 +106,7 @@ void PipelineParams::validate() const {
 }
 
 void setPipelineParam(PipelineParams& params, const std::string& assignment) {
-  const std::size_t eq = assignment.find('=');
-  if (eq == std::string::npos || eq == 0) {
-    throw ParameterError("--set expects name=value, got '" + assignment + "'");
-  }
-  const std::string name = assignment.substr(0, eq);
-  const std::string text = assignment.substr(eq + 1);
-  for (const ParamInfo& p : pipelineParamInfo()) {
-    if (p.name != name) continue;
-    double v = 0;
-    if (p.unit == "bool" && (text == "true" || text == "false")) {
-      v = text == "true" ? 1 : 0;
-    } else {
-      char* end = nullptr;
-      v = std::strtod(text.c_str(), &end);
-      if (text.empty() || end == text.c_str() || *end != '\0') {
-        throw ParameterError(name + ": expected a number in " + p.unit + ", got '" + text + "'");
-      }
-    }
-    checkRange(p, v);
-    p.set(params, v);
-    return;
-  }
-  throw ParameterError("unknown parameter '" + name + "' (run 'surfront frontiers --list-params')");
+  applyParam(pipelineParamInfo(), params, assignment, "surfront frontiers --list-params");
 }
 
 Pipeline::Pipeline(const PipelineParams& params) : params_(params) { params_.validate(); }

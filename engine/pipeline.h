@@ -14,6 +14,7 @@
 #include "../kernels/representatives.h"
 #include "../kernels/segmentation.h"
 #include "../kernels/thinning.h"
+#include "param_table.h"
 #include "voxel_store.h"
 
 namespace surfront {
@@ -33,16 +34,7 @@ struct PipelineParams {
 
 // One tunable parameter: `stage.name` as used by `--set`, with its unit, range and why its default is
 // what it is.
-struct ParamInfo {
-  std::string name;    // e.g. "edges.kappa"
-  std::string unit;    // "m", "rad", "voxels", "count", "bool", "1"
-  std::string reason;  // one line: why the default
-  double min = 0.0;    // inclusive range
-  double max = 0.0;
-  bool integer = false;
-  std::function<double(const PipelineParams&)> get;
-  std::function<void(PipelineParams&, double)> set;
-};
+using ParamInfo = ParamSpec<PipelineParams>;
 
 // Every parameter of the pipeline, in stage order.
 [[nodiscard]] const std::vector<ParamInfo>& pipelineParamInfo();

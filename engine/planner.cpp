@@ -77,15 +77,6 @@ std::string formatValue(double v) {
   return s.str();
 }
 
-void checkRange(const NbvParamInfo& p, double v) {
-  if (!std::isfinite(v)) throw ParameterError(p.name + ": must be a finite number, got " + formatValue(v));
-  if (p.integer && v != std::floor(v))
-    throw ParameterError(p.name + ": must be a whole number (" + p.unit + "), got " + formatValue(v));
-  if (v < p.min || v > p.max)
-    throw ParameterError(p.name + ": " + formatValue(v) + " " + p.unit + " is out of range [" + formatValue(p.min) +
-                         ", " + formatValue(p.max) + "]");
-}
-
 double msSince(std::chrono::steady_clock::time_point t) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count();
 }
@@ -194,7 +185,7 @@ const std::vector<NbvParamInfo>& nbvParamInfo() {
 }
 
 void NbvParams::validate() const {
-  for (const NbvParamInfo& p : nbvParamInfo()) checkRange(p, p.get(*this));
+  checkAllParams(nbvParamInfo(), *this);
   if (r_min_m > r_max_m) {
     throw ParameterError("sampling.r_min_m: " + formatValue(r_min_m) + " m is above sampling.r_max_m (" +
                          formatValue(r_max_m) + " m)");
@@ -230,25 +221,7 @@ GroundSamplerParams NbvParams::sampler() const {
 }
 
 void setNbvParam(NbvParams& params, const std::string& assignment) {
-  const std::size_t eq = assignment.find('=');
-  if (eq == std::string::npos || eq == 0) throw ParameterError("--set expects name=value, got '" + assignment + "'");
-  const std::string name = assignment.substr(0, eq), text = assignment.substr(eq + 1);
-  for (const NbvParamInfo& p : nbvParamInfo()) {
-    if (p.name != name) continue;
-    double v = 0;
-    if (p.unit == "bool" && (text == "true" || text == "false")) {
-      v = text == "true" ? 1 : 0;
-    } else {
-      char* end = nullptr;
-      v = std::strtod(text.c_str(), &end);
-      if (text.empty() || end == text.c_str() || *end != '\0')
-        throw ParameterError(name + ": expected a number in " + p.unit + ", got '" + text + "'");
-    }
-    checkRange(p, v);
-    p.set(params, v);
-    return;
-  }
-  throw ParameterError("unknown parameter '" + name + "' (run 'surfront nbv --list-params')");
+  applyParam(nbvParamInfo(), params, assignment, "surfront nbv --list-params");
 }
 
 std::vector<ViewTarget> representativeTargets(const VoxelStore& store, const std::vector<Representative>& reps) {

@@ -12,6 +12,7 @@
 
 #include "../kernels/clustering.h"
 #include "ground_map.h"
+#include "param_table.h"
 #include "pipeline.h"
 #include "utility.h"
 #include "view_sampler.h"
@@ -52,17 +53,8 @@ struct NbvParams {
   [[nodiscard]] GroundSamplerParams sampler() const;
 };
 
-// One NBV parameter as `--set` names it; the same shape as the pipeline's ParamInfo.
-struct NbvParamInfo {
-  std::string name;    // e.g. "sensor.range_m"
-  std::string unit;    // "m", "rad", "count", "bool", "1"
-  std::string reason;  // one line: why the default
-  double min = 0.0;    // inclusive range
-  double max = 0.0;
-  bool integer = false;
-  std::function<double(const NbvParams&)> get;
-  std::function<void(NbvParams&, double)> set;
-};
+// One NBV parameter as `--set` names it (engine/param_table.h).
+using NbvParamInfo = ParamSpec<NbvParams>;
 
 [[nodiscard]] const std::vector<NbvParamInfo>& nbvParamInfo();
 // Applies "name=value"; throws ParameterError naming the parameter (unknown, unparsable, out of range).

@@ -32,7 +32,9 @@ void expectInvariants(const VoxelStore& s, const FrontierResult& r) {
     ASSERT_TRUE(hasUnknownFaceNeighbour(s, v));
   }
   for (std::size_t i = 0; i < r.normals.normals.size(); ++i) {
-    if (r.normals.valid[i]) ASSERT_NEAR(r.normals.normals[i].norm(), 1.0f, 1e-4f);
+    if (r.normals.valid[i]) {
+      ASSERT_NEAR(r.normals.normals[i].norm(), 1.0f, 1e-4f);
+    }
   }
   for (const Representative& rep : r.representatives) {
     ASSERT_NEAR(rep.s.norm(), 1.0, 1e-6);
