@@ -42,8 +42,15 @@ surfront_add_test(test_nbv)
 add_dependencies(test_nbv surfront_cli)
 
 # The installed package: install into a scratch prefix, build examples/consumer against it, run it.
+# A sanitized build installs an instrumented static library: the consumer links the same runtime.
+set(SURFRONT_CONSUMER_FLAGS "")
+if(SURFRONT_SANITIZE)
+  string(REPLACE ";" "," _consumer_san "${SURFRONT_SANITIZE}")
+  set(SURFRONT_CONSUMER_FLAGS "-fsanitize=${_consumer_san}")
+endif()
 add_test(NAME install_consumer
   COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DBUILD_DIR=${PROJECT_BINARY_DIR}
+          "-DCONSUMER_FLAGS=${SURFRONT_CONSUMER_FLAGS}"
           -DWORK_DIR=${PROJECT_BINARY_DIR}/consumer_check -DGENERATOR=${CMAKE_GENERATOR}
           -P ${PROJECT_SOURCE_DIR}/cmake/CheckConsumer.cmake)
 set_tests_properties(install_consumer PROPERTIES TIMEOUT 600)
