@@ -16,6 +16,7 @@
 
 #include <benchmark/benchmark.h>
 
+#include "bench_common.h"
 #include "surfront/engine/ray_gain.h"
 #include "surfront/io/octomap_io.h"
 #include "surfront/kernels/clustering.h"
@@ -23,29 +24,14 @@
 
 namespace {
 
+using surfront::bench::mapPath;
+using surfront::bench::shortMode;
+
 using namespace surfront;
 
-bool shortMode() {
-  const char* v = std::getenv("SURFRONT_BENCH_SHORT");
-  return v != nullptr && std::string(v) == "1";
-}
 
-std::string mapPath(const std::string& name) { return std::string(SURFRONT_DATA_DIR) + "/maps/" + name; }
 
-// Loaded once per map and kept: benchmark inputs are frozen. nullptr when the map cannot be read.
-const VoxelStore* loaded(const std::string& name) {
-  static std::map<std::string, std::unique_ptr<VoxelStore>> cache;
-  auto it = cache.find(name);
-  if (it == cache.end()) {
-    std::unique_ptr<VoxelStore> s;
-    try {
-      s = std::make_unique<VoxelStore>(std::move(loadMap(mapPath(name)).store));
-    } catch (const std::exception&) {
-    }
-    it = cache.emplace(name, std::move(s)).first;
-  }
-  return it->second.get();
-}
+const VoxelStore* loaded(const std::string& name) { return surfront::bench::loadedStore(name); }
 
 const VoxelStore* storeOrSkip(benchmark::State& state, const std::string& name) {
   const VoxelStore* s = loaded(name);

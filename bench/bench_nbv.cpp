@@ -14,6 +14,7 @@
 
 #include <benchmark/benchmark.h>
 
+#include "bench_common.h"
 #include "surfront/engine/free_space_pipeline.h"
 #include "surfront/engine/pipeline.h"
 #include "surfront/engine/planner.h"
@@ -22,26 +23,12 @@
 namespace surfront {
 namespace {
 
-bool shortMode() {
-  const char* v = std::getenv("SURFRONT_BENCH_SHORT");
-  return v != nullptr && std::string(v) == "1";
-}
+using surfront::bench::mapPath;
+using surfront::bench::shortMode;
 
-std::string mapPath(const std::string& name) { return std::string(SURFRONT_DATA_DIR) + "/maps/" + name; }
 
-const VoxelStore* loaded(const std::string& name) {
-  static std::map<std::string, std::unique_ptr<VoxelStore>> cache;
-  auto it = cache.find(name);
-  if (it == cache.end()) {
-    std::unique_ptr<VoxelStore> s;
-    try {
-      s = std::make_unique<VoxelStore>(std::move(loadMap(mapPath(name)).store));
-    } catch (const std::exception&) {
-    }
-    it = cache.emplace(name, std::move(s)).first;
-  }
-  return it->second.get();
-}
+
+const VoxelStore* loaded(const std::string& name) { return surfront::bench::loadedStore(name); }
 
 struct Case {
   std::string map;

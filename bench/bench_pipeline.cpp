@@ -15,6 +15,7 @@
 
 #include <benchmark/benchmark.h>
 
+#include "bench_common.h"
 #include "surfront/engine/pipeline.h"
 #include "surfront/io/octomap_io.h"
 #include "surfront/kernels/clustering.h"
@@ -22,14 +23,12 @@
 
 namespace {
 
+using surfront::bench::mapPath;
+using surfront::bench::shortMode;
+
 using namespace surfront;
 
-bool shortMode() {
-  const char* v = std::getenv("SURFRONT_BENCH_SHORT");
-  return v != nullptr && std::string(v) == "1";
-}
 
-std::string mapPath(const std::string& name) { return std::string(SURFRONT_DATA_DIR) + "/maps/" + name; }
 
 // A map and one full pipeline run on it, whose stage outputs are the frozen inputs of the stage cases.
 struct Loaded {

@@ -32,23 +32,18 @@
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
+#include "bench_common.h"
 #include "surfront/engine/ray_cast.h"
 #include "surfront/engine/visibility.h"
 #include "surfront/io/octomap_io.h"
 
 namespace {
 
+using surfront::bench::mapPath;
+using surfront::bench::shortMode;
+
 using namespace surfront;
 
-bool shortMode() {
-  const char* v = std::getenv("SURFRONT_BENCH_SHORT");
-  return v != nullptr && std::string(v) == "1";
-}
-
-std::string mapPath(const std::string& name) {
-  const char* env = std::getenv("SURFRONT_DATA_DIR");
-  return std::string(env != nullptr ? env : SURFRONT_DATA_DIR) + "/maps/" + name;
-}
 
 // Scene configurations compared by the benchmarks; "embree" is Visibility's default.
 const std::map<std::string, VisibilityOptions>& sceneVariants() {

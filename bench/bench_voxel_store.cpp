@@ -11,13 +11,15 @@
 
 #include <benchmark/benchmark.h>
 
+#include "bench_common.h"
 #include "surfront/io/octomap_io.h"
 
 namespace {
 
+using surfront::bench::mapPath;
+
 using namespace surfront;
 
-std::string mapPath(const std::string& name) { return std::string(SURFRONT_DATA_DIR) + "/maps/" + name; }
 
 struct Loaded {
   std::unique_ptr<octomap::AbstractOccupancyOcTree> tree;
