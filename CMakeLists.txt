@@ -61,6 +61,12 @@ target_link_libraries(surfront
   PUBLIC nlohmann_json::nlohmann_json)
 # stb_image_write for PNG renders (libstb-dev ships it compiled in libstb).
 target_link_libraries(surfront PRIVATE stb)
+# World files (io/world_loader): meshes through Assimp, Gazebo SDF through tinyxml2. Private: no
+# installed header includes them (a static library still needs them found by its consumers, see
+# cmake/surfrontConfig.cmake.in).
+find_package(assimp 5 REQUIRED)
+find_package(tinyxml2 REQUIRED)
+target_link_libraries(surfront PRIVATE assimp::assimp tinyxml2::tinyxml2)
 set_target_properties(surfront PROPERTIES POSITION_INDEPENDENT_CODE ON EXPORT_NAME surfront)
 
 if(SURFRONT_BUILD_APPS)

@@ -5,6 +5,7 @@
 
 #include "cli_common.h"
 #include "commands.h"
+#include "explore_run.h"
 #include "surfront/engine/error.h"
 #include "surfront/engine/pipeline.h"
 #include "surfront/engine/planner.h"
@@ -19,25 +20,42 @@ Runner addDemoCommand(CLI::App& app) {
   struct Opts {
     std::string out = "surfront_demo";
     double resolution = 0.05;
+    bool skip_mission = false;
+    std::string world = "office";
     CommonOptions common;
   };
   auto o = std::make_shared<Opts>();
   CLI::App* sub = app.add_subcommand(
-      "demo", "The built-in default, no file needed: builds a map by scanning a procedural room with\n"
-              "a simulated RGB-D sensor into a real OctoMap octree, writes it as OUT/demo_map.bt, loads\n"
-              "it back, prints its info, runs the surface frontier pipeline, plans the next best view from\n"
-              "the scan pose, and writes OUT/info.json, OUT/frontiers.json, OUT/frontiers.ply,\n"
-              "OUT/views.json and OUT/views.png (top-down: ground map, frontiers, views, path).");
+      "demo", "The built-in default, no file needed. First one surface frontier exploration mission in the\n"
+              "built-in office (as `surfront explore --world office --method sf --seed 1`), written to\n"
+              "OUT/mission/: summary.json, steps.csv, trajectory.csv, final_map.bt, map.png,\n"
+              "map_top.png, coverage_distance.png, coverage_time.png. Then the pipeline on a single map:\n"
+              "scans of a procedural room into a real OctoMap octree, written as OUT/demo_map.bt, loaded\n"
+              "back, its info, the surface frontiers and the next best view from the scan pose:\n"
+              "OUT/info.json, OUT/frontiers.json, OUT/frontiers.ply, OUT/views.json and OUT/views.png.");
   sub->add_option("--out", o->out, "Output directory")->capture_default_str();
   sub->add_option("--resolution", o->resolution, "Map resolution in metres")
       ->capture_default_str()
       ->check(CLI::Range(0.01, 1.0));
+  sub->add_option("--world", o->world, "World of the mission (office, workshop, tiny, or a file)")->capture_default_str();
+  sub->add_flag("--skip-mission", o->skip_mission, "Only the single-map part (a second instead of about a minute)");
   addCommonOptions(*sub, o->common);
   return [o]() {
     auto threads = applyThreads(o->common);
     std::error_code ec;
     std::filesystem::create_directories(o->out, ec);
     if (ec) throw IoError(o->out, "cannot create the output directory: " + ec.message());
+    if (!o->skip_mission) {
+      std::printf("exploration mission: %s world, surface frontiers, seed 1\n", o->world.c_str());
+      const World world = resolveWorld(o->world, {}, std::nullopt);
+      MissionParams mp;
+      const std::string mdir = (std::filesystem::path(o->out) / "mission").string();
+      const ExploreOutputs outs = runExploreToDir(world, mp, mdir, defaultCacheDir(), true, false);
+      printMissionSummary(outs.summary);
+      std::printf("wrote %s/: summary.json, steps.csv, trajectory.csv, final_map.bt, map.png, map_top.png,\n"
+                  "  coverage_distance.png, coverage_time.png\n\n",
+                  mdir.c_str());
+    }
     std::printf("building the demo map (procedural room, 22 simulated scans, %.2f m)\n", o->resolution);
     auto tree = makeDemoOctree(o->resolution);
     const std::string map_path = (std::filesystem::path(o->out) / "demo_map.bt").string();

@@ -50,6 +50,7 @@ Runner addNbvCommand(CLI::App& app) {
     std::uint64_t seed = 1;
     std::vector<std::string> sets;
     bool list_params = false;
+    bool json = false;
     CommonOptions common;
   };
   auto o = std::make_shared<Opts>();
@@ -69,6 +70,9 @@ Runner addNbvCommand(CLI::App& app) {
   sub->add_option("--seed", o->seed, "Seed of the view sampling")->capture_default_str();
   sub->add_option("--set", o->sets, "Set a planner parameter, name=value (repeatable; see --list-params)")
       ->allow_extra_args(false);  // one name=value per --set, so a MAP after it stays the MAP
+  sub->add_flag("--json", o->json,
+                "Print the result JSON (the --out schema: views best first, representatives, timings) on\n"
+                "stdout instead of the summary");
   sub->add_flag("--list-params", o->list_params, "List every parameter with its default, unit, range and reason");
   addCommonOptions(*sub, o->common);
   return [o]() {
@@ -104,6 +108,10 @@ Runner addNbvCommand(CLI::App& app) {
     j["timings_ms"]["detection"] = detection_ms;
     if (!o->out.empty()) writeJson(j, o->out);
     if (!o->png.empty()) writePng(renderNbv(result, targets, pose), o->png);
+    if (o->json) {
+      std::printf("%s\n", j.dump(2).c_str());
+      return kExitOk;
+    }
     const NbvTimings& t = result.timings;
     std::printf("targets %zu, views %zu, floor z %.3f m (%s)\n", result.targets, result.views.size(),
                 result.ground.floorZ(), result.ground.floorEstimated() ? "estimated" : "parameter");

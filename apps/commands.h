@@ -14,5 +14,7 @@ Runner addDemoCommand(CLI::App& app);
 Runner addFrontiersCommand(CLI::App& app);
 Runner addRaycastCommand(CLI::App& app);
 Runner addNbvCommand(CLI::App& app);
+Runner addRenderCommand(CLI::App& app);
+Runner addExploreCommand(CLI::App& app);
 
 }  // namespace surfront::cli

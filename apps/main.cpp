@@ -25,6 +25,8 @@ int main(int argc, char** argv) {
   add(cli::addFrontiersCommand(app));
   add(cli::addRaycastCommand(app));
   add(cli::addNbvCommand(app));
+  add(cli::addRenderCommand(app));
+  add(cli::addExploreCommand(app));
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

@@ -21,3 +21,8 @@ add_executable(sf_vs_ff sf_vs_ff.cpp)
 target_link_libraries(sf_vs_ff PRIVATE surfront)
 target_compile_definitions(sf_vs_ff PRIVATE SURFRONT_DATA_DIR="${SURFRONT_DATA_DIR}")
 set_target_properties(sf_vs_ff PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench/drivers)
+
+# The paper's simulated experiments (Table I, Fig. 6 / 7 data); scripts/reproduce runs it with the plots.
+add_executable(reproduce_paper reproduce_paper.cpp)
+target_link_libraries(reproduce_paper PRIVATE surfront)
+set_target_properties(reproduce_paper PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench/drivers)

@@ -1,6 +1,7 @@
 // Time per next-best-view decision (paper §IV; issue 6): detection + ground map + path cost +
 // visibility scene + sampling + utility, on real maps from fixed poses, both methods. The total is
-// the benchmark's time; each part is a counter (ms per decision).
+// the benchmark's time; each part is a counter (ms per decision), planner_ms all of them but the
+// detection.
 //
 // Frozen inputs, do not modify or the numbers are not comparable: the maps, the seed, and the poses,
 // found once by taking, on a 15-cell lattice of the default ground map, the C_free cell with at least
@@ -18,6 +19,7 @@
 #include "surfront/engine/free_space_pipeline.h"
 #include "surfront/engine/pipeline.h"
 #include "surfront/engine/planner.h"
+#include "surfront/engine/visibility.h"
 #include "surfront/io/octomap_io.h"
 
 namespace surfront {
@@ -37,33 +39,41 @@ struct Case {
 
 constexpr std::uint64_t kSeed = 1;
 
-void decision(benchmark::State& state, const Case& c, bool surface) {
+// kept_scene: the visibility scene is built once, outside the timed loop, and handed to the planner
+// (planNextBestView's `scene`), as a mission loop that keeps one and update()s it after each map
+// change would; on these static maps its per-decision cost is then nil, so that variant shows the
+// decision without the scene build, not the cost of a mission step's update.
+void decision(benchmark::State& state, const Case& c, bool surface, bool kept_scene) {
   const VoxelStore* s = loaded(c.map);
   if (s == nullptr) {
     state.SkipWithError(("cannot read " + mapPath(c.map)).c_str());
     return;
   }
+  std::unique_ptr<Visibility> scene;
+  if (kept_scene) scene = std::make_unique<Visibility>(*s);
   NbvTimings sum;
   double detection = 0;
-  std::size_t views = 0, targets = 0;
+  std::size_t views = 0, targets = 0, quads = 0;
   for (auto _ : state) {
     NbvResult r;
     if (surface) {
       const FrontierResult fr = Pipeline().run(*s);
       detection += fr.total_ms;
-      r = planNextBestView(*s, fr, c.pose, NbvParams{}, kSeed);
+      r = planNextBestView(*s, fr, c.pose, NbvParams{}, kSeed, nullptr, true, scene.get());
     } else {
       const FreeSpaceResult fr = runFreeSpacePipeline(*s);
       detection += fr.total_ms;
-      r = planNextBestView(*s, fr.patches, c.pose, NbvParams{}, kSeed);
+      r = planNextBestView(*s, fr.patches, c.pose, NbvParams{}, kSeed, nullptr, true, scene.get());
     }
     sum.ground_ms += r.timings.ground_ms;
     sum.path_ms += r.timings.path_ms;
     sum.visibility_ms += r.timings.visibility_ms;
     sum.sampling_ms += r.timings.sampling_ms;
     sum.utility_ms += r.timings.utility_ms;
+    sum.total_ms += r.timings.total_ms;
     views = r.views.size();
     targets = r.targets;
+    quads = r.scene_quads;
     benchmark::DoNotOptimize(r);
   }
   const double n = static_cast<double>(state.iterations());
@@ -73,6 +83,8 @@ void decision(benchmark::State& state, const Case& c, bool surface) {
   state.counters["visibility_ms"] = sum.visibility_ms / n;
   state.counters["sampling_ms"] = sum.sampling_ms / n;
   state.counters["utility_ms"] = sum.utility_ms / n;
+  state.counters["planner_ms"] = sum.total_ms / n;  // everything but detection
+  state.counters["scene_quads"] = static_cast<double>(quads);
   state.counters["views"] = static_cast<double>(views);
   state.counters["targets"] = static_cast<double>(targets);
 }
@@ -85,11 +97,13 @@ void registerAll() {
   };
   for (const Case& c : cases) {
     const std::string tag = c.map.substr(0, c.map.find('.'));
-    for (const bool surface : {true, false}) {
-      auto* b = benchmark::RegisterBenchmark(("NbvDecision/" + std::string(surface ? "sf" : "ff") + "/" + tag).c_str(),
-                                             decision, c, surface);
-      b->UseRealTime()->Unit(benchmark::kMillisecond);
-      if (quick) b->Iterations(1);
+    for (const bool kept : {false, true}) {
+      for (const bool surface : {true, false}) {
+        const std::string impl = std::string(surface ? "sf" : "ff") + (kept ? "_kept_scene" : "");
+        auto* b = benchmark::RegisterBenchmark(("NbvDecision/" + impl + "/" + tag).c_str(), decision, c, surface, kept);
+        b->UseRealTime()->Unit(benchmark::kMillisecond);
+        if (quick) b->Iterations(1);
+      }
     }
   }
 }

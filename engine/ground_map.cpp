@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <atomic>
+#include <bit>
+#include <climits>
 #include <cmath>
 #include <limits>
 #include <string>
@@ -91,20 +93,76 @@ void validateGroundMapParams(const GroundMapParams& p) {
     throw ParameterError("robot.step_height_m: must be finite and >= 0");
   if (!std::isfinite(p.robot_height_m) || p.robot_height_m <= p.step_height_m)
     throw ParameterError("robot.height_m: must be finite and above robot.step_height_m");
+  const Eigen::AlignedBox2d& r = p.region;
+  if (!r.isEmpty() && !(r.min().allFinite() && r.max().allFinite()))
+    throw ParameterError("ground.region: the bounds must be finite (an empty box is unbounded)");
 }
 
-bool estimateFloorZ(const VoxelStore& store, double* floor_z_m) {
-  // Histogram over z indices; a map spans far fewer than 2^16 layers in practice, but keep it sparse.
-  Index3 lo, hi;
-  if (!store.knownBounds(&lo, &hi)) return false;
+namespace {
+
+// VoxelStore::knownBounds from the mask words instead of voxel by voxel: the same box.
+bool knownBoundsFast(const VoxelStore& store, Index3* lo, Index3* hi) {
+  bool any = false;
+  Index3 a = Index3::Constant(INT32_MAX), e = Index3::Constant(INT32_MIN);
+  store.forEachBlock(
+      [&](const VoxelBlock& b, std::size_t) {
+        std::uint64_t m = 0;
+        int z0 = -1, z1 = -1;
+        for (int z = 0; z < kMaskWords; ++z) {
+          const std::uint64_t w = b.known.words[z];
+          if (w == 0) continue;
+          m |= w;
+          if (z0 < 0) z0 = z;
+          z1 = z;
+        }
+        if (m == 0) return;
+        const int y0 = std::countr_zero(m) >> 3, y1 = (63 - std::countl_zero(m)) >> 3;
+        std::uint64_t x = m | (m >> 32);
+        x |= x >> 16;
+        x |= x >> 8;
+        x &= 0xFF;
+        const int x0 = std::countr_zero(x), x1 = 63 - std::countl_zero(x);
+        const Index3 base = b.index * kBlockSide;
+        a = a.cwiseMin(base + Index3(x0, y0, z0));
+        e = e.cwiseMax(base + Index3(x1, y1, z1));
+        any = true;
+      },
+      false);
+  if (any) {
+    *lo = a;
+    *hi = e;
+  }
+  return any;
+}
+
+// estimateFloorZ over the known bounds [lo, hi]: per block and slice, the occupied voxels whose
+// upper neighbour (the next slice, or the block above's first) is known Free.
+bool estimateFloorZIn(const VoxelStore& store, const Index3& lo, const Index3& hi, double* floor_z_m) {
   const int layers = hi.z() - lo.z() + 1;
   std::vector<std::atomic<std::uint64_t>> hist(static_cast<std::size_t>(layers));
-  store.forEachBlock([&, acc = VoxelAccessor(store)](const VoxelBlock& b, std::size_t) mutable {
-    b.occupied.forEachSet([&](int local) {
-      const Index3 v = b.voxelIndex(local);
-      if (acc.state(Index3(v.x(), v.y(), v.z() + 1)) == VoxelState::kFree)
-        hist[v.z() - lo.z()].fetch_add(1, std::memory_order_relaxed);
-    });
+  store.forEachBlock([&](const VoxelBlock& b, std::size_t) {
+    if (!b.occupied.any()) return;
+    const VoxelBlock* above = nullptr;
+    bool looked = false;
+    for (int z = 0; z < kMaskWords; ++z) {
+      const std::uint64_t occ = b.occupied.words[z];
+      if (occ == 0) continue;
+      std::uint64_t free_above = 0;
+      if (z + 1 < kMaskWords) {
+        free_above = b.known.words[z + 1] & ~b.occupied.words[z + 1];
+      } else {
+        if (!looked) {
+          above = store.findBlock(b.index + Index3(0, 0, 1));
+          looked = true;
+        }
+        if (above != nullptr) free_above = above->known.words[0] & ~above->occupied.words[0];
+      }
+      const int n = std::popcount(occ & free_above);
+      if (n > 0) {
+        hist[b.index.z() * kBlockSide + z - lo.z()].fetch_add(static_cast<std::uint64_t>(n),
+                                                            std::memory_order_relaxed);
+      }
+    }
   });
   std::uint64_t best = 0;
   int best_z = 0;
@@ -120,12 +178,21 @@ bool estimateFloorZ(const VoxelStore& store, double* floor_z_m) {
   return true;
 }
 
-GroundMap::GroundMap(const VoxelStore& store, const GroundMapParams& params, bool threaded)
-    : resolution_m_(store.resolution()), floor_z_m_(params.floor_z_m) {
-  validateGroundMapParams(params);
-  if (params.estimate_floor) floor_estimated_ = estimateFloorZ(store, &floor_z_m_);
+}  // namespace
+
+bool estimateFloorZ(const VoxelStore& store, double* floor_z_m) {
   Index3 lo, hi;
-  if (!store.knownBounds(&lo, &hi)) return;
+  if (!knownBoundsFast(store, &lo, &hi)) return false;
+  return estimateFloorZIn(store, lo, hi, floor_z_m);
+}
+
+GroundMap::GroundMap(const VoxelStore& store, const GroundMapParams& params, bool threaded)
+    : resolution_m_(store.resolution()), floor_z_m_(params.floor_z_m), region_(params.region) {
+  validateGroundMapParams(params);
+  Index3 lo, hi;
+  const bool known = knownBoundsFast(store, &lo, &hi);
+  if (params.estimate_floor && known) floor_estimated_ = estimateFloorZIn(store, lo, hi, &floor_z_m_);
+  if (!known) return;
   origin_ = Eigen::Vector2i(lo.x() - 1, lo.y() - 1);
   width_ = hi.x() - lo.x() + 3;
   height_ = hi.y() - lo.y() + 3;
@@ -139,26 +206,26 @@ GroundMap::GroundMap(const VoxelStore& store, const GroundMapParams& params, boo
   std::vector<std::uint8_t> obstacle(n, 0);
   std::vector<std::uint16_t> free_count(n, 0);
   const int bz_lo = z_lo >> kBlockBits, bz_hi = z_hi >> kBlockBits;
-  // Blocks of one column at different z write the same cells: atomic updates keep it exact.
+  // Blocks of one column at different z write the same cells: atomic updates keep it exact. Word by
+  // word: mask word lz is the block's slice at z = lz, bit lx + 8 ly.
   store.forEachBlock(
       [&](const VoxelBlock& b, std::size_t) {
         if (band == 0 || b.index.z() < bz_lo || b.index.z() > bz_hi) return;
+        const int cx0 = b.index.x() * kBlockSide - origin_.x();
+        const int cy0 = b.index.y() * kBlockSide - origin_.y();
         for (int lz = 0; lz < kBlockSide; ++lz) {
           const int z = b.index.z() * kBlockSide + lz;
           if (z < z_lo || z > z_hi) continue;
-          for (int ly = 0; ly < kBlockSide; ++ly) {
-            for (int lx = 0; lx < kBlockSide; ++lx) {
-              const int local = localIndex(lx, ly, lz);
-              if (!b.known.test(local)) continue;
-              const int cx = b.index.x() * kBlockSide + lx - origin_.x();
-              const int cy = b.index.y() * kBlockSide + ly - origin_.y();
-              const std::size_t i = static_cast<std::size_t>(cy) * width_ + cx;
-              if (b.occupied.test(local)) {
-                std::atomic_ref<std::uint8_t>(obstacle[i]).store(1, std::memory_order_relaxed);
-              } else {
-                std::atomic_ref<std::uint16_t>(free_count[i]).fetch_add(1, std::memory_order_relaxed);
-              }
-            }
+          const std::uint64_t k = b.known.words[lz], o = b.occupied.words[lz];
+          for (std::uint64_t m = o; m != 0; m &= m - 1) {
+            const int bit = std::countr_zero(m);
+            const std::size_t i = static_cast<std::size_t>(cy0 + (bit >> 3)) * width_ + (cx0 + (bit & 7));
+            std::atomic_ref<std::uint8_t>(obstacle[i]).store(1, std::memory_order_relaxed);
+          }
+          for (std::uint64_t m = k & ~o; m != 0; m &= m - 1) {
+            const int bit = std::countr_zero(m);
+            const std::size_t i = static_cast<std::size_t>(cy0 + (bit >> 3)) * width_ + (cx0 + (bit & 7));
+            std::atomic_ref<std::uint16_t>(free_count[i]).fetch_add(1, std::memory_order_relaxed);
           }
         }
       },
@@ -187,8 +254,12 @@ double GroundMap::clearance(int cx, int cy) const {
   return std::sqrt(static_cast<double>(d2)) * resolution_m_;
 }
 
+bool GroundMap::inRegion(int cx, int cy) const {
+  return region_.isEmpty() || region_.contains(cellCentre(cx, cy));
+}
+
 bool GroundMap::inCFree(int cx, int cy, double radius_m) const {
-  if (!inside(cx, cy) || cell(cx, cy) != GroundCell::kTraversable) return false;
+  if (!inside(cx, cy) || cell(cx, cy) != GroundCell::kTraversable || !inRegion(cx, cy)) return false;
   const std::int64_t d2 = dist2_[linear(cx, cy)];
   if (d2 < 0) return true;
   // Compare in cells^2, exactly, so a radius that is a whole number of cells is not lost to rounding.

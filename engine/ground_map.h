@@ -6,6 +6,7 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 
 #include "voxel_store.h"
 
@@ -22,6 +23,9 @@ struct GroundMapParams {
   // Band voxels are those whose centre lies in [floor + step, floor + robot height].
   double step_height_m = 0.1;
   double robot_height_m = 0.6;
+  // The exploration region (x, y, metres): cells whose centre lies outside this closed box are never
+  // in C_free. Empty (the default) is unbounded.
+  Eigen::AlignedBox2d region;
 };
 
 // Throws ParameterError naming the parameter.
@@ -61,8 +65,11 @@ class GroundMap {
   [[nodiscard]] double clearance(int cx, int cy) const;
   // Squared clearance in cells^2 (exact integers from the distance transform); -1 when no obstacle.
   [[nodiscard]] std::int64_t clearanceSquaredCells(int cx, int cy) const { return dist2_[linear(cx, cy)]; }
-  // C_free: traversable with clearance >= radius_m.
+  // C_free: traversable with clearance >= radius_m, centre inside the region.
   [[nodiscard]] bool inCFree(int cx, int cy, double radius_m) const;
+  // The cell's centre lies in the exploration region (always true without one).
+  [[nodiscard]] bool inRegion(int cx, int cy) const;
+  [[nodiscard]] const Eigen::AlignedBox2d& region() const { return region_; }
 
   [[nodiscard]] const std::vector<std::uint8_t>& cells() const { return cells_; }
 
@@ -72,6 +79,7 @@ class GroundMap {
   bool floor_estimated_ = false;
   int width_ = 0, height_ = 0;
   Eigen::Vector2i origin_ = Eigen::Vector2i::Zero();
+  Eigen::AlignedBox2d region_;        // empty: unbounded
   std::vector<std::uint8_t> cells_;   // GroundCell
   std::vector<std::int64_t> dist2_;   // squared distance to the nearest obstacle, cells^2; -1: none
 };

@@ -5,6 +5,7 @@
 
 #include <functional>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "error.h"
@@ -54,6 +55,41 @@ void applyParam(const std::vector<ParamSpec<Params>>& table, Params& params, con
     return;
   }
   throw ParameterError("unknown parameter '" + a.name + "' (run '" + list_hint + "')");
+}
+
+// The parameter that is the number or bool member `member` of Params.
+template <class Params, class T>
+ParamSpec<Params> memberParam(std::string name, std::string unit, std::string reason, double min, double max,
+                              T Params::*member) {
+  ParamSpec<Params> p;
+  p.name = std::move(name);
+  p.unit = std::move(unit);
+  p.reason = std::move(reason);
+  p.min = min;
+  p.max = max;
+  p.integer = !std::is_floating_point_v<T>;
+  p.get = [member](const Params& q) { return static_cast<double>(q.*member); };
+  p.set = [member](Params& q, double v) {
+    if constexpr (std::is_same_v<T, bool>) q.*member = v != 0;
+    else q.*member = static_cast<T>(v);
+  };
+  return p;
+}
+
+// A parameter of the part `member` of Outer, seen through Outer (e.g. a planner parameter in a
+// mission's parameters); same name, unit, range and reason.
+template <class Outer, class Inner>
+ParamSpec<Outer> nestedParam(const ParamSpec<Inner>& inner, Inner Outer::*member) {
+  ParamSpec<Outer> p;
+  p.name = inner.name;
+  p.unit = inner.unit;
+  p.reason = inner.reason;
+  p.min = inner.min;
+  p.max = inner.max;
+  p.integer = inner.integer;
+  p.get = [get = inner.get, member](const Outer& q) { return get(q.*member); };
+  p.set = [set = inner.set, member](Outer& q, double v) { set(q.*member, v); };
+  return p;
 }
 
 // Checks every parameter of `params` against its range.

@@ -1,8 +1,11 @@
 #include "planner.h"
 
+#include <algorithm>
 #include <chrono>
+#include <climits>
 #include <cmath>
 #include <cstdlib>
+#include <limits>
 #include <optional>
 #include <sstream>
 
@@ -37,6 +40,8 @@ NbvParamInfo param(std::string name, std::string unit, std::string reason, doubl
   return p;
 }
 
+std::string formatValue(double v);
+
 std::vector<NbvParamInfo> buildInfo() {
   using P = NbvParams;
   std::vector<NbvParamInfo> v;
@@ -67,6 +72,36 @@ std::vector<NbvParamInfo> buildInfo() {
   v.push_back(param("utility.gamma", "1", "0.35: the paper's value", 0, 1, &P::gamma));
   v.push_back(param("ff.ray_spacing_rad", "rad", "2 deg: rays 0.12 m apart at 3.5 m, about one voxel", 1e-4, kPi,
                     &P::ray_spacing_rad));
+  v.push_back(param("robot.linear_speed_mps", "m/s", "0.5 m/s: a Pioneer-like ground robot (used by mission loops)",
+                    1e-3, 100, &P::linear_speed_mps));
+  v.push_back(param("robot.angular_speed_radps", "rad/s",
+                    "1 rad/s: a Pioneer-like ground robot turning in place (used by mission loops)", 1e-3, 100,
+                    &P::angular_speed_radps));
+  // The region's four sides. Unbounded by default: a side reads +-kRegionUnbounded until it is set, and
+  // setting one side leaves the others unbounded.
+  static constexpr double kU = P::kRegionUnbounded;
+  auto side = [&](std::string name, std::string what, bool is_max, int axis) {
+    NbvParamInfo p;
+    p.name = std::move(name);
+    p.unit = "m";
+    p.reason = "unbounded (" + formatValue(is_max ? kU : -kU) + "): " + what +
+               " of the exploration region; ground cells whose centre is outside are never in C_free";
+    p.min = -kU;
+    p.max = kU;
+    p.get = [is_max, axis](const NbvParams& q) {
+      if (q.region.isEmpty()) return is_max ? kU : -kU;
+      return is_max ? q.region.max()[axis] : q.region.min()[axis];
+    };
+    p.set = [is_max, axis](NbvParams& q, double x) {
+      if (q.region.isEmpty()) q.region = Eigen::AlignedBox2d(Eigen::Vector2d(-kU, -kU), Eigen::Vector2d(kU, kU));
+      (is_max ? q.region.max() : q.region.min())[axis] = x;
+    };
+    v.push_back(std::move(p));
+  };
+  side("ground.region_min_x_m", "lowest x", false, 0);
+  side("ground.region_min_y_m", "lowest y", false, 1);
+  side("ground.region_max_x_m", "highest x", true, 0);
+  side("ground.region_max_y_m", "highest y", true, 1);
   return v;
 }
 
@@ -86,7 +121,7 @@ using GainFn = std::function<std::vector<double>(const std::vector<SensorPose>&)
 
 NbvResult plan(const VoxelStore& store, const std::vector<ViewTarget>& targets, const RobotPose& pose,
                const NbvParams& params, std::uint64_t seed, std::vector<ViewSample>* samples, bool threaded,
-               const GainFn& gain) {
+               const GainFn& gain, const Visibility* scene) {
   using Clock = std::chrono::steady_clock;
   const auto start = Clock::now();
   params.validate();
@@ -123,8 +158,75 @@ NbvResult plan(const VoxelStore& store, const std::vector<ViewTarget>& targets, 
   t = Clock::now();
   VisibilityOptions vo;
   vo.threaded = threaded;
-  const Visibility visibility(store, vo);
+  // Without diagnostics every ray starts at a view sample in a reachable cell (the sampler casts none
+  // elsewhere, see GroundViewSampler) and ends at a target within range: the scene needs only the
+  // chunks within that reach of the reachable cells. With them, Alg. 1's order casts rays from every
+  // sample with clearance, and the scene holds every chunk.
+  // Per column of chunks (32 x 32 cells), the bounding box of its reachable cells, in cells.
+  constexpr int kChunkBits = Visibility::kChunkVoxelBits;
+  struct Column {
+    int x0 = INT_MAX, y0 = INT_MAX, x1 = INT_MIN, y1 = INT_MIN;
+  };
+  std::vector<Column> columns;
+  double reach_m = 0;
+  const double view_z = g.floorZ() + params.sensor_height_m;
+  if (samples == nullptr && scene == nullptr) {
+    const int kx0 = g.origin().x() >> kChunkBits, ky0 = g.origin().y() >> kChunkBits;
+    const int nkx = ((g.origin().x() + g.width() - 1) >> kChunkBits) - kx0 + 1;
+    const int nky = ((g.origin().y() + g.height() - 1) >> kChunkBits) - ky0 + 1;
+    std::vector<Column> grid(static_cast<std::size_t>(nkx) * nky);
+    for (int cy = 0; cy < g.height(); ++cy) {
+      for (int cx = 0; cx < g.width(); ++cx) {
+        if (!std::isfinite(paths.costs()[g.linear(cx, cy)])) continue;
+        Column& c = grid[static_cast<std::size_t>(((cy + g.origin().y()) >> kChunkBits) - ky0) * nkx +
+                         (((cx + g.origin().x()) >> kChunkBits) - kx0)];
+        c.x0 = std::min(c.x0, cx);
+        c.x1 = std::max(c.x1, cx);
+        c.y0 = std::min(c.y0, cy);
+        c.y1 = std::max(c.y1, cy);
+      }
+    }
+    for (const Column& c : grid)
+      if (c.x0 <= c.x1) columns.push_back(c);
+    // A ray ends on the way to its target voxel's centre, which lies within `off` of the target's p,
+    // and p within the range of the view.
+    const double res = store.resolution();
+    double off = 0;
+    for (const ViewTarget& f : targets) {
+      const Eigen::Vector3d c = (f.voxel.cast<double>().array() + 0.5).matrix() * res;
+      off = std::max(off, (c - f.p).norm());
+    }
+    reach_m = params.range_m + off + res;  // one voxel more than the bound: rounding
+    vo.include_chunk = [&](const Index3& lo, const Index3& hi) {
+      // Vertical gap between the views' height and the chunk.
+      const double z0 = lo.z() * store.resolution(), z1 = (hi.z() + 1) * store.resolution();
+      const double dz = view_z < z0 ? z0 - view_z : (view_z > z1 ? view_z - z1 : 0.0);
+      if (!(dz <= reach_m)) return false;
+      // In cells between centres: a view lies within res / sqrt(2) of its reachable cell's centre,
+      // a point of the chunk within res / sqrt(2) of its own cell's centre.
+      const double xy = std::sqrt(reach_m * reach_m - dz * dz) / store.resolution() + std::sqrt(2.0) + 1.0;
+      const double xy2 = xy * xy;
+      const int x0 = lo.x() - g.origin().x(), x1 = hi.x() - g.origin().x();
+      const int y0 = lo.y() - g.origin().y(), y1 = hi.y() - g.origin().y();
+      for (const Column& c : columns) {
+        // The boxes' gap is at most the gap between any reachable cell of c and any cell of the chunk.
+        const double dx = std::max({0, c.x0 - x1, x0 - c.x1}), dy = std::max({0, c.y0 - y1, y0 - c.y1});
+        if (dx * dx + dy * dy <= xy2) return true;
+      }
+      return false;
+    };
+  }
+  std::optional<Visibility> built;
+  if (scene == nullptr) {
+    built.emplace(store, vo);
+  } else if (scene->resolution() != store.resolution()) {
+    throw ParameterError("planNextBestView: the scene's resolution " + formatValue(scene->resolution()) +
+                         " m differs from the store's " + formatValue(store.resolution()) + " m");
+  }
+  const Visibility& visibility = scene != nullptr ? *scene : *built;
   r.timings.visibility_ms = msSince(t);
+  r.scene_quads = visibility.stats().quads;
+  r.scene_chunks = visibility.stats().chunks - visibility.stats().excluded_chunks;
 
   t = Clock::now();
   const GroundViewSampler sampler(g, paths, visibility, params.sampler(), threaded);
@@ -140,11 +242,12 @@ NbvResult plan(const VoxelStore& store, const std::vector<ViewTarget>& targets, 
   t = Clock::now();
   std::vector<ScoredView> scored(sampled.size());
   const SensorModel sensor = params.sensor();
+  const TargetGrid in_range(targets, sensor.range_m);
   auto score = [&](std::size_t i) {
     ScoredView& s = scored[i];
     s.pose = sampled[i].pose;
     s.target = sampled[i].target;
-    s.visible = visibleTargets(s.pose, targets, sensor, visibility);
+    s.visible = visibleTargets(s.pose, targets, in_range, sensor, visibility);
     s.info_raw = visibleLength(s.visible, targets);
     const Eigen::Vector2i c = g.cellOf(s.pose.position_m.x(), s.pose.position_m.y());
     s.cost_m = paths.cost(c.x(), c.y());
@@ -185,6 +288,18 @@ const std::vector<NbvParamInfo>& nbvParamInfo() {
 }
 
 void NbvParams::validate() const {
+  // An empty region is unbounded; only the default (null) box is empty on purpose, so an inverted one
+  // (min above max) is an error rather than silently unbounded.
+  if (region.isEmpty() && region.min() != Eigen::AlignedBox2d().min()) {
+    for (int a = 0; a < 2; ++a) {
+      const char* axis = a == 0 ? "x" : "y";
+      if (!(region.min()[a] <= region.max()[a])) {
+        throw ParameterError(std::string("ground.region_min_") + axis + "_m: " + formatValue(region.min()[a]) +
+                             " m is above ground.region_max_" + axis + "_m (" + formatValue(region.max()[a]) +
+                             " m)");
+      }
+    }
+  }
   checkAllParams(nbvParamInfo(), *this);
   if (r_min_m > r_max_m) {
     throw ParameterError("sampling.r_min_m: " + formatValue(r_min_m) + " m is above sampling.r_max_m (" +
@@ -202,6 +317,7 @@ GroundMapParams NbvParams::ground() const {
   g.estimate_floor = estimate_floor;
   g.step_height_m = step_height_m;
   g.robot_height_m = robot_height_m;
+  g.region = region;
   return g;
 }
 
@@ -266,14 +382,14 @@ std::vector<ViewTarget> patchTargets(const std::vector<FrontierPatch>& patches) 
 
 NbvResult planNextBestView(const VoxelStore& store, const FrontierResult& frontiers, const RobotPose& pose,
                            const NbvParams& params, std::uint64_t seed, std::vector<ViewSample>* samples,
-                           bool threaded) {
+                           bool threaded, const Visibility* scene) {
   return plan(store, representativeTargets(store, frontiers.representatives), pose, params, seed, samples, threaded,
-              nullptr);
+              nullptr, scene);
 }
 
 NbvResult planNextBestView(const VoxelStore& store, const std::vector<FrontierPatch>& patches, const RobotPose& pose,
                            const NbvParams& params, std::uint64_t seed, std::vector<ViewSample>* samples,
-                           bool threaded) {
+                           bool threaded, const Visibility* scene) {
   params.validate();
   RayGainParams rg;
   rg.fov_h_rad = params.fov_h_rad;
@@ -285,7 +401,7 @@ NbvResult planNextBestView(const VoxelStore& store, const std::vector<FrontierPa
     const std::vector<std::uint64_t> g = rayCastGains(store, poses, rg, threaded);
     return std::vector<double>(g.begin(), g.end());
   };
-  return plan(store, patchTargets(patches), pose, params, seed, samples, threaded, gain);
+  return plan(store, patchTargets(patches), pose, params, seed, samples, threaded, gain, scene);
 }
 
 }  // namespace surfront

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 
 #include "../kernels/clustering.h"
 #include "ground_map.h"
@@ -45,6 +46,16 @@ struct NbvParams {
   double r_max_m = 3.5;
   double gamma = 0.35;
   double ray_spacing_rad = 2.0 * std::numbers::pi / 180.0;
+  // The robot's speeds (DESIGN.md §6, Pioneer-like). The planner does not use them; a mission loop
+  // turns paths and turns into time with them.
+  double linear_speed_mps = 0.5;
+  double angular_speed_radps = 1.0;
+  // The exploration region (x, y, metres): ground cells whose centre lies outside this closed box are
+  // never in C_free, so no view is chosen and no path runs outside it. Empty (the default) is
+  // unbounded. `--set ground.region_min_x_m=...` (and _min_y_m, _max_x_m, _max_y_m) bounds one side
+  // each; the sides not set stay at +-kRegionUnbounded.
+  Eigen::AlignedBox2d region;
+  static constexpr double kRegionUnbounded = 1e9;
 
   // Throws ParameterError naming the first parameter out of its range or inconsistent with another.
   void validate() const;
@@ -70,7 +81,7 @@ struct NbvView {
 };
 
 struct NbvTimings {
-  double visibility_ms = 0.0;  // Embree scene build
+  double visibility_ms = 0.0;  // Embree scene build (the chunks the rays can reach)
   double ground_ms = 0.0;      // ground map and distance transform
   double path_ms = 0.0;        // Dijkstra
   double sampling_ms = 0.0;    // Alg. 1
@@ -85,22 +96,31 @@ struct NbvResult {
   GroundMap ground;
   NbvTimings timings;
   std::size_t targets = 0;            // representatives or patches considered
+  std::size_t scene_quads = 0;        // faces in the visibility scene
+  std::size_t scene_chunks = 0;       // of the map's chunks, those built into the scene
 };
 
 // Surface frontier method: targets are the representatives (view_dir -s, weight `length`; seen when
-// the voxel beside the representative along n is, see representativeTargets), I is the visible length. The pose must be finite, on the ground map, not in an obstacle cell and not in an
-// occupied voxel (ParameterError otherwise). Deterministic for a seed at any thread count. When
-// `samples` is given it receives every workspace sample Alg. 1 drew.
+// the voxel beside the representative along n is, see representativeTargets), I is the visible
+// length. The pose must be finite, on the ground map, not in an obstacle cell and not in an occupied
+// voxel (ParameterError otherwise). Deterministic for a seed at any thread count. When `samples` is
+// given it receives every workspace sample Alg. 1 drew (the views are the same either way; without it
+// the rays are cast only where a view can still be accepted, and the visibility scene holds only the
+// chunks within sensor range of the cells reachable from the pose).
+//
+// `scene`: a visibility scene over `store` that the caller keeps (built from it without
+// VisibilityOptions::include_chunk and brought up to date with Visibility::update after each change
+// of the store, as a mission loop can), used instead of building one; the same views.
 [[nodiscard]] NbvResult planNextBestView(const VoxelStore& store, const FrontierResult& frontiers,
                                          const RobotPose& pose, const NbvParams& params = {},
                                          std::uint64_t seed = 1, std::vector<ViewSample>* samples = nullptr,
-                                         bool threaded = true);
+                                         bool threaded = true, const Visibility* scene = nullptr);
 // Free-space baseline: targets are the patches (view_dir -n, weight the voxel count), I the ray-cast
 // Unknown count (rayCastGain) of each view.
 [[nodiscard]] NbvResult planNextBestView(const VoxelStore& store, const std::vector<FrontierPatch>& patches,
                                          const RobotPose& pose, const NbvParams& params = {},
                                          std::uint64_t seed = 1, std::vector<ViewSample>* samples = nullptr,
-                                         bool threaded = true);
+                                         bool threaded = true, const Visibility* scene = nullptr);
 
 // The targets each method samples around, as the planner builds them.
 [[nodiscard]] std::vector<ViewTarget> representativeTargets(const VoxelStore& store,

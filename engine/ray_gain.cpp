@@ -83,29 +83,79 @@ void validatePose(const SensorPose& pose) {
   }
 }
 
-// One pose's gain. `acc` and `visited` are the calling task's own.
+// The cells traverseCastRay(origin, direction, resolution, range_m, visit) visits, the same DDA step
+// for step (detail::OctomapDda), with two shortcuts that do not change which cells are visited:
+// - the range test is skipped while the cell's centre is certainly within range: the cell is entered
+//   at ray length t (the DDA's crossing distance), so its centre lies within t + sqrt(3)/2 res of the
+//   origin; below `safe_t` (range minus that half diagonal and a margin far above float rounding)
+//   castRay's test cannot fail;
+// - the block is looked up only when a step crosses into another block.
+// Stops at the first Occupied cell; calls unknown(cell) for each Unknown cell visited.
+template <class OnUnknown>
+void castGainRay(const VoxelStore& store, const Eigen::Vector3f& origin, const Index3& start,
+                 const VoxelBlock* start_block, const Eigen::Vector3f& direction, double resolution,
+                 double range_m, double safe_t, OnUnknown&& unknown) {
+  // The origin's cell (castRay visits it whatever the range).
+  {
+    const int local = localIndexOf(start);
+    if (start_block != nullptr && start_block->occupied.test(local)) return;
+    if (start_block == nullptr || !start_block->known.test(local)) unknown(start);
+  }
+  const Eigen::Vector3f dir = octomapNormalized(direction);
+  detail::OctomapDda dda;
+  dda.init<false>(start, origin, dir, resolution);
+  if (!dda.moving()) return;
+  const double max_range_sq = range_m * range_m;
+  const VoxelBlock* block = start_block;
+  for (;;) {
+    const int axis = dda.nextAxis();
+    if (dda.stepLeavesKeyRange(axis)) return;
+    const double t_enter = dda.tMax()[axis];
+    dda.advance(axis);
+    const Index3& cell = dda.cell();
+    if (!(t_enter < safe_t) && octomapBeyondRange(octomapCentre(cell, resolution), origin, max_range_sq)) return;
+    if ((cell[axis] & (kBlockSide - 1)) == (dir[axis] > 0.0f ? 0 : kBlockSide - 1)) {
+      block = store.findBlock(blockIndexOf(cell));
+    }
+    if (block == nullptr) {
+      unknown(cell);
+      continue;
+    }
+    const int local = localIndexOf(cell);
+    if (!block->known.test(local)) {
+      unknown(cell);
+    } else if (block->occupied.test(local)) {
+      return;
+    }
+  }
+}
+
+// One pose's gain. `visited` is the calling task's own.
 struct PoseGainOp {
   const std::vector<Eigen::Vector3d>* base;
   double resolution_m;
   double range_m;
   int half;  // half width of the visited cube, in voxels
 
-  [[nodiscard]] std::uint64_t operator()(VoxelAccessor& acc, VisitedSet& visited,
+  [[nodiscard]] std::uint64_t operator()(const VoxelStore& store, VisitedSet& visited,
                                          const SensorPose& pose) const {
     const Eigen::Vector3f origin = pose.position_m.cast<float>();
     Index3 origin_cell;
     if (!octomapIndexChecked(origin, resolution_m, &origin_cell)) return 0;
     visited.reset(origin_cell, half);
+    const VoxelBlock* origin_block = store.findBlock(blockIndexOf(origin_cell));
+    // Margin for the float rounding of the cell centres and differences (relative to the
+    // coordinates' magnitude) and of the normalised direction: far above both.
+    const double magnitude = static_cast<double>(origin.cwiseAbs().maxCoeff()) + range_m;
+    const double safe_t = range_m - 0.8661 * resolution_m - 0.01 * resolution_m - 1e-5 * magnitude;
     const double c = std::cos(pose.yaw_rad), s = std::sin(pose.yaw_rad);
     std::uint64_t gain = 0;
-    auto visit = [&](const Index3& v) {
-      const VoxelState state = acc.state(v);
-      if (state == VoxelState::kOccupied) return false;
-      if (state == VoxelState::kUnknown && visited.insert(v)) ++gain;
-      return true;
+    auto unknown = [&](const Index3& v) {
+      if (visited.insert(v)) ++gain;
     };
     for (const Eigen::Vector3d& d : *base) {
-      (void)traverseCastRay(origin, rotateYaw(d, c, s).cast<float>(), resolution_m, range_m, visit);
+      castGainRay(store, origin, origin_cell, origin_block, rotateYaw(d, c, s).cast<float>(), resolution_m, range_m,
+                  safe_t, unknown);
     }
     return gain;
   }
@@ -158,9 +208,8 @@ std::uint64_t rayCastGain(const VoxelStore& store, const SensorPose& pose,
   validateRayGainParams(params);
   validatePose(pose);
   const std::vector<Eigen::Vector3d> base = baseGrid(params);
-  VoxelAccessor acc(store);
   VisitedSet visited;
-  return makeOp(store, params, &base)(acc, visited, pose);
+  return makeOp(store, params, &base)(store, visited, pose);
 }
 
 std::vector<std::uint64_t> rayCastGains(const VoxelStore& store,
@@ -172,9 +221,8 @@ std::vector<std::uint64_t> rayCastGains(const VoxelStore& store,
   const PoseGainOp op = makeOp(store, params, &base);
   std::vector<std::uint64_t> gains(poses.size(), 0);
   auto run = [&](const tbb::blocked_range<std::size_t>& r) {
-    VoxelAccessor acc(store);
     VisitedSet visited;
-    for (std::size_t i = r.begin(); i != r.end(); ++i) gains[i] = op(acc, visited, poses[i]);
+    for (std::size_t i = r.begin(); i != r.end(); ++i) gains[i] = op(store, visited, poses[i]);
   };
   const tbb::blocked_range<std::size_t> all(0, poses.size(), 1);
   if (threaded) {

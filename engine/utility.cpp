@@ -18,6 +18,20 @@ std::vector<std::uint32_t> visibleTargets(const SensorPose& pose, const std::vec
   return out;
 }
 
+std::vector<std::uint32_t> visibleTargets(const SensorPose& pose, const std::vector<ViewTarget>& targets,
+                                          const TargetGrid& grid, const SensorModel& sensor,
+                                          const Visibility& visibility) {
+  std::vector<std::uint32_t> out;
+  // inRange's test, exactly: (p - sensor).squaredNorm() <= range^2.
+  grid.within(pose.position_m, sensor.range_m * sensor.range_m, &out);
+  std::erase_if(out, [&](std::uint32_t i) {
+    const Eigen::Vector3d& p = targets[i].p;
+    return !(inVerticalFov(pose.position_m, p, sensor) && inHorizontalFov(pose, p, sensor) &&
+             visibility.visible(pose.position_m.cast<float>(), targets[i].voxel));
+  });
+  return out;
+}
+
 double visibleLength(const std::vector<std::uint32_t>& visible, const std::vector<ViewTarget>& targets) {
   double sum = 0;
   for (std::uint32_t i : visible) sum += targets[i].length_m;

@@ -13,6 +13,12 @@ namespace surfront {
 [[nodiscard]] std::vector<std::uint32_t> visibleTargets(const SensorPose& pose,
                                                         const std::vector<ViewTarget>& targets,
                                                         const SensorModel& sensor, const Visibility& visibility);
+// The same, looking only at the targets `grid` (built over `targets` with a radius of at least
+// sensor.range_m) finds in range.
+[[nodiscard]] std::vector<std::uint32_t> visibleTargets(const SensorPose& pose,
+                                                        const std::vector<ViewTarget>& targets,
+                                                        const TargetGrid& grid, const SensorModel& sensor,
+                                                        const Visibility& visibility);
 
 // Eq. 1's numerator: the frontier length of the visible targets.
 [[nodiscard]] double visibleLength(const std::vector<std::uint32_t>& visible, const std::vector<ViewTarget>& targets);

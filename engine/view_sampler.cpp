@@ -56,6 +56,55 @@ bool seesTarget(const SensorPose& pose, const ViewTarget& t, const SensorModel& 
          inHorizontalFov(pose, t.p, m) && visibility.visible(pose.position_m.cast<float>(), t.voxel);
 }
 
+TargetGrid::TargetGrid(const std::vector<ViewTarget>& targets, double max_radius_m) {
+  // 0.1 % above the radius: two points at most max_radius_m apart then lie in neighbouring cells
+  // whatever the rounding of p / cell.
+  inv_cell_ = 1.0 / (std::max(max_radius_m, 1e-6) * 1.001);
+  points_.reserve(targets.size());
+  for (const ViewTarget& t : targets) points_.push_back(t.p);
+  std::vector<std::pair<std::uint64_t, std::uint32_t>> keyed(targets.size());
+  for (std::uint32_t i = 0; i < targets.size(); ++i) keyed[i] = {packBlockIndex(cellOf(points_[i])), i};
+  std::sort(keyed.begin(), keyed.end());
+  order_.resize(keyed.size());
+  for (std::size_t i = 0; i < keyed.size(); ++i) {
+    order_[i] = keyed[i].second;
+    if (i == 0 || keyed[i].first != keyed[i - 1].first) {
+      cells_[keyed[i].first] = {static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(i)};
+    }
+    cells_[keyed[i].first].second = static_cast<std::uint32_t>(i + 1);
+  }
+}
+
+Index3 TargetGrid::cellOf(const Eigen::Vector3d& p) const {
+  // Clamped to packBlockIndex's range (a target 10^6 cells away is never within a query's radius
+  // of a real one, and non-finite coordinates land in a corner cell).
+  constexpr double kLim = (1 << 20) - 2;
+  Index3 c;
+  for (int a = 0; a < 3; ++a) {
+    const double v = std::floor(p[a] * inv_cell_);
+    c[a] = static_cast<int>(v >= -kLim && v <= kLim ? v : (v > 0 ? kLim : -kLim));
+  }
+  return c;
+}
+
+void TargetGrid::within(const Eigen::Vector3d& q, double r2, std::vector<std::uint32_t>* out) const {
+  const std::size_t first = out->size();
+  const Index3 c = cellOf(q);
+  for (int dz = -1; dz <= 1; ++dz) {
+    for (int dy = -1; dy <= 1; ++dy) {
+      for (int dx = -1; dx <= 1; ++dx) {
+        auto it = cells_.find(packBlockIndex(c + Index3(dx, dy, dz)));
+        if (it == cells_.end()) continue;
+        for (std::uint32_t k = it->second.first; k < it->second.second; ++k) {
+          const std::uint32_t i = order_[k];
+          if ((points_[i] - q).squaredNorm() <= r2) out->push_back(i);
+        }
+      }
+    }
+  }
+  std::sort(out->begin() + static_cast<std::ptrdiff_t>(first), out->end());
+}
+
 GroundViewSampler::GroundViewSampler(const GroundMap& ground, const PathCostField& paths,
                                      const Visibility& visibility, const GroundSamplerParams& params,
                                      bool threaded)
@@ -82,7 +131,20 @@ std::vector<SampledView> GroundViewSampler::sample(const std::vector<ViewTarget>
   const double half_h = 0.5 * P.sensor.fov_h_rad;
   const std::size_t n_w = static_cast<std::size_t>(P.n_w);
 
+  const double two_sigma2 = 2.0 * P.sigma_m * P.sigma_m;
+  // Neighbours of f for the yaw: within 3 sigma of f (f excluded), ascending index, so the weighted
+  // sum below adds them in the same order as a scan over every target would.
+  const TargetGrid grid(targets, 3.0 * P.sigma_m);
+  const bool diagnostics = samples != nullptr;
+
   // Everything that depends on the target and its pre-drawn numbers only.
+  //
+  // Which samples spend one of the n_w_test visibility tests depends on the clearance alone, and a
+  // tested sample is accepted only when it is visible, its cell is in C_free and reachable, and f is
+  // in the horizontal FOV of the weighted yaw. Without diagnostics the cheap C_free and reachability
+  // lookups therefore come first and the rays (the visibility test, the yaw's neighbour rays) are
+  // cast for the samples that can still be accepted only: the same views as the checks in the
+  // order of Alg. 1, which `samples` records (outcomes and yaws) when it is given.
   auto evaluate = [&](std::uint32_t ti, const Draw* draws) {
     TargetOutcome out;
     const ViewTarget& f = targets[ti];
@@ -91,6 +153,33 @@ std::vector<SampledView> GroundViewSampler::sample(const std::vector<ViewTarget>
     if (dir.norm() < kMinDirXy) dir = Eigen::Vector2d(1, 0);  // the sensor stands on f: any side
     dir.normalize();
     const double base = std::atan2(dir.y(), dir.x());
+    std::vector<std::uint32_t> near;
+    std::vector<double> omega;
+    bool have_near = false;
+    auto weightedYaw = [&](const Eigen::Vector3d& w) {
+      if (!have_near) {
+        grid.within(f.p, neighbour_r2, &near);
+        std::erase(near, ti);
+        omega.reserve(near.size());
+        for (std::uint32_t j : near) omega.push_back(std::exp(-(targets[j].p - f.p).squaredNorm() / two_sigma2));
+        have_near = true;
+      }
+      // N_{f,w,visible}: f and its visible neighbours, each weighted by closeness to f.
+      const Eigen::Vector2d to_f = (f.p - w).head<2>();
+      const double az_f = std::atan2(to_f.y(), to_f.x());
+      Eigen::Vector2d sum = to_f.normalized();  // omega(f) = 1
+      for (std::size_t k = 0; k < near.size(); ++k) {
+        const ViewTarget& g = targets[near[k]];
+        const Eigen::Vector2d to_g = (g.p - w).head<2>();
+        if (to_g.squaredNorm() == 0) continue;
+        if (std::abs(wrapAngle(std::atan2(to_g.y(), to_g.x()) - az_f)) > half_h) continue;
+        if (!inRange(w, g.p, P.sensor) || !inVerticalFov(w, g.p, P.sensor)) continue;
+        if (!visibility_->visible(w.cast<float>(), g.voxel)) continue;
+        sum += omega[k] * to_g.normalized();
+      }
+      // The mean of unit vectors within +-fov_h/2 of to_f stays within it; the sum's scale is irrelevant.
+      return sum.squaredNorm() > 0 ? std::atan2(sum.y(), sum.x()) : az_f;
+    };
     int tests = 0;
     for (std::size_t k = 0; k < n_w && tests < P.n_w_test; ++k) {
       const double a = base + draws[k].theta;
@@ -100,43 +189,27 @@ std::vector<SampledView> GroundViewSampler::sample(const std::vector<ViewTarget>
       const Eigen::Vector2i c = ground_->cellOf(s.w.x(), s.w.y());
       if (!ground_->inside(c.x(), c.y()) || ground_->clearance(c.x(), c.y()) < P.robot_radius_m) {
         s.outcome = ViewSample::Outcome::kTooClose;
-        if (samples) out.samples.push_back(s);
+        if (diagnostics) out.samples.push_back(s);
         continue;
       }
       ++tests;
+      const bool free = ground_->inCFree(c.x(), c.y(), P.robot_radius_m) && paths_->reachable(c.x(), c.y());
+      if (!diagnostics && !free) continue;  // rejected whether visible or not
       if (!inRange(s.w, f.p, P.sensor) || !inVerticalFov(s.w, f.p, P.sensor) ||
           !visibility_->visible(s.w.cast<float>(), f.voxel)) {
         s.outcome = ViewSample::Outcome::kNotVisible;
-        if (samples) out.samples.push_back(s);
+        if (diagnostics) out.samples.push_back(s);
         continue;
       }
-      // N_{f,w,visible}: f and its visible neighbours, each weighted by closeness to f.
-      const Eigen::Vector2d to_f = (f.p - s.w).head<2>();
-      const double az_f = std::atan2(to_f.y(), to_f.x());
-      Eigen::Vector2d sum = to_f.normalized();  // omega(f) = 1
-      for (std::size_t j = 0; j < targets.size(); ++j) {
-        if (j == ti) continue;
-        const ViewTarget& g = targets[j];
-        const double d2 = (g.p - f.p).squaredNorm();
-        if (d2 > neighbour_r2) continue;
-        const Eigen::Vector2d to_g = (g.p - s.w).head<2>();
-        if (to_g.squaredNorm() == 0) continue;
-        if (std::abs(wrapAngle(std::atan2(to_g.y(), to_g.x()) - az_f)) > half_h) continue;
-        if (!inRange(s.w, g.p, P.sensor) || !inVerticalFov(s.w, g.p, P.sensor)) continue;
-        if (!visibility_->visible(s.w.cast<float>(), g.voxel)) continue;
-        sum += std::exp(-d2 / (2.0 * P.sigma_m * P.sigma_m)) * to_g.normalized();
-      }
-      // The mean of unit vectors within +-fov_h/2 of to_f stays within it; the sum's scale is irrelevant.
-      s.yaw_rad = sum.squaredNorm() > 0 ? std::atan2(sum.y(), sum.x()) : az_f;
+      s.yaw_rad = weightedYaw(s.w);
       const SensorPose pose{s.w, s.yaw_rad};
-      if (!ground_->inCFree(c.x(), c.y(), P.robot_radius_m) || !paths_->reachable(c.x(), c.y()) ||
-          !inHorizontalFov(pose, f.p, P.sensor)) {
+      if (!free || !inHorizontalFov(pose, f.p, P.sensor)) {
         s.outcome = ViewSample::Outcome::kNotFree;
-        if (samples) out.samples.push_back(s);
+        if (diagnostics) out.samples.push_back(s);
         continue;
       }
       s.outcome = ViewSample::Outcome::kAccepted;
-      if (samples) out.samples.push_back(s);
+      if (diagnostics) out.samples.push_back(s);
       out.view = SampledView{pose, ti};
       break;  // Alg. 1 line 21: next f
     }

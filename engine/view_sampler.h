@@ -10,6 +10,7 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <tsl/robin_map.h>
 
 #include "ground_map.h"
 #include "path_cost.h"
@@ -45,6 +46,28 @@ struct ViewTarget {
 // All three, then the occlusion test through the Embree scene.
 [[nodiscard]] bool seesTarget(const SensorPose& pose, const ViewTarget& t, const SensorModel& m,
                               const Visibility& visibility);
+
+// A uniform hash grid over the targets' positions p, for the neighbour and range queries of the
+// sampler and the utility (instead of a scan over every target).
+class TargetGrid {
+ public:
+  TargetGrid() = default;
+  // Cells of edge cell_m (> 0); a query of radius up to max_radius_m looks at the 3^3 cells around
+  // the query point's, so cell_m is taken slightly above max_radius_m.
+  TargetGrid(const std::vector<ViewTarget>& targets, double max_radius_m);
+
+  // Appends to `out` the indices i, ascending, of the targets with (p_i - q).squaredNorm() <= r2,
+  // for any r2 <= max_radius_m^2 (the same test a scan over every target would make).
+  void within(const Eigen::Vector3d& q, double r2, std::vector<std::uint32_t>* out) const;
+  [[nodiscard]] std::size_t size() const { return points_.size(); }
+
+ private:
+  [[nodiscard]] Index3 cellOf(const Eigen::Vector3d& p) const;
+  double inv_cell_ = 1.0;
+  std::vector<Eigen::Vector3d> points_;
+  std::vector<std::uint32_t> order_;  // target indices grouped by cell, ascending within a cell
+  tsl::robin_map<std::uint64_t, std::pair<std::uint32_t, std::uint32_t>, BlockKeyHash> cells_;  // [begin, end)
+};
 
 // One workspace sample of Alg. 1 and how far it got, for diagnostics and tests.
 struct ViewSample {

@@ -312,6 +312,14 @@ void Visibility::rebuild(const VoxelStore& store, std::vector<std::uint32_t> dir
   auto chunkJob = [&](std::size_t i) {
     Chunk& chunk = chunks_[dirty[i]];
     chunk.prims.clear();
+    chunk.excluded = false;
+    if (options_.include_chunk) {
+      const Index3 lo = chunk.key * (1 << kChunkVoxelBits);
+      if (!options_.include_chunk(lo, lo + Index3::Constant((1 << kChunkVoxelBits) - 1))) {
+        chunk.excluded = true;
+        return;
+      }
+    }
     for (std::size_t slot : chunk.blocks) {
       const VoxelBlock& block = store.block(slot);
       if (block.occupied.any()) appendBlockFaces(block, store.neighborhood(slot), &chunk.prims);
@@ -344,29 +352,49 @@ void Visibility::rebuild(const VoxelStore& store, std::vector<std::uint32_t> dir
             static_cast<double>(chunk.key[a] * kSide + k) * resolution_m_);
       }
     }
+    // Corner k of a face on `axis` is c + du[k] e_u + dw[k] e_w with (u, w) = (y, z), (z, x), (x, y)
+    // for axis x, y, z and (du, dw) = (0, 0), (1, 0), (1, 1), (0, 1); written out per axis.
     constexpr int s = kChunkVoxelBits;
-    constexpr int du[4] = {0, 1, 1, 0};
-    constexpr int dw[4] = {0, 0, 1, 1};
     for (std::size_t p = 0; p < n; ++p) {
       const std::uint32_t prim = chunk.prims[p];
       const std::uint32_t local = prim >> 3;
       const int face = static_cast<int>(prim & 7);
       const int axis = face >> 1;
-      const int u = axis == 2 ? 0 : axis + 1;
-      const int w = axis == 0 ? 2 : axis - 1;
       int c[3] = {static_cast<int>(local & kChunkMask), static_cast<int>((local >> s) & kChunkMask),
                   static_cast<int>((local >> (2 * s)) & kChunkMask)};
       c[axis] += face & 1;
+      const float x0 = coord[0][c[0]], y0 = coord[1][c[1]], z0 = coord[2][c[2]];
       float* out = v + 12 * p;
-      for (int k = 0; k < 4; ++k) {
-        int corner[3] = {c[0], c[1], c[2]};
-        corner[u] += du[k];
-        corner[w] += dw[k];
-        out[3 * k + 0] = coord[0][corner[0]];
-        out[3 * k + 1] = coord[1][corner[1]];
-        out[3 * k + 2] = coord[2][corner[2]];
-        q[4 * p + static_cast<std::size_t>(k)] = static_cast<std::uint32_t>(4 * p + k);
+      auto put = [out](int k, float x, float y, float z) {
+        out[3 * k + 0] = x;
+        out[3 * k + 1] = y;
+        out[3 * k + 2] = z;
+      };
+      if (axis == 0) {
+        const float y1 = coord[1][c[1] + 1], z1 = coord[2][c[2] + 1];
+        put(0, x0, y0, z0);
+        put(1, x0, y1, z0);
+        put(2, x0, y1, z1);
+        put(3, x0, y0, z1);
+      } else if (axis == 1) {
+        const float z1 = coord[2][c[2] + 1], x1 = coord[0][c[0] + 1];
+        put(0, x0, y0, z0);
+        put(1, x0, y0, z1);
+        put(2, x1, y0, z1);
+        put(3, x1, y0, z0);
+      } else {
+        const float x1 = coord[0][c[0] + 1], y1 = coord[1][c[1] + 1];
+        put(0, x0, y0, z0);
+        put(1, x1, y0, z0);
+        put(2, x1, y1, z0);
+        put(3, x0, y1, z0);
       }
+      const auto base = static_cast<std::uint32_t>(4 * p);
+      std::uint32_t* qp = q + 4 * p;
+      qp[0] = base;
+      qp[1] = base + 1;
+      qp[2] = base + 2;
+      qp[3] = base + 3;
     }
     rtcSetGeometryBuildQuality(g, options_.build_quality);
     rtcCommitGeometry(g);
@@ -401,7 +429,11 @@ void Visibility::rebuild(const VoxelStore& store, std::vector<std::uint32_t> dir
   stats_.rebuilt_chunks = dirty.size();
   stats_.chunks = chunks_.size();
   stats_.quads = 0;
-  for (const Chunk& c : chunks_) stats_.quads += c.prims.size();
+  stats_.excluded_chunks = 0;
+  for (const Chunk& c : chunks_) {
+    stats_.quads += c.prims.size();
+    stats_.excluded_chunks += c.excluded ? 1 : 0;
+  }
   const auto t2 = std::chrono::steady_clock::now();
   stats_.faces_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
   stats_.build_ms = std::chrono::duration<double, std::milli>(t2 - t0).count();

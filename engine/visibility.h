@@ -5,6 +5,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <limits>
 #include <memory>
 #include <mutex>
@@ -91,6 +92,11 @@ struct VisibilityOptions {
   // Embree's robust mode makes edges between adjacent quads watertight, so grazing rays do not slip
   // through the cracks between voxel faces.
   bool robust = true;
+  // When set, only the chunks it returns true for are built into the scene (a planner whose rays all
+  // stay in one part of the map leaves the rest out; rays through a left-out chunk see nothing
+  // there). Called with the chunk's voxel index box [lo, hi] on every build and update of the chunk,
+  // possibly from several threads at once.
+  std::function<bool(const Index3& lo, const Index3& hi)> include_chunk;
 };
 
 // Face of a voxel: 2 * axis + (1 for the + side).
@@ -110,6 +116,7 @@ struct LineSegment {
 struct VisibilityStats {
   std::size_t quads = 0;           // exposed faces in the scene
   std::size_t chunks = 0;          // chunks with at least one block
+  std::size_t excluded_chunks = 0; // of which left out by VisibilityOptions::include_chunk
   std::size_t rebuilt_chunks = 0;  // by the last build or update
   double build_ms = 0.0;           // wall time of the last build or update
   double faces_ms = 0.0;           // of which face extraction and per-chunk geometries
@@ -171,6 +178,7 @@ class Visibility {
     std::vector<std::size_t> blocks;   // store slots of its blocks
     std::vector<std::uint32_t> prims;  // per quad: chunk-local voxel (15 bits) << 3 | face
     bool attached = false;
+    bool excluded = false;             // left out by VisibilityOptions::include_chunk
   };
 
   void assignNewBlocks(const VoxelStore& store);

@@ -1,6 +1,6 @@
 # libFuzzer targets of every reader (issue 8). Configure with clang and -DSURFRONT_FUZZ=ON; the
 # library is then built with -fsanitize=fuzzer-no-link,address,undefined (see the top-level file).
-foreach(name fuzz_map_reader fuzz_ray_file fuzz_params)
+foreach(name fuzz_map_reader fuzz_ray_file fuzz_params fuzz_sdf_world)
   add_executable(${name} ${name}.cpp)
   target_link_libraries(${name} PRIVATE surfront)
   target_link_options(${name} PRIVATE -fsanitize=fuzzer)

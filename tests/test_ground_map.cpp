@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <map>
 #include <random>
 #include <vector>
 
@@ -137,6 +138,116 @@ TEST(GroundMap, RejectsBadParameters) {
   EXPECT_THROW(validateGroundMapParams(p), ParameterError);
   p = {};
   p.floor_z_m = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_THROW(validateGroundMapParams(p), ParameterError);
+}
+
+// Voxel-by-voxel references of what GroundMap computes word by word: the known bounds (as
+// VoxelStore::knownBounds), the floor estimate, and the cell classes.
+struct ReferenceGround {
+  Index3 lo, hi;
+  bool floor_found = false;
+  double floor_z = 0;
+  std::vector<GroundCell> cells;  // over the same grid as GroundMap's
+};
+
+ReferenceGround referenceGround(const VoxelStore& s, const GroundMapParams& p) {
+  ReferenceGround r;
+  EXPECT_TRUE(s.knownBounds(&r.lo, &r.hi));
+  std::map<int, int> hist;
+  for (int z = r.lo.z(); z <= r.hi.z(); ++z)
+    for (int y = r.lo.y(); y <= r.hi.y(); ++y)
+      for (int x = r.lo.x(); x <= r.hi.x(); ++x)
+        if (s.state(Index3(x, y, z)) == VoxelState::kOccupied && s.state(Index3(x, y, z + 1)) == VoxelState::kFree)
+          ++hist[z];
+  int best = 0;
+  for (const auto& [z, n] : hist) {
+    if (n > best) {
+      best = n;
+      r.floor_z = (z + 1) * s.resolution();
+    }
+  }
+  r.floor_found = best > 0;
+  const double floor = p.estimate_floor && r.floor_found ? r.floor_z : p.floor_z_m;
+  const double res = s.resolution();
+  for (int y = r.lo.y() - 1; y <= r.hi.y() + 1; ++y) {
+    for (int x = r.lo.x() - 1; x <= r.hi.x() + 1; ++x) {
+      bool obstacle = false, all_free = true, any = false;
+      for (int z = r.lo.z() - 2; z <= r.hi.z() + 2; ++z) {
+        const double c = (z + 0.5) * res;
+        if (c < floor + p.step_height_m - 1e-9 * res || c > floor + p.robot_height_m + 1e-9 * res) continue;
+        any = true;
+        const VoxelState st = s.state(Index3(x, y, z));
+        obstacle |= st == VoxelState::kOccupied;
+        all_free &= st == VoxelState::kFree;
+      }
+      r.cells.push_back(obstacle ? GroundCell::kObstacle
+                                 : (any && all_free ? GroundCell::kTraversable : GroundCell::kUnknown));
+    }
+  }
+  return r;
+}
+
+TEST(GroundMap, WordLevelPassesEqualVoxelByVoxelReferences) {
+  std::mt19937 rng(11);
+  for (int trial = 0; trial < 12; ++trial) {
+    VoxelStore s(0.1);
+    // A floor layer at a random height, free space above, random boxes, and random single voxels,
+    // all at random offsets (negative indices and block borders included).
+    const int ox = static_cast<int>(rng() % 23) - 11, oy = static_cast<int>(rng() % 23) - 11;
+    const int fz = static_cast<int>(rng() % 13) - 6;
+    s.fillBox(Index3(ox, oy, fz - 3), Index3(ox + 30, oy + 25, fz + 12), VoxelState::kFree);
+    s.fillBox(Index3(ox, oy, fz), Index3(ox + 30, oy + 25, fz), VoxelState::kOccupied);
+    for (int b = 0; b < 6; ++b) {
+      const Index3 a(ox + static_cast<int>(rng() % 28), oy + static_cast<int>(rng() % 23),
+                     fz + 1 + static_cast<int>(rng() % 8));
+      s.fillBox(a, a + Index3(static_cast<int>(rng() % 4), static_cast<int>(rng() % 4), static_cast<int>(rng() % 4)),
+                rng() % 3 == 0 ? VoxelState::kUnknown : VoxelState::kOccupied);
+    }
+    for (int v = 0; v < 200; ++v) {
+      const Index3 a(ox - 2 + static_cast<int>(rng() % 35), oy - 2 + static_cast<int>(rng() % 30),
+                     fz - 4 + static_cast<int>(rng() % 18));
+      s.setState(a, static_cast<VoxelState>(rng() % 3));
+    }
+    s.refreshExposed();
+    for (bool estimate : {true, false}) {
+      GroundMapParams p;
+      p.estimate_floor = estimate;
+      p.floor_z_m = (fz + 1) * 0.1;
+      const ReferenceGround ref = referenceGround(s, p);
+      double z = 0;
+      ASSERT_EQ(estimateFloorZ(s, &z), ref.floor_found) << trial;
+      if (ref.floor_found) EXPECT_DOUBLE_EQ(z, ref.floor_z) << trial;
+      const GroundMap g(s, p, trial % 2 == 0);
+      EXPECT_EQ(g.origin(), Eigen::Vector2i(ref.lo.x() - 1, ref.lo.y() - 1)) << trial;
+      ASSERT_EQ(g.width(), ref.hi.x() - ref.lo.x() + 3) << trial;
+      ASSERT_EQ(g.height(), ref.hi.y() - ref.lo.y() + 3) << trial;
+      ASSERT_EQ(g.cellCount(), ref.cells.size());
+      for (std::size_t i = 0; i < ref.cells.size(); ++i) {
+        ASSERT_EQ(static_cast<GroundCell>(g.cells()[i]), ref.cells[i]) << trial << " cell " << i;
+      }
+    }
+  }
+}
+
+TEST(GroundMap, RegionLimitsCFree) {
+  const VoxelStore s = roomFloor();
+  GroundMapParams p;
+  p.region = Eigen::AlignedBox2d(Eigen::Vector2d(1.0, 0.5), Eigen::Vector2d(2.0, 3.0));
+  const GroundMap bounded(s, p), open(s, GroundMapParams{});
+  int inside = 0;
+  for (int cy = 0; cy < open.height(); ++cy) {
+    for (int cx = 0; cx < open.width(); ++cx) {
+      const Eigen::Vector2d c = open.cellCentre(cx, cy);
+      const bool in = c.x() >= 1.0 && c.x() <= 2.0 && c.y() >= 0.5 && c.y() <= 3.0;
+      EXPECT_EQ(bounded.inRegion(cx, cy), in);
+      EXPECT_TRUE(open.inRegion(cx, cy));
+      EXPECT_EQ(bounded.inCFree(cx, cy, 0.3), open.inCFree(cx, cy, 0.3) && in);
+      EXPECT_EQ(bounded.cell(cx, cy), open.cell(cx, cy));  // the classes do not change
+      inside += bounded.inCFree(cx, cy, 0.3);
+    }
+  }
+  EXPECT_GT(inside, 0);
+  p.region = Eigen::AlignedBox2d(Eigen::Vector2d(0, 0), Eigen::Vector2d(std::numeric_limits<double>::infinity(), 1));
   EXPECT_THROW(validateGroundMapParams(p), ParameterError);
 }
 

@@ -1,5 +1,6 @@
 #include "surfront/engine/planner.h"
 
+#include <array>
 #include <cmath>
 #include <limits>
 #include <map>
@@ -14,6 +15,8 @@
 #include "surfront/engine/free_space_pipeline.h"
 #include "surfront/engine/path_cost.h"
 #include "surfront/engine/pipeline.h"
+#include "surfront/engine/voxel_traversal.h"
+#include "surfront/io/octomap_io.h"
 #include "surfront/io/atomic_file.h"
 #include "test_utils.h"
 
@@ -317,6 +320,238 @@ TEST(Nbv, FreeSpaceBaselineUsesRayCastGain) {
                                     [](const NbvView& a, const NbvView& b) { return a.info < b.info; })
                        ->info,
                    1.0);
+}
+
+// Without `samples` the sampler casts rays only where a view can still be accepted and the scene
+// holds only the chunks within reach of the reachable cells; with a kept scene it builds none. All
+// three give the views Alg. 1's order (with diagnostics, full scene) gives.
+TEST(Nbv, FastPathRestrictedSceneAndKeptSceneGiveTheSameViews) {
+  const VoxelStore store = rimScene();
+  const FrontierResult fr = Pipeline().run(store);
+  const FreeSpaceResult ff = runFreeSpacePipeline(store);
+  const Visibility kept(store);
+  CornerScene corner;
+  const Visibility corner_kept(corner.store);
+  for (std::uint64_t seed : {1, 5, 42}) {
+    for (bool surface : {true, false}) {
+      auto plan = [&](std::vector<ViewSample>* samples, const Visibility* scene) {
+        return surface ? planNextBestView(store, fr, poseAt(0.05, 0.05), NbvParams{}, seed, samples, true, scene)
+                       : planNextBestView(store, ff.patches, poseAt(0.05, 0.05), NbvParams{}, seed, samples, true,
+                                          scene);
+      };
+      std::vector<ViewSample> samples;
+      const NbvResult full = plan(&samples, nullptr);
+      ASSERT_FALSE(full.views.empty()) << full.reason;
+      expectSameViews(full, plan(nullptr, nullptr));
+      expectSameViews(full, plan(nullptr, &kept));
+    }
+    NbvParams params;
+    params.n_w = 1000;
+    params.n_w_test = 1000;
+    std::vector<ViewSample> samples;
+    const NbvResult a = planNextBestView(corner.store, corner.frontiers, poseAt(0.5, -1.0), params, seed, &samples);
+    ASSERT_FALSE(a.views.empty());
+    expectSameViews(a, planNextBestView(corner.store, corner.frontiers, poseAt(0.5, -1.0), params, seed));
+    expectSameViews(a, planNextBestView(corner.store, corner.frontiers, poseAt(0.5, -1.0), params, seed, nullptr,
+                                        false, &corner_kept));
+  }
+}
+
+TEST(Nbv, SceneLeavesOutChunksBeyondReachOfTheReachableCells) {
+  // The robot's pen (walls all round) and, 20 m away, a block no ray from inside the pen can reach.
+  VoxelStore store = openFloor(Index3(-40, -40, 0), Index3(260, 40, 0));
+  store.fillBox(Index3(-30, -30, 1), Index3(30, 30, 10), VoxelState::kOccupied);
+  store.fillBox(Index3(-29, -29, 1), Index3(29, 29, 10), VoxelState::kFree);
+  store.fillBox(Index3(200, -10, 1), Index3(220, 10, 10), VoxelState::kOccupied);
+  store.refreshExposed();
+  FrontierResult f;
+  f.representatives.push_back(rep(0, Index3(20, 0, 10), Eigen::Vector3d(1, 0, 0), Eigen::Vector3d(-1, 0, 0)));
+  f.representatives.push_back(rep(1, Index3(210, 0, 11), Eigen::Vector3d(0, 0, 1), Eigen::Vector3d(0, 0, 1)));
+  std::vector<ViewSample> samples;
+  const NbvResult full = planNextBestView(store, f, poseAt(0.05, 0.05), NbvParams{}, 3, &samples);
+  const NbvResult fast = planNextBestView(store, f, poseAt(0.05, 0.05), NbvParams{}, 3);
+  const Visibility all(store);
+  EXPECT_EQ(full.scene_quads, all.stats().quads);
+  EXPECT_LT(fast.scene_quads, full.scene_quads);
+  EXPECT_LT(fast.scene_chunks, all.stats().chunks);
+  expectSameViews(full, fast);
+}
+
+TEST(TargetGrid, WithinEqualsAScanOverEveryTarget) {
+  std::vector<ViewTarget> targets(3000);
+  std::uint64_t x = 12345;
+  auto next = [&] {
+    x = x * 6364136223846793005ULL + 1442695040888963407ULL;
+    return static_cast<double>(x >> 11) * 0x1.0p-53;
+  };
+  for (auto& t : targets) t.p = Eigen::Vector3d(20 * next() - 10, 20 * next() - 10, 4 * next() - 1);
+  for (int i = 0; i < 10; ++i) targets[static_cast<std::size_t>(i)].p = targets[0].p;  // duplicates
+  for (double radius : {0.1, 1.5, 3.5}) {
+    const TargetGrid grid(targets, radius);
+    for (int q = 0; q < 200; ++q) {
+      const Eigen::Vector3d c = q < 10 ? targets[static_cast<std::size_t>(q)].p
+                                       : Eigen::Vector3d(24 * next() - 12, 24 * next() - 12, 6 * next() - 2);
+      for (double r : {radius, 0.5 * radius}) {
+        std::vector<std::uint32_t> got, want;
+        grid.within(c, r * r, &got);
+        for (std::uint32_t i = 0; i < targets.size(); ++i)
+          if ((targets[i].p - c).squaredNorm() <= r * r) want.push_back(i);
+        EXPECT_EQ(got, want);
+      }
+    }
+  }
+}
+
+TEST(Nbv, RegionBoundsCFreeAndTheViews) {
+  const VoxelStore store = rimScene();
+  const FrontierResult fr = Pipeline().run(store);
+  NbvParams params;
+  const NbvResult open = planNextBestView(store, fr, poseAt(0.05, 0.05), params, 5);
+  ASSERT_FALSE(open.views.empty());
+  double max_x = -1e9;
+  for (const NbvView& v : open.views) max_x = std::max(max_x, v.pose.position_m.x());
+  ASSERT_GT(max_x, 2.0);  // without a region, views beyond x = 2 m
+  setNbvParam(params, "ground.region_max_x_m=2.0");
+  setNbvParam(params, "ground.region_min_y_m=-1.0");
+  EXPECT_DOUBLE_EQ(params.region.max().x(), 2.0);
+  EXPECT_DOUBLE_EQ(params.region.min().y(), -1.0);
+  EXPECT_DOUBLE_EQ(params.region.min().x(), -NbvParams::kRegionUnbounded);  // sides not set stay open
+  const NbvResult r = planNextBestView(store, fr, poseAt(0.05, 0.05), params, 5);
+  ASSERT_FALSE(r.views.empty()) << r.reason;
+  for (const NbvView& v : r.views) {
+    const Eigen::Vector2i c = r.ground.cellOf(v.pose.position_m.x(), v.pose.position_m.y());
+    const Eigen::Vector2d centre = r.ground.cellCentre(c.x(), c.y());
+    EXPECT_LE(centre.x(), 2.0);
+    EXPECT_GE(centre.y(), -1.0);
+  }
+  for (const Eigen::Vector2d& p : r.path) EXPECT_TRUE(p.x() <= 2.0 && p.y() >= -1.0);
+  for (int cy = 0; cy < r.ground.height(); ++cy) {
+    for (int cx = 0; cx < r.ground.width(); ++cx) {
+      const Eigen::Vector2d c = r.ground.cellCentre(cx, cy);
+      if (c.x() > 2.0 || c.y() < -1.0) {
+        EXPECT_FALSE(r.ground.inCFree(cx, cy, params.robot_radius_m));
+      }
+      EXPECT_EQ(r.ground.inCFree(cx, cy, params.robot_radius_m),
+                open.ground.inCFree(cx, cy, params.robot_radius_m) && c.x() <= 2.0 && c.y() >= -1.0);
+    }
+  }
+  // Set in C++ as a box (the mission loop's way); an empty box is unbounded.
+  NbvParams boxed;
+  boxed.region = Eigen::AlignedBox2d(Eigen::Vector2d(-1e9, -1.0), Eigen::Vector2d(2.0, 1e9));
+  expectSameViews(r, planNextBestView(store, fr, poseAt(0.05, 0.05), boxed, 5));
+  boxed.region = Eigen::AlignedBox2d();
+  expectSameViews(open, planNextBestView(store, fr, poseAt(0.05, 0.05), boxed, 5));
+  // Inverted or non-finite bounds are errors naming the parameter.
+  NbvParams bad;
+  setNbvParam(bad, "ground.region_min_x_m=3");
+  setNbvParam(bad, "ground.region_max_x_m=1");
+  try {
+    bad.validate();
+    FAIL();
+  } catch (const ParameterError& e) {
+    EXPECT_NE(std::string(e.what()).find("ground.region_min_x_m"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(setNbvParam(bad, "ground.region_max_y_m=nan"), ParameterError);
+  EXPECT_THROW(setNbvParam(bad, "ground.region_max_y_m=1e10"), ParameterError);
+  NbvParams nan_box;
+  nan_box.region = Eigen::AlignedBox2d(Eigen::Vector2d(0, 0), Eigen::Vector2d(std::nan(""), 1));
+  EXPECT_THROW(nan_box.validate(), ParameterError);
+  // A region the robot's surroundings are all outside of: no reachable view, with the reason.
+  NbvParams away;
+  away.region = Eigen::AlignedBox2d(Eigen::Vector2d(-3.0, 2.0), Eigen::Vector2d(-2.0, 3.0));
+  const NbvResult none = planNextBestView(store, fr, poseAt(0.05, 0.05), away, 5);
+  EXPECT_TRUE(none.views.empty());
+  EXPECT_NE(none.reason.find("no reachable view"), std::string::npos) << none.reason;
+}
+
+TEST(Nbv, RobotSpeedsAreParameters) {
+  NbvParams p;
+  EXPECT_DOUBLE_EQ(p.linear_speed_mps, 0.5);
+  EXPECT_DOUBLE_EQ(p.angular_speed_radps, 1.0);
+  setNbvParam(p, "robot.linear_speed_mps=1.2");
+  setNbvParam(p, "robot.angular_speed_radps=0.7");
+  EXPECT_DOUBLE_EQ(p.linear_speed_mps, 1.2);
+  EXPECT_DOUBLE_EQ(p.angular_speed_radps, 0.7);
+  for (const char* bad : {"robot.linear_speed_mps=0", "robot.linear_speed_mps=-1", "robot.angular_speed_radps=0",
+                          "robot.angular_speed_radps=inf"}) {
+    EXPECT_THROW(setNbvParam(p, bad), ParameterError) << bad;
+  }
+  p.linear_speed_mps = 0;
+  EXPECT_THROW(p.validate(), ParameterError);
+  std::set<std::string> names;
+  for (const NbvParamInfo& info : nbvParamInfo()) names.insert(info.name);
+  for (const char* n : {"robot.linear_speed_mps", "robot.angular_speed_radps", "ground.region_min_x_m",
+                        "ground.region_min_y_m", "ground.region_max_x_m", "ground.region_max_y_m"}) {
+    EXPECT_TRUE(names.count(n)) << n;
+  }
+}
+
+// rayCastGain's own DDA loop (range test skipped well inside the range, blocks looked up at block
+// borders) against the gain spelt out on traverseCastRay, on random scenes with many poses near
+// block borders and on the real maps.
+std::uint64_t gainOnCastRay(const VoxelStore& store, const SensorPose& pose, const RayGainParams& params) {
+  const Eigen::Vector3f origin = pose.position_m.cast<float>();
+  std::set<std::array<int, 3>> seen;
+  VoxelAccessor acc(store);
+  for (const Eigen::Vector3d& d : gainRayDirections(pose.yaw_rad, params)) {
+    (void)traverseCastRay(origin, d.cast<float>(), store.resolution(), params.range_m, [&](const Index3& v) {
+      const VoxelState s = acc.state(v);
+      if (s == VoxelState::kOccupied) return false;
+      if (s == VoxelState::kUnknown) seen.insert({v.x(), v.y(), v.z()});
+      return true;
+    });
+  }
+  return seen.size();
+}
+
+TEST(RayGainTraversal, EqualsTheGainOnTraverseCastRay) {
+  std::uint64_t x = 99;
+  auto next = [&] {
+    x = x * 6364136223846793005ULL + 1442695040888963407ULL;
+    return static_cast<double>(x >> 11) * 0x1.0p-53;
+  };
+  for (double res : {0.05, 0.1}) {
+    VoxelStore store(res);
+    store.fillBox(Index3(-40, -40, -5), Index3(40, 40, 25), VoxelState::kFree);
+    for (int i = 0; i < 300; ++i) {
+      const Index3 a(static_cast<int>(next() * 100) - 50, static_cast<int>(next() * 100) - 50,
+                     static_cast<int>(next() * 40) - 10);
+      store.fillBox(a, a + Index3(static_cast<int>(next() * 4), static_cast<int>(next() * 4), static_cast<int>(next() * 4)),
+                    next() < 0.5 ? VoxelState::kOccupied : VoxelState::kUnknown);
+    }
+    std::vector<SensorPose> poses;
+    for (int i = 0; i < 60; ++i) {
+      Eigen::Vector3d p(next() * 6 - 3, next() * 6 - 3, next() * 1.5);
+      if (i % 3 == 0) p.x() = std::round(p.x() / (8 * res)) * 8 * res;  // on a block border
+      poses.push_back(SensorPose{p, next() * 7 - 3.5});
+    }
+    for (double range : {0.3, 1.0, 3.5}) {
+      RayGainParams params;
+      params.range_m = range;
+      params.ray_spacing_rad = 0.05;
+      const std::vector<std::uint64_t> gains = rayCastGains(store, poses, params);
+      for (std::size_t i = 0; i < poses.size(); ++i) {
+        EXPECT_EQ(gains[i], gainOnCastRay(store, poses[i], params)) << res << " " << range << " pose " << i;
+      }
+    }
+  }
+  for (const char* name : {"geb079.bt", "fr_078_tidyup.bt"}) {
+    SURFRONT_DATA_OR_SKIP(path, std::string("maps/") + name);
+    const LoadedMap map = loadMap(path);
+    Index3 lo, hi;
+    ASSERT_TRUE(map.store.knownBounds(&lo, &hi));
+    std::vector<SensorPose> poses;
+    for (int i = 0; poses.size() < 12 && i < 100000; ++i) {
+      const Index3 v(lo.x() + static_cast<int>(next() * (hi.x() - lo.x())),
+                     lo.y() + static_cast<int>(next() * (hi.y() - lo.y())),
+                     lo.z() + static_cast<int>(next() * (hi.z() - lo.z())));
+      if (map.store.state(v) == VoxelState::kFree) poses.push_back(SensorPose{map.store.centre(v), next() * 6.28});
+    }
+    const std::vector<std::uint64_t> gains = rayCastGains(map.store, poses, RayGainParams{});
+    for (std::size_t i = 0; i < poses.size(); ++i) {
+      EXPECT_EQ(gains[i], gainOnCastRay(map.store, poses[i], RayGainParams{})) << name << " pose " << i;
+    }
+  }
 }
 
 // geb079: a free pose in its corridor (found by looking at the ground map: C_free, reachable).

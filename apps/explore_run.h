@@ -1,0 +1,35 @@
+// The mission runner shared by `surfront explore` and `surfront demo`.
+#pragma once
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "surfront/sim/mission.h"
+#include "surfront/sim/world.h"
+
+namespace surfront::cli {
+
+struct ExploreOutputs {
+  MissionResult result;
+  nlohmann::json summary;
+};
+
+// Where the observable-surface ground truth is cached: $SURFRONT_CACHE_DIR, else
+// $XDG_CACHE_HOME/surfront, else ~/.cache/surfront ("" when none is set).
+[[nodiscard]] std::string defaultCacheDir();
+// A built-in world by name, or a world file (models paths for model://); `start` is "x,y[,yaw]".
+[[nodiscard]] World resolveWorld(const std::string& name, const std::vector<std::string>& models_paths,
+                                 const std::optional<std::string>& start);
+// Runs the mission and writes summary.json, steps.csv, trajectory.csv, final_map.bt and the images
+// into out_dir (created).
+ExploreOutputs runExploreToDir(const World& world, const MissionParams& params, const std::string& out_dir,
+                               const std::string& cache_dir, bool show_progress, bool quiet);
+// map.png, coverage_distance.png, coverage_time.png.
+void writeMissionImages(const MissionResult& r, const Mapper& final_map, const World& world,
+                        const std::string& out_dir);
+void printMissionSummary(const nlohmann::json& summary);
+
+}  // namespace surfront::cli

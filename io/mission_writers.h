@@ -1,0 +1,22 @@
+// Outputs of a mission (schemas in the README): summary.json, steps.csv (one row per decision step),
+// trajectory.csv (one row per scan).
+#pragma once
+
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "../sim/mission.h"
+
+namespace surfront {
+
+// The summary: coverage (fraction of the observable surface), distance_m, time_s, compute_s, steps,
+// termination and its detail, collisions, scans, and the parameters that shaped the run.
+[[nodiscard]] nlohmann::json missionSummaryJson(const MissionResult& r, const MissionParams& p);
+// One header line, then one line per decision step. Detection stage times are columns named
+// `<method>_<stage>_ms`; with compare_detectors the other method's columns follow.
+[[nodiscard]] std::string missionStepsCsv(const MissionResult& r, const MissionParams& p);
+// time_s, x, y, yaw, distance_m, coverage per scan.
+[[nodiscard]] std::string missionTrajectoryCsv(const MissionResult& r);
+
+}  // namespace surfront

@@ -1,0 +1,73 @@
+// The simulated RGB-D sensor (DESIGN.md §7): a pinhole depth camera traced with Embree against a
+// world's triangle mesh, one ray per pixel, rows in parallel. Range noise is Gaussian along the ray and
+// drawn from a counter-based generator keyed by (seed, pixel), so a scan is the same at any thread
+// count.
+#pragma once
+
+#include <cstdint>
+#include <limits>
+#include <memory>
+#include <numbers>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "world.h"
+
+namespace surfront {
+
+class EmbreeDevice;
+class EmbreeScene;
+
+struct DepthSensorSpec {
+  double fov_h_rad = 58.0 * std::numbers::pi / 180.0;  // the paper's sensor
+  double fov_v_rad = 45.0 * std::numbers::pi / 180.0;
+  double range_m = 3.5;
+  int width = 160;
+  int height = 120;
+  double noise_sigma_m = 0.0;  // standard deviation of the range noise along each ray
+
+  // Throws ParameterError naming the field.
+  void validate() const;
+};
+
+// An Embree scene over a world's triangles; thread-safe queries.
+class WorldTracer {
+ public:
+  explicit WorldTracer(const TriangleMesh& mesh);
+  ~WorldTracer();
+  WorldTracer(const WorldTracer&) = delete;
+  WorldTracer& operator=(const WorldTracer&) = delete;
+
+  // Distance along the unit direction to the first surface within (0, max_m], or +infinity.
+  [[nodiscard]] double cast(const Eigen::Vector3d& origin, const Eigen::Vector3d& unit_dir,
+                            double max_m) const;
+  [[nodiscard]] std::size_t triangles() const { return triangles_; }
+
+ private:
+  std::unique_ptr<EmbreeDevice> device_;
+  std::unique_ptr<EmbreeScene> scene_;
+  std::size_t triangles_ = 0;
+};
+
+struct DepthScan {
+  Eigen::Vector3d origin = Eigen::Vector3d::Zero();
+  int width = 0, height = 0;
+  // Per pixel, row-major from the top-left: the unit ray direction in the world frame and the measured
+  // range (+infinity: no return within range).
+  std::vector<Eigen::Vector3f> directions;
+  std::vector<float> range;
+
+  [[nodiscard]] std::size_t returns() const;
+};
+
+// The sensor at `origin` looking along yaw (about +z) and pitch (positive up). `seed` keys the noise.
+[[nodiscard]] DepthScan renderDepth(const WorldTracer& world, const DepthSensorSpec& spec,
+                                    const Eigen::Vector3d& origin, double yaw_rad, double pitch_rad = 0.0,
+                                    std::uint64_t seed = 0, bool threaded = true);
+
+// A standard normal deviate from a 64-bit key (splitmix64 and Box-Muller), for noise that does not
+// depend on the order of evaluation.
+[[nodiscard]] double gaussianFromKey(std::uint64_t key);
+
+}  // namespace surfront

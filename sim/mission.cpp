@@ -1,0 +1,503 @@
+#include "mission.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <numbers>
+#include <sstream>
+
+#include "../engine/error.h"
+
+namespace surfront {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double msSince(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+
+double wrapAngle(double a) {
+  a = std::fmod(a + std::numbers::pi, 2 * std::numbers::pi);
+  if (a < 0) a += 2 * std::numbers::pi;
+  return a - std::numbers::pi;
+}
+
+std::uint64_t stepSeed(std::uint64_t seed, std::uint64_t step) {
+  std::uint64_t z = seed * 0x9E3779B97F4A7C15ULL + step + 1;
+  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
+  z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
+  return z ^ (z >> 31);
+}
+
+std::size_t countVoxels(const VoxelSet& s) { return s.voxels.size(); }
+
+// One mission's state: the robot, the simulated clock and the map.
+class Runner {
+ public:
+  Runner(const World& world, const WorldTracer& tracer, const GroundTruth& truth, const MissionParams& p)
+      : world_(world), tracer_(tracer), truth_(truth), p_(p), mapper_(MapperOptions{p.resolution_m, p.clear_max_range}),
+        spec_(p.sensor()) {
+    result_.world = world.name;
+    result_.method = p.method;
+    result_.seed = p.seed;
+    result_.observable = truth.observable().size();
+    result_.sensor_height_m = p.nbv.sensor_height_m;
+    xy_ = world.start;
+    yaw_ = world.start_yaw;
+    band_lo_ = world.floor_z + p.nbv.step_height_m;
+    band_hi_ = world.floor_z + p.nbv.robot_height_m;
+    plan_radius_ = p.nbv.robot_radius_m + p.safety_margin_m;
+  }
+
+  MissionResult run(const MissionProgress& progress, Mapper* final_map) {
+    checkCollision(xy_);
+    // The area the robot is placed in is known free, as exploration planners assume at the start
+    // (the sensor cannot see the band below it within about a metre): the robot's band is cleared
+    // within start_clear_radius_m, never farther than the world's true clearance there.
+    const double start_r = std::min(p_.start_clear_radius_m, truth_.clearance(xy_) - 0.05);
+    if (start_r > p_.nbv.robot_radius_m) mapper_.clearCylinder(xy_, start_r, band_lo_, band_hi_);
+    scan();
+    // The mission starts with one full turn in place.
+    rotateBy(2 * std::numbers::pi);
+    int quiet_steps = 0;
+    for (int step = 0;; ++step) {
+      if (step >= p_.max_steps) {
+        finish("max_steps", "reached " + std::to_string(p_.max_steps) + " decision steps");
+        break;
+      }
+      if (t_ >= p_.max_time_s) {
+        finish("max_time", "reached " + std::to_string(p_.max_time_s) + " s of simulated time");
+        break;
+      }
+      StepRecord rec;
+      if (!decide(step, rec)) break;
+      result_.steps.push_back(rec);
+      if (progress) progress(result_.steps.back(), result_);
+      quiet_steps = rec.changed < p_.min_change ? quiet_steps + 1 : 0;
+      if (quiet_steps >= p_.no_progress_steps) {
+        finish("no_progress", std::to_string(quiet_steps) + " consecutive steps changed fewer than " +
+                                  std::to_string(p_.min_change) + " map voxels");
+        break;
+      }
+    }
+    mapper_.refresh(p_.threaded);
+    result_.coverage = truth_.coverage(mapper_.store());
+    result_.distance_m = dist_;
+    result_.time_s = t_;
+    result_.compute_s = compute_ms_ / 1000.0;
+    if (final_map != nullptr) *final_map = std::move(mapper_);
+    return std::move(result_);
+  }
+
+ private:
+  void finish(const std::string& why, const std::string& detail) {
+    result_.termination = why;
+    result_.termination_detail = detail;
+  }
+
+  Eigen::Vector3d sensorOrigin() const {
+    return {xy_.x(), xy_.y(), world_.floor_z + p_.nbv.sensor_height_m};
+  }
+
+  void checkCollision(const Eigen::Vector2d& xy) {
+    // One body-grid cell of tolerance: the rasterised world is conservative by up to that much.
+    if (truth_.collides(xy, truth_.params().collision_cell_m)) {
+      if (result_.collisions == 0) {
+        std::ostringstream s;
+        s << "at t = " << t_ << " s, (" << xy.x() << ", " << xy.y() << "): clearance " << truth_.clearance(xy)
+          << " m < robot radius " << p_.nbv.robot_radius_m << " m";
+        result_.first_collision = s.str();
+      }
+      ++result_.collisions;
+    }
+  }
+
+  void scan() {
+    const auto t0 = Clock::now();
+    const DepthScan s = renderDepth(tracer_, spec_, sensorOrigin(), yaw_, 0.0,
+                                    stepSeed(p_.seed ^ 0x5CA11ULL, result_.scans), p_.threaded);
+    const IntegrateStats st = mapper_.integrate(s, spec_.range_m);
+    std::size_t changed = st.changed;
+    changed += mapper_.clearCylinder(xy_, p_.nbv.robot_radius_m, band_lo_, band_hi_);
+    step_changed_ += changed;
+    ++result_.scans;
+    const double ms = msSince(t0);
+    step_map_ms_ += ms;
+    compute_ms_ += ms;
+    TrajectoryPoint tp{t_, Eigen::Vector3d(xy_.x(), xy_.y(), yaw_), dist_, truth_.coverage(mapper_.store())};
+    result_.trajectory.push_back(tp);
+  }
+
+  // Advances the clock by `duration`, calling `at(fraction)` to place the robot before each scan that
+  // falls due and at the end. Returns false when `after_scan` asks to stop (the robot stays where the
+  // last scan was taken).
+  template <typename At, typename AfterScan>
+  bool advance(double duration, At&& at, AfterScan&& after_scan) {
+    const double t_start = t_;
+    const double t_end = t_ + duration;
+    while (next_scan_ <= t_end) {
+      t_ = next_scan_;
+      at(duration > 0 ? (t_ - t_start) / duration : 1.0);
+      scan();
+      next_scan_ += p_.scan_interval_s;
+      if (!after_scan()) return false;
+    }
+    t_ = t_end;
+    at(1.0);
+    return true;
+  }
+
+  void rotateBy(double angle) {
+    const double yaw0 = yaw_;
+    const double duration = std::abs(angle) / p_.nbv.angular_speed_radps;
+    advance(duration, [&](double f) { yaw_ = wrapAngle(yaw0 + f * angle); }, [] { return true; });
+  }
+
+  void rotateTo(double yaw) { rotateBy(wrapAngle(yaw - yaw_)); }
+
+  // Whether the map now shows an obstacle within the body (with part of the margin) of the rest of
+  // the path.
+  bool blocked(const std::vector<Eigen::Vector2d>& rest) const {
+    const VoxelStore& store = mapper_.store();
+    VoxelAccessor acc(store);
+    const double res = store.resolution();
+    const double r = plan_radius_ - 0.75 * res;
+    const int n = static_cast<int>(std::ceil(r / res)) + 1;
+    const int z_lo = store.indexOf(Eigen::Vector3d(0, 0, band_lo_)).z();
+    const int z_hi = store.indexOf(Eigen::Vector3d(0, 0, band_hi_)).z();
+    for (std::size_t i = 0; i + 1 < rest.size(); ++i) {
+      const Eigen::Vector2d a = rest[i], b = rest[i + 1];
+      const int samples = std::max(1, static_cast<int>(std::ceil((b - a).norm() / res)));
+      for (int k = 0; k <= samples; ++k) {
+        const Eigen::Vector2d q = a + (b - a) * (static_cast<double>(k) / samples);
+        const Index3 c = store.indexOf(Eigen::Vector3d(q.x(), q.y(), band_lo_));
+        for (int dy = -n; dy <= n; ++dy) {
+          for (int dx = -n; dx <= n; ++dx) {
+            const Eigen::Vector3d cc = store.centre(Index3(c.x() + dx, c.y() + dy, 0));
+            if ((cc.head<2>() - q).squaredNorm() >= r * r) continue;
+            for (int z = z_lo; z <= z_hi; ++z) {
+              const double zc = (z + 0.5) * res;
+              if (zc < band_lo_ || zc > band_hi_) continue;
+              if (acc.occupied(Index3(c.x() + dx, c.y() + dy, z))) return true;
+            }
+          }
+        }
+      }
+    }
+    return false;
+  }
+
+  // Drives along the waypoints (the first is the robot's position), turning in place at each corner.
+  // Returns false when a scan on the way showed the rest of the path blocked.
+  bool follow(const std::vector<Eigen::Vector2d>& waypoints) {
+    for (std::size_t i = 1; i < waypoints.size(); ++i) {
+      const Eigen::Vector2d a = xy_, b = waypoints[i];
+      const double len = (b - a).norm();
+      if (len < 1e-9) continue;
+      rotateTo(std::atan2(b.y() - a.y(), b.x() - a.x()));
+      const double d0 = dist_;
+      double checked = 0.0;  // collision checks every body-grid cell along the segment
+      const double check_step = truth_.params().collision_cell_m;
+      auto at = [&](double f) {
+        const double s = f * len;
+        for (; checked <= s; checked += check_step) checkCollision(a + (b - a) * (checked / len));
+        xy_ = a + (b - a) * f;
+        dist_ = d0 + s;
+      };
+      auto still_clear = [&] {
+        std::vector<Eigen::Vector2d> rest{xy_};
+        rest.insert(rest.end(), waypoints.begin() + static_cast<std::ptrdiff_t>(i), waypoints.end());
+        return !blocked(rest);
+      };
+      if (!advance(len / p_.nbv.linear_speed_mps, at, still_clear)) return false;
+      checkCollision(xy_);
+    }
+    return true;
+  }
+
+  bool decide(int step, StepRecord& rec) {
+    mapper_.refresh(p_.threaded);
+    const VoxelStore& store = mapper_.store();
+    rec.step = step;
+    rec.time_s = t_;
+    rec.distance_m = dist_;
+    rec.coverage = truth_.coverage(store);
+    rec.occupied = store.occupiedCount();
+    rec.free = store.freeCount();
+    rec.exposed = store.exposedVoxels().size();
+
+    NbvParams np = p_.nbv;
+    np.robot_radius_m = plan_radius_;
+    np.estimate_floor = false;
+    np.floor_z_m = world_.floor_z;
+    np.region = world_.region;
+    const RobotPose pose{sensorOrigin(), yaw_};
+    const std::uint64_t seed = stepSeed(p_.seed, static_cast<std::uint64_t>(step));
+
+    FrontierResult sf;
+    FreeSpaceResult ff;
+    const bool need_sf = p_.method == ExploreMethod::kSurface || p_.compare_detectors;
+    const bool need_ff = p_.method == ExploreMethod::kFreeSpace || p_.compare_detectors;
+    if (need_sf) {
+      const auto t0 = Clock::now();
+      sf = Pipeline(p_.pipeline).run(store, p_.threaded);
+      const double ms = msSince(t0);
+      DetectorRecord& d = p_.method == ExploreMethod::kSurface ? rec.detect : rec.other;
+      d.total_ms = sf.total_ms;
+      d.stages = sf.stages;
+      d.frontier_voxels = countVoxels(sf.frontier);
+      d.targets = sf.representatives.size();
+      if (p_.method == ExploreMethod::kSurface) compute_ms_ += ms;
+    }
+    if (need_ff) {
+      const auto t0 = Clock::now();
+      ff = runFreeSpacePipeline(store, p_.free_space, p_.threaded);
+      const double ms = msSince(t0);
+      DetectorRecord& d = p_.method == ExploreMethod::kFreeSpace ? rec.detect : rec.other;
+      d.total_ms = ff.total_ms;
+      d.stages = ff.stages;
+      d.frontier_voxels = ff.frontier.size();
+      d.targets = ff.patches.size();
+      if (p_.method == ExploreMethod::kFreeSpace) compute_ms_ += ms;
+    }
+
+    // A ground robot's sensor reaches heights within range * sin(fov_v / 2) of its own, at best:
+    // frontiers whose unknown side lies beyond that band (the top rim of the seen part of a tall
+    // wall, the top of the free space the sensor has swept) can never be resolved and would draw the
+    // robot back forever. Both methods drop them alike.
+    const double zs = world_.floor_z + p_.nbv.sensor_height_m;
+    const double reach = p_.nbv.range_m * std::sin(p_.nbv.fov_v_rad / 2);
+    const double res = store.resolution();
+    // q is the centre of the voxel beyond the frontier: resolvable when part of it is within reach.
+    auto resolvable = [&](const Eigen::Vector3d& q) { return std::abs(q.z() - zs) - 0.5 * res <= reach; };
+    const double look = res;
+    // Targets near one that a view was chosen for and that its scans left unchanged are dropped too
+    // (both methods alike): a frontier the planner deems visible but the sensor cannot resolve, e.g.
+    // in a corner or at a grazing angle, would otherwise be chosen again and again.
+    auto exhausted = [&](const Eigen::Vector3d& q) {
+      for (const auto& e : exhausted_) {
+        if ((e - q).squaredNorm() <= p_.exhausted_radius_m * p_.exhausted_radius_m) return true;
+      }
+      return false;
+    };
+    std::erase_if(sf.representatives,
+                  [&](const Representative& r) { return !resolvable(r.p + look * r.s) || exhausted(r.p); });
+    std::erase_if(ff.patches, [&](const FrontierPatch& f) { return !resolvable(f.p + look * f.n) || exhausted(f.p); });
+    rec.detect.targets = p_.method == ExploreMethod::kSurface ? sf.representatives.size() : ff.patches.size();
+
+    const auto t0 = Clock::now();
+    NbvResult plan = p_.method == ExploreMethod::kSurface
+                         ? planNextBestView(store, sf, pose, np, seed, nullptr, p_.threaded)
+                         : planNextBestView(store, ff.patches, pose, np, seed, nullptr, p_.threaded);
+    compute_ms_ += msSince(t0);
+    rec.plan = plan.timings;
+    rec.views = plan.views.size();
+    if (plan.views.empty()) {
+      finish("no_valid_view", plan.reason.empty() ? "the planner found no valid view" : plan.reason);
+      result_.steps.push_back(rec);
+      return false;
+    }
+    const NbvView& best = plan.views.front();
+    rec.utility = best.utility;
+    rec.info = best.info_raw;
+    rec.cost_m = best.cost_m;
+    rec.goal = Eigen::Vector3d(best.pose.position_m.x(), best.pose.position_m.y(), best.pose.yaw_rad);
+
+    step_changed_ = 0;
+    step_map_ms_ = 0.0;
+    std::vector<Eigen::Vector2d> path = plan.path;
+    if (path.empty() || (path.back() - best.pose.position_m.head<2>()).norm() > 1e-9) {
+      path.push_back(best.pose.position_m.head<2>());
+    }
+    const std::vector<Eigen::Vector2d> waypoints = shortcutPath(plan.ground, xy_, path, plan_radius_);
+    if (follow(waypoints)) {
+      rotateTo(best.pose.yaw_rad);
+      // Always look once from the view itself.
+      scan();
+      next_scan_ = t_ + p_.scan_interval_s;
+    } else {
+      ++result_.aborted_paths;
+    }
+    rec.changed = step_changed_;
+    if (rec.changed < p_.min_change) {
+      for (std::uint32_t id : best.visible) {
+        if (p_.method == ExploreMethod::kSurface) {
+          for (const auto& r : sf.representatives)
+            if (r.id == id) exhausted_.push_back(r.p);
+        } else {
+          for (const auto& f : ff.patches)
+            if (f.id == id) exhausted_.push_back(f.p);
+        }
+      }
+      ++result_.exhausted_views;
+    }
+    rec.map_ms = step_map_ms_;
+    return true;
+  }
+
+  const World& world_;
+  const WorldTracer& tracer_;
+  const GroundTruth& truth_;
+  const MissionParams& p_;
+  Mapper mapper_;
+  DepthSensorSpec spec_;
+  MissionResult result_;
+  Eigen::Vector2d xy_;
+  double yaw_ = 0.0;
+  double t_ = 0.0, next_scan_ = 0.0, dist_ = 0.0;
+  double band_lo_ = 0.0, band_hi_ = 0.0, plan_radius_ = 0.0;
+  double compute_ms_ = 0.0, step_map_ms_ = 0.0;
+  std::size_t step_changed_ = 0;
+  std::vector<Eigen::Vector3d> exhausted_;
+};
+
+template <class T>
+MissionParamInfo own(std::string name, std::string unit, std::string reason, double min, double max,
+                     T MissionParams::*member) {
+  return memberParam(std::move(name), std::move(unit), std::move(reason), min, max, member);
+}
+
+std::vector<MissionParamInfo> buildMissionInfo() {
+  using P = MissionParams;
+  std::vector<MissionParamInfo> v;
+  v.push_back(own("map.resolution_m", "m", "0.1 m: the paper's map resolution", 0.02, 0.5, &P::resolution_m));
+  v.push_back(own("map.clear_max_range", "bool", "false: OctoMap's behaviour, no-return rays clear nothing", 0, 1,
+                  &P::clear_max_range));
+  v.push_back(own("sensor.width_px", "pixels", "160: a Kinect's 640 x 480 subsampled 4x (19200 rays a scan)", 1, 4096,
+                  &P::sensor_width));
+  v.push_back(own("sensor.height_px", "pixels", "120: see sensor.width_px", 1, 4096, &P::sensor_height));
+  v.push_back(own("sensor.noise_m", "m", "0 m: Gazebo's depth camera without a noise model", 0, 1,
+                  &P::range_noise_m));
+  v.push_back(own("mission.scan_interval_s", "s", "1 s: one map update a second while moving", 0.01, 60,
+                  &P::scan_interval_s));
+  v.push_back(own("mission.safety_margin_m", "m", "0.1 m: one voxel of room between the body and mapped obstacles",
+                  0, 1, &P::safety_margin_m));
+  v.push_back(own("mission.max_steps", "count", "200 decision steps: a budget no mission here needs", 0, 1e6,
+                  &P::max_steps));
+  v.push_back(own("mission.max_time_s", "s", "3600 s simulated: the budget of a long indoor mission", 0, 1e7,
+                  &P::max_time_s));
+  v.push_back(own("mission.no_progress_steps", "count", "8 steps in a row without map change end the mission", 1,
+                  1e6, &P::no_progress_steps));
+  v.push_back(own("mission.min_change", "voxels", "20 voxels: less is sensor jitter, not progress", 0, 1e9,
+                  &P::min_change));
+  v.push_back(own("mission.start_clear_radius_m", "m",
+                  "1 m: the sensor's blind band around the start is taken as free (as NBVP does)", 0, 10,
+                  &P::start_clear_radius_m));
+  v.push_back(own("mission.exhausted_radius_m", "m",
+                  "0.2 m: targets this near one a fruitless view was chosen for are dropped", 0, 10,
+                  &P::exhausted_radius_m));
+  for (const auto& s : nbvParamInfo()) v.push_back(nestedParam(s, &P::nbv));
+  for (const auto& s : pipelineParamInfo()) v.push_back(nestedParam(s, &P::pipeline));
+  MissionParamInfo radius;
+  radius.name = "ff.radius_m";
+  radius.unit = "m";
+  radius.reason = "0.25 m: the paper's free-space patch radius";
+  radius.min = 0.01;
+  radius.max = 10;
+  radius.get = [](const MissionParams& q) { return q.free_space.cluster.radius_m; };
+  radius.set = [](MissionParams& q, double x) { q.free_space.cluster.radius_m = x; };
+  v.push_back(radius);
+  return v;
+}
+
+}  // namespace
+
+const std::vector<MissionParamInfo>& missionParamInfo() {
+  static const std::vector<MissionParamInfo> info = buildMissionInfo();
+  return info;
+}
+
+void setMissionParam(MissionParams& params, const std::string& assignment) {
+  applyParam(missionParamInfo(), params, assignment, "surfront explore --list-params");
+}
+
+const char* methodName(ExploreMethod m) { return m == ExploreMethod::kSurface ? "sf" : "ff"; }
+
+ExploreMethod parseMethod(const std::string& name) {
+  if (name == "sf") return ExploreMethod::kSurface;
+  if (name == "ff") return ExploreMethod::kFreeSpace;
+  throw ParameterError("method must be 'sf' (surface frontiers) or 'ff' (free-space frontiers), not '" + name + "'");
+}
+
+void MissionParams::validate() const {
+  checkAllParams(missionParamInfo(), *this);
+  nbv.validate();
+  Pipeline check(pipeline);
+  (void)check;
+  sensor().validate();
+  groundTruth().validate();
+  auto bad = [](const std::string& m) { throw ParameterError(m); };
+  if (!(resolution_m >= 0.02 && resolution_m <= 0.5)) bad("resolution_m must be in [0.02, 0.5] m");
+  if (!(scan_interval_s > 0.0 && scan_interval_s <= 60.0)) bad("scan_interval_s must be in (0, 60] s");
+  if (!(safety_margin_m >= 0.0 && safety_margin_m <= 1.0)) bad("safety_margin_m must be in [0, 1] m");
+  if (max_steps < 0) bad("max_steps must be >= 0");
+  if (!(max_time_s >= 0.0)) bad("max_time_s must be >= 0");
+  if (no_progress_steps < 1) bad("no_progress_steps must be >= 1");
+}
+
+DepthSensorSpec MissionParams::sensor() const {
+  DepthSensorSpec s;
+  s.fov_h_rad = nbv.fov_h_rad;
+  s.fov_v_rad = nbv.fov_v_rad;
+  s.range_m = nbv.range_m;
+  s.width = sensor_width;
+  s.height = sensor_height;
+  s.noise_sigma_m = range_noise_m;
+  return s;
+}
+
+GroundTruthParams MissionParams::groundTruth() const {
+  GroundTruthParams g;
+  g.resolution_m = resolution_m;
+  g.robot_radius_m = nbv.robot_radius_m;
+  g.pose_clearance_m = nbv.robot_radius_m + safety_margin_m;
+  g.sensor_height_m = nbv.sensor_height_m;
+  g.step_height_m = nbv.step_height_m;
+  g.robot_height_m = nbv.robot_height_m;
+  g.sensor_range_m = nbv.range_m;
+  g.fov_v_rad = nbv.fov_v_rad;
+  return g;
+}
+
+std::vector<Eigen::Vector2d> shortcutPath(const GroundMap& ground, const Eigen::Vector2d& from,
+                                          const std::vector<Eigen::Vector2d>& path, double radius_m) {
+  std::vector<Eigen::Vector2d> out{from};
+  if (path.empty()) return out;
+  auto clear = [&](const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+    const double step = 0.5 * ground.resolution();
+    const int n = std::max(1, static_cast<int>(std::ceil((b - a).norm() / step)));
+    for (int k = 0; k <= n; ++k) {
+      const Eigen::Vector2d q = a + (b - a) * (static_cast<double>(k) / n);
+      const Eigen::Vector2i c = ground.cellOf(q.x(), q.y());
+      if (!ground.inCFree(c.x(), c.y(), radius_m)) return false;
+    }
+    return true;
+  };
+  // Greedy: from the current point, jump to the farthest path point in line of sight. The first
+  // path point is the robot's own cell; it may be skipped when the next one is in sight.
+  std::size_t i = 0;
+  Eigen::Vector2d cur = from;
+  while (i < path.size()) {
+    std::size_t best = i;
+    for (std::size_t j = path.size(); j-- > i + 1;) {
+      if (clear(cur, path[j])) {
+        best = j;
+        break;
+      }
+    }
+    cur = path[best];
+    if ((cur - out.back()).norm() > 1e-9) out.push_back(cur);
+    i = best + 1;
+  }
+  return out;
+}
+
+MissionResult runMission(const World& world, const WorldTracer& tracer, const GroundTruth& truth,
+                         const MissionParams& params, const MissionProgress& progress, Mapper* final_map) {
+  params.validate();
+  Runner runner(world, tracer, truth, params);
+  return runner.run(progress, final_map);
+}
+
+}  // namespace surfront

@@ -1,0 +1,145 @@
+// Exploration missions in a simulated world (DESIGN.md §7): the robot starts with a full turn, then
+// repeats detect -> plan the next best view -> rotate and drive there along the planned path, scanning
+// at a fixed interval of simulated time, until no valid view remains or a budget runs out. The surface
+// frontier method and the free-space baseline share the sensor, robot, mapping, utility and
+// termination; only the detector and the information gain differ.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "../engine/free_space_pipeline.h"
+#include "../engine/pipeline.h"
+#include "../engine/planner.h"
+#include "depth_sensor.h"
+#include "ground_truth.h"
+#include "mapper.h"
+#include "world.h"
+
+namespace surfront {
+
+enum class ExploreMethod { kSurface, kFreeSpace };
+
+[[nodiscard]] const char* methodName(ExploreMethod m);  // "sf", "ff"
+// "sf" or "ff"; throws ParameterError otherwise.
+[[nodiscard]] ExploreMethod parseMethod(const std::string& name);
+
+struct MissionParams {
+  ExploreMethod method = ExploreMethod::kSurface;
+  // Sensor FOV and range, robot radius, heights and speeds, sampling and utility. The depth sensor
+  // takes its FOV and range from here, so the planner and the sensor always agree.
+  NbvParams nbv;
+  PipelineParams pipeline;
+  FreeSpaceParams free_space;
+  int sensor_width = 160;
+  int sensor_height = 120;
+  double range_noise_m = 0.0;
+  double resolution_m = 0.1;      // the paper's map resolution
+  bool clear_max_range = false;   // OctoMap's default: no-return rays clear nothing
+  double scan_interval_s = 1.0;   // simulated seconds between scans while moving
+  // The planner's C_free uses robot_radius + safety_margin, so that voxelisation and unseen space
+  // beside a path do not bring the real body into contact with the world.
+  double safety_margin_m = 0.1;
+  // The robot's band within this radius of the start is marked free before the first scan (never
+  // farther than the world's true clearance there): a sensor at 0.5 m with a 45 deg vertical FOV
+  // cannot see the band below it within about a metre, so without it no path could leave the start.
+  double start_clear_radius_m = 1.0;
+  int max_steps = 200;            // decision steps
+  double max_time_s = 3600.0;     // simulated time
+  // Stop when this many consecutive steps changed fewer than min_change voxels of the map.
+  int no_progress_steps = 8;
+  std::size_t min_change = 20;
+  // A step whose scans change fewer than min_change voxels marks the targets its view was to see as
+  // exhausted; targets within this radius of an exhausted one are not planned for again.
+  double exhausted_radius_m = 0.2;
+  // Run the other method's detector on every step's map too (paper Fig. 6/7: both on the same maps).
+  bool compare_detectors = false;
+  std::uint64_t seed = 1;
+  bool threaded = true;
+
+  // Throws ParameterError naming the parameter.
+  void validate() const;
+  [[nodiscard]] DepthSensorSpec sensor() const;
+  [[nodiscard]] GroundTruthParams groundTruth() const;
+};
+
+// One mission parameter as `explore --set` names it: the mission's own (mission.*, sensor.width, ...),
+// every planner parameter (sensor.*, robot.*, sampling.*, ...) and every surface pipeline parameter,
+// plus the free-space baseline's patch radius (ff.radius_m).
+using MissionParamInfo = ParamSpec<MissionParams>;
+[[nodiscard]] const std::vector<MissionParamInfo>& missionParamInfo();
+// Applies "name=value"; throws ParameterError naming the parameter.
+void setMissionParam(MissionParams& params, const std::string& assignment);
+
+struct DetectorRecord {
+  double total_ms = 0.0;
+  std::vector<StageRecord> stages;
+  std::size_t frontier_voxels = 0;
+  std::size_t targets = 0;  // representatives (sf) or patches (ff) the planner was given (resolvable ones)
+};
+
+struct StepRecord {
+  int step = 0;
+  double time_s = 0.0;       // simulated, at the decision
+  double distance_m = 0.0;   // travelled before the decision
+  double coverage = 0.0;     // at the decision
+  std::size_t occupied = 0, free = 0, exposed = 0;  // map counts at the decision
+  DetectorRecord detect;     // the mission's own method
+  DetectorRecord other;      // the other method, when compare_detectors
+  NbvTimings plan;
+  std::size_t views = 0;
+  double utility = 0.0, info = 0.0, cost_m = 0.0;  // of the chosen view
+  Eigen::Vector3d goal = Eigen::Vector3d::Zero();  // chosen view: x, y, yaw
+  std::size_t changed = 0;   // map voxels changed while executing this step
+  double map_ms = 0.0;       // sensor, insertion, store sync of this step
+};
+
+// One scan of the mission: where and when it was taken.
+struct TrajectoryPoint {
+  double time_s = 0.0;
+  Eigen::Vector3d pose = Eigen::Vector3d::Zero();  // x, y, yaw
+  double distance_m = 0.0;
+  double coverage = 0.0;   // after the scan taken here
+};
+
+struct MissionResult {
+  std::string world;
+  ExploreMethod method = ExploreMethod::kSurface;
+  std::uint64_t seed = 0;
+  std::vector<StepRecord> steps;
+  std::vector<TrajectoryPoint> trajectory;
+  // "no_valid_view", "max_steps", "max_time", "no_progress".
+  std::string termination;
+  std::string termination_detail;
+  double coverage = 0.0;
+  double distance_m = 0.0;
+  double time_s = 0.0;      // simulated
+  double compute_s = 0.0;   // wall time of detection, planning and mapping
+  std::size_t scans = 0;
+  std::size_t collisions = 0;  // body overlapped world geometry (a bug if ever non-zero)
+  std::string first_collision;
+  std::size_t aborted_paths = 0;  // paths cut short because a scan found them blocked
+  std::size_t exhausted_views = 0;  // steps whose scans changed fewer than min_change voxels
+  std::size_t observable = 0;
+  double sensor_height_m = 0.5;  // above the floor, for drawing the trajectory at the sensor
+};
+
+using MissionProgress = std::function<void(const StepRecord&, const MissionResult&)>;
+
+// Runs one mission. `truth` must have been computed for this world with params.groundTruth();
+// `mapper` receives the final map when given.
+[[nodiscard]] MissionResult runMission(const World& world, const WorldTracer& tracer, const GroundTruth& truth,
+                                       const MissionParams& params, const MissionProgress& progress = {},
+                                       Mapper* final_map = nullptr);
+
+// Shortens a path of cell centres by line of sight through C_free of `ground` (radius `radius_m`),
+// starting from the robot's actual position. The result starts at `from`, ends at the path's last point.
+[[nodiscard]] std::vector<Eigen::Vector2d> shortcutPath(const GroundMap& ground, const Eigen::Vector2d& from,
+                                                        const std::vector<Eigen::Vector2d>& path, double radius_m);
+
+}  // namespace surfront

@@ -1,0 +1,103 @@
+// `surfront explore` (and the demo's mission) run as a child process on the tiny world.
+#include <filesystem>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "surfront/io/atomic_file.h"
+#include "test_utils.h"
+
+namespace surfront {
+namespace {
+
+using test::run;
+
+std::string cli() { return test::cliPath(); }
+
+int lineCount(const std::string& s) {
+  int n = 0;
+  for (char c : s) n += (c == '\n');
+  return n;
+}
+
+bool isPng(const std::string& path) {
+  const std::string b = readFile(path);
+  return b.size() > 8 && b.compare(0, 8, "\x89PNG\r\n\x1a\n") == 0;
+}
+
+TEST(CliExplore, TinyMissionWritesEveryOutput) {
+  test::TempDir d;
+  const std::string out = d.file("run");
+  const auto r = run(cli() + " explore --world tiny --method sf --seed 2 --out " + out + " --cache-dir " +
+                     d.file("cache") + " --no-progress");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("coverage"), std::string::npos);
+  const auto s = nlohmann::json::parse(readFile(out + "/summary.json"));
+  for (const char* k : {"coverage", "distance_m", "time_s", "compute_s", "steps", "termination"}) {
+    EXPECT_TRUE(s.contains(k)) << k;
+  }
+  EXPECT_GT(s["coverage"].get<double>(), 0.9);
+  EXPECT_LE(s["coverage"].get<double>(), 1.0);
+  EXPECT_EQ(s["collisions"].get<int>(), 0);
+  EXPECT_EQ(s["world"], "tiny");
+  EXPECT_EQ(s["method"], "sf");
+  for (const char* png : {"map.png", "map_top.png", "coverage_distance.png", "coverage_time.png"}) {
+    EXPECT_TRUE(isPng(out + "/" + png)) << png;
+  }
+  // The CSVs: a header and one row per step / per scan.
+  const std::string steps = readFile(out + "/steps.csv");
+  EXPECT_EQ(lineCount(steps), s["steps"].get<int>() + 1);
+  EXPECT_EQ(lineCount(readFile(out + "/trajectory.csv")), s["scans"].get<int>() + 1);
+  // The final map is a .bt that `info` reads.
+  const auto info = run(cli() + " info --json " + out + "/final_map.bt");
+  ASSERT_EQ(info.status, 0) << info.err;
+  EXPECT_GT(nlohmann::json::parse(info.out)["occupied_voxels"].get<double>(), 1000);
+  // The ground truth was cached, and a second run uses the cache and gives the same summary.
+  EXPECT_FALSE(std::filesystem::is_empty(d.file("cache")));
+  const auto again = run(cli() + " explore --world tiny --method sf --seed 2 --json --threads 1 --out " +
+                         d.file("run2") + " --cache-dir " + d.file("cache"));
+  ASSERT_EQ(again.status, 0) << again.err;
+  auto j = nlohmann::json::parse(again.out);
+  for (const char* k : {"coverage", "distance_m", "time_s", "steps", "termination", "scans"}) {
+    EXPECT_EQ(j[k], s[k]) << k;
+  }
+  EXPECT_EQ(readFile(out + "/trajectory.csv"), readFile(d.file("run2") + "/trajectory.csv"));
+}
+
+TEST(CliExplore, ErrorsAreOneLine) {
+  test::TempDir d;
+  test::writeBytes(d.file("bad.world"), "<sdf><world><model name='m'><link name='l'><collision name='c'>"
+                                         "<geometry><mesh><uri>missing.dae</uri></mesh></geometry>"
+                                         "</collision></link></model></world></sdf>");
+  struct Case {
+    std::string args;
+    int status;
+  };
+  for (const Case& c : {Case{" explore --world nosuchworld --out " + d.file("o"), 1},
+                        Case{" explore --world " + d.file("bad.world") + " --out " + d.file("o"), 1},
+                        Case{" explore --world tiny --method xx", 2},
+                        Case{" explore --world tiny --set mission.scan_interval_s=0", 2},
+                        Case{" explore --world tiny --set bogus=1", 2},
+                        Case{" explore --world tiny --start 1,x", 2},
+                        Case{" explore --world tiny --start -40,-40 --out " + d.file("o"), 2},
+                        Case{" explore --world tiny --cache-dir '' --out /proc/no/such/dir", 1}}) {
+    const auto r = run(cli() + c.args);
+    EXPECT_EQ(r.status, c.status) << c.args << ": " << r.err;
+    EXPECT_EQ(lineCount(r.err), 1) << c.args << ": " << r.err;
+  }
+}
+
+TEST(CliExplore, ListParamsAndHelp) {
+  const auto r = run(cli() + " explore --list-params");
+  ASSERT_EQ(r.status, 0);
+  for (const char* name : {"mission.scan_interval_s", "sensor.width_px", "robot.radius_m", "sampling.n_q",
+                           "ff.radius_m", "map.clear_max_range"}) {
+    EXPECT_NE(r.out.find(name), std::string::npos) << name;
+  }
+  const auto h = run(cli() + " explore --help");
+  EXPECT_EQ(h.status, 0);
+  EXPECT_NE(h.out.find("--clear-max-range"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace surfront

@@ -1,0 +1,299 @@
+// The simulator: depth sensor against analytic scenes, the mapper following OctoMap, ground truth,
+// and whole missions in the tiny world (coverage, collisions, determinism, monotone coverage).
+#include <cmath>
+#include <numbers>
+#include <set>
+
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+#include "surfront/io/octomap_io.h"
+#include "surfront/sim/depth_sensor.h"
+#include "surfront/sim/ground_truth.h"
+#include "surfront/sim/mapper.h"
+#include "surfront/sim/mission.h"
+#include "surfront/sim/world.h"
+#include "test_utils.h"
+
+namespace surfront {
+namespace {
+
+// A wall: the plane x = d, 20 x 20 m, facing -x.
+TriangleMesh wallAt(double d) {
+  TriangleMesh m;
+  m.append(makeBoxMesh(Eigen::Vector3d(0.02, 20, 20)),
+           Eigen::Isometry3d(Eigen::Translation3d(d + 0.01, 0, 0)));
+  return m;
+}
+
+TEST(DepthSensor, PlaneAtKnownDistance) {
+  const WorldTracer tracer(wallAt(2.0));
+  DepthSensorSpec spec;
+  const DepthScan s = renderDepth(tracer, spec, Eigen::Vector3d::Zero(), 0.0);
+  ASSERT_EQ(s.range.size(), 160u * 120u);
+  EXPECT_EQ(s.returns(), s.range.size());  // the plane fills the whole FOV
+  for (std::size_t i = 0; i < s.range.size(); ++i) {
+    // Along a ray with direction d the plane x = 2 is at 2 / d.x.
+    const double expected = 2.0 / s.directions[i].x();
+    ASSERT_NEAR(s.range[i], expected, 1e-4) << "pixel " << i;
+    ASSERT_NEAR(s.directions[i].norm(), 1.0, 1e-5);
+  }
+  // The corner pixels see the FOV's edges: horizontal half angle 29 deg (within half a pixel).
+  const Eigen::Vector3f left = s.directions[0];
+  EXPECT_NEAR(std::atan2(left.y(), left.x()), 29.0 * std::numbers::pi / 180.0, 0.5 * 58.0 / 160 * std::numbers::pi / 180);
+  EXPECT_GT(left.z(), 0.0F);  // top row looks up
+}
+
+TEST(DepthSensor, RangeLimitAndYaw) {
+  const WorldTracer tracer(wallAt(5.0));
+  DepthSensorSpec spec;
+  EXPECT_EQ(renderDepth(tracer, spec, Eigen::Vector3d::Zero(), 0.0).returns(), 0u);  // 5 m > 3.5 m
+  // Turned away from the wall: nothing either, even with a long range.
+  spec.range_m = 10.0;
+  EXPECT_EQ(renderDepth(tracer, spec, Eigen::Vector3d::Zero(), std::numbers::pi).returns(), 0u);
+  EXPECT_GT(renderDepth(tracer, spec, Eigen::Vector3d::Zero(), 0.0).returns(), 0u);
+}
+
+TEST(DepthSensor, NoiseIsSeededAndThreadIndependent) {
+  const WorldTracer tracer(wallAt(2.0));
+  DepthSensorSpec spec;
+  spec.noise_sigma_m = 0.01;
+  const DepthScan a = renderDepth(tracer, spec, Eigen::Vector3d::Zero(), 0.0, 0.0, 7, true);
+  const DepthScan b = renderDepth(tracer, spec, Eigen::Vector3d::Zero(), 0.0, 0.0, 7, false);
+  const DepthScan c = renderDepth(tracer, spec, Eigen::Vector3d::Zero(), 0.0, 0.0, 8, true);
+  EXPECT_EQ(a.range, b.range);
+  EXPECT_NE(a.range, c.range);
+  // The noise has the requested spread.
+  double sum = 0, sum2 = 0;
+  for (std::size_t i = 0; i < a.range.size(); ++i) {
+    const double e = a.range[i] - 2.0 / a.directions[i].x();
+    sum += e;
+    sum2 += e * e;
+  }
+  const double n = static_cast<double>(a.range.size());
+  EXPECT_NEAR(sum / n, 0.0, 0.001);
+  EXPECT_NEAR(std::sqrt(sum2 / n), 0.01, 0.001);
+}
+
+TEST(DepthSensor, BadSpecIsAnError) {
+  const WorldTracer tracer(wallAt(2.0));
+  DepthSensorSpec spec;
+  spec.width = 0;
+  EXPECT_THROW((void)renderDepth(tracer, spec, Eigen::Vector3d::Zero(), 0.0), ParameterError);
+  spec = {};
+  EXPECT_THROW((void)renderDepth(tracer, spec, Eigen::Vector3d(NAN, 0, 0), 0.0), ParameterError);
+}
+
+// The store the mapper keeps equals a conversion of its tree from scratch.
+TEST(Mapper, StoreFollowsTheTree) {
+  const World world = makeTinyWorld();
+  const WorldTracer tracer(world.mesh);
+  Mapper mapper;
+  DepthSensorSpec spec;
+  const Eigen::Vector3d o(world.start.x(), world.start.y(), world.floor_z + 0.5);
+  for (int k = 0; k < 8; ++k) {
+    const IntegrateStats st = mapper.integrate(renderDepth(tracer, spec, o, k * std::numbers::pi / 4), 3.5);
+    EXPECT_GT(st.points, 0u);
+    mapper.refresh();
+    const VoxelStore fresh = fromOctree(mapper.tree());
+    ASSERT_TRUE(mapper.store().sameStates(fresh)) << "after scan " << k;
+  }
+  mapper.clearCylinder(world.start, 0.3, world.floor_z + 0.1, world.floor_z + 0.6);
+  mapper.refresh();
+  EXPECT_TRUE(mapper.store().sameStates(fromOctree(mapper.tree())));
+  EXPECT_EQ(mapper.store().state(mapper.store().indexOf(o)), VoxelState::kFree);
+}
+
+// The cost of following the tree is the change: a second identical scan changes (almost) nothing.
+TEST(Mapper, RepeatedScanChangesLittle) {
+  const World world = makeTinyWorld();
+  const WorldTracer tracer(world.mesh);
+  Mapper mapper;
+  const Eigen::Vector3d o(world.start.x(), world.start.y(), 0.5);
+  const DepthScan s = renderDepth(tracer, DepthSensorSpec{}, o, 0.3);
+  const IntegrateStats first = mapper.integrate(s, 3.5);
+  const IntegrateStats second = mapper.integrate(s, 3.5);
+  EXPECT_GT(first.changed, 1000u);
+  EXPECT_LT(second.changed, first.changed / 20);
+}
+
+// --clear-max-range changes free space only along the rays without a return.
+TEST(Mapper, ClearMaxRangeOnlyAlongNoReturnRays) {
+  // A wall 2 m ahead fills the left half of the image only (it ends at y = 0).
+  TriangleMesh m;
+  m.append(makeBoxMesh(Eigen::Vector3d(0.02, 10, 10)), Eigen::Isometry3d(Eigen::Translation3d(2.01, 5.0, 0)));
+  const WorldTracer tracer(m);
+  const DepthScan s = renderDepth(tracer, DepthSensorSpec{}, Eigen::Vector3d(0, 0, 0.05), 0.0);
+  ASSERT_GT(s.returns(), 0u);
+  ASSERT_LT(s.returns(), s.range.size());
+  Mapper plain(MapperOptions{0.1, false}), clearing(MapperOptions{0.1, true});
+  plain.integrate(s, 3.5);
+  const IntegrateStats cs = clearing.integrate(s, 3.5);
+  EXPECT_EQ(cs.cleared_rays, s.range.size() - s.returns());
+  plain.refresh();
+  clearing.refresh();
+  EXPECT_EQ(plain.store().occupiedCount(), clearing.store().occupiedCount());
+  EXPECT_GT(clearing.store().freeCount(), plain.store().freeCount());
+  // Every voxel whose state differs is free in the clearing map, and lies on some no-return ray.
+  octomap::KeySet no_return;
+  for (std::size_t i = 0; i < s.range.size(); ++i) {
+    if (std::isfinite(s.range[i])) continue;
+    octomap::KeyRay ray;
+    const Eigen::Vector3d e = s.origin + s.directions[i].cast<double>() * 3.5;
+    ASSERT_TRUE(clearing.tree().computeRayKeys(octomap::point3d(0, 0, 0.05),
+                                               octomap::point3d(e.x(), e.y(), e.z()), ray));
+    for (const auto& k : ray) no_return.insert(k);
+  }
+  std::size_t differing = 0;
+  for (const auto& b : clearing.store().blocks()) {
+    for (int l = 0; l < kBlockVoxels; ++l) {
+      const Index3 v = b.voxelIndex(l);
+      const VoxelState a = plain.store().state(v), c = b.state(l);
+      if (a == c) continue;
+      ++differing;
+      ASSERT_EQ(c, VoxelState::kFree);
+      ASSERT_EQ(a, VoxelState::kUnknown);
+      const octomap::OcTreeKey k(static_cast<octomap::key_type>(v.x() + kOctomapKeyOffset),
+                                 static_cast<octomap::key_type>(v.y() + kOctomapKeyOffset),
+                                 static_cast<octomap::key_type>(v.z() + kOctomapKeyOffset));
+      ASSERT_TRUE(no_return.count(k)) << "voxel " << v.transpose() << " changed off the no-return rays";
+    }
+  }
+  EXPECT_GT(differing, 100u);
+}
+
+TEST(GroundTruth, TinyWorld) {
+  const World world = makeTinyWorld();
+  const WorldTracer tracer(world.mesh);
+  const GroundTruth a(world, tracer, GroundTruthParams{}, true);
+  const GroundTruth b(world, tracer, GroundTruthParams{}, false);
+  EXPECT_EQ(a.observable(), b.observable());
+  EXPECT_GT(a.observable().size(), 1000u);
+  EXPECT_GT(a.sensorPoses(), 10u);
+  EXPECT_FALSE(a.collides(world.start));
+  EXPECT_TRUE(a.reachable(world.start));
+  // Outside the walls: no clearance, not reachable.
+  const Eigen::AlignedBox3d bb = world.bounds();
+  EXPECT_FALSE(a.reachable(Eigen::Vector2d(bb.max().x() + 1, bb.max().y() + 1)));
+  // Every observable voxel is within the sensor's reach of some reachable spot and near a surface:
+  // the voxel's centre is within a voxel diagonal of the mesh's bounds.
+  for (const Index3& v : a.observable()) {
+    const Eigen::Vector3d c = (v.cast<double>() + Eigen::Vector3d::Constant(0.5)) * 0.1;
+    ASSERT_TRUE(bb.exteriorDistance(c) < 0.1) << v.transpose();
+  }
+  // An empty map covers nothing; a map with every observable voxel occupied covers everything.
+  VoxelStore empty(0.1), full(0.1);
+  for (const Index3& v : a.observable()) full.setState(v, VoxelState::kOccupied);
+  EXPECT_EQ(a.coverage(empty), 0.0);
+  EXPECT_EQ(a.coverage(full), 1.0);
+}
+
+TEST(GroundTruth, CacheRoundTrip) {
+  const World world = makeTinyWorld();
+  const WorldTracer tracer(world.mesh);
+  test::TempDir dir;
+  GroundTruthParams p;
+  p.cache_dir = dir.path();
+  const GroundTruth first(world, tracer, p);
+  EXPECT_FALSE(first.fromCache());
+  const GroundTruth second(world, tracer, p);
+  EXPECT_TRUE(second.fromCache());
+  EXPECT_EQ(first.observable(), second.observable());
+  // A different sensor range is a different key.
+  p.sensor_range_m = 2.0;
+  const GroundTruth third(world, tracer, p);
+  EXPECT_FALSE(third.fromCache());
+  EXPECT_LT(third.observable().size(), first.observable().size());
+}
+
+TEST(GroundTruth, StartInsideAnObstacleIsAnError) {
+  World world = makeTinyWorld();
+  world.start = Eigen::Vector2d(-50, -50);
+  const WorldTracer tracer(world.mesh);
+  EXPECT_THROW(GroundTruth(world, tracer, GroundTruthParams{}), ParameterError);
+}
+
+MissionResult tinyMission(ExploreMethod method, std::uint64_t seed, bool threaded = true) {
+  const World world = makeTinyWorld();
+  const WorldTracer tracer(world.mesh);
+  MissionParams p;
+  p.method = method;
+  p.seed = seed;
+  p.threaded = threaded;
+  const GroundTruth truth(world, tracer, p.groundTruth());
+  return runMission(world, tracer, truth, p);
+}
+
+TEST(Mission, TinyWorldIsCoveredWithoutCollision) {
+  for (ExploreMethod m : {ExploreMethod::kSurface, ExploreMethod::kFreeSpace}) {
+    const MissionResult r = tinyMission(m, 1);
+    SCOPED_TRACE(methodName(m));
+    std::printf("[tiny %s] coverage %.3f, distance %.2f m, time %.1f s, steps %zu, %s (%s)\n", methodName(m),
+                r.coverage, r.distance_m, r.time_s, r.steps.size(), r.termination.c_str(),
+                r.termination_detail.c_str());
+    EXPECT_GT(r.coverage, 0.95);
+    EXPECT_EQ(r.collisions, 0u) << r.first_collision;
+    EXPECT_FALSE(r.termination.empty());
+    EXPECT_NE(r.termination, "max_steps");
+    // Coverage and distance never go down, along the scans and along the steps.
+    for (std::size_t i = 1; i < r.trajectory.size(); ++i) {
+      ASSERT_GE(r.trajectory[i].coverage, r.trajectory[i - 1].coverage - 1e-12);
+      ASSERT_GE(r.trajectory[i].distance_m, r.trajectory[i - 1].distance_m);
+      ASSERT_GE(r.trajectory[i].time_s, r.trajectory[i - 1].time_s);
+    }
+    for (std::size_t i = 1; i < r.steps.size(); ++i) ASSERT_GE(r.steps[i].coverage, r.steps[i - 1].coverage - 1e-12);
+  }
+}
+
+TEST(Mission, DeterministicForASeedAtAnyThreadCount) {
+  const MissionResult a = tinyMission(ExploreMethod::kSurface, 3, true);
+  MissionResult b;
+  {
+    tbb::global_control one(tbb::global_control::max_allowed_parallelism, 1);
+    b = tinyMission(ExploreMethod::kSurface, 3, true);
+  }
+  const MissionResult c = tinyMission(ExploreMethod::kSurface, 3, false);
+  for (const MissionResult* o : {static_cast<const MissionResult*>(&b), &c}) {
+    ASSERT_EQ(a.trajectory.size(), o->trajectory.size());
+    for (std::size_t i = 0; i < a.trajectory.size(); ++i) {
+      ASSERT_EQ(a.trajectory[i].pose, o->trajectory[i].pose) << "scan " << i;
+      ASSERT_EQ(a.trajectory[i].coverage, o->trajectory[i].coverage) << "scan " << i;
+    }
+    EXPECT_EQ(a.distance_m, o->distance_m);
+    EXPECT_EQ(a.termination, o->termination);
+  }
+}
+
+TEST(Mission, BadParametersAreErrors) {
+  MissionParams p;
+  EXPECT_THROW(setMissionParam(p, "mission.scan_interval_s=0"), ParameterError);
+  EXPECT_THROW(setMissionParam(p, "sensor.width_px=-3"), ParameterError);
+  EXPECT_THROW(setMissionParam(p, "no.such=1"), ParameterError);
+  setMissionParam(p, "robot.radius_m=0.25");
+  EXPECT_EQ(p.nbv.robot_radius_m, 0.25);
+  setMissionParam(p, "ff.radius_m=0.5");
+  EXPECT_EQ(p.free_space.cluster.radius_m, 0.5);
+  EXPECT_THROW(parseMethod("xx"), ParameterError);
+  // Every name is unique across the mission, planner and pipeline tables.
+  std::set<std::string> names;
+  for (const auto& s : missionParamInfo()) EXPECT_TRUE(names.insert(s.name).second) << s.name;
+}
+
+TEST(ShortcutPath, StraightLineInOpenSpace) {
+  VoxelStore store(0.1);
+  // A 4 x 4 m free band 0..0.7 m over a floor layer.
+  store.fillBox(Index3(0, 0, 0), Index3(39, 39, 6), VoxelState::kFree);
+  store.fillBox(Index3(0, 0, -1), Index3(39, 39, -1), VoxelState::kOccupied);
+  store.refreshExposed();
+  GroundMapParams gp;
+  gp.estimate_floor = false;
+  const GroundMap ground(store, gp);
+  std::vector<Eigen::Vector2d> path;
+  for (int i = 5; i <= 30; ++i) path.emplace_back((i + 0.5) * 0.1, (i + 0.5) * 0.1);
+  const auto w = shortcutPath(ground, Eigen::Vector2d(0.52, 0.53), path, 0.3);
+  ASSERT_EQ(w.size(), 2u);
+  EXPECT_EQ(w.back(), path.back());
+}
+
+}  // namespace
+}  // namespace surfront
