@@ -4,6 +4,7 @@
 // same maps of one mission per world). scripts/reproduce runs this and the plots.
 //
 //   reproduce_paper [--out DIR] [--worlds office,workshop] [--seeds 5] [--jobs 2] [--max-steps N]
+//                   [--clear-max-range]   (no-return rays clear free space, for both methods)
 //
 // Output: DIR/<world>_<method>_<seed>/ (summary.json, steps.csv, trajectory.csv, final_map.bt),
 // DIR/fig67_<world>/steps.csv (the Fig. 6/7 mission, run alone so its timings are not disturbed),
@@ -85,6 +86,7 @@ int run(int argc, char** argv) {
   std::string out = "out/reproduce";
   std::vector<std::string> worlds = {"office", "workshop"};
   int seeds = 5, jobs = 2, max_steps = -1;
+  bool clear_max_range = false;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto next = [&]() -> std::string {
@@ -96,8 +98,9 @@ int run(int argc, char** argv) {
     else if (a == "--seeds") seeds = std::stoi(next());
     else if (a == "--jobs") jobs = std::stoi(next());
     else if (a == "--max-steps") max_steps = std::stoi(next());
+    else if (a == "--clear-max-range") clear_max_range = true;
     else if (a == "-h" || a == "--help") {
-      std::printf("reproduce_paper [--out DIR] [--worlds office,workshop] [--seeds 5] [--jobs 2] [--max-steps N]\n");
+      std::printf("reproduce_paper [--out DIR] [--worlds office,workshop] [--seeds 5] [--jobs 2] [--max-steps N] [--clear-max-range]\n");
       return 0;
     } else {
       throw ParameterError("unknown argument '" + a + "' (see --help)");
@@ -115,6 +118,7 @@ int run(int argc, char** argv) {
   };
   MissionParams base;
   if (max_steps >= 0) base.max_steps = max_steps;
+  base.clear_max_range = clear_max_range;
   std::map<std::string, Prepared> prepared;
   for (const auto& w : worlds) {
     Prepared p;
@@ -181,11 +185,12 @@ int run(int argc, char** argv) {
   nlohmann::json table = nlohmann::json::array();
   std::string md =
       "| world | method | missions | time to complete (s) | distance (m) | coverage | reached 95% | time to 95% (s) | "
-      "distance to 95% (m) | steps | compute (s) | terminations | collisions |\n"
-      "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+      "distance to 95% (m) | landmark coverage (worst side) | steps | compute (s) | terminations | collisions |\n"
+      "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const auto& w : worlds) {
     for (ExploreMethod m : {ExploreMethod::kSurface, ExploreMethod::kFreeSpace}) {
-      std::vector<double> t, d, c, st, cs, t95, d95;
+      std::vector<double> t, d, c, st, cs, t95, d95, lm, lm_min;
+      std::string lm_name;
       std::map<std::string, int> term;
       std::size_t collisions = 0;
       for (std::size_t i = 0; i < all.size(); ++i) {
@@ -196,6 +201,15 @@ int run(int argc, char** argv) {
         c.push_back(s["coverage"].get<double>());
         st.push_back(s["steps"].get<double>());
         cs.push_back(s["compute_s"].get<double>());
+        for (const auto& l : s["landmarks"]) {
+          lm_name = l["name"].get<std::string>();
+          lm.push_back(l["coverage"].get<double>());
+          double worst = 1.0;
+          for (const auto& [side, v] : l["sides"].items()) {
+            if (v.get<double>() >= 0) worst = std::min(worst, v.get<double>());
+          }
+          lm_min.push_back(worst);
+        }
         if (!s["time_to_95_s"].is_null()) {
           t95.push_back(s["time_to_95_s"].get<double>());
           d95.push_back(s["distance_to_95_m"].get<double>());
@@ -205,12 +219,14 @@ int run(int argc, char** argv) {
       }
       std::string terms;
       for (const auto& [k, n] : term) terms += (terms.empty() ? "" : ", ") + k + " " + std::to_string(n);
-      char row[512];
+      char row[1024];
       std::snprintf(row, sizeof row,
-                    "| %s | %s | %zu | %.0f ± %.0f | %.1f ± %.1f | %.1f%% ± %.1f | %zu of %zu | %s | %s | %.1f | %.1f | %s | %zu |\n",
+                    "| %s | %s | %zu | %.0f ± %.0f | %.1f ± %.1f | %.1f%% ± %.1f | %zu of %zu | %s | %s | %s | %.1f | %.1f | %s | %zu |\n",
                     w.c_str(), methodName(m), t.size(), mean(t), stddev(t), mean(d), stddev(d), 100 * mean(c),
                     100 * stddev(c), t95.size(), t.size(), t95.empty() ? "-" : fmt(mean(t95), 0).c_str(),
-                    d95.empty() ? "-" : fmt(mean(d95), 1).c_str(), mean(st), mean(cs), terms.c_str(), collisions);
+                    d95.empty() ? "-" : fmt(mean(d95), 1).c_str(),
+                    lm.empty() ? "-" : (lm_name + " " + fmt(100 * mean(lm), 0) + "% (" + fmt(100 * mean(lm_min), 0) + "%)").c_str(),
+                    mean(st), mean(cs), terms.c_str(), collisions);
       md += row;
       table.push_back({{"world", w}, {"method", methodName(m)}, {"missions", t.size()}, {"time_s", mean(t)},
                        {"time_s_sd", stddev(t)}, {"distance_m", mean(d)}, {"distance_m_sd", stddev(d)},
@@ -223,8 +239,8 @@ int run(int argc, char** argv) {
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_all).count();
   char tail[256];
   std::snprintf(tail, sizeof tail,
-                "\n%zu missions (%d seeds), %d at a time, %.0f s wall in all (reproduce_paper, this machine).\n",
-                all.size(), seeds, jobs, wall);
+                "\n%zu missions (%d seeds), %d at a time, %s, %.0f s wall in all (reproduce_paper, this machine).\n",
+                all.size(), seeds, jobs, clear_max_range ? "no-return rays clear free space" : "OctoMap's default: no-return rays clear nothing", wall);
   md += tail;
   writeFileAtomic(out + "/table_i.md", md);
   writeFileAtomic(out + "/table_i.json", nlohmann::json{{"rows", table}, {"wall_s", wall}}.dump(2) + "\n");

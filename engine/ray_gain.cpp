@@ -52,6 +52,47 @@ class VisitedSet {
   tsl::robin_set<std::uint64_t, BlockKeyHash> overflow_;
 };
 
+// The store's blocks around one pose, each looked up in the hash map once per pose rather than at
+// every ray's crossing into it (the rays of a pose cross the same few hundred blocks over and over).
+class BlockCache {
+ public:
+  void reset(const VoxelStore& store, const Index3& centre_block, int half_blocks) {
+    store_ = &store;
+    side_ = 2 * half_blocks + 1;
+    lo_ = centre_block - Index3::Constant(half_blocks);
+    const std::size_t n = static_cast<std::size_t>(side_) * side_ * side_;
+    if (stamps_.size() != n) {
+      stamps_.assign(n, 0);
+      blocks_.assign(n, nullptr);
+      generation_ = 0;
+    }
+    if (++generation_ == 0) {  // wrapped: forget every entry
+      std::fill(stamps_.begin(), stamps_.end(), 0);
+      generation_ = 1;
+    }
+  }
+  [[nodiscard]] const VoxelBlock* find(const Index3& block) {
+    const Index3 d = block - lo_;
+    if (d.x() < 0 || d.y() < 0 || d.z() < 0 || d.x() >= side_ || d.y() >= side_ || d.z() >= side_) {
+      return store_->findBlock(block);
+    }
+    const std::size_t i = (static_cast<std::size_t>(d.z()) * side_ + static_cast<std::size_t>(d.y())) * side_ + d.x();
+    if (stamps_[i] != generation_) {
+      stamps_[i] = generation_;
+      blocks_[i] = store_->findBlock(block);
+    }
+    return blocks_[i];
+  }
+
+ private:
+  const VoxelStore* store_ = nullptr;
+  Index3 lo_ = Index3::Zero();
+  int side_ = 0;
+  std::uint32_t generation_ = 0;
+  std::vector<std::uint32_t> stamps_;
+  std::vector<const VoxelBlock*> blocks_;
+};
+
 [[nodiscard]] int anglesFor(double fov, double spacing) {
   // The tolerance keeps a field of view that is an exact multiple of the spacing from gaining a ray.
   return static_cast<int>(std::ceil(fov / spacing - 1e-9)) + 1;
@@ -92,7 +133,7 @@ void validatePose(const SensorPose& pose) {
 // - the block is looked up only when a step crosses into another block.
 // Stops at the first Occupied cell; calls unknown(cell) for each Unknown cell visited.
 template <class OnUnknown>
-void castGainRay(const VoxelStore& store, const Eigen::Vector3f& origin, const Index3& start,
+void castGainRay(BlockCache& blocks, const Eigen::Vector3f& origin, const Index3& start,
                  const VoxelBlock* start_block, const Eigen::Vector3f& direction, double resolution,
                  double range_m, double safe_t, OnUnknown&& unknown) {
   // The origin's cell (castRay visits it whatever the range).
@@ -115,7 +156,7 @@ void castGainRay(const VoxelStore& store, const Eigen::Vector3f& origin, const I
     const Index3& cell = dda.cell();
     if (!(t_enter < safe_t) && octomapBeyondRange(octomapCentre(cell, resolution), origin, max_range_sq)) return;
     if ((cell[axis] & (kBlockSide - 1)) == (dir[axis] > 0.0f ? 0 : kBlockSide - 1)) {
-      block = store.findBlock(blockIndexOf(cell));
+      block = blocks.find(blockIndexOf(cell));
     }
     if (block == nullptr) {
       unknown(cell);
@@ -130,20 +171,21 @@ void castGainRay(const VoxelStore& store, const Eigen::Vector3f& origin, const I
   }
 }
 
-// One pose's gain. `visited` is the calling task's own.
+// One pose's gain. `visited` and `blocks` are the calling task's own.
 struct PoseGainOp {
   const std::vector<Eigen::Vector3d>* base;
   double resolution_m;
   double range_m;
   int half;  // half width of the visited cube, in voxels
 
-  [[nodiscard]] std::uint64_t operator()(const VoxelStore& store, VisitedSet& visited,
+  [[nodiscard]] std::uint64_t operator()(const VoxelStore& store, VisitedSet& visited, BlockCache& blocks,
                                          const SensorPose& pose) const {
     const Eigen::Vector3f origin = pose.position_m.cast<float>();
     Index3 origin_cell;
     if (!octomapIndexChecked(origin, resolution_m, &origin_cell)) return 0;
     visited.reset(origin_cell, half);
-    const VoxelBlock* origin_block = store.findBlock(blockIndexOf(origin_cell));
+    blocks.reset(store, blockIndexOf(origin_cell), (half + kBlockSide - 1) / kBlockSide + 1);
+    const VoxelBlock* origin_block = blocks.find(blockIndexOf(origin_cell));
     // Margin for the float rounding of the cell centres and differences (relative to the
     // coordinates' magnitude) and of the normalised direction: far above both.
     const double magnitude = static_cast<double>(origin.cwiseAbs().maxCoeff()) + range_m;
@@ -154,7 +196,7 @@ struct PoseGainOp {
       if (visited.insert(v)) ++gain;
     };
     for (const Eigen::Vector3d& d : *base) {
-      castGainRay(store, origin, origin_cell, origin_block, rotateYaw(d, c, s).cast<float>(), resolution_m, range_m,
+      castGainRay(blocks, origin, origin_cell, origin_block, rotateYaw(d, c, s).cast<float>(), resolution_m, range_m,
                   safe_t, unknown);
     }
     return gain;
@@ -209,7 +251,8 @@ std::uint64_t rayCastGain(const VoxelStore& store, const SensorPose& pose,
   validatePose(pose);
   const std::vector<Eigen::Vector3d> base = baseGrid(params);
   VisitedSet visited;
-  return makeOp(store, params, &base)(store, visited, pose);
+  BlockCache blocks;
+  return makeOp(store, params, &base)(store, visited, blocks, pose);
 }
 
 std::vector<std::uint64_t> rayCastGains(const VoxelStore& store,
@@ -222,7 +265,8 @@ std::vector<std::uint64_t> rayCastGains(const VoxelStore& store,
   std::vector<std::uint64_t> gains(poses.size(), 0);
   auto run = [&](const tbb::blocked_range<std::size_t>& r) {
     VisitedSet visited;
-    for (std::size_t i = r.begin(); i != r.end(); ++i) gains[i] = op(store, visited, poses[i]);
+    BlockCache blocks;
+    for (std::size_t i = r.begin(); i != r.end(); ++i) gains[i] = op(store, visited, blocks, poses[i]);
   };
   const tbb::blocked_range<std::size_t> all(0, poses.size(), 1);
   if (threaded) {

@@ -55,6 +55,11 @@ nlohmann::json missionSummaryJson(const MissionResult& r, const MissionParams& p
   j["aborted_paths"] = r.aborted_paths;
   j["exhausted_views"] = r.exhausted_views;
   j["observable_voxels"] = r.observable;
+  j["landmarks"] = nlohmann::json::array();
+  for (const auto& l : r.landmarks) {
+    j["landmarks"].push_back({{"name", l.name}, {"coverage", l.coverage},
+                              {"sides", {{"+x", l.sides[0]}, {"+y", l.sides[1]}, {"-x", l.sides[2]}, {"-y", l.sides[3]}}}});
+  }
   // When the mission first reached 90% and 95% coverage (null when it never did): missions spend a
   // long tail on the last few percent, so these say more about efficiency than the totals alone.
   for (double level : {0.90, 0.95}) {

@@ -57,7 +57,7 @@ def fig7(rows, world, out):
     b.plot(steps, [int(r["sf_targets"]) for r in rows], label="SF representatives")
     b.plot(steps, [int(r["ff_targets"]) for r in rows], color="tab:red", label="FF patches")
     b.set_xlabel("decision step")
-    b.set_ylabel("frontiers given to the planner")
+    b.set_ylabel("representatives / patches detected")
     b.legend()
     b.grid(alpha=0.3)
     fig.suptitle(f"Fig. 7 ({world}): number of frontiers per decision step")

@@ -131,6 +131,33 @@ std::size_t GroundTruth::coveredCount(const VoxelStore& store) const {
   return n;
 }
 
+std::array<double, 4> GroundTruth::coverageBySide(const VoxelStore& store, const Eigen::AlignedBox3d& box,
+                                                  double* total) const {
+  std::array<std::size_t, 4> seen{}, covered{};
+  const double res = params_.resolution_m;
+  Eigen::AlignedBox3d grown(box.min() - Eigen::Vector3d::Constant(res), box.max() + Eigen::Vector3d::Constant(res));
+  const Eigen::Vector2d axis = box.center().head<2>();
+  VoxelAccessor acc(store);
+  for (const Index3& v : observable_) {
+    const Eigen::Vector3d c = (v.cast<double>() + Eigen::Vector3d::Constant(0.5)) * res;
+    if (!grown.contains(c)) continue;
+    const double a = std::atan2(c.y() - axis.y(), c.x() - axis.x());
+    // Quadrant 0 is centred on +x, 1 on +y, 2 on -x, 3 on -y.
+    const int q = static_cast<int>(std::floor((a + std::numbers::pi / 4) / (std::numbers::pi / 2)) + 4) % 4;
+    ++seen[q];
+    covered[q] += acc.occupied(v) ? 1 : 0;
+  }
+  std::array<double, 4> out{};
+  std::size_t all_seen = 0, all_covered = 0;
+  for (int q = 0; q < 4; ++q) {
+    out[q] = seen[q] == 0 ? -1.0 : static_cast<double>(covered[q]) / static_cast<double>(seen[q]);
+    all_seen += seen[q];
+    all_covered += covered[q];
+  }
+  if (total != nullptr) *total = all_seen == 0 ? -1.0 : static_cast<double>(all_covered) / all_seen;
+  return out;
+}
+
 double GroundTruth::coverage(const VoxelStore& store) const {
   if (observable_.empty()) return 0.0;
   return static_cast<double>(coveredCount(store)) / static_cast<double>(observable_.size());

@@ -5,6 +5,7 @@
 // a map.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -62,6 +63,11 @@ class GroundTruth {
   [[nodiscard]] double computeMs() const { return compute_ms_; }
   // Fraction of the observable voxels that are occupied in the store (0 when there are none).
   [[nodiscard]] double coverage(const VoxelStore& store) const;
+  // Per side of a box (the observable voxels whose centre lies within one voxel of it, split into
+  // four quadrants by their bearing from the box's vertical axis: +x, +y, -x, -y), the covered fraction
+  // (-1 for a side with no observable voxel); `total` receives the fraction over the whole box.
+  [[nodiscard]] std::array<double, 4> coverageBySide(const VoxelStore& store, const Eigen::AlignedBox3d& box,
+                                                     double* total = nullptr) const;
   // Count instead of fraction.
   [[nodiscard]] std::size_t coveredCount(const VoxelStore& store) const;
 

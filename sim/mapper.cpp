@@ -2,10 +2,9 @@
 
 #include <chrono>
 #include <cmath>
-#include <sstream>
 
 #include "../engine/error.h"
-#include "../io/atomic_file.h"
+#include "../io/octomap_io.h"
 
 namespace surfront {
 namespace {
@@ -96,9 +95,9 @@ std::size_t Mapper::clearCylinder(const Eigen::Vector2d& centre, double radius_m
 }
 
 void Mapper::writeBt(const std::string& path) const {
-  std::ostringstream out;
-  if (!tree_->writeBinaryConst(out)) throw IoError(path, "cannot encode the octree");
-  writeFileAtomic(path, out.str());
+  // The store holds the tree's maximum-likelihood state leaf for leaf; its encoder prunes and writes
+  // atomically (OctoMap's own writer also prints progress to stderr).
+  surfront::writeBt(store_, path);
 }
 
 }  // namespace surfront

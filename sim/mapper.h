@@ -49,7 +49,7 @@ class Mapper {
   // Refreshes the store's exposed voxels (and neighbour table) after the edits above.
   void refresh(bool threaded = true) { store_.refreshExposed(threaded); }
 
-  // The tree as a .bt file, written atomically.
+  // The map as a .bt file (maximum-likelihood occupancy, as OctoMap writes it), written atomically.
   void writeBt(const std::string& path) const;
 
  private:

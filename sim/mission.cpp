@@ -83,6 +83,12 @@ class Runner {
     }
     mapper_.refresh(p_.threaded);
     result_.coverage = truth_.coverage(mapper_.store());
+    for (const Landmark& l : world_.landmarks) {
+      LandmarkCoverage lc;
+      lc.name = l.name;
+      lc.sides = truth_.coverageBySide(mapper_.store(), l.box, &lc.coverage);
+      result_.landmarks.push_back(lc);
+    }
     result_.distance_m = dist_;
     result_.time_s = t_;
     result_.compute_s = compute_ms_ / 1000.0;

@@ -5,6 +5,7 @@
 // termination; only the detector and the information gain differ.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <functional>
 #include <memory>
@@ -107,6 +108,12 @@ struct TrajectoryPoint {
   double coverage = 0.0;   // after the scan taken here
 };
 
+struct LandmarkCoverage {
+  std::string name;
+  double coverage = 0.0;              // of the landmark's observable voxels
+  std::array<double, 4> sides{};      // per side (+x, +y, -x, -y); -1: nothing observable there
+};
+
 struct MissionResult {
   std::string world;
   ExploreMethod method = ExploreMethod::kSurface;
@@ -127,6 +134,7 @@ struct MissionResult {
   std::size_t exhausted_views = 0;  // steps whose scans changed fewer than min_change voxels
   std::size_t observable = 0;
   double sensor_height_m = 0.5;  // above the floor, for drawing the trajectory at the sensor
+  std::vector<LandmarkCoverage> landmarks;  // the world's landmarks at the end
 };
 
 using MissionProgress = std::function<void(const StepRecord&, const MissionResult&)>;

@@ -334,7 +334,10 @@ World makeWorkshopWorld() {
   // A tall shelf on the north wall and a round pillar in the hall.
   b.box(2.0, 14.5, 0, 5.0, 14.9, 2.0);
   b.add(makeCylinderMesh(0.2, H), Eigen::Vector3d(6.0, 7.5, H / 2));
-  return finish("workshop", std::move(b), 0, 0, 12, 15, Eigen::Vector2d(6.0, 1.5), std::numbers::pi / 2);
+  World w = finish("workshop", std::move(b), 0, 0, 12, 15, Eigen::Vector2d(6.0, 1.5), std::numbers::pi / 2);
+  w.landmarks.push_back({"cone", Eigen::AlignedBox3d(Eigen::Vector3d(2.7, 3.7, table_z),
+                                                     Eigen::Vector3d(3.3, 4.3, table_z + 0.7))});
+  return w;
 }
 
 World makeTinyWorld() {

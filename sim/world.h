@@ -33,6 +33,12 @@ struct TriangleMesh {
 [[nodiscard]] TriangleMesh makeSphereMesh(double radius, int rings = 16, int segments = 32);
 [[nodiscard]] TriangleMesh makeConeMesh(double radius, double height, int segments = 32);
 
+// A named object of a world whose coverage a mission reports on its own (e.g. the workshop's cone).
+struct Landmark {
+  std::string name;
+  Eigen::AlignedBox3d box;  // the object's bounds
+};
+
 struct World {
   std::string name;
   TriangleMesh mesh;
@@ -41,6 +47,7 @@ struct World {
   double start_yaw = 0.0;
   // The region a mission explores (x, y); the robot plans only inside it. Defaults to the mesh bounds.
   Eigen::AlignedBox2d region;
+  std::vector<Landmark> landmarks;
 
   [[nodiscard]] Eigen::AlignedBox3d bounds() const { return mesh.bounds(); }
 };
