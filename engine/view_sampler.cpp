@@ -66,12 +66,12 @@ TargetGrid::TargetGrid(const std::vector<ViewTarget>& targets, double max_radius
   for (std::uint32_t i = 0; i < targets.size(); ++i) keyed[i] = {packBlockIndex(cellOf(points_[i])), i};
   std::sort(keyed.begin(), keyed.end());
   order_.resize(keyed.size());
-  for (std::size_t i = 0; i < keyed.size(); ++i) {
-    order_[i] = keyed[i].second;
-    if (i == 0 || keyed[i].first != keyed[i - 1].first) {
-      cells_[keyed[i].first] = {static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(i)};
-    }
-    cells_[keyed[i].first].second = static_cast<std::uint32_t>(i + 1);
+  for (std::size_t i = 0; i < keyed.size(); ++i) order_[i] = keyed[i].second;
+  for (std::size_t begin = 0; begin < keyed.size();) {
+    std::size_t end = begin + 1;
+    while (end < keyed.size() && keyed[end].first == keyed[begin].first) ++end;
+    cells_.emplace(keyed[begin].first, std::make_pair(static_cast<std::uint32_t>(begin), static_cast<std::uint32_t>(end)));
+    begin = end;
   }
 }
 

@@ -123,6 +123,9 @@ struct GroundSamplerParams {
 // The random numbers are drawn serially (std::mt19937_64 seeded with `seed`), n_w pairs per target in
 // processing order whether or not they are used; targets are then evaluated in parallel in batches of
 // fixed size and their results taken in order, so the views do not depend on the thread count.
+// Without `samples`, a tested sample's C_free and reachability lookups come before its rays (the
+// visibility test, the yaw's neighbour rays), which are then cast only where the view can still be
+// accepted: the same views, far fewer rays (the ray budget n_w_test is spent by clearance alone).
 class GroundViewSampler : public ViewSampler {
  public:
   // The referenced objects must outlive the sampler.

@@ -87,6 +87,44 @@ TEST(CliExplore, ErrorsAreOneLine) {
   }
 }
 
+// Every output is written to a temporary file and renamed into place: a run killed at any moment
+// leaves each output either as it was before or complete, never half-written.
+TEST(CliExplore, KilledRunsLeaveOutputsWholeOrUntouched) {
+  test::TempDir d;
+  const std::string out = d.file("run");
+  const std::string cache = d.file("cache");
+  const std::vector<std::string> files = {"summary.json", "steps.csv", "trajectory.csv", "final_map.bt",
+                                          "map.png", "map_top.png", "coverage_distance.png", "coverage_time.png"};
+  // The first, complete run fills the cache (so later runs reach their writes quickly).
+  ASSERT_EQ(run(cli() + " explore --world tiny --no-progress --out " + out + " --cache-dir " + cache).status, 0);
+  int killed = 0;
+  for (int ms = 150; ms <= 3000; ms += 150) {
+    for (const auto& f : files) test::writeBytes(out + "/" + f, "OLD");
+    const auto r = run("timeout -s KILL " + std::to_string(ms / 1000.0) + " " + cli() +
+                       " explore --world tiny --no-progress --seed " + std::to_string(ms) + " --out " + out +
+                       " --cache-dir " + cache);
+    killed += r.status != 0 ? 1 : 0;
+    for (const auto& f : files) {
+      const std::string b = readFile(out + "/" + f);
+      if (b == "OLD") continue;
+      SCOPED_TRACE(f + " after a kill at " + std::to_string(ms) + " ms");
+      if (f.ends_with(".png")) {
+        ASSERT_GE(b.size(), 20u);
+        EXPECT_EQ(b.compare(b.size() - 8, 4, "IEND"), 0);  // the PNG's last chunk is there
+      } else if (f.ends_with(".json")) {
+        EXPECT_NO_THROW((void)nlohmann::json::parse(b));
+      } else if (f.ends_with(".csv")) {
+        EXPECT_EQ(b.back(), '\n');
+      } else {
+        const auto info = run(cli() + " info " + out + "/" + f);
+        EXPECT_EQ(info.status, 0) << info.err;
+      }
+    }
+  }
+  std::printf("[kill test] %d of 20 runs killed before they finished\n", killed);
+  EXPECT_GT(killed, 0);
+}
+
 TEST(CliExplore, ListParamsAndHelp) {
   const auto r = run(cli() + " explore --list-params");
   ASSERT_EQ(r.status, 0);
