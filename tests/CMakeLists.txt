@@ -45,6 +45,8 @@ surfront_add_test(test_world)
 surfront_add_test(test_sim)
 surfront_add_test(test_cli_explore)
 add_dependencies(test_cli_explore surfront_cli)
+surfront_add_test(test_determinism)
+add_dependencies(test_determinism surfront_cli)
 
 # The installed package: install into a scratch prefix, build examples/consumer against it, run it.
 # A sanitized build installs an instrumented static library: the consumer links the same runtime.
