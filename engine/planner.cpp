@@ -25,19 +25,7 @@ constexpr double kPi = std::numbers::pi;
 template <class T>
 NbvParamInfo param(std::string name, std::string unit, std::string reason, double min, double max,
                    T NbvParams::*member) {
-  NbvParamInfo p;
-  p.name = std::move(name);
-  p.unit = std::move(unit);
-  p.reason = std::move(reason);
-  p.min = min;
-  p.max = max;
-  p.integer = !std::is_floating_point_v<T>;
-  p.get = [member](const NbvParams& q) { return static_cast<double>(q.*member); };
-  p.set = [member](NbvParams& q, double v) {
-    if constexpr (std::is_same_v<T, bool>) q.*member = v != 0;
-    else q.*member = static_cast<T>(v);
-  };
-  return p;
+  return memberParam(std::move(name), std::move(unit), std::move(reason), min, max, member);
 }
 
 std::string formatValue(double v);

@@ -8,15 +8,10 @@
 namespace surfront {
 namespace {
 
+using test::lineCount;
 using test::run;
 
 std::string cli() { return test::cliPath(); }
-
-int lineCount(const std::string& s) {
-  int n = 0;
-  for (char c : s) n += (c == '\n');
-  return n;
-}
 
 TEST(Cli, HelpAndVersion) {
   auto r = run(cli() + " --help");

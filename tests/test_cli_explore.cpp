@@ -10,15 +10,10 @@
 namespace surfront {
 namespace {
 
+using test::lineCount;
 using test::run;
 
 std::string cli() { return test::cliPath(); }
-
-int lineCount(const std::string& s) {
-  int n = 0;
-  for (char c : s) n += (c == '\n');
-  return n;
-}
 
 bool isPng(const std::string& path) {
   const std::string b = readFile(path);

@@ -110,4 +110,10 @@ RunResult run(const std::string& command) {
 
 std::string cliPath() { return SURFRONT_CLI; }
 
+int lineCount(const std::string& s) {
+  int n = 0;
+  for (char c : s) n += (c == '\n');
+  return n;
+}
+
 }  // namespace surfront::test

@@ -55,6 +55,8 @@ class TempDir {
 };
 
 void writeBytes(const std::string& path, const std::string& bytes);
+// Number of '\n' in s (the lines of a command's output).
+int lineCount(const std::string& s);
 
 // Runs a shell command; returns its exit status, stdout and stderr.
 struct RunResult {
