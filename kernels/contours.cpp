@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <bit>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -13,6 +14,7 @@
 #include <tsl/robin_map.h>
 
 #include "../engine/error.h"
+#include "neighbor_index.h"
 
 namespace surfront {
 
@@ -30,14 +32,17 @@ bool lexLess(const Index3& a, const Index3& b) {
   return std::lexicographical_compare(a.data(), a.data() + 3, b.data(), b.data() + 3);
 }
 
-bool contourLess(const Contour& a, const Contour& b) {
-  if (std::lexicographical_compare(a.voxels.begin(), a.voxels.end(), b.voxels.begin(),
-                                   b.voxels.end(), lexLess))
-    return true;
-  if (std::lexicographical_compare(b.voxels.begin(), b.voxels.end(), a.voxels.begin(),
-                                   a.voxels.end(), lexLess))
-    return false;
-  return a.closed < b.closed;
+// Three-way comparison of contours: their voxel sequences lexicographically, then open before closed.
+int compareContours(const Contour& a, const Contour& b) {
+  const std::size_t n = std::min(a.voxels.size(), b.voxels.size());
+  for (std::size_t i = 0; i < n; ++i) {
+    const Index3& u = a.voxels[i];
+    const Index3& v = b.voxels[i];
+    for (int k = 0; k < 3; ++k)
+      if (u[k] != v[k]) return u[k] < v[k] ? -1 : 1;
+  }
+  if (a.voxels.size() != b.voxels.size()) return a.voxels.size() < b.voxels.size() ? -1 : 1;
+  return static_cast<int>(a.closed) - static_cast<int>(b.closed);
 }
 
 template <class Body>
@@ -46,6 +51,33 @@ void parallelFor(std::size_t n, const Body& body) {
                     [&](const tbb::blocked_range<std::size_t>& r) {
                       for (std::size_t i = r.begin(); i != r.end(); ++i) body(i);
                     });
+}
+
+// Sorts contours by compareContours, stably, and `ids` (empty, or one entry per contour) with them. The
+// first voxels decide nearly always; only runs with equal first voxels compare whole contours.
+void sortContours(std::vector<Contour>* contours, std::vector<std::array<std::uint32_t, 2>>* ids) {
+  std::vector<Contour>& cs = *contours;
+  struct Key {
+    std::array<int, 3> first;
+    std::uint32_t index;
+  };
+  std::vector<Key> keys(cs.size());
+  for (std::size_t c = 0; c < cs.size(); ++c) {
+    const Index3 f = cs[c].voxels.empty() ? Index3::Zero() : cs[c].voxels.front();
+    keys[c] = {{f.x(), f.y(), f.z()}, static_cast<std::uint32_t>(c)};
+  }
+  std::sort(keys.begin(), keys.end(), [&](const Key& a, const Key& b) {
+    if (a.first != b.first) return a.first < b.first;
+    const int c = compareContours(cs[a.index], cs[b.index]);
+    return c != 0 ? c < 0 : a.index < b.index;
+  });
+  std::vector<Contour> sorted(cs.size());
+  for (std::size_t k = 0; k < keys.size(); ++k) sorted[k] = std::move(cs[keys[k].index]);
+  cs.swap(sorted);
+  if (ids->empty()) return;
+  std::vector<std::array<std::uint32_t, 2>> sorted_ids(ids->size());
+  for (std::size_t k = 0; k < keys.size(); ++k) sorted_ids[k] = (*ids)[keys[k].index];
+  ids->swap(sorted_ids);
 }
 
 int squaredNorm(const Index3& d) { return d.squaredNorm(); }
@@ -64,12 +96,13 @@ void reverseContour(Contour* c) {
   std::reverse(c->normals.begin(), c->normals.end());
 }
 
-// Puts a contour in the canonical form the header describes.
-void canonicalize(Contour* c) {
-  if (c->voxels.size() < 2) return;
+// Puts a contour in the canonical form the header describes; true when an open contour was reversed.
+bool canonicalize(Contour* c) {
+  if (c->voxels.size() < 2) return false;
   if (!c->closed) {
-    if (lexLess(c->voxels.back(), c->voxels.front())) reverseContour(c);
-    return;
+    if (!lexLess(c->voxels.back(), c->voxels.front())) return false;
+    reverseContour(c);
+    return true;
   }
   const auto first =
       std::min_element(c->voxels.begin(), c->voxels.end(), lexLess) - c->voxels.begin();
@@ -79,6 +112,7 @@ void canonicalize(Contour* c) {
     std::reverse(c->voxels.begin() + 1, c->voxels.end());
     std::reverse(c->normals.begin() + 1, c->normals.end());
   }
+  return false;
 }
 
 // The reduced voxel graph: per voxel (in lexicographic order), its neighbours in kNeighborOffsets
@@ -96,32 +130,39 @@ struct Graph {
   }
 };
 
+// Per neighbour offset b, the offsets c that replace an edge along b: strictly shorter, with c - b
+// strictly shorter too.
+struct ReplacementTable {
+  std::array<std::uint32_t, 26> mask{};
+  ReplacementTable() {
+    for (int b = 0; b < 26; ++b) {
+      const Index3 ob(kNeighborOffsets[b][0], kNeighborOffsets[b][1], kNeighborOffsets[b][2]);
+      for (int c = 0; c < 26; ++c) {
+        const Index3 oc(kNeighborOffsets[c][0], kNeighborOffsets[c][1], kNeighborOffsets[c][2]);
+        if (c != b && squaredNorm(oc) < squaredNorm(ob) && squaredNorm(oc - ob) < squaredNorm(ob))
+          mask[b] |= 1U << c;
+      }
+    }
+  }
+};
+const ReplacementTable kReplacement;
+
 Graph buildGraph(const std::vector<Index3>& voxels) {
   const std::size_t n = voxels.size();
-  const VoxelIndexMap index(voxels);
+  const NeighborIndex index(voxels);
   Graph g;
   g.adj.resize(n);
   g.degree.assign(n, 0);
   parallelFor(n, [&](std::size_t a) {
-    std::array<std::int32_t, 26> raw_index;
-    std::array<Index3, 26> raw_offset;
-    int raw = 0;
-    for (const auto& o : kNeighborOffsets) {
-      const Index3 d(o[0], o[1], o[2]);
-      const std::int64_t j = index.find(voxels[a] + d);
-      if (j < 0) continue;
-      raw_index[raw] = static_cast<std::int32_t>(j);
-      raw_offset[raw] = d;
-      ++raw;
-    }
-    for (int b = 0; b < raw; ++b) {
-      const int dab = squaredNorm(raw_offset[b]);
-      bool replaced = false;
-      for (int c = 0; c < raw && !replaced; ++c) {
-        replaced = c != b && squaredNorm(raw_offset[c]) < dab &&
-                   squaredNorm(raw_offset[c] - raw_offset[b]) < dab;
-      }
-      if (!replaced) g.adj[a][g.degree[a]++] = raw_index[b];
+    std::array<std::int32_t, 26> at;
+    std::uint32_t present = 0;
+    index.forEachNeighbor(a, [&](int k, std::size_t j) {
+      at[k] = static_cast<std::int32_t>(j);
+      present |= 1U << k;
+    });
+    for (std::uint32_t m = present; m != 0; m &= m - 1) {
+      const int k = std::countr_zero(m);
+      if ((present & kReplacement.mask[k]) == 0) g.adj[a][g.degree[a]++] = at[k];
     }
   });
   return g;
@@ -130,7 +171,7 @@ Graph buildGraph(const std::vector<Index3>& voxels) {
 // End e of the contour list: contour e / 2, its front when e is even, its back when odd.
 struct End {
   Index3 voxel;
-  Eigen::Vector3d outward = Eigen::Vector3d::Zero();  // unit, or zero for a single voxel
+  Index3 outward = Index3::Zero();  // tip minus an element behind it; zero for a single voxel
 };
 
 End endOf(const Contour& c, bool back) {
@@ -140,74 +181,164 @@ End endOf(const Contour& c, bool back) {
   const Index3& tip = back ? c.voxels[n - 1] : c.voxels[0];
   const Index3& inner = back ? c.voxels[n - 1 - k] : c.voxels[k];
   e.voxel = tip;
-  const Eigen::Vector3d d = (tip - inner).cast<double>();
-  if (d.squaredNorm() > 0.0) e.outward = d.normalized();
+  e.outward = tip - inner;
   return e;
 }
 
-// One merging round; returns false when nothing was merged.
-bool mergeRound(std::vector<Contour>* contours, double resolution_m, double d_merge_m) {
-  std::vector<Contour>& cs = *contours;
-  const double reach_vox = d_merge_m / resolution_m;
-  // Lattice distances are square roots of integers: comparing squared voxel distances is exact,
-  // with a small tolerance so that a d_merge that is a whole number of voxels includes that
-  // distance.
-  const double reach2 = reach_vox * reach_vox * (1.0 + 1e-9);
-  const int cell = std::max(1, static_cast<int>(std::ceil(reach_vox)));
-  const auto cellOf = [cell](const Index3& v) {
-    return Index3(static_cast<int>(std::floor(static_cast<double>(v.x()) / cell)),
-                  static_cast<int>(std::floor(static_cast<double>(v.y()) / cell)),
-                  static_cast<int>(std::floor(static_cast<double>(v.z()) / cell)));
+// How straight end f continues end e: the cosine between e's outward direction and the reverse of
+// f's, as the exact fraction num / sqrt(den) over e's length (den 1, num 0 when either is a single
+// voxel), so that equal alignments compare equal whatever the vectors' lengths.
+struct Alignment {
+  std::int64_t num = 0, den = 1;
+};
+
+Alignment alignmentOf(const End& e, const End& f) {
+  Alignment a;
+  const std::int64_t len2 = f.outward.squaredNorm();
+  if (len2 == 0 || e.outward.squaredNorm() == 0) return a;
+  a.num = -static_cast<std::int64_t>(e.outward.dot(f.outward));
+  a.den = len2;
+  return a;
+}
+
+// a > b, exactly.
+bool straighter(const Alignment& a, const Alignment& b) {
+  const int sa = (a.num > 0) - (a.num < 0), sb = (b.num > 0) - (b.num < 0);
+  if (sa != sb) return sa > sb;
+  const std::int64_t l = a.num * a.num * b.den, r = b.num * b.num * a.den;
+  return sa >= 0 ? l > r : l < r;
+}
+
+// Contour merging. An end keeps its tip voxel through every round (merging joins two contours at
+// two of their ends; the others stay where they were), and ends only ever leave the pool. So an end
+// that has no candidate within reach never gets one: it is set aside for the rounds after. Ends are
+// named by a persistent id, 2 c + side in the contour order before the first round.
+class EndMerger {
+ public:
+  EndMerger(std::size_t contours, double resolution_m, double d_merge_m)
+      : resolution_m_(resolution_m),
+        d_merge_m_(d_merge_m),
+        reach_vox_(d_merge_m / resolution_m),
+        // Lattice distances are square roots of integers: comparing squared voxel distances is
+        // exact, with a small tolerance so that a d_merge that is a whole number of voxels includes
+        // that distance.
+        reach2_(reach_vox_ * reach_vox_ * (1.0 + 1e-9)),
+        // Cells the size of the reach: 27 of them hold every end within reach. They are searched in
+        // order of their smallest possible distance, and skipped when that exceeds the best so far.
+        cell_(std::max(1, static_cast<int>(std::ceil(reach_vox_)))),
+        ids_(contours),
+        isolated_(2 * contours, 0) {
+    for (std::size_t c = 0; c < contours; ++c)
+      ids_[c] = {static_cast<std::uint32_t>(2 * c), static_cast<std::uint32_t>(2 * c + 1)};
+    const int span = static_cast<int>(std::ceil(reach_vox_ / cell_)) + 1;
+    const auto gap = [this](int d) { return d == 0 ? 0 : (std::abs(d) - 1) * cell_ + 1; };
+    for (int dz = -span; dz <= span; ++dz)
+      for (int dy = -span; dy <= span; ++dy)
+        for (int dx = -span; dx <= span; ++dx) {
+          const int l2 = gap(dx) * gap(dx) + gap(dy) * gap(dy) + gap(dz) * gap(dz);
+          if (l2 <= reach2_) offsets_.push_back({Index3(dx, dy, dz), l2});
+        }
+    std::stable_sort(offsets_.begin(), offsets_.end(),
+                     [](const Offset& a, const Offset& b) { return a.lower2 < b.lower2; });
+  }
+
+  // Persistent ids of contour c's front and back.
+  std::vector<std::array<std::uint32_t, 2>>& ids() { return ids_; }
+
+  // One merging round; returns false when nothing was merged.
+  bool round(std::vector<Contour>* contours);
+
+ private:
+  struct Offset {
+    Index3 d;
+    int lower2;  // smallest squared distance between voxels of two cells this far apart
   };
 
+  [[nodiscard]] Index3 cellOf(const Index3& v) const {
+    return Index3(floorDiv(v.x()), floorDiv(v.y()), floorDiv(v.z()));
+  }
+  [[nodiscard]] int floorDiv(int a) const { return a >= 0 ? a / cell_ : -((-a + cell_ - 1) / cell_); }
+
+  double resolution_m_, d_merge_m_, reach_vox_, reach2_;
+  int cell_;
+  std::vector<Offset> offsets_;
+  std::vector<std::array<std::uint32_t, 2>> ids_;
+  std::vector<std::uint8_t> isolated_;  // by persistent id
+};
+
+bool EndMerger::round(std::vector<Contour>* contours) {
+  std::vector<Contour>& cs = *contours;
   std::vector<End> ends(2 * cs.size());
-  std::vector<std::uint32_t> end_ids;
+  std::vector<std::uint32_t> end_ids;  // the open ends still in the pool
   for (std::size_t c = 0; c < cs.size(); ++c) {
     if (cs[c].closed || cs[c].voxels.empty()) continue;
-    ends[2 * c] = endOf(cs[c], false);
-    ends[2 * c + 1] = endOf(cs[c], true);
-    end_ids.push_back(static_cast<std::uint32_t>(2 * c));
-    end_ids.push_back(static_cast<std::uint32_t>(2 * c + 1));
+    for (int side = 0; side < 2; ++side) {
+      const auto e = static_cast<std::uint32_t>(2 * c + side);
+      ends[e] = endOf(cs[c], side == 1);
+      if (!isolated_[ids_[c][side]]) end_ids.push_back(e);
+    }
   }
   if (end_ids.empty()) return false;
-  tsl::robin_map<std::uint64_t, std::vector<std::uint32_t>, BlockKeyHash> grid;
-  for (std::uint32_t e : end_ids) grid[packVoxelIndex(cellOf(ends[e].voxel))].push_back(e);
+
+  // The pool sorted by cell; the map gives each occupied cell's range.
+  std::vector<std::pair<std::uint64_t, std::uint32_t>> by_cell(end_ids.size());
+  for (std::size_t k = 0; k < end_ids.size(); ++k)
+    by_cell[k] = {packVoxelIndex(cellOf(ends[end_ids[k]].voxel)), end_ids[k]};
+  std::sort(by_cell.begin(), by_cell.end());
+  tsl::robin_map<std::uint64_t, std::pair<std::uint32_t, std::uint32_t>, BlockKeyHash> cells;
+  cells.reserve(by_cell.size());
+  for (std::uint32_t k = 0; k < by_cell.size();) {
+    std::uint32_t e = k;
+    while (e < by_cell.size() && by_cell[e].first == by_cell[k].first) ++e;
+    cells.emplace(by_cell[k].first, std::make_pair(k, e));
+    k = e;
+  }
 
   std::vector<std::int64_t> nearest(ends.size(), -1);
   parallelFor(end_ids.size(), [&](std::size_t k) {
     const std::uint32_t e = end_ids[k];
     const std::size_t contour = e / 2;
     const bool may_close =
-        cs[contour].length_m >= kSelfCloseLengthFactor * d_merge_m && cs[contour].voxels.size() > 2;
-    const Index3 home = cellOf(ends[e].voxel);
+        cs[contour].length_m >= kSelfCloseLengthFactor * d_merge_m_ && cs[contour].voxels.size() > 2;
+    const Index3& p = ends[e].voxel;
+    const Index3 home = cellOf(p);
+    // The best candidate by (distance, alignment, end id): a total order, so the result does not
+    // depend on the order the cells are searched in.
     int best_d2 = std::numeric_limits<int>::max();
-    double best_align = -2.0;
+    Alignment best_align;
     std::int64_t best = -1;
-    for (int dz = -1; dz <= 1; ++dz)
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dx = -1; dx <= 1; ++dx) {
-          auto it = grid.find(packVoxelIndex(home + Index3(dx, dy, dz)));
-          if (it == grid.end()) continue;
-          for (std::uint32_t f : it->second) {
-            if (f == e) continue;
-            if (f / 2 == contour && !may_close) continue;
-            const int d2 = squaredNorm(ends[f].voxel - ends[e].voxel);
-            if (d2 > reach2) continue;
-            // Outward directions of a straight continuation are opposite.
-            const double align = -ends[e].outward.dot(ends[f].outward);
-            if (d2 < best_d2 || (d2 == best_d2 && (align > best_align + 1e-12 ||
-                                                   (align > best_align - 1e-12 && f < best)))) {
-              best_d2 = d2;
-              best_align = align;
-              best = f;
-            }
-          }
+    for (const Offset& off : offsets_) {
+      if (off.lower2 > best_d2) break;
+      const Index3 c = home + off.d;
+      int l2 = 0;  // the exact smallest distance from p to the cell's voxels
+      for (int a = 0; a < 3; ++a) {
+        const int lo = c[a] * cell_, hi = lo + cell_ - 1;
+        const int g = p[a] < lo ? lo - p[a] : (p[a] > hi ? p[a] - hi : 0);
+        l2 += g * g;
+      }
+      if (l2 > best_d2 || l2 > reach2_) continue;
+      const auto it = cells.find(packVoxelIndex(c));
+      if (it == cells.end()) continue;
+      for (std::uint32_t q = it->second.first; q < it->second.second; ++q) {
+        const std::uint32_t f = by_cell[q].second;
+        if (f == e || (f / 2 == contour && !may_close)) continue;
+        const int d2 = squaredNorm(ends[f].voxel - p);
+        if (d2 > reach2_ || d2 > best_d2) continue;
+        const Alignment align = alignmentOf(ends[e], ends[f]);
+        if (d2 < best_d2 || straighter(align, best_align) || (!straighter(best_align, align) && f < best)) {
+          best_d2 = d2;
+          best_align = align;
+          best = f;
         }
+      }
+    }
     nearest[e] = best;
+    // Nothing within reach, the contour's own other end included: nothing ever will be (that end
+    // is only replaced by an end of a contour it merges with, which was a candidate already).
+    if (best < 0) isolated_[ids_[contour][e % 2]] = 1;
   });
 
   std::vector<std::uint8_t> touched(cs.size(), 0);
-  std::vector<Contour> out;
   std::vector<std::int64_t> partner_of(cs.size(), -1);
   std::vector<std::pair<std::uint32_t, std::uint32_t>> pair_of(cs.size());
   bool merged = false;
@@ -224,9 +355,14 @@ bool mergeRound(std::vector<Contour>* contours, double resolution_m, double d_me
   }
   if (!merged) return false;
 
+  std::vector<Contour> out;
+  std::vector<std::array<std::uint32_t, 2>> out_ids;
+  out.reserve(cs.size());
+  out_ids.reserve(cs.size());
   for (std::size_t c = 0; c < cs.size(); ++c) {
     if (!touched[c]) {
       out.push_back(std::move(cs[c]));
+      out_ids.push_back(ids_[c]);
       continue;
     }
     if (partner_of[c] < 0) continue;  // absorbed by its partner, which has the smaller index
@@ -234,8 +370,9 @@ bool mergeRound(std::vector<Contour>* contours, double resolution_m, double d_me
     const std::size_t b = static_cast<std::size_t>(partner_of[c]);
     if (b == c) {
       cs[c].closed = true;
-      cs[c].length_m = contourLength(cs[c], resolution_m);
+      cs[c].length_m = contourLength(cs[c], resolution_m_);
       out.push_back(std::move(cs[c]));
+      out_ids.push_back(ids_[c]);
       continue;
     }
     Contour joined = std::move(cs[c]);
@@ -245,10 +382,12 @@ bool mergeRound(std::vector<Contour>* contours, double resolution_m, double d_me
     const std::size_t skip = joined.voxels.back() == tail.voxels.front() ? 1 : 0;
     joined.voxels.insert(joined.voxels.end(), tail.voxels.begin() + skip, tail.voxels.end());
     joined.normals.insert(joined.normals.end(), tail.normals.begin() + skip, tail.normals.end());
-    joined.length_m = contourLength(joined, resolution_m);
+    joined.length_m = contourLength(joined, resolution_m_);
     out.push_back(std::move(joined));
+    out_ids.push_back({ids_[c][e % 2 == 0 ? 1 : 0], ids_[b][f % 2 == 1 ? 0 : 1]});
   }
   cs.swap(out);
+  ids_.swap(out_ids);
   return true;
 }
 
@@ -277,6 +416,8 @@ std::vector<Chain> chainVoxels(const std::vector<Index3>& voxels,
                         std::vector<Chain>* out) {
     Contour c;
     c.closed = closed;
+    c.voxels.reserve(chain.size());
+    c.normals.reserve(chain.size());
     for (std::size_t i : chain) {
       c.voxels.push_back(voxels[i]);
       c.normals.push_back(normals[i]);
@@ -420,11 +561,15 @@ std::vector<Contour> extractContours(const VoxelSet& thinned, double resolution_
   for (Chain& ch : chains) contours.push_back(std::move(ch.contour));
 
   for (Contour& c : contours) canonicalize(&c);
-  std::sort(contours.begin(), contours.end(), contourLess);
+  std::vector<std::array<std::uint32_t, 2>> no_ids;
+  sortContours(&contours, &no_ids);
   if (params.d_merge_m > 0.0) {
-    while (mergeRound(&contours, resolution_m, params.d_merge_m)) {
-      for (Contour& c : contours) canonicalize(&c);
-      std::sort(contours.begin(), contours.end(), contourLess);
+    EndMerger merger(contours.size(), resolution_m, params.d_merge_m);
+    std::vector<std::array<std::uint32_t, 2>>& ids = merger.ids();
+    while (merger.round(&contours)) {
+      for (std::size_t c = 0; c < contours.size(); ++c)
+        if (canonicalize(&contours[c])) std::swap(ids[c][0], ids[c][1]);
+      sortContours(&contours, &ids);
     }
   }
 

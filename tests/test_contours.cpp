@@ -1,3 +1,4 @@
+#include <algorithm>
 #include <cmath>
 #include <random>
 #include <set>
@@ -192,6 +193,168 @@ TEST(Contours, WithoutMergingPruningOrDroppingEveryVoxelIsChained) {
       EXPECT_NEAR(c.length_m, chainLength(c), 1e-12);
     }
     EXPECT_EQ(covered, test::keySet(thin));
+  }
+}
+
+// Serial reference of the merging, by brute force: rounds in which every open end takes the nearest
+// other open end within reach (then the straighter continuation, then the smaller end number), and
+// mutually nearest pairs are joined in order; contours are put in canonical order after each round.
+// Its input is extractContours' own output without merging or dropping, which is canonical.
+struct RefEnd {
+  Index3 tip, out;
+};
+
+RefEnd refEndOf(const Contour& c, bool back) {
+  const int n = static_cast<int>(c.voxels.size());
+  const int k = std::min(3, n - 1);
+  const Index3 tip = back ? c.voxels[n - 1] : c.voxels[0];
+  const Index3 inner = back ? c.voxels[n - 1 - k] : c.voxels[k];
+  return {tip, tip - inner};
+}
+
+// Compares the cosines -(a.b)/(|a||b|) and -(a.c)/(|a||c|) of two candidates b, c for end a, in long
+// double: -1, 0 or 1. Lattice vectors this short give cosines that are equal or far apart.
+int refCompareAlign(const Index3& a, const Index3& b, const Index3& c) {
+  const auto cosine = [&](const Index3& v) -> long double {
+    if (a.squaredNorm() == 0 || v.squaredNorm() == 0) return 0.0L;
+    return -static_cast<long double>(a.dot(v)) / std::sqrt(static_cast<long double>(v.squaredNorm()));
+  };
+  const long double x = cosine(b), y = cosine(c);
+  if (std::abs(x - y) < 1e-12L) return 0;
+  return x < y ? -1 : 1;
+}
+
+bool refLess(const Contour& a, const Contour& b) {
+  const auto lex = [](const Index3& u, const Index3& v) {
+    return std::lexicographical_compare(u.data(), u.data() + 3, v.data(), v.data() + 3);
+  };
+  if (std::lexicographical_compare(a.voxels.begin(), a.voxels.end(), b.voxels.begin(), b.voxels.end(), lex))
+    return true;
+  if (std::lexicographical_compare(b.voxels.begin(), b.voxels.end(), a.voxels.begin(), a.voxels.end(), lex))
+    return false;
+  return a.closed < b.closed;
+}
+
+void refCanonicalize(Contour* c) {
+  const auto lex = [](const Index3& u, const Index3& v) {
+    return std::lexicographical_compare(u.data(), u.data() + 3, v.data(), v.data() + 3);
+  };
+  if (c->voxels.size() < 2) return;
+  const auto reverse_all = [&] {
+    std::reverse(c->voxels.begin(), c->voxels.end());
+    std::reverse(c->normals.begin(), c->normals.end());
+  };
+  if (!c->closed) {
+    if (lex(c->voxels.back(), c->voxels.front())) reverse_all();
+    return;
+  }
+  const auto first = std::min_element(c->voxels.begin(), c->voxels.end(), lex) - c->voxels.begin();
+  std::rotate(c->voxels.begin(), c->voxels.begin() + first, c->voxels.end());
+  std::rotate(c->normals.begin(), c->normals.begin() + first, c->normals.end());
+  if (lex(c->voxels.back(), c->voxels[1])) {
+    std::reverse(c->voxels.begin() + 1, c->voxels.end());
+    std::reverse(c->normals.begin() + 1, c->normals.end());
+  }
+}
+
+std::vector<Contour> referenceMerge(std::vector<Contour> cs, double d_merge_m, double min_length_m) {
+  const double reach = d_merge_m / kRes, reach2 = reach * reach * (1.0 + 1e-9);
+  for (;;) {
+    std::vector<RefEnd> ends(2 * cs.size());
+    for (std::size_t c = 0; c < cs.size(); ++c) {
+      ends[2 * c] = refEndOf(cs[c], false);
+      ends[2 * c + 1] = refEndOf(cs[c], true);
+    }
+    std::vector<long> nearest(ends.size(), -1);
+    for (std::size_t e = 0; e < ends.size(); ++e) {
+      const Contour& ce = cs[e / 2];
+      if (ce.closed) continue;
+      const bool may_close = ce.length_m >= 4.0 * d_merge_m && ce.voxels.size() > 2;
+      long best = -1;
+      int best_d2 = 0;
+      for (std::size_t f = 0; f < ends.size(); ++f) {
+        if (f == e || cs[f / 2].closed || (f / 2 == e / 2 && !may_close)) continue;
+        const int d2 = (ends[f].tip - ends[e].tip).squaredNorm();
+        if (d2 > reach2) continue;
+        const bool better =
+            best < 0 || d2 < best_d2 ||
+            (d2 == best_d2 && refCompareAlign(ends[e].out, ends[f].out, ends[static_cast<std::size_t>(best)].out) > 0);
+        if (better) {
+          best = static_cast<long>(f);
+          best_d2 = d2;
+        }
+      }
+      nearest[e] = best;
+    }
+    std::vector<long> partner(cs.size(), -1);
+    std::vector<std::pair<std::size_t, std::size_t>> joint(cs.size());
+    std::vector<bool> touched(cs.size(), false);
+    bool merged = false;
+    for (std::size_t e = 0; e < ends.size(); ++e) {
+      const long f = nearest[e];
+      if (f < 0 || static_cast<long>(e) >= f || nearest[static_cast<std::size_t>(f)] != static_cast<long>(e)) continue;
+      const std::size_t a = e / 2, b = static_cast<std::size_t>(f) / 2;
+      if (touched[a] || touched[b]) continue;
+      touched[a] = touched[b] = true;
+      partner[a] = static_cast<long>(b);
+      joint[a] = {e, static_cast<std::size_t>(f)};
+      merged = true;
+    }
+    if (!merged) break;
+    std::vector<Contour> out;
+    for (std::size_t c = 0; c < cs.size(); ++c) {
+      if (!touched[c]) {
+        out.push_back(cs[c]);
+        continue;
+      }
+      if (partner[c] < 0) continue;
+      const auto [e, f] = joint[c];
+      const std::size_t b = static_cast<std::size_t>(partner[c]);
+      Contour joined = cs[c];
+      if (b == c) {
+        joined.closed = true;
+      } else {
+        if (e % 2 == 0) {
+          std::reverse(joined.voxels.begin(), joined.voxels.end());
+          std::reverse(joined.normals.begin(), joined.normals.end());
+        }
+        Contour tail = cs[b];
+        if (f % 2 == 1) {
+          std::reverse(tail.voxels.begin(), tail.voxels.end());
+          std::reverse(tail.normals.begin(), tail.normals.end());
+        }
+        const std::size_t skip = joined.voxels.back() == tail.voxels.front() ? 1 : 0;
+        joined.voxels.insert(joined.voxels.end(), tail.voxels.begin() + skip, tail.voxels.end());
+        joined.normals.insert(joined.normals.end(), tail.normals.begin() + skip, tail.normals.end());
+      }
+      joined.length_m = chainLength(joined);
+      out.push_back(std::move(joined));
+    }
+    for (Contour& c : out) refCanonicalize(&c);
+    std::sort(out.begin(), out.end(), refLess);
+    cs = std::move(out);
+  }
+  std::vector<Contour> kept;
+  for (Contour& c : cs)
+    if (c.length_m >= min_length_m * (1.0 - 1e-9)) kept.push_back(std::move(c));
+  return kept;
+}
+
+TEST(Contours, MergingEqualsBruteForceReference) {
+  for (const double d_merge : {0.3, 0.5, 1.0}) {
+    for (std::uint32_t seed = 11; seed <= 14; ++seed) {
+      const VoxelSet thin = thinFrontier(test::randomFloorBlobs(seed, 40, 140));
+      ContourParams unmerged;
+      unmerged.d_merge_m = 0.0;
+      unmerged.min_contour_length_m = 0.0;
+      ContourParams merged;
+      merged.d_merge_m = d_merge;
+      const std::vector<Contour> chains = extractContours(thin, kRes, unmerged);
+      ASSERT_GT(chains.size(), 10u);
+      const std::vector<Contour> expected = referenceMerge(chains, d_merge, merged.min_contour_length_m);
+      SCOPED_TRACE("d_merge " + std::to_string(d_merge) + " seed " + std::to_string(seed));
+      expectSame(extractContours(thin, kRes, merged), expected);
+    }
   }
 }
 
