@@ -1,5 +1,6 @@
 #include "neighbor_index.h"
 
+#include <bit>
 #include <stdexcept>
 
 #include <tbb/blocked_range.h>
@@ -12,19 +13,26 @@ NeighborIndex::NeighborIndex(const std::vector<Index3>& voxels, bool threaded)
   std::vector<Index3> block_index;
   block_ids_.reserve(voxels.size() / 4 + 1);
   // Block ids in order of first appearance, so the index is a function of the list alone.
+  // Lists grouped by block (the exposed order) mostly repeat the previous voxel's block.
+  std::uint64_t last_key = ~std::uint64_t{0};
+  std::uint32_t last_id = 0;
   for (std::size_t i = 0; i < voxels.size(); ++i) {
     const Index3 b = blockIndexOf(voxels[i]);
-    const auto [it, inserted] =
-        block_ids_.try_emplace(packBlockIndex(b), static_cast<std::uint32_t>(blocks_.size()));
-    if (inserted) {
-      blocks_.emplace_back();
-      block_index.push_back(b);
+    const std::uint64_t key = packBlockIndex(b);
+    if (key != last_key) {
+      const auto [it, inserted] = block_ids_.try_emplace(key, static_cast<std::uint32_t>(blocks_.size()));
+      if (inserted) {
+        blocks_.emplace_back();
+        block_index.push_back(b);
+      }
+      last_key = key;
+      last_id = it->second;
     }
     const int local = localIndexOf(voxels[i]);
-    Block& blk = blocks_[it->second];
+    Block& blk = blocks_[last_id];
     if (blk.mask.test(local)) throw std::invalid_argument("NeighborIndex: the voxel list has duplicates");
     blk.mask.set(local);
-    block_of_[i] = it->second;
+    block_of_[i] = last_id;
     local_of_[i] = static_cast<std::uint16_t>(local);
   }
   std::uint32_t rank = 0;
@@ -44,13 +52,24 @@ NeighborIndex::NeighborIndex(const std::vector<Index3>& voxels, bool threaded)
   }
   const auto link = [&](std::size_t id) {
     Block& b = blocks_[id];
-    for (int dz = -1; dz <= 1; ++dz)
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dx = -1; dx <= 1; ++dx) {
-          const auto it = block_ids_.find(packBlockIndex(block_index[id] + Index3(dx, dy, dz)));
-          b.neighbors[(dx + 1) + 3 * (dy + 1) + 9 * (dz + 1)] =
-              it == block_ids_.end() ? -1 : static_cast<std::int32_t>(it->second);
-        }
+    // Only the neighbouring blocks that a voxel on a face, edge or corner of the block can reach.
+    std::uint32_t reached = 0;
+    b.mask.forEachSet([&](int local) {
+      const int x = local & 7, y = (local >> 3) & 7, z = local >> 6;
+      const int x0 = x == 0 ? 0 : 1, x1 = x == 7 ? 2 : 1, y0 = y == 0 ? 0 : 1, y1 = y == 7 ? 2 : 1,
+                z0 = z == 0 ? 0 : 1, z1 = z == 7 ? 2 : 1;
+      for (int bz = z0; bz <= z1; ++bz)
+        for (int by = y0; by <= y1; ++by)
+          for (int bx = x0; bx <= x1; ++bx) reached |= 1U << (bx + 3 * by + 9 * bz);
+    });
+    b.neighbors.fill(-1);
+    b.neighbors[13] = static_cast<std::int32_t>(id);
+    for (std::uint32_t m = reached & ~(1U << 13); m != 0; m &= m - 1) {
+      const int slot = std::countr_zero(m);
+      const Index3 d(slot % 3 - 1, (slot / 3) % 3 - 1, slot / 9 - 1);
+      const auto it = block_ids_.find(packBlockIndex(block_index[id] + d));
+      if (it != block_ids_.end()) b.neighbors[slot] = static_cast<std::int32_t>(it->second);
+    }
     // Only the rows a voxel of the block reads: (y + dy, z + dz) for dy, dz in {-1, 0, 1}.
     std::array<std::uint8_t, kRows * kRows> needed{};
     b.mask.forEachSet([&](int local) {

@@ -8,6 +8,7 @@
 #include <tbb/parallel_for.h>
 
 #include "../engine/error.h"
+#include "neighbor_index.h"
 
 namespace surfront {
 
@@ -116,7 +117,7 @@ VoxelSet thinFrontier(const VoxelSet& frontier, const ThinningParams& params, bo
     throw ParameterError("thinFrontier: frontier.normals must be aligned with frontier.voxels");
   }
   const std::size_t n = frontier.voxels.size();
-  const VoxelIndexMap index(frontier.voxels);
+  const NeighborIndex index(frontier.voxels, threaded);
 
   // Neighbours and their cells never change (the frame depends on the voxel's own normal only), so
   // they are found once; the sub-passes then only test liveness bits.
@@ -134,20 +135,18 @@ VoxelSet thinFrontier(const VoxelSet& frontier, const ThinningParams& params, bo
     Eigen::Vector3f& u = frame_u[i];
     Eigen::Vector3f& w = frame_w[i];
     tangentFrame(nn, &u, &w);
-    for (const auto& o : kNeighborOffsets) {
-      const Index3 q = frontier.voxels[i] + Index3(o[0], o[1], o[2]);
-      const std::int64_t j = index.find(q);
-      if (j < 0) continue;
+    index.forEachNeighbor(i, [&](int k, std::size_t j) {
+      const auto& o = kNeighborOffsets[k];
       const Eigen::Vector3f d(static_cast<float>(o[0]), static_cast<float>(o[1]),
                               static_cast<float>(o[2]));
       h.index[h.count] = static_cast<std::int32_t>(j);
       h.cell[h.count] = static_cast<std::uint8_t>(thinningCell(d, u, w));
       if (h.cell[h.count] == 4 && d.dot(nn) > 0.0f) covered[i] = 1;
       ++h.count;
-    }
+    });
   });
 
-  std::vector<std::uint8_t> alive(n, 1), next(n, 1);
+  std::vector<std::uint8_t> alive(n, 1);
   const auto grid = [&](std::size_t i) {
     ThinningGrid g = kCentreBit;
     const Neighbourhood& h = hood[i];
@@ -156,13 +155,48 @@ VoxelSet thinFrontier(const VoxelSet& frontier, const ThinningParams& params, bo
         g |= static_cast<ThinningGrid>(1u << h.cell[k]);
     return g;
   };
-  // Runs one sub-pass: next = alive minus the voxels `remove` selects, judged on `alive` only.
+  // A sub-pass judges each voxel on the liveness of its neighbours only, so a voxel whose neighbours
+  // are unchanged since the last sub-pass of the same kind (one pass earlier), which kept it, keeps it
+  // again and is not judged: after the first pass, only the neighbours of the voxels removed in the
+  // last `kinds` sub-passes are.
+  const std::size_t kinds = thinningElements().size() + (params.remove_stacked ? 1 : 0);
+  std::vector<std::vector<std::uint32_t>> removed_in(kinds);  // by sub-pass modulo kinds
+  std::vector<std::uint32_t> candidates, stamp(n, 0);
+  std::vector<std::uint8_t> verdict;
+  std::size_t sub_pass = 0;
+  // Runs one sub-pass: removes the voxels `remove` selects, judged on the liveness before it.
   const auto subPass = [&](const auto& remove) {
-    forEachVoxel(n, threaded,
-                 [&](std::size_t i) { next[i] = alive[i] && !(hood[i].has_normal && remove(i)); });
-    const bool changed = next != alive;
-    alive.swap(next);
-    return changed;
+    candidates.clear();
+    if (sub_pass < kinds) {
+      for (std::size_t i = 0; i < n; ++i)
+        if (hood[i].has_normal) candidates.push_back(static_cast<std::uint32_t>(i));
+    } else {
+      // A removed voxel has a normal, so its hood holds all its neighbours, and every voxel whose
+      // hood holds it is among them. Stamps are sub-pass numbers plus one, to drop repeats.
+      const auto mark = static_cast<std::uint32_t>(sub_pass + 1);
+      for (const auto& removed : removed_in)
+        for (std::uint32_t r : removed) {
+          const Neighbourhood& h = hood[r];
+          for (int k = 0; k < h.count; ++k) {
+            const auto j = static_cast<std::uint32_t>(h.index[k]);
+            if (stamp[j] == mark || !alive[j] || !hood[j].has_normal) continue;
+            stamp[j] = mark;
+            candidates.push_back(j);
+          }
+        }
+    }
+    verdict.assign(candidates.size(), 0);
+    forEachVoxel(candidates.size(), threaded, [&](std::size_t c) {
+      const std::size_t i = candidates[c];
+      verdict[c] = alive[i] && remove(i);
+    });
+    std::vector<std::uint32_t>& removed = removed_in[sub_pass % kinds];
+    removed.clear();
+    for (std::size_t c = 0; c < candidates.size(); ++c)
+      if (verdict[c]) removed.push_back(candidates[c]);
+    for (std::uint32_t r : removed) alive[r] = 0;
+    ++sub_pass;
+    return !removed.empty();
   };
 
   for (int pass = 0; pass < params.max_passes; ++pass) {
