@@ -154,14 +154,9 @@ class EdgeOp {
     const Eigen::Vector3f n = normals_[pos];
     int ks[26];
     int m = 0;
-    std::uint32_t tag = GapCache::kFilled;
-    for (int k = 0; k < 26; ++k) {
-      const auto& o = kNeighborOffsets[k];
-      if (occ_.test(c.x() + o[0], c.y() + o[1], c.z() + o[2])) {
-        ks[m++] = k;
-        tag |= 1U << k;
-      }
-    }
+    const std::uint32_t present = occ_.neighborMask(c.x(), c.y(), c.z());
+    for (std::uint32_t b = present; b != 0; b &= b - 1) ks[m++] = std::countr_zero(b);
+    const std::uint32_t tag = GapCache::kFilled | present;
     const std::array<std::uint32_t, 3> nbits = {std::bit_cast<std::uint32_t>(n.x()),
                                                  std::bit_cast<std::uint32_t>(n.y()),
                                                  std::bit_cast<std::uint32_t>(n.z())};

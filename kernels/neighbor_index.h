@@ -13,18 +13,6 @@
 
 namespace surfront {
 
-// For bit (dx+1) + 3 (dy+1) + 9 (dz+1) of a 3 x 3 x 3 cube, the position of (dx, dy, dz) in
-// kNeighborOffsets (26 for the centre).
-inline constexpr std::array<std::uint8_t, 27> kOffsetOfCubeBit = [] {
-  std::array<std::uint8_t, 27> t{};
-  t[13] = 26;
-  for (int k = 0; k < 26; ++k) {
-    const auto& o = kNeighborOffsets[k];
-    t[(o[0] + 1) + 3 * (o[1] + 1) + 9 * (o[2] + 1)] = static_cast<std::uint8_t>(k);
-  }
-  return t;
-}();
-
 class NeighborIndex {
  public:
   NeighborIndex() = default;

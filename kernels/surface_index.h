@@ -26,6 +26,18 @@ namespace surfront {
   return static_cast<int>((x * 0x0101010101010101ULL) >> 56);
 }
 
+// For bit (dx+1) + 3 (dy+1) + 9 (dz+1) of a 3 x 3 x 3 cube, the position of (dx, dy, dz) in
+// kNeighborOffsets (26 for the centre).
+inline constexpr std::array<std::uint8_t, 27> kOffsetOfCubeBit = [] {
+  std::array<std::uint8_t, 27> t{};
+  t[13] = 26;
+  for (int k = 0; k < 26; ++k) {
+    const auto& o = kNeighborOffsets[k];
+    t[(o[0] + 1) + 3 * (o[1] + 1) + 9 * (o[2] + 1)] = static_cast<std::uint8_t>(k);
+  }
+  return t;
+}();
+
 // Position of every voxel of a list in exposed-voxel order (the exposed list itself, or a subset such
 // as the edges), found from a block pointer and a local index by a popcount: the list is sorted by
 // (block slot, local index), so a voxel's position is its block's first position plus the number of
@@ -79,6 +91,22 @@ struct PaddedRows {
     return rows[(y + kRowPad) + kRowSide * (z + kRowPad)];
   }
   [[nodiscard]] bool test(int x, int y, int z) const { return (row(y, z) >> (x + kRowPad)) & 1U; }
+  // The 3 x 3 x 3 cube around (x, y, z) (each in [1 - kRowPad, 6 + kRowPad]) as 27 bits, bit
+  // (dx+1) + 3 (dy+1) + 9 (dz+1).
+  [[nodiscard]] std::uint32_t cube(int x, int y, int z) const {
+    std::uint32_t c = 0;
+    for (int dz = -1; dz <= 1; ++dz)
+      for (int dy = -1; dy <= 1; ++dy)
+        c |= ((static_cast<std::uint32_t>(row(y + dy, z + dz)) >> (x - 1 + kRowPad)) & 7U) << (3 * (dy + 1) + 9 * (dz + 1));
+    return c;
+  }
+  // The set neighbours of (x, y, z) as a 26-bit mask by kNeighborOffsets position.
+  [[nodiscard]] std::uint32_t neighborMask(int x, int y, int z) const {
+    std::uint32_t present = 0;
+    for (std::uint32_t m = cube(x, y, z) & ~(1U << 13); m != 0; m &= m - 1)
+      present |= 1U << kOffsetOfCubeBit[std::countr_zero(m)];
+    return present;
+  }
 
   // Fills the rows of y, z in [-pad, 8 + pad) from the 27 blocks of nb (the rest stay as they were);
   // mask_of(block) gives the mask to read (nullptr: empty). A 3^3 stencil needs pad 1: 100 rows of 144.
