@@ -91,6 +91,8 @@ void validateGroundMapParams(const GroundMapParams& p) {
   if (!std::isfinite(p.floor_z_m)) throw ParameterError("ground.floor_z_m: must be finite");
   if (!std::isfinite(p.step_height_m) || p.step_height_m < 0)
     throw ParameterError("robot.step_height_m: must be finite and >= 0");
+  if (!std::isfinite(p.unknown_clearance_m) || p.unknown_clearance_m < 0)
+    throw ParameterError("ground.unknown_clearance_m: must be finite and >= 0");
   if (!std::isfinite(p.robot_height_m) || p.robot_height_m <= p.step_height_m)
     throw ParameterError("robot.height_m: must be finite and above robot.step_height_m");
   const Eigen::AlignedBox2d& r = p.region;
@@ -187,7 +189,10 @@ bool estimateFloorZ(const VoxelStore& store, double* floor_z_m) {
 }
 
 GroundMap::GroundMap(const VoxelStore& store, const GroundMapParams& params, bool threaded)
-    : resolution_m_(store.resolution()), floor_z_m_(params.floor_z_m), region_(params.region) {
+    : resolution_m_(store.resolution()),
+      floor_z_m_(params.floor_z_m),
+      region_(params.region),
+      unknown_clearance_m_(params.unknown_clearance_m) {
   validateGroundMapParams(params);
   Index3 lo, hi;
   const bool known = knownBoundsFast(store, &lo, &hi);
@@ -237,6 +242,11 @@ GroundMap::GroundMap(const VoxelStore& store, const GroundMapParams& params, boo
     else if (band > 0 && free_count[i] == band) cells_[i] = static_cast<std::uint8_t>(GroundCell::kTraversable);
   }
   dist2_ = squaredDistanceTransform(obstacle, width_, height_, threaded);
+  if (unknown_clearance_m_ > 0.0) {
+    std::vector<std::uint8_t> unknown(n);
+    for (std::size_t i = 0; i < n; ++i) unknown[i] = cells_[i] == static_cast<std::uint8_t>(GroundCell::kUnknown);
+    unknown_dist2_ = squaredDistanceTransform(unknown, width_, height_, threaded);
+  }
 }
 
 Eigen::Vector2i GroundMap::cellOf(double x_m, double y_m) const {
@@ -254,17 +264,25 @@ double GroundMap::clearance(int cx, int cy) const {
   return std::sqrt(static_cast<double>(d2)) * resolution_m_;
 }
 
+double GroundMap::unknownClearance(int cx, int cy) const {
+  const std::int64_t d2 = unknown_dist2_.empty() ? -1 : unknown_dist2_[linear(cx, cy)];
+  if (d2 < 0) return std::numeric_limits<double>::infinity();
+  return std::sqrt(static_cast<double>(d2)) * resolution_m_;
+}
+
 bool GroundMap::inRegion(int cx, int cy) const {
   return region_.isEmpty() || region_.contains(cellCentre(cx, cy));
 }
 
 bool GroundMap::inCFree(int cx, int cy, double radius_m) const {
   if (!inside(cx, cy) || cell(cx, cy) != GroundCell::kTraversable || !inRegion(cx, cy)) return false;
-  const std::int64_t d2 = dist2_[linear(cx, cy)];
-  if (d2 < 0) return true;
   // Compare in cells^2, exactly, so a radius that is a whole number of cells is not lost to rounding.
-  const double r = radius_m / resolution_m_;
-  return static_cast<double>(d2) >= r * r - 1e-9;
+  const auto clear = [this](std::int64_t d2, double radius) {
+    const double r = radius / resolution_m_;
+    return d2 < 0 || static_cast<double>(d2) >= r * r - 1e-9;
+  };
+  if (unknown_clearance_m_ > 0.0 && !clear(unknown_dist2_[linear(cx, cy)], unknown_clearance_m_)) return false;
+  return clear(dist2_[linear(cx, cy)], radius_m);
 }
 
 }  // namespace surfront

@@ -23,6 +23,10 @@ struct GroundMapParams {
   // Band voxels are those whose centre lies in [floor + step, floor + robot height].
   double step_height_m = 0.1;
   double robot_height_m = 0.6;
+  // C_free also keeps this far (cell centre to cell centre, metres) from Unknown cells: a column whose
+  // band was never fully seen may hide an obstacle (a crate face the sensor drove past sideways).
+  // 0 disables it; paths never enter Unknown cells either way.
+  double unknown_clearance_m = 0.0;
   // The exploration region (x, y, metres): cells whose centre lies outside this closed box are never
   // in C_free. Empty (the default) is unbounded.
   Eigen::AlignedBox2d region;
@@ -65,7 +69,11 @@ class GroundMap {
   [[nodiscard]] double clearance(int cx, int cy) const;
   // Squared clearance in cells^2 (exact integers from the distance transform); -1 when no obstacle.
   [[nodiscard]] std::int64_t clearanceSquaredCells(int cx, int cy) const { return dist2_[linear(cx, cy)]; }
-  // C_free: traversable with clearance >= radius_m, centre inside the region.
+  // Distance from the cell's centre to the nearest Unknown cell's centre, metres; +infinity when
+  // unknown_clearance_m is 0 (then it is not computed).
+  [[nodiscard]] double unknownClearance(int cx, int cy) const;
+  // C_free: traversable with clearance >= radius_m, unknown clearance >= unknown_clearance_m, centre
+  // inside the region.
   [[nodiscard]] bool inCFree(int cx, int cy, double radius_m) const;
   // The cell's centre lies in the exploration region (always true without one).
   [[nodiscard]] bool inRegion(int cx, int cy) const;
@@ -82,6 +90,8 @@ class GroundMap {
   Eigen::AlignedBox2d region_;        // empty: unbounded
   std::vector<std::uint8_t> cells_;   // GroundCell
   std::vector<std::int64_t> dist2_;   // squared distance to the nearest obstacle, cells^2; -1: none
+  std::vector<std::int64_t> unknown_dist2_;  // the same to the nearest Unknown cell; empty when not needed
+  double unknown_clearance_m_ = 0.0;
 };
 
 // Exact squared Euclidean distance transform of a width x height grid (row-major): for each cell the

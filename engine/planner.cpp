@@ -47,6 +47,9 @@ std::vector<NbvParamInfo> buildInfo() {
                     &P::floor_z_m));
   v.push_back(param("ground.estimate_floor", "bool", "true: real maps do not sit at z = 0", 0, 1,
                     &P::estimate_floor));
+  v.push_back(param("ground.unknown_clearance_m", "m",
+                    "0.2 m: no path beside a never-seen face (0.3 m strands the robot in ragged maps; 0: off)",
+                    0, 100, &P::unknown_clearance_m));
   v.push_back(param("sampling.n_q", "count", "50: the paper's value", 1, 1e6, &P::n_q));
   v.push_back(param("sampling.n_w", "count", "100: the paper's value", 1, 1e6, &P::n_w));
   v.push_back(param("sampling.n_w_test", "count", "10: the paper's value (ray casts per frontier)", 1, 1e6,
@@ -303,6 +306,7 @@ GroundMapParams NbvParams::ground() const {
   GroundMapParams g;
   g.floor_z_m = floor_z_m;
   g.estimate_floor = estimate_floor;
+  g.unknown_clearance_m = unknown_clearance_m;
   g.step_height_m = step_height_m;
   g.robot_height_m = robot_height_m;
   g.region = region;

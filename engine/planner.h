@@ -37,6 +37,7 @@ struct NbvParams {
   double step_height_m = 0.1;
   double floor_z_m = 0.0;
   bool estimate_floor = true;
+  double unknown_clearance_m = 0.2;
   int n_q = 50;
   int n_w = 100;
   int n_w_test = 10;

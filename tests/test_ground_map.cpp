@@ -122,6 +122,38 @@ TEST(GroundMap, ClearanceAndCFree) {
   EXPECT_TRUE(open.inCFree(20, 20, 0.3));
 }
 
+TEST(GroundMap, UnknownClearanceKeepsTheRobotAwayFromUnseenColumns) {
+  // The room's free band spans x, y in [2, 37]; beyond it the band is Unknown. A column x = 20,
+  // y in [10, 12] whose band was never seen stands in the middle (a crate the sensor drove past).
+  VoxelStore s = roomFloor();
+  s.fillBox(Index3(20, 10, 1), Index3(20, 12, 10), VoxelState::kUnknown);
+  s.refreshExposed();
+  GroundMapParams p;
+  p.unknown_clearance_m = 0.3;
+  const GroundMap g(s, p);
+  const GroundMap lax(s, GroundMapParams{});  // 0: obstacles only
+  for (int x = 12; x <= 28; ++x) {
+    const Eigen::Vector2i c = g.cellOf((x + 0.5) * 0.1, 1.15);  // the row y = 11
+    EXPECT_EQ(g.cell(c.x(), c.y()), x == 20 ? GroundCell::kUnknown : GroundCell::kTraversable) << x;
+    // The nearest Unknown cell is the column itself (the room's Unknown rim is at least 9 cells away).
+    EXPECT_NEAR(g.unknownClearance(c.x(), c.y()), std::abs(x - 20) * 0.1, 1e-12) << x;
+    EXPECT_TRUE(std::isinf(g.clearance(c.x(), c.y()))) << "no obstacle in the band";
+    // Exactly 3 cells (0.3 m) from the column is in C_free.
+    EXPECT_EQ(g.inCFree(c.x(), c.y(), 0.3), std::abs(x - 20) >= 3) << x;
+    EXPECT_EQ(g.inCFree(c.x(), c.y(), 0.1), std::abs(x - 20) >= 3) << x;
+    EXPECT_EQ(lax.inCFree(c.x(), c.y(), 0.3), x != 20) << x;
+    EXPECT_TRUE(std::isinf(lax.unknownClearance(c.x(), c.y())));
+  }
+  // The room's own Unknown rim: the cell two cells inside it is too close.
+  const Eigen::Vector2i rim = g.cellOf(3.65, 2.05);  // x = 36, one cell inside the last free x = 37
+  EXPECT_NEAR(g.unknownClearance(rim.x(), rim.y()), 0.2, 1e-12);
+  EXPECT_FALSE(g.inCFree(rim.x(), rim.y(), 0.3));
+  EXPECT_TRUE(lax.inCFree(rim.x(), rim.y(), 0.3));
+  GroundMapParams bad;
+  bad.unknown_clearance_m = -0.1;
+  EXPECT_THROW(validateGroundMapParams(bad), ParameterError);
+}
+
 TEST(GroundMap, SameForAnyThreading) {
   VoxelStore s = roomFloor();
   s.fillBox(Index3(5, 5, 1), Index3(9, 30, 4), VoxelState::kOccupied);
@@ -216,7 +248,9 @@ TEST(GroundMap, WordLevelPassesEqualVoxelByVoxelReferences) {
       const ReferenceGround ref = referenceGround(s, p);
       double z = 0;
       ASSERT_EQ(estimateFloorZ(s, &z), ref.floor_found) << trial;
-      if (ref.floor_found) EXPECT_DOUBLE_EQ(z, ref.floor_z) << trial;
+      if (ref.floor_found) {
+        EXPECT_DOUBLE_EQ(z, ref.floor_z) << trial;
+      }
       const GroundMap g(s, p, trial % 2 == 0);
       EXPECT_EQ(g.origin(), Eigen::Vector2i(ref.lo.x() - 1, ref.lo.y() - 1)) << trial;
       ASSERT_EQ(g.width(), ref.hi.x() - ref.lo.x() + 3) << trial;

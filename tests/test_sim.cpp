@@ -273,7 +273,7 @@ TEST(Mission, BadParametersAreErrors) {
   EXPECT_EQ(p.nbv.robot_radius_m, 0.25);
   setMissionParam(p, "ff.radius_m=0.5");
   EXPECT_EQ(p.free_space.cluster.radius_m, 0.5);
-  EXPECT_THROW(parseMethod("xx"), ParameterError);
+  EXPECT_THROW((void)parseMethod("xx"), ParameterError);
   // Every name is unique across the mission, planner and pipeline tables.
   std::set<std::string> names;
   for (const auto& s : missionParamInfo()) EXPECT_TRUE(names.insert(s.name).second) << s.name;
