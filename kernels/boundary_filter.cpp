@@ -1,5 +1,6 @@
 #include "boundary_filter.h"
 
+#include <array>
 #include <cmath>
 #include <string>
 
@@ -64,6 +65,24 @@ class Cursor {
   BlockNeighborhood nb_;
 };
 
+// For a row of 2r + 1 bits (bit i: dx = i - r), their count, sum of dx and sum of dx^2; r = 1, 2.
+struct RowMoments {
+  std::array<std::int8_t, 32> count{}, sum{}, sum2{};
+};
+const std::array<RowMoments, 2> kRowMoments = [] {
+  std::array<RowMoments, 2> t{};
+  for (int r = 1; r <= 2; ++r)
+    for (std::uint32_t bits = 0; bits < (1U << (2 * r + 1)); ++bits)
+      for (int i = 0; i < 2 * r + 1; ++i) {
+        if (((bits >> i) & 1U) == 0) continue;
+        const int dx = i - r;
+        ++t[r - 1].count[bits];
+        t[r - 1].sum[bits] = static_cast<std::int8_t>(t[r - 1].sum[bits] + dx);
+        t[r - 1].sum2[bits] = static_cast<std::int8_t>(t[r - 1].sum2[bits] + dx * dx);
+      }
+  return t;
+}();
+
 struct Trace {
   Index3 p, prev;
   Eigen::Vector3f u;
@@ -125,15 +144,21 @@ class BoundaryOp {
   bool edgeAxis(const Index3& c, Eigen::Vector3f* e) const {
     const int r = axis_radius_;
     int n = 0, sx = 0, sy = 0, sz = 0, sxx = 0, syy = 0, szz = 0, sxy = 0, sxz = 0, syz = 0;
+    // Row by row: the 2r + 1 bits of x in [c.x - r, c.x + r] index a table of their count and their
+    // sums of dx and dx^2, so a row costs a shift and three lookups instead of 2r + 1 tests.
+    const unsigned shift = static_cast<unsigned>(c.x() - r + kRowPad);
+    const std::uint32_t width_mask = (1U << (2 * r + 1)) - 1;
+    const RowMoments& table = kRowMoments[r - 1];
     for (int dz = -r; dz <= r; ++dz)
-      for (int dy = -r; dy <= r; ++dy)
-        for (int dx = -r; dx <= r; ++dx) {
-          if (!edge_.test(c.x() + dx, c.y() + dy, c.z() + dz)) continue;
-          ++n;
-          sx += dx, sy += dy, sz += dz;
-          sxx += dx * dx, syy += dy * dy, szz += dz * dz;
-          sxy += dx * dy, sxz += dx * dz, syz += dy * dz;
-        }
+      for (int dy = -r; dy <= r; ++dy) {
+        const std::uint32_t bits = (static_cast<std::uint32_t>(edge_.row(c.y() + dy, c.z() + dz)) >> shift) & width_mask;
+        if (bits == 0) continue;
+        const int cnt = table.count[bits], sdx = table.sum[bits], sdx2 = table.sum2[bits];
+        n += cnt;
+        sx += sdx, sy += dy * cnt, sz += dz * cnt;
+        sxx += sdx2, syy += dy * dy * cnt, szz += dz * dz * cnt;
+        sxy += sdx * dy, sxz += sdx * dz, syz += dy * dz * cnt;
+      }
     if (n < 2) return false;
     // n^2 times the covariance, exact in integers.
     Eigen::Matrix3f m;

@@ -17,13 +17,18 @@
 
 namespace surfront {
 
-// Bit count without a library call: the project builds for baseline x86-64, where std::popcount
-// compiles to a call into libgcc (measured as 5% of the edge stage).
+// Bit count without a library call: with -mpopcnt (SURFRONT_POPCNT, the default on x86-64) the
+// instruction; without it, std::popcount would be a call into libgcc (measured as 5% of the edge stage),
+// so the SWAR count instead.
 [[nodiscard]] inline int bitCount(std::uint64_t x) {
+#if defined(__POPCNT__)
+  return std::popcount(x);
+#else
   x = x - ((x >> 1) & 0x5555555555555555ULL);
   x = (x & 0x3333333333333333ULL) + ((x >> 2) & 0x3333333333333333ULL);
   x = (x + (x >> 4)) & 0x0f0f0f0f0f0f0f0fULL;
   return static_cast<int>((x * 0x0101010101010101ULL) >> 56);
+#endif
 }
 
 // For bit (dx+1) + 3 (dy+1) + 9 (dz+1) of a 3 x 3 x 3 cube, the position of (dx, dy, dz) in

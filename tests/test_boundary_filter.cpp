@@ -316,6 +316,12 @@ TEST(BoundaryFilter, RealMaps) {
     tbb::task_arena(2).execute([&] { two = filterBoundary(m.store, n, e); });
     EXPECT_EQ(one.voxels, f.voxels) << name;
     EXPECT_EQ(two.voxels, f.voxels) << name;
+    // The edge axis from the 3^3 cube too (the kernel sums rows by table for either radius).
+    BoundaryParams narrow;
+    narrow.edge_axis_radius_vox = 1;
+    const VoxelSet g = filterBoundary(m.store, n, e, narrow);
+    EXPECT_FALSE(g.voxels.empty()) << name;
+    expectMatchesReference(m.store, n, e, g, narrow, std::max<std::size_t>(1, e.voxels.size() / 20000));
   }
 }
 
