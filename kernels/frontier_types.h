@@ -10,6 +10,7 @@
 #include <tsl/robin_map.h>
 
 #include "../engine/voxel_store.h"
+#include "slot_index.h"
 
 namespace surfront {
 
@@ -37,12 +38,34 @@ class VoxelIndexMap {
   tsl::robin_map<std::uint64_t, std::uint32_t, BlockKeyHash> map_;
 };
 
+// Position of each exposed voxel in the per-voxel arrays of a store's exposed list, by block and bit
+// rank (SlotIndex) instead of a hash map of every voxel. It refers to the store it was built on, so it
+// is valid while that store object lives unchanged (like the list itself).
+class ExposedIndex {
+ public:
+  ExposedIndex() = default;
+  ExposedIndex(const VoxelStore& store, const std::vector<Index3>& exposed)
+      : store_(&store), slots_(store, exposed), size_(exposed.size()) {}
+  // Position of v in the list, or -1.
+  [[nodiscard]] std::int64_t find(const Index3& v) const {
+    return store_ == nullptr ? -1 : slots_.find(store_->findBlock(blockIndexOf(v)), localIndexOf(v));
+  }
+  [[nodiscard]] bool contains(const Index3& v) const { return find(v) >= 0; }
+  [[nodiscard]] std::size_t size() const { return size_; }
+  [[nodiscard]] const SlotIndex& slots() const { return slots_; }
+
+ private:
+  const VoxelStore* store_ = nullptr;
+  SlotIndex slots_;
+  std::size_t size_ = 0;
+};
+
 // Stage 1 output: a normal per exposed voxel, aligned with store.exposedVoxels().
 struct SurfaceNormals {
   std::vector<Index3> voxels;            // = store.exposedVoxels()
   std::vector<Eigen::Vector3f> normals;  // unit, oriented to open space; zero where !valid
   std::vector<std::uint8_t> valid;       // 0: fewer than 3 occupied neighbours, no normal
-  VoxelIndexMap index;                   // voxel -> position in the arrays above
+  ExposedIndex index;                    // voxel -> position in the arrays above
 };
 
 // A subset of the surface voxels with their normals (edges, frontier voxels, thinned voxels), in the

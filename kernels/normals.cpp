@@ -226,7 +226,8 @@ SurfaceNormals computeNormals(const VoxelStore& store, const NormalParams& param
   out.voxels = store.exposedVoxels();
   out.normals.resize(out.voxels.size());
   out.valid.resize(out.voxels.size());
-  const SlotIndex exposed(store, out.voxels);
+  out.index = ExposedIndex(store, out.voxels);
+  const SlotIndex& exposed = out.index.slots();
   auto fit = [&] {
     if (params.radius_vox == 1) {
       store.forEachBlock(NormalOp<1>(store, exposed, out.normals.data(), out.valid.data()), threaded, 4);
@@ -234,15 +235,7 @@ SurfaceNormals computeNormals(const VoxelStore& store, const NormalParams& param
       store.forEachBlock(NormalOp<2>(store, exposed, out.normals.data(), out.valid.data()), threaded, 4);
     }
   };
-  // The voxel -> position map is a serial hash build of the whole exposed list; it needs only the
-  // list, so it overlaps the parallel fits.
-  auto index = [&] { out.index = VoxelIndexMap(out.voxels); };
-  if (threaded) {
-    tbb::parallel_invoke(fit, index);
-  } else {
-    fit();
-    index();
-  }
+  fit();
   return out;
 }
 

@@ -7,37 +7,6 @@
 
 namespace surfront {
 
-SlotIndex::SlotIndex(const VoxelStore& store, const std::vector<Index3>& voxels)
-    : base_(store.blocks().data()),
-      masks_(store.blockCount()),
-      word_begin_(store.blockCount()),
-      count_(store.blockCount(), 0) {
-  std::int64_t slot = -1;
-  int last_local = -1;
-  Index3 current = Index3::Constant(INT32_MIN);
-  for (std::size_t i = 0; i < voxels.size(); ++i) {
-    const Index3 b = blockIndexOf(voxels[i]);
-    if (slot < 0 || b != current) {
-      current = b;
-      slot = store.findSlot(b);
-      if (slot < 0) throw std::invalid_argument("SlotIndex: a listed voxel lies in no block of the store");
-      if (count_[static_cast<std::size_t>(slot)] != 0) {
-        throw std::invalid_argument("SlotIndex: voxels are not grouped by block (not in exposed order)");
-      }
-      word_begin_[static_cast<std::size_t>(slot)].fill(static_cast<std::uint32_t>(i));
-      last_local = -1;
-    }
-    const auto s = static_cast<std::size_t>(slot);
-    const int local = localIndexOf(voxels[i]);
-    // find() ranks by popcount, which needs increasing local order inside a block.
-    if (local <= last_local) throw std::invalid_argument("SlotIndex: voxels are not in exposed order");
-    last_local = local;
-    masks_[s].set(local);
-    ++count_[s];
-    for (int w = (local >> 6) + 1; w < kMaskWords; ++w) ++word_begin_[s][w];
-  }
-}
-
 NeighborTables::NeighborTables() {
   for (int k = 0; k < 26; ++k) {
     const auto& o = kNeighborOffsets[k];

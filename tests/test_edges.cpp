@@ -164,6 +164,21 @@ TEST(Edges, SameForAnyThreadCount) {
   EXPECT_EQ(a.voxels, serial.voxels);
 }
 
+TEST(Edges, NormalsOfAnEqualCopyOfTheStoreWork) {
+  // The normals' voxel index refers to the store they were computed on; a copy has its own blocks,
+  // and the kernels index it themselves.
+  const VoxelStore s = test::randomScene(4);
+  const SurfaceNormals n = computeNormals(s);
+  const VoxelStore copy = s;
+  EXPECT_TRUE(n.index.slots().builtFor(s));
+  EXPECT_FALSE(n.index.slots().builtFor(copy));
+  const VoxelSet a = detectEdges(s, n), b = detectEdges(copy, n);
+  EXPECT_EQ(a.voxels, b.voxels);
+  EXPECT_EQ(a.normals, b.normals);
+  for (std::size_t i = 0; i < n.voxels.size(); i += 7) EXPECT_EQ(n.index.find(n.voxels[i]), static_cast<std::int64_t>(i));
+  EXPECT_EQ(n.index.find(Index3(100000, 100000, 100000)), -1);
+}
+
 TEST(Edges, RejectsBadParametersAndForeignNormals) {
   const VoxelStore s = floorScene(1);
   const SurfaceNormals n = computeNormals(s);

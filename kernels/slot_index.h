@@ -1,0 +1,72 @@
+// Positions of voxels in a per-voxel array kept in exposed-voxel order (the exposed list itself, or a
+// subset such as the edges), by block slot and bit rank: no hash lookup per voxel.
+#pragma once
+
+#include <array>
+#include <bit>
+#include <cstdint>
+#include <vector>
+
+#include "../engine/voxel_store.h"
+
+namespace surfront {
+
+// Bit count without a library call: with -mpopcnt (SURFRONT_POPCNT, the default on x86-64) the
+// instruction; without it, std::popcount would be a call into libgcc (measured as 5% of the edge stage),
+// so the SWAR count instead.
+[[nodiscard]] inline int bitCount(std::uint64_t x) {
+#if defined(__POPCNT__)
+  return std::popcount(x);
+#else
+  x = x - ((x >> 1) & 0x5555555555555555ULL);
+  x = (x & 0x3333333333333333ULL) + ((x >> 2) & 0x3333333333333333ULL);
+  x = (x + (x >> 4)) & 0x0f0f0f0f0f0f0f0fULL;
+  return static_cast<int>((x * 0x0101010101010101ULL) >> 56);
+#endif
+}
+
+// Position of every voxel of a list in exposed-voxel order (the exposed list itself, or a subset such
+// as the edges), found from a block pointer and a local index by a popcount: the list is sorted by
+// (block slot, local index), so a voxel's position is its block's first position plus the number of
+// listed voxels before it in the block.
+class SlotIndex {
+ public:
+  SlotIndex() = default;
+  // `voxels` must be in the store's exposed order (sorted by slot, then local index) and name only
+  // voxels of existing blocks. One hash lookup per block run.
+  SlotIndex(const VoxelStore& store, const std::vector<Index3>& voxels);
+
+  // True when built over this store object's blocks (not a copy of it).
+  [[nodiscard]] bool builtFor(const VoxelStore& store) const {
+    return base_ == store.blocks().data() && masks_.size() == store.blockCount();
+  }
+  [[nodiscard]] const BlockMask& mask(std::size_t slot) const { return masks_[slot]; }
+  [[nodiscard]] std::uint32_t begin(std::size_t slot) const { return word_begin_[slot][0]; }
+  [[nodiscard]] bool empty(std::size_t slot) const { return count_[slot] == 0; }
+  [[nodiscard]] std::uint32_t count(std::size_t slot) const { return count_[slot]; }
+  [[nodiscard]] std::size_t slotOf(const VoxelBlock* b) const {
+    return static_cast<std::size_t>(b - base_);
+  }
+  // Position of voxel `local` of block b in the list, or -1 (b may be nullptr).
+  [[nodiscard]] std::int64_t find(const VoxelBlock* b, int local) const {
+    if (b == nullptr) return -1;
+    const std::size_t s = slotOf(b);
+    const BlockMask& m = masks_[s];
+    const int w = local >> 6;
+    const std::uint64_t bit = std::uint64_t{1} << (local & 63);
+    if ((m.words[w] & bit) == 0) return -1;
+    return static_cast<std::int64_t>(word_begin_[s][w]) + bitCount(m.words[w] & (bit - 1));
+  }
+  [[nodiscard]] bool contains(const VoxelBlock* b, int local) const {
+    return b != nullptr && masks_[slotOf(b)].test(local);
+  }
+
+ private:
+  const VoxelBlock* base_ = nullptr;
+  std::vector<BlockMask> masks_;
+  // Per slot and mask word, the position of the word's first listed voxel.
+  std::vector<std::array<std::uint32_t, kMaskWords>> word_begin_;
+  std::vector<std::uint32_t> count_;
+};
+
+}  // namespace surfront
