@@ -31,14 +31,26 @@ if(SURFRONT_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
     message(FATAL_ERROR "SURFRONT_FUZZ needs clang (configure with CXX=clang++)")
   endif()
-  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer -g)
-  add_link_options(-fsanitize=address,undefined)
+  # Fuzzing without ASan + UBSan finds only crashes: they are the default. scripts/sanitize builds the
+  # fuzz targets, the tests and the command line in one such tree (build-sanitize/).
+  if(NOT SURFRONT_SANITIZE)
+    set(SURFRONT_SANITIZE "address;undefined")
+  endif()
 endif()
 
 if(SURFRONT_SANITIZE)
   string(REPLACE ";" "," _san "${SURFRONT_SANITIZE}")
-  add_compile_options(-fsanitize=${_san} -fno-omit-frame-pointer -g)
+  add_compile_options(-fsanitize=${_san} -fno-omit-frame-pointer)
+  # Reports need file:line; a build type with debug info (RelWithDebInfo, Debug) already has it.
+  if(NOT CMAKE_BUILD_TYPE MATCHES "Deb")
+    add_compile_options(-g)
+  endif()
   add_link_options(-fsanitize=${_san})
+  if("undefined" IN_LIST SURFRONT_SANITIZE AND CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    # No UBSan checks inside Eigen's, OctoMap's and robin_map's headers: they would stop their small
+    # accessors from inlining and slow the sanitized suite several times (see the file).
+    add_compile_options(-fsanitize-ignorelist=${PROJECT_SOURCE_DIR}/cmake/sanitize-ignorelist.txt)
+  endif()
 endif()
 
 # The library: engine, kernels, io, sim. Headers include each other by relative path, so the same
@@ -68,6 +80,17 @@ find_package(assimp 5 REQUIRED)
 find_package(tinyxml2 REQUIRED)
 target_link_libraries(surfront PRIVATE assimp::assimp tinyxml2::tinyxml2)
 set_target_properties(surfront PROPERTIES POSITION_INDEPENDENT_CODE ON EXPORT_NAME surfront)
+if(SURFRONT_FUZZ)
+  # libFuzzer's coverage feedback only in the sources the fuzz targets exercise (the readers and what
+  # they call); only the fuzz targets link libFuzzer itself (-fsanitize=fuzzer, fuzz/CMakeLists.txt), so
+  # the tests and the command line built in the same tree keep their own main(). The kernels stay
+  # uninstrumented: a comparison callback in their inner loops would slow the sanitized test suite for
+  # no fuzzing gain.
+  set_source_files_properties(
+    io/octomap_io.cpp io/ray_file.cpp io/world_loader.cpp engine/voxel_store.cpp engine/pipeline.cpp
+    engine/param_table.cpp sim/world.cpp
+    PROPERTIES COMPILE_OPTIONS -fsanitize=fuzzer-no-link)
+endif()
 
 if(SURFRONT_BUILD_APPS)
   add_subdirectory(apps)

@@ -1,8 +1,10 @@
-# libFuzzer targets of every reader (issue 8). Configure with clang and -DSURFRONT_FUZZ=ON; the
-# library is then built with -fsanitize=fuzzer-no-link,address,undefined (see the top-level file).
+# libFuzzer targets of every reader (issue 8). Configure with clang and -DSURFRONT_FUZZ=ON (scripts/sanitize
+# does): the tree is then built with ASan + UBSan, and the readers' sources with -fsanitize=fuzzer-no-link
+# (see the top-level file).
 foreach(name fuzz_map_reader fuzz_ray_file fuzz_params fuzz_sdf_world)
   add_executable(${name} ${name}.cpp)
   target_link_libraries(${name} PRIVATE surfront)
+  target_compile_options(${name} PRIVATE -fsanitize=fuzzer-no-link)
   target_link_options(${name} PRIVATE -fsanitize=fuzzer)
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/fuzz)
 endforeach()

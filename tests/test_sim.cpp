@@ -136,9 +136,10 @@ TEST(Mapper, ClearMaxRangeOnlyAlongNoReturnRays) {
   EXPECT_GT(clearing.store().freeCount(), plain.store().freeCount());
   // Every voxel whose state differs is free in the clearing map, and lies on some no-return ray.
   octomap::KeySet no_return;
+  // One KeyRay for all rays (computeRayKeys resets it): each one allocates and zeroes room for 100000 keys.
+  octomap::KeyRay ray;
   for (std::size_t i = 0; i < s.range.size(); ++i) {
     if (std::isfinite(s.range[i])) continue;
-    octomap::KeyRay ray;
     const Eigen::Vector3d e = s.origin + s.directions[i].cast<double>() * 3.5;
     ASSERT_TRUE(clearing.tree().computeRayKeys(octomap::point3d(0, 0, 0.05),
                                                octomap::point3d(e.x(), e.y(), e.z()), ray));
