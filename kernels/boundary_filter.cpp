@@ -256,10 +256,8 @@ VoxelSet filterBoundary(const VoxelStore& store, const SurfaceNormals& normals, 
   if (edges.normals.size() != edges.voxels.size()) {
     throw ParameterError("filterBoundary: edges.normals and edges.voxels differ in length");
   }
-  // The normals' own index, unless they were computed on another copy of the store.
   SlotIndex own;
-  if (!normals.index.slots().builtFor(store)) own = SlotIndex(store, normals.voxels);
-  const SlotIndex& exposed = normals.index.slots().builtFor(store) ? normals.index.slots() : own;
+  const SlotIndex& exposed = exposedSlots(store, normals, &own);
   const SlotIndex edge_index(store, edges.voxels);
   std::vector<std::uint8_t> flags(edges.voxels.size(), 0);
   store.forEachBlock(BoundaryOp(store, exposed, normals, edge_index, params, flags.data()), threaded, 4);

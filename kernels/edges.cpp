@@ -241,10 +241,8 @@ VoxelSet detectEdges(const VoxelStore& store, const SurfaceNormals& normals, con
                      bool threaded) {
   params.validate();
   checkNormalsMatch(store, normals, "detectEdges");
-  // The normals' own index, unless they were computed on another copy of the store.
   SlotIndex own;
-  if (!normals.index.slots().builtFor(store)) own = SlotIndex(store, normals.voxels);
-  const SlotIndex& exposed = normals.index.slots().builtFor(store) ? normals.index.slots() : own;
+  const SlotIndex& exposed = exposedSlots(store, normals, &own);
   std::vector<std::uint8_t> flags(normals.voxels.size(), 0);
   store.forEachBlock(EdgeOp(store, exposed, normals, params, flags.data()), threaded, 4);
   return selectVoxels(normals, flags);

@@ -132,6 +132,15 @@ extern const NeighborTables kNeighborTables;
 // Throws ParameterError when `normals` was not computed for the store's current exposed voxels.
 void checkNormalsMatch(const VoxelStore& store, const SurfaceNormals& normals, const char* caller);
 
+// The exposed voxels' SlotIndex for `store`: the normals' own, or, when they were computed on another
+// (equal) copy of the store, one built into *own.
+[[nodiscard]] inline const SlotIndex& exposedSlots(const VoxelStore& store, const SurfaceNormals& normals,
+                                                   SlotIndex* own) {
+  if (normals.index.slots().builtFor(store)) return normals.index.slots();
+  *own = SlotIndex(store, normals.voxels);
+  return *own;
+}
+
 // The voxels of `normals` whose flag is non-zero, in order, with their normals.
 [[nodiscard]] VoxelSet selectVoxels(const SurfaceNormals& normals, const std::vector<std::uint8_t>& flags);
 
