@@ -11,11 +11,11 @@
 #include <octomap/OcTree.h>
 #include <octomap/OcTreeStamped.h>
 #include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
 
 #include "cli_common.h"
 #include "commands.h"
 #include "surfront/engine/error.h"
+#include "surfront/engine/parallel.h"
 #include "surfront/engine/ray_cast.h"
 #include "surfront/engine/visibility.h"
 #include "surfront/io/atomic_file.h"
@@ -36,16 +36,16 @@ template <class Tree>
 std::vector<RayAnswer> octomapCastAll(const Tree& tree, const std::vector<RayQuery>& rays,
                                       bool ignore_unknown) {
   std::vector<RayAnswer> out(rays.size());
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, rays.size(), 256),
-                    [&](const tbb::blocked_range<std::size_t>& r) {
-                      for (std::size_t i = r.begin(); i != r.end(); ++i) {
-                        octomap::point3d end(0, 0, 0);
-                        out[i].hit = tree.castRay(toPoint3d(rays[i].origin),
-                                                  toPoint3d(rays[i].direction), end,
-                                                  ignore_unknown, rays[i].max_range);
-                        out[i].end = toEigen(end);
-                      }
-                    });
+  parallelFor(tbb::blocked_range<std::size_t>(0, rays.size(), 256),
+              [&](const tbb::blocked_range<std::size_t>& r) {
+                for (std::size_t i = r.begin(); i != r.end(); ++i) {
+                  octomap::point3d end(0, 0, 0);
+                  out[i].hit = tree.castRay(toPoint3d(rays[i].origin),
+                                            toPoint3d(rays[i].direction), end,
+                                            ignore_unknown, rays[i].max_range);
+                  out[i].end = toEigen(end);
+                }
+              });
   return out;
 }
 

@@ -9,9 +9,9 @@
 #include <string>
 
 #include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
 
 #include "error.h"
+#include "parallel.h"
 
 namespace surfront {
 
@@ -76,8 +76,8 @@ std::vector<std::int64_t> squaredDistanceTransform(const std::vector<std::uint8_
       transformLine(g.data() + static_cast<std::int64_t>(y) * width, width, 1, d, v, z);
   };
   if (threaded) {
-    tbb::parallel_for(tbb::blocked_range<int>(0, width, 16), columns);
-    tbb::parallel_for(tbb::blocked_range<int>(0, height, 16), rows);
+    parallelFor(tbb::blocked_range<int>(0, width, 16), columns);
+    parallelFor(tbb::blocked_range<int>(0, height, 16), rows);
   } else {
     columns(tbb::blocked_range<int>(0, width));
     rows(tbb::blocked_range<int>(0, height));

@@ -9,9 +9,9 @@
 #include <optional>
 #include <sstream>
 
-#include <tbb/parallel_for.h>
 
 #include "error.h"
+#include "parallel.h"
 #include "path_cost.h"
 #include "ray_gain.h"
 #include "visibility.h"
@@ -243,7 +243,7 @@ NbvResult plan(const VoxelStore& store, const std::vector<ViewTarget>& targets, 
     const Eigen::Vector2i c = g.cellOf(s.pose.position_m.x(), s.pose.position_m.y());
     s.cost_m = paths.cost(c.x(), c.y());
   };
-  if (threaded) tbb::parallel_for(std::size_t{0}, scored.size(), score);
+  if (threaded) parallelFor(std::size_t{0}, scored.size(), score);
   else for (std::size_t i = 0; i < scored.size(); ++i) score(i);
   if (gain) {
     std::vector<SensorPose> poses;

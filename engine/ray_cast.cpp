@@ -6,9 +6,9 @@
 #include <string>
 
 #include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
 
 #include "error.h"
+#include "parallel.h"
 
 namespace surfront {
 namespace {
@@ -34,8 +34,8 @@ bool moves(const Eigen::Vector3f& unit_dir) {
 template <class Caster>
 std::vector<RayAnswer> castAll(std::span<const RayQuery> rays, const Caster& cast_one) {
   std::vector<RayAnswer> out(rays.size());
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, rays.size(), 64),
-                    [&](const tbb::blocked_range<std::size_t>& r) { cast_one(r, &out); });
+  parallelFor(tbb::blocked_range<std::size_t>(0, rays.size(), 64),
+              [&](const tbb::blocked_range<std::size_t>& r) { cast_one(r, &out); });
   return out;
 }
 

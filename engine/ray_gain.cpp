@@ -4,10 +4,10 @@
 #include <string>
 
 #include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
 #include <tsl/robin_set.h>
 
 #include "error.h"
+#include "parallel.h"
 #include "voxel_traversal.h"
 
 namespace surfront {
@@ -270,7 +270,7 @@ std::vector<std::uint64_t> rayCastGains(const VoxelStore& store,
   };
   const tbb::blocked_range<std::size_t> all(0, poses.size(), 1);
   if (threaded) {
-    tbb::parallel_for(all, run);
+    parallelFor(all, run);
   } else {
     run(all);
   }

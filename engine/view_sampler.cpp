@@ -6,7 +6,7 @@
 #include <optional>
 #include <random>
 
-#include <tbb/parallel_for.h>
+#include "parallel.h"
 
 namespace surfront {
 
@@ -231,7 +231,7 @@ std::vector<SampledView> GroundViewSampler::sample(const std::vector<ViewTarget>
     outcomes.assign(end - begin, {});
     auto run = [&](std::size_t i) { outcomes[i] = evaluate(sorted[begin + i], draws.data() + i * n_w); };
     if (threaded_) {
-      tbb::parallel_for(std::size_t{0}, end - begin, run);
+      parallelFor(std::size_t{0}, end - begin, run);
     } else {
       for (std::size_t i = 0; i < end - begin; ++i) run(i);
     }

@@ -10,7 +10,8 @@
 #include <utility>
 
 #include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
+
+#include "parallel.h"
 
 namespace surfront {
 namespace {
@@ -400,10 +401,10 @@ void Visibility::rebuild(const VoxelStore& store, std::vector<std::uint32_t> dir
     rtcCommitGeometry(g);
   };
   if (options_.threaded) {
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, dirty.size(), 1),
-                      [&](const tbb::blocked_range<std::size_t>& r) {
-                        for (std::size_t i = r.begin(); i != r.end(); ++i) chunkJob(i);
-                      });
+    parallelFor(tbb::blocked_range<std::size_t>(0, dirty.size(), 1),
+                [&](const tbb::blocked_range<std::size_t>& r) {
+                  for (std::size_t i = r.begin(); i != r.end(); ++i) chunkJob(i);
+                });
   } else {
     for (std::size_t i = 0; i < dirty.size(); ++i) chunkJob(i);
   }
@@ -460,12 +461,12 @@ bool Visibility::occluded(const Eigen::Vector3f& a, const Eigen::Vector3f& b) co
 
 std::vector<std::uint8_t> Visibility::occluded(std::span<const LineSegment> segments) const {
   std::vector<std::uint8_t> out(segments.size(), 0);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, segments.size(), 256),
-                    [&](const tbb::blocked_range<std::size_t>& r) {
-                      for (std::size_t i = r.begin(); i != r.end(); ++i) {
-                        out[i] = occluded(segments[i].a, segments[i].b) ? 1 : 0;
-                      }
-                    });
+  parallelFor(tbb::blocked_range<std::size_t>(0, segments.size(), 256),
+              [&](const tbb::blocked_range<std::size_t>& r) {
+                for (std::size_t i = r.begin(); i != r.end(); ++i) {
+                  out[i] = occluded(segments[i].a, segments[i].b) ? 1 : 0;
+                }
+              });
   return out;
 }
 
@@ -565,12 +566,12 @@ std::vector<std::uint8_t> Visibility::visible(std::span<const Eigen::Vector3f> p
                          std::to_string(targets.size()) + " targets");
   }
   std::vector<std::uint8_t> out(points.size(), 0);
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, points.size(), 256),
-                    [&](const tbb::blocked_range<std::size_t>& r) {
-                      for (std::size_t i = r.begin(); i != r.end(); ++i) {
-                        out[i] = visible(points[i], targets[i]) ? 1 : 0;
-                      }
-                    });
+  parallelFor(tbb::blocked_range<std::size_t>(0, points.size(), 256),
+              [&](const tbb::blocked_range<std::size_t>& r) {
+                for (std::size_t i = r.begin(); i != r.end(); ++i) {
+                  out[i] = visible(points[i], targets[i]) ? 1 : 0;
+                }
+              });
   return out;
 }
 

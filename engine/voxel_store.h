@@ -10,8 +10,9 @@
 
 #include <Eigen/Core>
 #include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
 #include <tsl/robin_map.h>
+
+#include "parallel.h"
 
 namespace surfront {
 
@@ -254,11 +255,11 @@ class VoxelStore {
       for (std::size_t s = 0; s < blocks_.size(); ++s) local(blocks_[s], s);
       return;
     }
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, blocks_.size(), grain),
-                      [&](const tbb::blocked_range<std::size_t>& r) {
-                        Op local = op;
-                        for (std::size_t s = r.begin(); s != r.end(); ++s) local(blocks_[s], s);
-                      });
+    parallelFor(tbb::blocked_range<std::size_t>(0, blocks_.size(), grain),
+                [&](const tbb::blocked_range<std::size_t>& r) {
+                  Op local = op;
+                  for (std::size_t s = r.begin(); s != r.end(); ++s) local(blocks_[s], s);
+                });
   }
 
   // Same states in every voxel (versions and slot order are not compared).

@@ -10,9 +10,9 @@
 
 #include <Eigen/Geometry>
 #include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
 
 #include "../engine/error.h"
+#include "../engine/parallel.h"
 #include "../engine/visibility.h"
 
 namespace surfront {
@@ -390,8 +390,8 @@ RgbCanvas renderMap(const VoxelStore& store, const std::vector<Eigen::Vector3d>&
       }
     };
     if (o.threaded) {
-      tbb::parallel_for(tbb::blocked_range<int>(0, h, 4),
-                        [&](const tbb::blocked_range<int>& r) { trace(r.begin(), r.end()); });
+      parallelFor(tbb::blocked_range<int>(0, h, 4),
+                  [&](const tbb::blocked_range<int>& r) { trace(r.begin(), r.end()); });
     } else {
       trace(0, h);
     }
@@ -417,8 +417,8 @@ RgbCanvas renderMap(const VoxelStore& store, const std::vector<Eigen::Vector3d>&
         }
       };
       if (o.threaded) {
-        tbb::parallel_for(tbb::blocked_range<int>(0, h, 8),
-                          [&](const tbb::blocked_range<int>& r) { outline(r.begin(), r.end()); });
+        parallelFor(tbb::blocked_range<int>(0, h, 8),
+                    [&](const tbb::blocked_range<int>& r) { outline(r.begin(), r.end()); });
       } else {
         outline(0, h);
       }

@@ -13,9 +13,9 @@
 
 #include <octomap/ColorOcTree.h>
 #include <octomap/OcTreeStamped.h>
-#include <tbb/parallel_for.h>
 
 #include "../engine/error.h"
+#include "../engine/parallel.h"
 #include "atomic_file.h"
 
 namespace surfront {
@@ -366,10 +366,10 @@ VoxelStore convertTree(const TREE& tree, const ConvertOptions& options) {
         }
   };
   if (options.threaded) {
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, sources.size(), 64),
-                      [&](const tbb::blocked_range<std::size_t>& r) {
-                        for (std::size_t i = r.begin(); i != r.end(); ++i) expand(sources[i]);
-                      });
+    parallelFor(tbb::blocked_range<std::size_t>(0, sources.size(), 64),
+                [&](const tbb::blocked_range<std::size_t>& r) {
+                  for (std::size_t i = r.begin(); i != r.end(); ++i) expand(sources[i]);
+                });
   } else {
     for (const auto& s : sources) expand(s);
   }

@@ -10,10 +10,10 @@
 #include <string>
 
 #include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
 #include <tsl/robin_map.h>
 
 #include "../engine/error.h"
+#include "../engine/parallel.h"
 
 namespace surfront {
 
@@ -310,7 +310,7 @@ std::vector<FrontierPatch> clusterFrontiers(const VoxelStore& store,
     };
     const tbb::blocked_range<std::size_t> all(0, tiles.size(), 4);
     if (threaded) {
-      tbb::parallel_for(all, run);
+      parallelFor(all, run);
     } else {
       run(all);
     }
@@ -343,7 +343,7 @@ std::vector<FrontierPatch> clusterFrontiers(const VoxelStore& store,
   };
   const tbb::blocked_range<std::size_t> all(0, order.size(), 8);
   if (threaded) {
-    tbb::parallel_for(all, build);
+    parallelFor(all, build);
   } else {
     build(all);
   }

@@ -10,10 +10,10 @@
 #include <string>
 
 #include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
 #include <tsl/robin_map.h>
 
 #include "../engine/error.h"
+#include "../engine/parallel.h"
 #include "neighbor_index.h"
 
 namespace surfront {
@@ -46,11 +46,11 @@ int compareContours(const Contour& a, const Contour& b) {
 }
 
 template <class Body>
-void parallelFor(std::size_t n, const Body& body) {
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, kGrain),
-                    [&](const tbb::blocked_range<std::size_t>& r) {
-                      for (std::size_t i = r.begin(); i != r.end(); ++i) body(i);
-                    });
+void forEachIndex(std::size_t n, const Body& body) {
+  parallelFor(tbb::blocked_range<std::size_t>(0, n, kGrain),
+              [&](const tbb::blocked_range<std::size_t>& r) {
+                for (std::size_t i = r.begin(); i != r.end(); ++i) body(i);
+              });
 }
 
 // Sorts contours by compareContours, stably, and `ids` (empty, or one entry per contour) with them. The
@@ -153,7 +153,7 @@ Graph buildGraph(const std::vector<Index3>& voxels) {
   Graph g;
   g.adj.resize(n);
   g.degree.assign(n, 0);
-  parallelFor(n, [&](std::size_t a) {
+  forEachIndex(n, [&](std::size_t a) {
     std::array<std::int32_t, 26> at;
     std::uint32_t present = 0;
     index.forEachNeighbor(a, [&](int k, std::size_t j) {
@@ -295,7 +295,7 @@ bool EndMerger::round(std::vector<Contour>* contours) {
   }
 
   std::vector<std::int64_t> nearest(ends.size(), -1);
-  parallelFor(end_ids.size(), [&](std::size_t k) {
+  forEachIndex(end_ids.size(), [&](std::size_t k) {
     const std::uint32_t e = end_ids[k];
     const std::size_t contour = e / 2;
     const bool may_close =

@@ -4,7 +4,8 @@
 #include <stdexcept>
 
 #include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
+
+#include "../engine/parallel.h"
 
 namespace surfront {
 
@@ -96,10 +97,10 @@ NeighborIndex::NeighborIndex(const std::vector<Index3>& voxels, bool threaded)
     }
   };
   if (threaded) {
-    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, blocks_.size(), 256),
-                      [&](const tbb::blocked_range<std::size_t>& r) {
-                        for (std::size_t id = r.begin(); id != r.end(); ++id) link(id);
-                      });
+    parallelFor(tbb::blocked_range<std::size_t>(0, blocks_.size(), 256),
+                [&](const tbb::blocked_range<std::size_t>& r) {
+                  for (std::size_t id = r.begin(); id != r.end(); ++id) link(id);
+                });
   } else {
     for (std::size_t id = 0; id < blocks_.size(); ++id) link(id);
   }

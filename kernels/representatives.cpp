@@ -6,9 +6,9 @@
 
 #include <Eigen/Geometry>
 #include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
 
 #include "../engine/error.h"
+#include "../engine/parallel.h"
 #include "segmentation.h"
 
 namespace surfront {
@@ -198,22 +198,22 @@ std::vector<Representative> makeRepresentatives(const VoxelStore& store,
     first[i + 1] = first[i] + pieceCount(pl.length(), params.interval_m);
   }
   std::vector<Representative> reps(first.back());
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, segments.size()),
-                    [&](const tbb::blocked_range<std::size_t>& r) {
-                      VoxelAccessor acc(store);
-                      for (std::size_t i = r.begin(); i != r.end(); ++i) {
-                        const Segment& s = segments[i];
-                        const Contour& c = contours[s.contour];
-                        const Polyline pl = polylineOf(store, c, s);
-                        const std::size_t pieces = first[i + 1] - first[i];
-                        for (std::size_t q = 0; q < pieces; ++q) {
-                          Representative& rep = reps[first[i] + q];
-                          fillPiece(acc, store, c, pl, q, pieces, params, &rep);
-                          rep.id = static_cast<std::uint32_t>(first[i] + q);
-                          rep.segment = static_cast<std::uint32_t>(i);
-                        }
-                      }
-                    });
+  parallelFor(tbb::blocked_range<std::size_t>(0, segments.size()),
+              [&](const tbb::blocked_range<std::size_t>& r) {
+                VoxelAccessor acc(store);
+                for (std::size_t i = r.begin(); i != r.end(); ++i) {
+                  const Segment& s = segments[i];
+                  const Contour& c = contours[s.contour];
+                  const Polyline pl = polylineOf(store, c, s);
+                  const std::size_t pieces = first[i + 1] - first[i];
+                  for (std::size_t q = 0; q < pieces; ++q) {
+                    Representative& rep = reps[first[i] + q];
+                    fillPiece(acc, store, c, pl, q, pieces, params, &rep);
+                    rep.id = static_cast<std::uint32_t>(first[i] + q);
+                    rep.segment = static_cast<std::uint32_t>(i);
+                  }
+                }
+              });
   return reps;
 }
 

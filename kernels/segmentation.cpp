@@ -5,9 +5,9 @@
 #include <string>
 
 #include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
 
 #include "../engine/error.h"
+#include "../engine/parallel.h"
 
 namespace surfront {
 
@@ -123,7 +123,7 @@ std::vector<Segment> segmentContours(const std::vector<Contour>& contours, doubl
                          std::to_string(resolution_m));
   }
   std::vector<std::vector<Segment>> per_contour(contours.size());
-  tbb::parallel_for(
+  parallelFor(
       tbb::blocked_range<std::size_t>(0, contours.size()),
       [&](const tbb::blocked_range<std::size_t>& r) {
         for (std::size_t ci = r.begin(); ci != r.end(); ++ci) {

@@ -5,9 +5,9 @@
 #include <string>
 
 #include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
 
 #include "../engine/error.h"
+#include "../engine/parallel.h"
 #include "neighbor_index.h"
 
 namespace surfront {
@@ -78,10 +78,10 @@ void forEachVoxel(std::size_t n, bool threaded, const Body& body) {
     for (std::size_t i = 0; i < n; ++i) body(i);
     return;
   }
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, kGrain),
-                    [&](const tbb::blocked_range<std::size_t>& r) {
-                      for (std::size_t i = r.begin(); i != r.end(); ++i) body(i);
-                    });
+  parallelFor(tbb::blocked_range<std::size_t>(0, n, kGrain),
+              [&](const tbb::blocked_range<std::size_t>& r) {
+                for (std::size_t i = r.begin(); i != r.end(); ++i) body(i);
+              });
 }
 
 }  // namespace

@@ -5,9 +5,9 @@
 #include <string>
 
 #include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
 
 #include "../engine/error.h"
+#include "../engine/parallel.h"
 #include "../engine/visibility.h"
 
 namespace surfront {
@@ -133,7 +133,7 @@ DepthScan renderDepth(const WorldTracer& world, const DepthSensorSpec& spec, con
     }
   };
   if (threaded) {
-    tbb::parallel_for(tbb::blocked_range<int>(0, spec.height, 4), [&](const tbb::blocked_range<int>& r) {
+    parallelFor(tbb::blocked_range<int>(0, spec.height, 4), [&](const tbb::blocked_range<int>& r) {
       for (int v = r.begin(); v != r.end(); ++v) row(v);
     });
   } else {

@@ -12,10 +12,10 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/combinable.h>
-#include <tbb/parallel_for.h>
 
 #include "../engine/error.h"
 #include "../engine/ground_map.h"
+#include "../engine/parallel.h"
 #include "../io/atomic_file.h"
 
 namespace surfront {
@@ -334,10 +334,10 @@ GroundTruth::GroundTruth(const World& world, const WorldTracer& tracer, const Gr
     };
     std::vector<std::vector<Index3>> per_pose(poses.size());
     if (threaded) {
-      tbb::parallel_for(tbb::blocked_range<std::size_t>(0, poses.size(), 1),
-                        [&](const tbb::blocked_range<std::size_t>& r) {
-                          for (std::size_t i = r.begin(); i != r.end(); ++i) cast_pose(i, per_pose[i]);
-                        });
+      parallelFor(tbb::blocked_range<std::size_t>(0, poses.size(), 1),
+                  [&](const tbb::blocked_range<std::size_t>& r) {
+                    for (std::size_t i = r.begin(); i != r.end(); ++i) cast_pose(i, per_pose[i]);
+                  });
     } else {
       for (std::size_t i = 0; i < poses.size(); ++i) cast_pose(i, per_pose[i]);
     }

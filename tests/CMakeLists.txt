@@ -49,6 +49,12 @@ add_dependencies(test_cli_explore surfront_cli)
 surfront_add_test(test_determinism)
 add_dependencies(test_determinism surfront_cli)
 
+# scripts/tsan's self-check: a deliberate race that ThreadSanitizer must report (tsan_canary.cpp).
+if("thread" IN_LIST SURFRONT_SANITIZE)
+  add_executable(tsan_canary tsan_canary.cpp)
+  target_link_libraries(tsan_canary PRIVATE surfront)
+endif()
+
 # The installed package: install into a scratch prefix, build examples/consumer against it, run it.
 # A sanitized build installs an instrumented static library: the consumer links the same runtime.
 set(SURFRONT_CONSUMER_FLAGS "")

@@ -207,7 +207,7 @@ TEST(Clustering, OneAndTwoThreadsIdentical) {
 }
 
 TEST(Clustering, RealMapsSatisfyInvariants) {
-  for (const std::string& name : test::realMapNames()) {
+  for (const std::string& name : test::selectedRealMapNames()) {
     SURFRONT_DATA_OR_SKIP(path, "maps/" + name);
     const LoadedMap map = loadMap(path);
     const std::vector<Index3> f = detectFreeSpaceFrontiers(map.store);

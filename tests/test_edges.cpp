@@ -210,7 +210,7 @@ TEST(Edges, RejectsBadParametersAndForeignNormals) {
 }
 
 TEST(Edges, RealMaps) {
-  for (const auto& name : test::realMapNames()) {
+  for (const auto& name : test::selectedRealMapNames()) {
     SURFRONT_DATA_OR_SKIP(path, "maps/" + name);
     const LoadedMap m = loadMap(path);
     const SurfaceNormals n = computeNormals(m.store);

@@ -120,7 +120,7 @@ TEST(FreeSpaceFrontiers, OneAndTwoThreadsIdentical) {
 }
 
 TEST(FreeSpaceFrontiers, RealMapsMatchSerialReference) {
-  for (const std::string& name : test::realMapNames()) {
+  for (const std::string& name : test::selectedRealMapNames()) {
     SURFRONT_DATA_OR_SKIP(path, "maps/" + name);
     const LoadedMap map = loadMap(path);
     const VoxelStore& s = map.store;

@@ -262,7 +262,7 @@ TEST(Normals, RejectsBadParametersAndStaleStores) {
 }
 
 TEST(Normals, RealMaps) {
-  for (const auto& name : test::realMapNames()) {
+  for (const auto& name : test::selectedRealMapNames()) {
     SURFRONT_DATA_OR_SKIP(path, "maps/" + name);
     const LoadedMap m = loadMap(path);
     const SurfaceNormals n = computeNormals(m.store);

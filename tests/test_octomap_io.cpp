@@ -149,6 +149,7 @@ TEST(OctomapIo, DemoMapHasSurfacesFreeAndUnknown) {
 class RealMap : public ::testing::TestWithParam<std::string> {};
 
 TEST_P(RealMap, MatchesOctomapLeavesAndSearch) {
+  SURFRONT_SKIP_UNSELECTED_MAP(GetParam());
   SURFRONT_DATA_OR_SKIP(path, "maps/" + GetParam());
   const auto abstract = readOctree(path);
   const auto* tree = dynamic_cast<const octomap::OcTree*>(abstract.get());
@@ -178,6 +179,7 @@ TEST_P(RealMap, MatchesOctomapLeavesAndSearch) {
 }
 
 TEST_P(RealMap, BtRoundTripAndThreadsAgree) {
+  SURFRONT_SKIP_UNSELECTED_MAP(GetParam());
   SURFRONT_DATA_OR_SKIP(path, "maps/" + GetParam());
   const auto tree = readOctree(path);
   std::optional<VoxelStore> one, two;
@@ -196,6 +198,7 @@ TEST_P(RealMap, BtRoundTripAndThreadsAgree) {
 }
 
 TEST_P(RealMap, SerialReferenceStoreIsIdentical) {
+  SURFRONT_SKIP_UNSELECTED_MAP(GetParam());
   SURFRONT_DATA_OR_SKIP(path, "maps/" + GetParam());
   const auto abstract = readOctree(path);
   const auto& tree = dynamic_cast<const octomap::OcTree&>(*abstract);

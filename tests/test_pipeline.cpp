@@ -183,6 +183,7 @@ TEST(FrontierWriters, JsonSchemaAndPly) {
 class RealMapPipeline : public ::testing::TestWithParam<std::string> {};
 
 TEST_P(RealMapPipeline, RunsAndKeepsInvariants) {
+  SURFRONT_SKIP_UNSELECTED_MAP(GetParam());
   SURFRONT_DATA_OR_SKIP(path, "maps/" + GetParam());
   const LoadedMap m = loadMap(path);
   const FrontierResult r = runPipeline(m.store);

@@ -18,10 +18,10 @@
 #include <gtest/gtest.h>
 #include <octomap/OcTree.h>
 #include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
 #include "surfront/engine/error.h"
+#include "surfront/engine/parallel.h"
 #include "surfront/engine/ray_cast.h"
 #include "surfront/engine/visibility.h"
 #include "surfront/engine/voxel_traversal.h"
@@ -432,6 +432,7 @@ Index3 cellOf(const point3d& p, double res) {
 class RealMapRayCast : public ::testing::TestWithParam<std::string> {};
 
 TEST_P(RealMapRayCast, ExactAgreesWithOctomapAndEmbreeAlmost) {
+  SURFRONT_SKIP_UNSELECTED_MAP(GetParam());
   SURFRONT_DATA_OR_SKIP(path, "maps/" + GetParam());
   using Clock = std::chrono::steady_clock;
   const auto t0 = Clock::now();
@@ -446,13 +447,13 @@ TEST_P(RealMapRayCast, ExactAgreesWithOctomapAndEmbreeAlmost) {
 
   // OctoMap's castRay is const and only reads the tree (search, keyToCoord), so it runs in parallel.
   std::vector<Cast> want(rays.size());
-  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, rays.size(), 512),
-                    [&](const tbb::blocked_range<std::size_t>& b) {
-                      for (std::size_t i = b.begin(); i != b.end(); ++i) {
-                        const RayCase& r = rays[i];
-                        want[i] = octomapCast(*tree, r.origin, r.direction, r.ignore, r.range);
-                      }
-                    });
+  parallelFor(tbb::blocked_range<std::size_t>(0, rays.size(), 512),
+              [&](const tbb::blocked_range<std::size_t>& b) {
+                for (std::size_t i = b.begin(); i != b.end(); ++i) {
+                  const RayCase& r = rays[i];
+                  want[i] = octomapCast(*tree, r.origin, r.direction, r.ignore, r.range);
+                }
+              });
   const auto t2 = Clock::now();
 
   ExactRayCaster exact(store);

@@ -219,7 +219,7 @@ TEST(RayGain, BatchEqualsSinglePosesForAnyThreadCount) {
 }
 
 TEST(RayGain, RealMapsMatchReference) {
-  for (const std::string& name : test::realMapNames()) {
+  for (const std::string& name : test::selectedRealMapNames()) {
     SURFRONT_DATA_OR_SKIP(path, "maps/" + name);
     const LoadedMap map = loadMap(path);
     const std::vector<SensorPose> poses = posesAtFreeVoxels(map.store, 32);

@@ -3,6 +3,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -26,6 +27,27 @@ std::string dataPath(const std::string& relative) {
 
 std::vector<std::string> realMapNames() {
   return {"geb079.bt", "fr_078_tidyup.bt", "freiburg1_360.bt", "fr_campus.bt"};
+}
+
+std::vector<std::string> selectedRealMapNames() {
+  const std::vector<std::string> all = realMapNames();
+  const char* env = std::getenv("SURFRONT_TEST_MAPS");
+  if (env == nullptr || *env == '\0') return all;
+  std::vector<std::string> chosen;
+  std::stringstream list(env);
+  for (std::string name; std::getline(list, name, ',');) {
+    if (std::find(all.begin(), all.end(), name) == all.end()) {
+      ADD_FAILURE() << "SURFRONT_TEST_MAPS names " << name << ", which is not one of the real maps";
+      continue;
+    }
+    chosen.push_back(name);
+  }
+  return chosen;
+}
+
+bool realMapSelected(const std::string& name) {
+  const std::vector<std::string> chosen = selectedRealMapNames();
+  return std::find(chosen.begin(), chosen.end(), name) != chosen.end();
 }
 
 VoxelStore referenceStoreFromLeaves(const octomap::OcTree& tree) {

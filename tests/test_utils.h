@@ -25,6 +25,17 @@ bool dataRequired();
 
 // The four real maps in ../shared/data/maps.
 std::vector<std::string> realMapNames();
+// The real maps a test should run on: all four, or the comma-separated subset of them named by
+// SURFRONT_TEST_MAPS (scripts/sanitize and scripts/tsan run their instrumented suites on fewer maps,
+// several times slower per map; the plain suite always runs all four). A name that is not a real map
+// fails the test.
+std::vector<std::string> selectedRealMapNames();
+bool realMapSelected(const std::string& name);
+// In a test parameterised over realMapNames(): skips a map that SURFRONT_TEST_MAPS leaves out.
+#define SURFRONT_SKIP_UNSELECTED_MAP(name)                                          \
+  if (!::surfront::test::realMapSelected(name)) {                                   \
+    GTEST_SKIP() << name << " is not in SURFRONT_TEST_MAPS";                        \
+  }
 
 // Serial reference of the conversion: every leaf of the tree from OctoMap's own leaf iterator,
 // expanded with fillBox.

@@ -1,0 +1,78 @@
+// surfront::parallelFor: tbb::parallel_for, made visible to ThreadSanitizer (issue 8).
+//
+// Debian's libtbb is not built with -fsanitize=thread, so TSan cannot see the synchronisation with
+// which TBB hands a task to a worker and joins it: every write the calling thread made before a
+// parallel loop looks unordered with the workers' reads of it, and every write a worker made looks
+// unordered with the caller's reads after the loop. Under TSan this wrapper states exactly the ordering
+// TBB guarantees: the caller releases a fork token before the loop, each body acquires it on entry and
+// releases a join token on exit, and the caller acquires the join token after the loop. Races between
+// two bodies of the same loop get no ordering from it and are still reported. Without TSan it is
+// tbb::parallel_for itself (no extra code).
+#pragma once
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
+#if defined(__SANITIZE_THREAD__)
+#define SURFRONT_TSAN_ANNOTATIONS 1
+#elif defined(__has_feature)
+#if __has_feature(thread_sanitizer)
+#define SURFRONT_TSAN_ANNOTATIONS 1
+#endif
+#endif
+
+#ifdef SURFRONT_TSAN_ANNOTATIONS
+extern "C" void __tsan_acquire(void* addr);
+extern "C" void __tsan_release(void* addr);
+#endif
+
+namespace surfront {
+
+#ifdef SURFRONT_TSAN_ANNOTATIONS
+namespace detail {
+
+// The fork and join tokens of one parallel loop (their addresses are TSan's synchronisation objects).
+struct TsanLoopTokens {
+  char fork = 0;
+  char join = 0;
+};
+
+template <class Body>
+auto tsanBody(TsanLoopTokens& tokens, const Body& body) {
+  return [&tokens, &body](const auto& arg) {
+    __tsan_acquire(&tokens.fork);
+    body(arg);
+    __tsan_release(&tokens.join);
+  };
+}
+
+}  // namespace detail
+#endif
+
+// tbb::parallel_for(range, body) with TBB's default partitioner.
+template <class Range, class Body>
+void parallelFor(const Range& range, const Body& body) {
+#ifdef SURFRONT_TSAN_ANNOTATIONS
+  detail::TsanLoopTokens tokens;
+  __tsan_release(&tokens.fork);
+  tbb::parallel_for(range, detail::tsanBody(tokens, body));
+  __tsan_acquire(&tokens.join);
+#else
+  tbb::parallel_for(range, body);
+#endif
+}
+
+// tbb::parallel_for(first, last, f): f(i) for every i in [first, last).
+template <class Index, class Function>
+void parallelFor(Index first, Index last, const Function& f) {
+#ifdef SURFRONT_TSAN_ANNOTATIONS
+  detail::TsanLoopTokens tokens;
+  __tsan_release(&tokens.fork);
+  tbb::parallel_for(first, last, detail::tsanBody(tokens, f));
+  __tsan_acquire(&tokens.join);
+#else
+  tbb::parallel_for(first, last, f);
+#endif
+}
+
+}  // namespace surfront
