@@ -5,11 +5,14 @@
 //                                               default scene (incremental, RTC_BUILD_QUALITY_LOW).
 //   Raycast/embree_medium/...:                  the same on a scene built with
 //                                               RTC_BUILD_QUALITY_MEDIUM.
+//   Raycast/embree_unmerged/...:                the same on a scene of one quad per voxel face
+//                                               (VisibilityOptions::merge_faces = false).
 // <rays>: `gain`, rays from poses in free space to targets within 3.5 m (the information-gain
 // workload); `long`, rays from free space in random directions with a 20 m range. All rays ignore
 // unknown cells so that the three casters answer the same occupancy question. t<n>: a task_arena of
 // n threads.
 //   SceneBuild/<scene>/<map>_t<n>:  a full Visibility build on an existing device (items: quads;
+//                                   faces: the exposed voxel faces they cover;
 //                                   faces_ms: the part spent on faces and per-chunk geometries).
 //   SceneUpdate/<scene>/<map>_t<n>: update() after toggling one voxel of one block (items: updates;
 //                                   first_update_ms: the one-off first update, see VisibilityOptions).
@@ -51,6 +54,7 @@ const std::map<std::string, VisibilityOptions>& sceneVariants() {
       {"embree", VisibilityOptions{}},
       {"embree_medium", VisibilityOptions{.build_quality = RTC_BUILD_QUALITY_MEDIUM}},
       {"embree_flat", VisibilityOptions{.incremental = false}},  // differs in update() only
+      {"embree_unmerged", VisibilityOptions{.merge_faces = false}},
   };
   return v;
 }
@@ -195,18 +199,21 @@ void sceneBuild(benchmark::State& state, const std::string& map, const std::stri
   const VisibilityOptions& options = sceneVariants().at(variant);
   const std::shared_ptr<const EmbreeDevice>& device = sharedDevice();
   tbb::task_arena arena(threads);
+  std::size_t faces = 0;
   std::size_t quads = 0;
   std::size_t chunks = 0;
   double faces_ms = 0.0;
   for (auto _ : state) {
     arena.execute([&] {
       const Visibility v(device, *l.store, options);
+      faces = v.stats().faces;
       quads = v.stats().quads;
       chunks = v.stats().chunks;
       faces_ms += v.stats().faces_ms;
     });
   }
   state.SetItemsProcessed(static_cast<std::int64_t>(quads * state.iterations()));
+  state.counters["faces"] = static_cast<double>(faces);
   state.counters["quads"] = static_cast<double>(quads);
   state.counters["chunks"] = static_cast<double>(chunks);
   state.counters["faces_ms"] = faces_ms / static_cast<double>(state.iterations());
@@ -273,7 +280,7 @@ int main(int argc, char** argv) {
             benchmark::RegisterBenchmark(("Raycast/exact/" + c).c_str(), raycast, map, kind,
                                          Impl::kExact, std::string(), t)};
         // embree_flat traces the same flat BVH as embree: it differs in update() only.
-        for (const std::string variant : {"embree", "embree_medium"}) {
+        for (const std::string variant : {"embree", "embree_medium", "embree_unmerged"}) {
           cases.push_back(benchmark::RegisterBenchmark(("Raycast/" + variant + "/" + c).c_str(),
                                                        raycast, map, kind, Impl::kEmbree, variant,
                                                        t));

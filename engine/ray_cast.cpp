@@ -64,46 +64,137 @@ ExactRayCaster::ExactRayCaster(const VoxelStore& store) : store_(&store) {
   lo_ = Index3::Constant(kBig);
   hi_ = Index3::Constant(-kBig);
   for (const VoxelBlock& b : store.blocks()) {
-    lo_ = lo_.cwiseMin(b.index * kBlockSide);
-    hi_ = hi_.cwiseMax(b.index * kBlockSide + Index3::Constant(kBlockSide - 1));
+    lo_ = lo_.cwiseMin(b.index);
+    hi_ = hi_.cwiseMax(b.index);
   }
 }
 
-template <class Accessor>
-bool ExactRayCaster::cast(Accessor& accessor, const Eigen::Vector3f& origin,
-                          const Eigen::Vector3f& direction, Eigen::Vector3f* end,
-                          bool ignore_unknown, double max_range) const {
-  bool hit = false;
-  const Index3 lo = lo_;
-  const Index3 hi = hi_;
-  auto visit = [&](const Index3& c) {
-    // The bounds test keeps the long unknown stretches of ignore-unknown rays off the hash map.
-    const bool inside = c.x() >= lo.x() && c.x() <= hi.x() && c.y() >= lo.y() && c.y() <= hi.y() &&
-                        c.z() >= lo.z() && c.z() <= hi.z();
-    const VoxelState s = inside ? accessor.state(c) : VoxelState::kUnknown;
-    if (s == VoxelState::kOccupied) {
-      hit = true;
-      return false;
-    }
-    return s == VoxelState::kFree || ignore_unknown;
-  };
-  const double res = store_->resolution();
-  const TraversalResult r = traverseCastRay(origin, direction, res, max_range, visit);
-  if (r.stop == TraversalStop::kOriginOutside || r.stop == TraversalStop::kZeroDirection) {
-    return false;  // OctoMap returns before touching `end`
+const VoxelBlock* ExactRayCaster::blockAt(const Index3& b) const {
+  // The bounds test keeps the long unknown stretches of ignore-unknown rays off the hash map.
+  const bool inside = b.x() >= lo_.x() && b.x() <= hi_.x() && b.y() >= lo_.y() &&
+                      b.y() <= hi_.y() && b.z() >= lo_.z() && b.z() <= hi_.z();
+  return inside ? store_->findBlock(b) : nullptr;
+}
+
+namespace {
+
+// What stops a ray in one block: its occupied cells, and its Unknown ones unless they are ignored.
+struct BlockStops {
+  const VoxelBlock* block = nullptr;  // nullptr: every cell is Unknown
+  bool open = false;                  // no cell of the block stops the ray
+
+  BlockStops(const VoxelBlock* b, bool ignore_unknown)
+      : block(b),
+        open(b == nullptr ? ignore_unknown
+                          : !b->occupied.any() && (ignore_unknown || b->known.all())) {}
+
+  // For a block that is not open: 1 when the cell is occupied, 2 when it is an Unknown cell that
+  // stops the ray, 0 when the ray goes on.
+  [[nodiscard]] int at(int local, bool ignore_unknown) const {
+    if (block == nullptr) return 2;
+    if (block->occupied.test(local)) return 1;
+    return ignore_unknown || block->known.test(local) ? 0 : 2;
   }
-  *end = octomapCentre(r.last, res);
-  return hit;
+};
+
+// Half the diagonal of a unit cube, rounded up: no point of a cell is farther from its centre.
+constexpr double kHalfDiagonal = 0.8661;
+
+}  // namespace
+
+// traverseCastRay with castRay's visitor, restructured around blocks. The DDA arithmetic is the same
+// (detail::OctomapDda's init, the same additions in the same order, ties to the higher axis), so the
+// cells and the stop are the same; what changes is the work per step:
+// - the block is looked up when the ray crosses into another block, not per cell; a block that
+//   cannot stop the ray (no occupied cell, and every cell known or Unknown ignored) needs no test
+//   per cell at all;
+// - the key range can only be left across a block face (its limits are block borders), so it is
+//   tested only on block crossings;
+// - castRay's max-range test of each cell centre is skipped while it cannot fire: the centre of a
+//   cell entered at ray length t is at most t + kHalfDiagonal * res from the origin, so the exact test
+//   (OctoMap's float expression) runs only for cells entered within that distance, plus a margin far
+//   above float error, of max_range.
+bool ExactRayCaster::cast(const Eigen::Vector3f& origin, const Eigen::Vector3f& direction,
+                          Eigen::Vector3f* end, bool ignore_unknown, double max_range) const {
+  const double res = store_->resolution();
+  Index3 start;
+  if (!octomapIndexChecked(origin, res, &start)) return false;  // OctoMap leaves `end` alone
+  BlockStops stops(blockAt(blockIndexOf(start)), ignore_unknown);
+  int local = localIndexOf(start);
+  if (!stops.open) {
+    const int s = stops.at(local, ignore_unknown);
+    if (s != 0) {
+      *end = octomapCentre(start, res);
+      return s == 1;
+    }
+  }
+  detail::OctomapDda dda;
+  dda.init<false>(start, origin, octomapNormalized(direction), res);
+  if (!dda.moving()) return false;  // OctoMap returns before touching `end`
+
+  double t_max[3];
+  double t_delta[3];
+  int cell[3];
+  int step[3];
+  int exit_local[3];   // the local coordinate from which the next step leaves the block
+  int key_limit[3];    // the cell from which the next step leaves the key range
+  int local_step[3];   // change of the local index per step
+  for (int a = 0; a < 3; ++a) {
+    t_max[a] = dda.tMax()[a];
+    t_delta[a] = dda.tDelta()[a];
+    cell[a] = start[a];
+    step[a] = dda.step()[a];
+    exit_local[a] = step[a] < 0 ? 0 : kBlockSide - 1;
+    key_limit[a] = step[a] < 0 ? kMinVoxelIndex : kMaxVoxelIndex;
+    local_step[a] = step[a] << (kBlockBits * a);
+  }
+  const bool range_set = max_range > 0.0;
+  const double max_range_sq = max_range * max_range;
+  const double exact_range_from =
+      range_set ? max_range - kHalfDiagonal * res -
+                      1e-5 * (res + max_range + origin.cwiseAbs().maxCoeff())
+                : std::numeric_limits<double>::infinity();
+  auto stopAt = [&](bool hit) {
+    *end = octomapCentre(Index3(cell[0], cell[1], cell[2]), res);
+    return hit;
+  };
+  for (;;) {
+    // OctoMap's comparisons (ties to the higher axis), without branches.
+    const bool x_before_y = t_max[0] < t_max[1];
+    const bool x_before_z = t_max[0] < t_max[2];
+    const bool y_before_z = t_max[1] < t_max[2];
+    const int axis = 2 - 2 * static_cast<int>(x_before_y && x_before_z) -
+                     static_cast<int>(!x_before_y && y_before_z);
+    const double t_enter = t_max[axis];
+    const bool crosses = (cell[axis] & (kBlockSide - 1)) == exit_local[axis];
+    if (crosses && cell[axis] == key_limit[axis]) return stopAt(false);
+    cell[axis] += step[axis];
+    t_max[axis] += t_delta[axis];
+    if (t_enter >= exact_range_from &&
+        octomapBeyondRange(octomapCentre(Index3(cell[0], cell[1], cell[2]), res), origin,
+                           max_range_sq)) {
+      return stopAt(false);
+    }
+    if (crosses) {
+      const Index3 c(cell[0], cell[1], cell[2]);
+      stops = BlockStops(blockAt(blockIndexOf(c)), ignore_unknown);
+      local = localIndexOf(c);
+    } else {
+      local += local_step[axis];
+    }
+    if (!stops.open) {
+      const int s = stops.at(local, ignore_unknown);
+      if (s != 0) return stopAt(s == 1);
+    }
+  }
 }
 
 bool ExactRayCaster::castRay(const octomap::point3d& origin, const octomap::point3d& direction,
                              octomap::point3d& end, bool ignore_unknown_cells,
                              double max_range) const {
   checkRayArguments(origin, direction);
-  VoxelAccessor accessor(*store_);
   Eigen::Vector3f e = toEigen(end);
-  const bool hit =
-      cast(accessor, toEigen(origin), toEigen(direction), &e, ignore_unknown_cells, max_range);
+  const bool hit = cast(toEigen(origin), toEigen(direction), &e, ignore_unknown_cells, max_range);
   end = toPoint3d(e);
   return hit;
 }
@@ -112,10 +203,9 @@ std::vector<RayAnswer> ExactRayCaster::castRays(std::span<const RayQuery> rays,
                                                 bool ignore_unknown_cells) const {
   checkQueries(rays);
   return castAll(rays, [&](const tbb::blocked_range<std::size_t>& r, std::vector<RayAnswer>* out) {
-    VoxelAccessor accessor(*store_);
     for (std::size_t i = r.begin(); i != r.end(); ++i) {
       RayAnswer& a = (*out)[i];
-      a.hit = cast(accessor, rays[i].origin, rays[i].direction, &a.end, ignore_unknown_cells,
+      a.hit = cast(rays[i].origin, rays[i].direction, &a.end, ignore_unknown_cells,
                    rays[i].max_range);
     }
   });
@@ -142,23 +232,26 @@ void requireIgnoreUnknown(bool ignore_unknown_cells) {
 
 }  // namespace
 
-bool EmbreeRayCaster::cast(VoxelAccessor& accessor, const Eigen::Vector3f& origin,
-                           const Eigen::Vector3f& direction, Eigen::Vector3f* end,
-                           double max_range) const {
+bool EmbreeRayCaster::prepare(VoxelAccessor& accessor, const Eigen::Vector3f& origin,
+                              const Eigen::Vector3f& direction, double max_range, Trace* trace,
+                              RayAnswer* answer) const {
   const double res = store_->resolution();
   Index3 start;
+  answer->hit = false;
   if (!octomapIndexChecked(origin, res, &start)) return false;
   // The scene holds faces only: a ray starting inside an occupied voxel would not see it.
   if (accessor.occupied(start)) {
-    *end = octomapCentre(start, res);
-    return true;
+    answer->hit = true;
+    answer->end = octomapCentre(start, res);
+    return false;
   }
   const Eigen::Vector3f dir = octomapNormalized(direction);
   if (!moves(dir)) return false;
   const bool range_set = max_range > 0.0;
   // A cell whose centre is within range has its entry face within range + half a diagonal.
-  const float t_max = range_set ? static_cast<float>(max_range + res)
-                                : std::numeric_limits<float>::infinity();
+  trace->max_distance = range_set ? static_cast<float>(max_range + res)
+                                  : std::numeric_limits<float>::infinity();
+  trace->direction = dir;
   // OctoMap's cells are half-open, [k, k + 1) res: a ray running exactly in a cell's lower face
   // plane belongs to that cell, not to the one below, whose top face Embree would report. A nudge
   // of 1e-4 voxel into the cell gives Embree the same reading; only such rays are moved.
@@ -170,14 +263,23 @@ bool EmbreeRayCaster::cast(VoxelAccessor& accessor, const Eigen::Vector3f& origi
     if (o[a] == lower) o[a] = static_cast<float>(lower + 1e-4 * res);
     if (o[a] == upper) o[a] = static_cast<float>(upper - 1e-4 * res);
   }
+  trace->origin = o;
+  return true;
+}
+
+bool EmbreeRayCaster::finish(const Trace& trace, std::optional<SurfaceHit> hit,
+                             const Eigen::Vector3f& origin, double max_range,
+                             Eigen::Vector3f* end) const {
+  const double res = store_->resolution();
+  const Eigen::Vector3f& dir = trace.direction;
+  const bool range_set = max_range > 0.0;
   // A face hit must be entered: a ray starting on the plane of the face of an occupied voxel
   // behind it reports that face at t = 0 while leaving it. Skip such hits.
-  std::optional<SurfaceHit> hit = visibility_->firstHit(o, dir, t_max);
   for (int retries = 0; hit && retries < 4; ++retries) {
     const int f = static_cast<int>(hit->face);
     const float outward = (f & 1) ? dir[f >> 1] : -dir[f >> 1];
     if (outward < 0.0f) break;
-    hit = visibility_->firstHit(o, dir, t_max,
+    hit = visibility_->firstHit(trace.origin, dir, trace.max_distance,
                                 hit->distance + static_cast<float>(1e-4 * res));
   }
   if (hit) {
@@ -210,10 +312,17 @@ bool EmbreeRayCaster::castRay(const octomap::point3d& origin, const octomap::poi
   requireIgnoreUnknown(ignore_unknown_cells);
   checkRayArguments(origin, direction);
   VoxelAccessor accessor(*store_);
-  Eigen::Vector3f e = toEigen(end);
-  const bool hit = cast(accessor, toEigen(origin), toEigen(direction), &e, max_range);
-  end = toPoint3d(e);
-  return hit;
+  const Eigen::Vector3f o = toEigen(origin);
+  RayAnswer answer;
+  answer.end = toEigen(end);
+  Trace trace;
+  if (prepare(accessor, o, toEigen(direction), max_range, &trace, &answer)) {
+    answer.hit = finish(trace, visibility_->firstHit(trace.origin, trace.direction,
+                                                     trace.max_distance),
+                        o, max_range, &answer.end);
+  }
+  end = toPoint3d(answer.end);
+  return answer.hit;
 }
 
 std::vector<RayAnswer> EmbreeRayCaster::castRays(std::span<const RayQuery> rays,
@@ -224,7 +333,11 @@ std::vector<RayAnswer> EmbreeRayCaster::castRays(std::span<const RayQuery> rays,
     VoxelAccessor accessor(*store_);
     for (std::size_t i = r.begin(); i != r.end(); ++i) {
       RayAnswer& a = (*out)[i];
-      a.hit = cast(accessor, rays[i].origin, rays[i].direction, &a.end, rays[i].max_range);
+      Trace t;
+      if (prepare(accessor, rays[i].origin, rays[i].direction, rays[i].max_range, &t, &a)) {
+        a.hit = finish(t, visibility_->firstHit(t.origin, t.direction, t.max_distance),
+                       rays[i].origin, rays[i].max_range, &a.end);
+      }
     }
   });
 }

@@ -14,6 +14,7 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <span>
 #include <vector>
 
@@ -63,12 +64,13 @@ class ExactRayCaster {
   [[nodiscard]] double resolution() const { return store_->resolution(); }
 
  private:
-  template <class Accessor>
-  bool cast(Accessor& accessor, const Eigen::Vector3f& origin, const Eigen::Vector3f& direction,
-            Eigen::Vector3f* end, bool ignore_unknown, double max_range) const;
+  bool cast(const Eigen::Vector3f& origin, const Eigen::Vector3f& direction, Eigen::Vector3f* end,
+            bool ignore_unknown, double max_range) const;
+  // The block at a block index, nullptr when absent (all Unknown).
+  [[nodiscard]] const VoxelBlock* blockAt(const Index3& block_index) const;
 
   const VoxelStore* store_;
-  Index3 lo_;  // voxel bounds of the store's blocks: outside them every cell is Unknown
+  Index3 lo_;  // block-index bounds of the store's blocks: outside them every cell is Unknown
   Index3 hi_;
 };
 
@@ -89,8 +91,20 @@ class EmbreeRayCaster {
                                                 bool ignore_unknown_cells) const;
 
  private:
-  bool cast(VoxelAccessor& accessor, const Eigen::Vector3f& origin,
-            const Eigen::Vector3f& direction, Eigen::Vector3f* end, double max_range) const;
+  // The scene query a castRay makes.
+  struct Trace {
+    Eigen::Vector3f origin = Eigen::Vector3f::Zero();  // nudged, see ray_cast.cpp
+    Eigen::Vector3f direction = Eigen::Vector3f::UnitX();  // OctoMap's normalised direction
+    float max_distance = 0.0f;
+  };
+  // castRay up to its scene query: false when the answer needs none (`answer` holds it, its `end`
+  // unchanged where castRay leaves it), else true with the query in `trace`.
+  bool prepare(VoxelAccessor& accessor, const Eigen::Vector3f& origin,
+               const Eigen::Vector3f& direction, double max_range, Trace* trace,
+               RayAnswer* answer) const;
+  // castRay's answer from the first hit of `trace` (castRay's origin and max_range as given).
+  bool finish(const Trace& trace, std::optional<SurfaceHit> hit, const Eigen::Vector3f& origin,
+              double max_range, Eigen::Vector3f* end) const;
 
   const VoxelStore* store_;
   const Visibility* visibility_;

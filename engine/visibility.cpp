@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <span>
 #include <utility>
 
 #include <tbb/blocked_range.h>
@@ -46,27 +47,126 @@ Index3 chunkOfBlock(const Index3& block) {
 
 constexpr int kChunkMask = (1 << Visibility::kChunkVoxelBits) - 1;
 
-Index3 primVoxel(const Index3& chunk_key, std::uint32_t prim) {
-  constexpr int s = Visibility::kChunkVoxelBits;
-  const std::uint32_t local = prim >> 3;
-  return chunk_key * (1 << s) + Index3(static_cast<int>(local & kChunkMask),
-                                       static_cast<int>((local >> s) & kChunkMask),
-                                       static_cast<int>((local >> (2 * s)) & kChunkMask));
-}
+// A quad of the scene (Chunk::prims): a rectangle of exposed faces of one chunk on one face plane.
+// Packed as face (3 bits) | plane (5) | u0 (5) | w0 (5) | u extent - 1 (5) | w extent - 1 (5): the
+// plane is the voxels' chunk-local coordinate on the face's axis, (u, w) the in-plane axes, (y, z),
+// (z, x) and (x, y) for faces on x, y and z, and the rectangle covers voxels [u0, u0 + extent) x
+// [w0, w0 + extent) of the plane. A single face has extents 1.
+struct FaceRect {
+  int face = 0;
+  int plane = 0;
+  int u0 = 0;
+  int w0 = 0;
+  int nu = 1;
+  int nw = 1;
 
-// Exact squared distance from p to the face `face` of voxel v (an axis-aligned square).
-float faceDistanceSq(const Eigen::Vector3f& p, const Index3& v, int face, double res) {
-  const int axis = face >> 1;
+  [[nodiscard]] int axis() const { return face >> 1; }
+  [[nodiscard]] int uAxis() const { return (axis() + 1) % 3; }
+  [[nodiscard]] int wAxis() const { return (axis() + 2) % 3; }
+
+  [[nodiscard]] std::uint32_t pack() const {
+    constexpr int s = Visibility::kChunkVoxelBits;
+    return static_cast<std::uint32_t>(face) | static_cast<std::uint32_t>(plane) << 3 |
+           static_cast<std::uint32_t>(u0) << (3 + s) |
+           static_cast<std::uint32_t>(w0) << (3 + 2 * s) |
+           static_cast<std::uint32_t>(nu - 1) << (3 + 3 * s) |
+           static_cast<std::uint32_t>(nw - 1) << (3 + 4 * s);
+  }
+  [[nodiscard]] static FaceRect unpack(std::uint32_t p) {
+    constexpr int s = Visibility::kChunkVoxelBits;
+    auto field = [p](int shift) { return static_cast<int>((p >> shift) & kChunkMask); };
+    return FaceRect{static_cast<int>(p & 7), field(3), field(3 + s), field(3 + 2 * s),
+                    field(3 + 3 * s) + 1, field(3 + 4 * s) + 1};
+  }
+};
+
+// Exact squared distance from p to the rectangle r of the chunk with voxel origin `base`.
+float rectDistanceSq(const Eigen::Vector3f& p, const Index3& base, const FaceRect& r, double res) {
+  int lo_cell[3];
+  int hi_cell[3];
+  lo_cell[r.axis()] = hi_cell[r.axis()] = r.plane + (r.face & 1);
+  lo_cell[r.uAxis()] = r.u0;
+  hi_cell[r.uAxis()] = r.u0 + r.nu;
+  lo_cell[r.wAxis()] = r.w0;
+  hi_cell[r.wAxis()] = r.w0 + r.nw;
   float d2 = 0.0f;
   for (int a = 0; a < 3; ++a) {
     // The same rounding as the quad's vertices.
-    float lo = static_cast<float>(static_cast<double>(v[a]) * res);
-    float hi = static_cast<float>(static_cast<double>(v[a] + 1) * res);
-    if (a == axis) lo = hi = (face & 1) ? hi : lo;
+    const float lo = static_cast<float>(static_cast<double>(base[a] + lo_cell[a]) * res);
+    const float hi = static_cast<float>(static_cast<double>(base[a] + hi_cell[a]) * res);
     const float e = p[a] < lo ? lo - p[a] : (p[a] > hi ? p[a] - hi : 0.0f);
     d2 += e * e;
   }
   return d2;
+}
+
+constexpr int kChunkSide = 1 << Visibility::kChunkVoxelBits;
+
+// The rectangles of a chunk's exposed faces (appendBlockFaces' codes, chunk-local voxel << 3 | face),
+// appended to `rects` packed. Without merging one per face, in the faces' order. With merging, the
+// faces of each face plane are a 32 x 32 bitmap (rows w, bits u), covered greedily: the lowest row's
+// first run of faces, grown over the following rows while they hold the whole run. Deterministic:
+// the result depends on the set of faces only.
+void appendFaceRects(std::span<const std::uint32_t> faces, bool merge,
+                     std::vector<std::uint32_t>* rects) {
+  constexpr int s = Visibility::kChunkVoxelBits;
+  auto coords = [](std::uint32_t code, int c[3]) {
+    const std::uint32_t local = code >> 3;
+    c[0] = static_cast<int>(local & kChunkMask);
+    c[1] = static_cast<int>((local >> s) & kChunkMask);
+    c[2] = static_cast<int>((local >> (2 * s)) & kChunkMask);
+  };
+  if (!merge) {
+    for (const std::uint32_t code : faces) {
+      int c[3];
+      coords(code, c);
+      FaceRect r;
+      r.face = static_cast<int>(code & 7);
+      r.plane = c[r.axis()];
+      r.u0 = c[r.uAxis()];
+      r.w0 = c[r.wAxis()];
+      rects->push_back(r.pack());
+    }
+    return;
+  }
+  using Plane = std::array<std::uint32_t, kChunkSide>;
+  // Face planes in use, by face and plane coordinate, kept sparse: most chunks touch few planes.
+  std::array<std::uint32_t, 6> used{};
+  std::vector<Plane> planes(6 * kChunkSide);
+  for (const std::uint32_t code : faces) {
+    int c[3];
+    coords(code, c);
+    FaceRect r;
+    r.face = static_cast<int>(code & 7);
+    Plane& p = planes[static_cast<std::size_t>(r.face * kChunkSide + c[r.axis()])];
+    if (((used[static_cast<std::size_t>(r.face)] >> c[r.axis()]) & 1U) == 0) {
+      p.fill(0);
+      used[static_cast<std::size_t>(r.face)] |= std::uint32_t{1} << c[r.axis()];
+    }
+    p[static_cast<std::size_t>(c[r.wAxis()])] |= std::uint32_t{1} << c[r.uAxis()];
+  }
+  for (int f = 0; f < 6; ++f) {
+    for (std::uint32_t m = used[static_cast<std::size_t>(f)]; m != 0; m &= m - 1) {
+      const int plane = std::countr_zero(m);
+      Plane& rows = planes[static_cast<std::size_t>(f * kChunkSide + plane)];
+      for (int w = 0; w < kChunkSide; ++w) {
+        while (rows[static_cast<std::size_t>(w)] != 0) {
+          const std::uint32_t row = rows[static_cast<std::size_t>(w)];
+          const int u0 = std::countr_zero(row);
+          const int nu = std::countr_one(row >> u0);
+          const std::uint32_t run =
+              static_cast<std::uint32_t>(((std::uint64_t{1} << nu) - 1) << u0);
+          int w1 = w + 1;
+          while (w1 < kChunkSide && (rows[static_cast<std::size_t>(w1)] & run) == run) {
+            rows[static_cast<std::size_t>(w1)] &= ~run;
+            ++w1;
+          }
+          rows[static_cast<std::size_t>(w)] &= ~run;
+          rects->push_back(FaceRect{f, plane, u0, w, nu, w1 - w}.pack());
+        }
+      }
+    }
+  }
 }
 
 RTCRay makeRay(const Eigen::Vector3f& o, const Eigen::Vector3f& d, float tfar) {
@@ -313,6 +413,7 @@ void Visibility::rebuild(const VoxelStore& store, std::vector<std::uint32_t> dir
   auto chunkJob = [&](std::size_t i) {
     Chunk& chunk = chunks_[dirty[i]];
     chunk.prims.clear();
+    chunk.faces = 0;
     chunk.excluded = false;
     if (options_.include_chunk) {
       const Index3 lo = chunk.key * (1 << kChunkVoxelBits);
@@ -321,10 +422,13 @@ void Visibility::rebuild(const VoxelStore& store, std::vector<std::uint32_t> dir
         return;
       }
     }
+    std::vector<std::uint32_t> faces;
     for (std::size_t slot : chunk.blocks) {
       const VoxelBlock& block = store.block(slot);
-      if (block.occupied.any()) appendBlockFaces(block, store.neighborhood(slot), &chunk.prims);
+      if (block.occupied.any()) appendBlockFaces(block, store.neighborhood(slot), &faces);
     }
+    chunk.faces = faces.size();
+    appendFaceRects(faces, options_.merge_faces, &chunk.prims);
     if (chunk.prims.empty()) return;
     const std::size_t n = chunk.prims.size();
     RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_QUAD);
@@ -343,52 +447,31 @@ void Visibility::rebuild(const VoxelStore& store, std::vector<std::uint32_t> dir
       return;
     }
     // Every corner coordinate of the chunk from one table per axis, each entry computed from the
-    // integer corner in double as before, so faces sharing an edge share its coordinates bit for bit
+    // integer corner in double as before, so quads sharing an edge share its coordinates bit for bit
     // (watertight under robust traversal).
-    constexpr int kSide = 1 << kChunkVoxelBits;
-    std::array<std::array<float, kSide + 1>, 3> coord;
+    std::array<std::array<float, kChunkSide + 1>, 3> coord;
     for (int a = 0; a < 3; ++a) {
-      for (int k = 0; k <= kSide; ++k) {
+      for (int k = 0; k <= kChunkSide; ++k) {
         coord[a][k] = static_cast<float>(
-            static_cast<double>(chunk.key[a] * kSide + k) * resolution_m_);
+            static_cast<double>(chunk.key[a] * kChunkSide + k) * resolution_m_);
       }
     }
-    // Corner k of a face on `axis` is c + du[k] e_u + dw[k] e_w with (u, w) = (y, z), (z, x), (x, y)
-    // for axis x, y, z and (du, dw) = (0, 0), (1, 0), (1, 1), (0, 1); written out per axis.
-    constexpr int s = kChunkVoxelBits;
+    // Corner k of a rectangle is (u, w) = (u0, w0), (u1, w0), (u1, w1), (u0, w1) on its plane.
     for (std::size_t p = 0; p < n; ++p) {
-      const std::uint32_t prim = chunk.prims[p];
-      const std::uint32_t local = prim >> 3;
-      const int face = static_cast<int>(prim & 7);
-      const int axis = face >> 1;
-      int c[3] = {static_cast<int>(local & kChunkMask), static_cast<int>((local >> s) & kChunkMask),
-                  static_cast<int>((local >> (2 * s)) & kChunkMask)};
-      c[axis] += face & 1;
-      const float x0 = coord[0][c[0]], y0 = coord[1][c[1]], z0 = coord[2][c[2]];
+      const FaceRect r = FaceRect::unpack(chunk.prims[p]);
+      const int axis = r.axis();
+      const int ua = r.uAxis();
+      const int wa = r.wAxis();
+      const float plane = coord[axis][r.plane + (r.face & 1)];
+      const float u[2] = {coord[ua][r.u0], coord[ua][r.u0 + r.nu]};
+      const float w[2] = {coord[wa][r.w0], coord[wa][r.w0 + r.nw]};
       float* out = v + 12 * p;
-      auto put = [out](int k, float x, float y, float z) {
-        out[3 * k + 0] = x;
-        out[3 * k + 1] = y;
-        out[3 * k + 2] = z;
-      };
-      if (axis == 0) {
-        const float y1 = coord[1][c[1] + 1], z1 = coord[2][c[2] + 1];
-        put(0, x0, y0, z0);
-        put(1, x0, y1, z0);
-        put(2, x0, y1, z1);
-        put(3, x0, y0, z1);
-      } else if (axis == 1) {
-        const float z1 = coord[2][c[2] + 1], x1 = coord[0][c[0] + 1];
-        put(0, x0, y0, z0);
-        put(1, x0, y0, z1);
-        put(2, x1, y0, z1);
-        put(3, x1, y0, z0);
-      } else {
-        const float x1 = coord[0][c[0] + 1], y1 = coord[1][c[1] + 1];
-        put(0, x0, y0, z0);
-        put(1, x1, y0, z0);
-        put(2, x1, y1, z0);
-        put(3, x0, y1, z0);
+      constexpr int kCornerU[4] = {0, 1, 1, 0};
+      constexpr int kCornerW[4] = {0, 0, 1, 1};
+      for (int k = 0; k < 4; ++k) {
+        out[3 * k + axis] = plane;
+        out[3 * k + ua] = u[kCornerU[k]];
+        out[3 * k + wa] = w[kCornerW[k]];
       }
       const auto base = static_cast<std::uint32_t>(4 * p);
       std::uint32_t* qp = q + 4 * p;
@@ -429,9 +512,11 @@ void Visibility::rebuild(const VoxelStore& store, std::vector<std::uint32_t> dir
 
   stats_.rebuilt_chunks = dirty.size();
   stats_.chunks = chunks_.size();
+  stats_.faces = 0;
   stats_.quads = 0;
   stats_.excluded_chunks = 0;
   for (const Chunk& c : chunks_) {
+    stats_.faces += c.faces;
     stats_.quads += c.prims.size();
     stats_.excluded_chunks += c.excluded ? 1 : 0;
   }
@@ -442,12 +527,26 @@ void Visibility::rebuild(const VoxelStore& store, std::vector<std::uint32_t> dir
 
 // --- Visibility: queries ----------------------------------------------------------------------------
 
-SurfaceHit Visibility::decodeHit(unsigned geom_id, unsigned prim_id) const {
+SurfaceHit Visibility::decodeHit(unsigned geom_id, unsigned prim_id,
+                                 const Eigen::Vector3f& origin, const Eigen::Vector3f& direction,
+                                 float t) const {
   const Chunk& chunk = chunks_[geom_id];
-  const std::uint32_t prim = chunk.prims[prim_id];
+  const FaceRect r = FaceRect::unpack(chunk.prims[prim_id]);
+  const Index3 base = chunk.key * kChunkSide;
   SurfaceHit h;
-  h.voxel = primVoxel(chunk.key, prim);
-  h.face = static_cast<VoxelFace>(prim & 7);
+  h.distance = t;
+  h.face = static_cast<VoxelFace>(r.face);
+  h.voxel[r.axis()] = base[r.axis()] + r.plane;
+  // The voxel of the rectangle under the hit point. Clamped to the rectangle: a hit on its border
+  // may round to the voxel beside it, which need not be occupied.
+  auto under = [&](int a, int lo, int n) {
+    const double x = static_cast<double>(origin[a]) +
+                     static_cast<double>(t) * static_cast<double>(direction[a]);
+    const double cell = std::floor(x / resolution_m_) - base[a];
+    return base[a] + static_cast<int>(std::clamp<double>(cell, lo, lo + n - 1));
+  };
+  h.voxel[r.uAxis()] = under(r.uAxis(), r.u0, r.nu);
+  h.voxel[r.wAxis()] = under(r.wAxis(), r.w0, r.nw);
   return h;
 }
 
@@ -483,9 +582,7 @@ std::optional<SurfaceHit> Visibility::firstHit(const Eigen::Vector3f& origin,
   rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
   rtcIntersect1(scene_.get(), &context, &rh);
   if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return std::nullopt;
-  SurfaceHit h = decodeHit(rh.hit.geomID, rh.hit.primID);
-  h.distance = rh.ray.tfar;
-  return h;
+  return decodeHit(rh.hit.geomID, rh.hit.primID, origin, direction, rh.ray.tfar);
 }
 
 namespace {
@@ -503,9 +600,8 @@ struct NearestQuery {
 bool Visibility::nearestCallback(RTCPointQueryFunctionArguments* args) {
   auto* q = static_cast<NearestQuery*>(args->userPtr);
   const Chunk& chunk = q->self->chunks_[args->geomID];
-  const std::uint32_t prim = chunk.prims[args->primID];
-  const float d2 =
-      faceDistanceSq(q->p, primVoxel(chunk.key, prim), static_cast<int>(prim & 7), q->res);
+  const float d2 = rectDistanceSq(q->p, chunk.key * kChunkSide,
+                                  FaceRect::unpack(chunk.prims[args->primID]), q->res);
   if (!(d2 <= q->best_sq)) return false;
   q->best_sq = d2;
   q->found = true;

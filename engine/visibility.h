@@ -92,6 +92,11 @@ struct VisibilityOptions {
   // Embree's robust mode makes edges between adjacent quads watertight, so grazing rays do not slip
   // through the cracks between voxel faces.
   bool robust = true;
+  // Merge the exposed faces of a chunk that lie on one face plane into maximal rectangles (greedy,
+  // row by row), one quad each: the BVH gets a fraction of the primitives (geb079: 357k faces, 131k
+  // quads) and builds faster. A hit's voxel is then the rectangle's voxel under the hit
+  // point. false: one quad per face, the reference the merged scene is tested against.
+  bool merge_faces = true;
   // When set, only the chunks it returns true for are built into the scene (a planner whose rays all
   // stay in one part of the map leaves the rest out; rays through a left-out chunk see nothing
   // there). Called with the chunk's voxel index box [lo, hi] on every build and update of the chunk,
@@ -114,7 +119,8 @@ struct LineSegment {
 };
 
 struct VisibilityStats {
-  std::size_t quads = 0;           // exposed faces in the scene
+  std::size_t faces = 0;           // exposed faces in the scene
+  std::size_t quads = 0;           // quads they make (faces when not merged)
   std::size_t chunks = 0;          // chunks with at least one block
   std::size_t excluded_chunks = 0; // of which left out by VisibilityOptions::include_chunk
   std::size_t rebuilt_chunks = 0;  // by the last build or update
@@ -176,14 +182,18 @@ class Visibility {
   struct Chunk {
     Index3 key = Index3::Zero();       // block index >> kChunkBlockBits
     std::vector<std::size_t> blocks;   // store slots of its blocks
-    std::vector<std::uint32_t> prims;  // per quad: chunk-local voxel (15 bits) << 3 | face
+    std::vector<std::uint32_t> prims;  // per quad: the rectangle of faces it covers (visibility.cpp)
+    std::size_t faces = 0;             // exposed faces of its voxels
     bool attached = false;
     bool excluded = false;             // left out by VisibilityOptions::include_chunk
   };
 
   void assignNewBlocks(const VoxelStore& store);
   void rebuild(const VoxelStore& store, std::vector<std::uint32_t> dirty);
-  [[nodiscard]] SurfaceHit decodeHit(unsigned geom_id, unsigned prim_id) const;
+  // The hit of a ray (origin, direction) on quad prim_id of geometry geom_id at ray length t.
+  [[nodiscard]] SurfaceHit decodeHit(unsigned geom_id, unsigned prim_id,
+                                     const Eigen::Vector3f& origin,
+                                     const Eigen::Vector3f& direction, float t) const;
   static bool nearestCallback(RTCPointQueryFunctionArguments* args);
 
   double resolution_m_;

@@ -151,6 +151,8 @@ class OctomapDda {
   }
   [[nodiscard]] const Index3& cell() const { return cell_; }
   [[nodiscard]] const double* tMax() const { return t_max_; }
+  [[nodiscard]] const double* tDelta() const { return t_delta_; }
+  [[nodiscard]] const int* step() const { return step_; }
 
  private:
   Index3 cell_ = Index3::Zero();

@@ -579,6 +579,87 @@ INSTANTIATE_TEST_SUITE_P(Maps, RealMapRayCast, ::testing::ValuesIn(test::realMap
                            return n;
                          });
 
+// castRay spelt out on traverseCastRay, cell by cell through VoxelStore::state: the reference that
+// ExactRayCaster's block-wise traversal restructures.
+Cast referenceCast(const VoxelStore& store, const point3d& o, const point3d& d, bool ignore,
+                   double range) {
+  bool hit = false;
+  const TraversalResult r =
+      traverseCastRay(toEigen(o), toEigen(d), store.resolution(), range, [&](const Index3& v) {
+        const VoxelState s = store.state(v);
+        if (s == VoxelState::kOccupied) {
+          hit = true;
+          return false;
+        }
+        return s == VoxelState::kFree || ignore;
+      });
+  Cast c;
+  if (r.stop == TraversalStop::kOriginOutside || r.stop == TraversalStop::kZeroDirection) return c;
+  c.hit = hit;
+  c.end = toPoint3d(octomapCentre(r.last, store.resolution()));
+  return c;
+}
+
+void expectSameAsReference(const VoxelStore& store, const std::vector<RayCase>& rays,
+                           const std::string& what) {
+  const ExactRayCaster caster(store);
+  std::size_t mismatches = 0;
+  for (const RayCase& r : rays) {
+    const Cast want = referenceCast(store, r.origin, r.direction, r.ignore, r.range);
+    const Cast got = exactCast(caster, r.origin, r.direction, r.ignore, r.range);
+    if (got == want) continue;
+    if (++mismatches <= 5) {
+      ADD_FAILURE() << what << ": origin " << str(r.origin) << " dir " << str(r.direction)
+                    << " range " << r.range << " ignore " << r.ignore << ": " << got.hit << " "
+                    << str(got.end) << ", reference " << want.hit << " " << str(want.end);
+    }
+  }
+  EXPECT_EQ(mismatches, 0u) << what;
+}
+
+// Blocks the ray crosses without a test per cell (all free, all unknown and ignored), blocks it
+// tests cell by cell, the range test it skips far from max_range, and the key range it leaves only
+// across block faces: each against the reference, ties included.
+TEST(ExactRayCast, BlockTraversalEqualsCellByCellReference) {
+  Scene s;
+  // A block half known (unknown cells inside a known block) and a block of the free box made
+  // partly unknown: both are tested cell by cell when unknown cells stop the ray.
+  s.store.fillBox(Index3(24, 0, 0), Index3(27, 7, 7), VoxelState::kFree);
+  s.store.setState(Index3(-12, 3, 2), VoxelState::kUnknown);
+  std::mt19937_64 rng(17);
+  std::uniform_real_distribution<double> u(-3.0, 3.0);
+  std::uniform_int_distribution<int> lattice(-60, 60);
+  std::uniform_int_distribution<int> comp(-1, 1);
+  std::normal_distribution<float> gauss(0.0f, 1.0f);
+  std::vector<RayCase> rays;
+  for (int i = 0; i < 40000; ++i) {
+    RayCase r;
+    const bool on_lattice = i % 4 == 0;
+    for (int a = 0; a < 3; ++a) {
+      r.origin(a) = on_lattice ? static_cast<float>(lattice(rng) * Scene::kRes / 2)
+                               : static_cast<float>(u(rng));
+      r.direction(a) = on_lattice ? static_cast<float>(comp(rng)) : gauss(rng);
+    }
+    r.ignore = i % 3 != 0;
+    // Ranges that end within a cell of a block border and far from it; unlimited rays only where
+    // unknown cells stop them (an unlimited ignore-unknown ray walks 65536 cells).
+    r.range = (i % 5 == 0 && !r.ignore) ? -1.0 : 0.05 + 4.0 * std::abs(u(rng)) / 3.0;
+    rays.push_back(r);
+  }
+  // To the key range's edge, along each axis and diagonally.
+  for (const point3d& d : {point3d(1, 0, 0), point3d(0, -1, 0), point3d(0, 0, 1),
+                           point3d(-1, 1, 1), point3d(0.3f, -0.2f, 1)}) {
+    rays.push_back({point3d(0.05f, 0.05f, 0.05f), d, -1.0, true, false});
+  }
+  expectSameAsReference(s.store, rays, "hand-made scene");
+}
+
+TEST(ExactRayCast, BlockTraversalEqualsReferenceOnRealMap) {
+  SURFRONT_DATA_OR_SKIP(path, "maps/fr_078_tidyup.bt");
+  const LoadedMap map = loadMap(path);
+  expectSameAsReference(map.store, makeRays(map.store, 200'000, 99), "fr_078_tidyup");
+}
+
 TEST(ExactRayCast, BatchEqualsSingleAndThreadCountsAgree) {
   Scene s;
   ExactRayCaster c(s.store);

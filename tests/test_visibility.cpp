@@ -1,6 +1,7 @@
 // The Embree visibility scene: faces, queries with known answers, batched vs single, thread counts,
 // and incremental updates against scenes built from scratch.
 #include <cmath>
+#include <cstdio>
 #include <memory>
 #include <random>
 #include <vector>
@@ -34,15 +35,32 @@ TEST(EmbreeDevice, ErrorsBecomeExceptions) {
 }
 
 TEST(Visibility, CountsExposedFaces) {
+  const VisibilityOptions unmerged{.merge_faces = false};
   VoxelStore s(0.1);
   s.setState(Index3(0, 0, 0), VoxelState::kOccupied);
+  EXPECT_EQ(Visibility(s).stats().faces, 6u);
   EXPECT_EQ(Visibility(s).stats().quads, 6u);
   s.setState(Index3(1, 0, 0), VoxelState::kOccupied);
-  EXPECT_EQ(Visibility(s).stats().quads, 10u);
-  // A solid 3^3 cube across a block border (voxels 6..8): only its 54 outer faces.
+  EXPECT_EQ(Visibility(s).stats().faces, 10u);
+  EXPECT_EQ(Visibility(s, unmerged).stats().quads, 10u);
+  EXPECT_EQ(Visibility(s).stats().quads, 6u);  // the four long sides are 2 x 1 rectangles
+  // A solid 3^3 cube across a block border (voxels 6..8): only its 54 outer faces, six squares.
   VoxelStore c(0.1);
   c.fillBox(Index3(6, 6, 6), Index3(8, 8, 8), VoxelState::kOccupied);
-  EXPECT_EQ(Visibility(c).stats().quads, 54u);
+  EXPECT_EQ(Visibility(c).stats().faces, 54u);
+  EXPECT_EQ(Visibility(c, unmerged).stats().quads, 54u);
+  EXPECT_EQ(Visibility(c).stats().quads, 6u);
+  // Across a chunk border (32 voxels) faces are not merged: each chunk is its own geometry.
+  VoxelStore wall(0.1);
+  wall.fillBox(Index3(30, 0, 0), Index3(33, 0, 0), VoxelState::kOccupied);
+  EXPECT_EQ(Visibility(wall).stats().quads, 10u);
+  // An L: its two L-shaped faces are two rectangles each, and the faces at its inner corner lie
+  // on other planes than the outer ones: 10 quads.
+  VoxelStore l(0.1);
+  l.fillBox(Index3(0, 0, 0), Index3(3, 0, 0), VoxelState::kOccupied);
+  l.fillBox(Index3(0, 0, 1), Index3(0, 0, 3), VoxelState::kOccupied);
+  EXPECT_EQ(Visibility(l).stats().faces, 30u);
+  EXPECT_EQ(Visibility(l).stats().quads, 10u);
   VoxelStore empty(0.1);
   Visibility e(empty);
   EXPECT_EQ(e.stats().quads, 0u);
@@ -198,6 +216,62 @@ TEST(Visibility, BatchedEqualsSingleAndThreadCountsAgree) {
   Visibility threaded(map.store);
   EXPECT_EQ(serial.stats().quads, threaded.stats().quads);
   EXPECT_TRUE(answer(serial, q, true) == one);
+}
+
+// Merged rectangles against one quad per face (the reference): every query the same, up to rays
+// that pass within float error of an edge inside a rectangle, where the reference has a crack or a
+// voxel border and the rectangle has neither.
+void expectMergedLikeUnmerged(const VoxelStore& store, const RandomQueries& q, const char* what) {
+  const Visibility merged(store);
+  const Visibility unmerged(store, VisibilityOptions{.merge_faces = false});
+  EXPECT_EQ(merged.stats().faces, unmerged.stats().faces);
+  EXPECT_LT(merged.stats().quads, unmerged.stats().quads);
+  const Answers a = answer(merged, q, true);
+  const Answers b = answer(unmerged, q, true);
+  std::size_t differ = 0;
+  for (std::size_t i = 0; i < a.occluded.size(); ++i) differ += a.occluded[i] != b.occluded[i];
+  for (std::size_t i = 0; i < a.visible.size(); ++i) differ += a.visible[i] != b.visible[i];
+  std::size_t hits = 0;
+  for (std::size_t i = 0; i < a.hit_voxel.size(); ++i) {
+    differ += a.hit_voxel[i] != b.hit_voxel[i];
+    differ += std::abs(a.hit_distance[i] - b.hit_distance[i]) > 1e-5f;
+    hits += a.hit_distance[i] >= 0.0f;
+  }
+  // Distances to a rectangle are the least of those to its faces, computed from the same corners.
+  EXPECT_TRUE(a.nearest == b.nearest) << what;
+  const std::size_t total = a.occluded.size() + a.visible.size() + 2 * a.hit_voxel.size();
+  std::printf("[%s] merged %zu quads, unmerged %zu: %zu of %zu answers differ, %zu first hits\n",
+              what, merged.stats().quads, unmerged.stats().quads, differ, total, hits);
+  EXPECT_GT(hits, a.hit_voxel.size() / 20) << what;
+  EXPECT_LE(differ, total / 10000) << what;
+}
+
+TEST(Visibility, MergedFacesAnswerLikeOneQuadPerFace) {
+  // Hand-made: a floor with a hole, a wall, a stair of boxes, over block and chunk borders.
+  VoxelStore s(0.1);
+  s.fillBox(Index3(-40, -40, 0), Index3(40, 40, 0), VoxelState::kOccupied);
+  s.fillBox(Index3(-3, -3, 0), Index3(3, 3, 0), VoxelState::kFree);
+  s.fillBox(Index3(10, -40, 1), Index3(10, 40, 20), VoxelState::kOccupied);
+  for (int k = 0; k < 6; ++k) {
+    s.fillBox(Index3(-30 + 5 * k, 5, 1), Index3(-26 + 5 * k, 12, 1 + k), VoxelState::kOccupied);
+  }
+  s.refreshExposed();
+  RandomQueries q = randomQueries(s, 20000, 21);
+  // Rays crossing the floor and the wall at shallow angles, so that they meet the rectangles far
+  // from where they enter, near many voxel borders inside them.
+  for (int i = 0; i < 2000; ++i) {
+    const float y = -3.0f + 0.003f * static_cast<float>(i);
+    q.segments.push_back({Vec(-3.5f, y, 0.12f), Vec(3.5f, y + 0.5f, 0.08f)});
+    q.segments.push_back({Vec(0.98f, y, 0.5f), Vec(1.02f, y + 0.3f, 1.5f)});
+    q.points.push_back(Vec(y, 0.5f * y, 0.15f));
+    q.points.push_back(Vec(1.05f, y, 0.5f));
+    q.targets.push_back(Index3(static_cast<int>(std::floor(y * 10)), 20, 0));
+    q.targets.push_back(Index3(10, static_cast<int>(std::floor(y * 10)), 5));
+  }
+  expectMergedLikeUnmerged(s, q, "hand-made");
+  SURFRONT_DATA_OR_SKIP(path, "maps/geb079.bt");
+  const LoadedMap map = loadMap(path);
+  expectMergedLikeUnmerged(map.store, randomQueries(map.store, 100000, 23), "geb079");
 }
 
 // Edits that reach into neighbouring blocks and chunks: the updated scene must answer exactly as a
