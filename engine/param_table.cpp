@@ -6,16 +6,12 @@
 
 namespace surfront {
 
-namespace {
-
 std::string formatValue(double v) {
   std::ostringstream s;
   s.precision(10);
   s << v;
   return s.str();
 }
-
-}  // namespace
 
 void checkParamValue(const std::string& name, const std::string& unit, bool integer, double min, double max,
                      double v) {

@@ -24,6 +24,9 @@ struct ParamSpec {
   std::function<void(Params&, double)> set;
 };
 
+// A parameter value as the error messages and --list-params print it (10 significant digits).
+std::string formatValue(double v);
+
 // Throws ParameterError naming `name` unless v is finite, whole when `integer`, and in [min, max].
 void checkParamValue(const std::string& name, const std::string& unit, bool integer, double min, double max,
                      double v);

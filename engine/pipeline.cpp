@@ -12,7 +12,6 @@ namespace surfront {
 
 namespace {
 
-constexpr double kPi = std::numbers::pi;
 // Open bounds (an angle of exactly 0, a length of exactly 0) are expressed by a tiny epsilon.
 constexpr double kOpen = 1e-9;
 
@@ -40,15 +39,15 @@ ParamInfo param(std::string name, std::string unit, std::string reason, double m
   return p;
 }
 
-std::vector<ParamInfo> buildInfo() {
+std::vector<ParamInfo> buildPipelineInfo() {
   using P = PipelineParams;
   std::vector<ParamInfo> v;
   v.push_back(param("normals.radius_vox", "voxels", "3^3 PCA cube keeps crease faces and thin rims apart, ~15% cheaper than 5^3", 1, 2,
                     &P::normals, &NormalParams::radius_vox));
   v.push_back(param("edges.theta_gap_rad", "rad", "pi/2: a sheet's rim leaves a half plane empty, its interior gaps of pi/4",
-                    kOpen, kPi - kOpen, &P::edges, &EdgeParams::theta_gap_rad));
+                    kOpen, std::numbers::pi - kOpen, &P::edges, &EdgeParams::theta_gap_rad));
   v.push_back(param("edges.theta_t_rad", "rad", "50 deg: reaches the diagonal voxels of a thick slab's rounded rim",
-                    kOpen, kPi / 2 - kOpen, &P::edges, &EdgeParams::theta_t_rad));
+                    kOpen, std::numbers::pi / 2 - kOpen, &P::edges, &EdgeParams::theta_t_rad));
   v.push_back(param("edges.kappa", "1", "0.35: thick rims score ~0.5, voxelised slanted walls mostly below",
                     kOpen, 1 - kOpen, &P::edges, &EdgeParams::kappa));
   v.push_back(param("boundary.d_thickness_m", "m", "0.3 m: the paper's value, folds around surfaces up to 0.3 m thick",
@@ -56,9 +55,9 @@ std::vector<ParamInfo> buildInfo() {
   v.push_back(param("boundary.edge_axis_radius_vox", "voxels", "2: five voxels along an edge outvote three across a thick rim",
                     1, 2, &P::boundary, &BoundaryParams::edge_axis_radius_vox));
   v.push_back(param("boundary.max_step_angle_rad", "rad", "60 deg: allows the 45 deg step around a crease, refuses sideways steps",
-                    kOpen, kPi / 2 - kOpen, &P::boundary, &BoundaryParams::max_step_angle_rad));
+                    kOpen, std::numbers::pi / 2 - kOpen, &P::boundary, &BoundaryParams::max_step_angle_rad));
   v.push_back(param("boundary.fold_angle_rad", "rad", "45 deg: traces over a crease stay 90 deg apart, around a rim they meet",
-                    kOpen, kPi / 2 - kOpen, &P::boundary, &BoundaryParams::fold_angle_rad));
+                    kOpen, std::numbers::pi / 2 - kOpen, &P::boundary, &BoundaryParams::fold_angle_rad));
   v.push_back(param("thinning.max_passes", "count", "256: far above any band width; only guards malformed input",
                     1, 1e6, &P::thinning, &ThinningParams::max_passes));
   v.push_back(param("thinning.remove_stacked", "bool", "1: a rim two voxels thick along its normal thins to one",
@@ -72,9 +71,9 @@ std::vector<ParamInfo> buildInfo() {
   v.push_back(param("segmentation.curvature_k", "voxels", "3: the design's arc offset; 1-2 sees digital staircases as bends",
                     1, 100, &P::segmentation, &SegmentationParams::curvature_k));
   v.push_back(param("segmentation.theta_corner_rad", "rad", "120 deg: catches turns of 60 deg or more (wall meets floor: 90)",
-                    kOpen, kPi, &P::segmentation, &SegmentationParams::theta_corner_rad));
+                    kOpen, std::numbers::pi, &P::segmentation, &SegmentationParams::theta_corner_rad));
   v.push_back(param("segmentation.theta_collinear_rad", "rad", "150 deg: a one-voxel jog of a straight rim is not a corner",
-                    kOpen, kPi, &P::segmentation, &SegmentationParams::theta_collinear_rad));
+                    kOpen, std::numbers::pi, &P::segmentation, &SegmentationParams::theta_collinear_rad));
   v.push_back(param("representatives.interval_m", "m", "0.5 m: the paper's sampling interval",
                     kOpen, 100, &P::representatives, &RepresentativeParams::interval_m));
   v.push_back(param("representatives.window_k", "voxels", "3: tangent chord long enough to smooth the staircase",
@@ -82,14 +81,14 @@ std::vector<ParamInfo> buildInfo() {
   v.push_back(param("representatives.probe_distance_m", "m", "0.3 m: reaches past a ragged rim to tell mapped from unknown",
                     kOpen, 10, &P::representatives, &RepresentativeParams::probe_distance_m));
   v.push_back(param("representatives.floor_max_angle_rad", "rad", "30 deg: steeper is not floor for a ground robot",
-                    0, kPi / 2, &P::representatives, &RepresentativeParams::floor_max_angle_rad));
+                    0, std::numbers::pi / 2, &P::representatives, &RepresentativeParams::floor_max_angle_rad));
   return v;
 }
 
 }  // namespace
 
 const std::vector<ParamInfo>& pipelineParamInfo() {
-  static const std::vector<ParamInfo> info = buildInfo();
+  static const std::vector<ParamInfo> info = buildPipelineInfo();
   return info;
 }
 

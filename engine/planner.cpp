@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <limits>
+#include <numbers>
 #include <optional>
 #include <sstream>
 
@@ -14,13 +15,13 @@
 #include "parallel.h"
 #include "path_cost.h"
 #include "ray_gain.h"
+#include "timing.h"
 #include "visibility.h"
 
 namespace surfront {
 
 namespace {
 
-constexpr double kPi = std::numbers::pi;
 
 template <class T>
 NbvParamInfo param(std::string name, std::string unit, std::string reason, double min, double max,
@@ -28,13 +29,11 @@ NbvParamInfo param(std::string name, std::string unit, std::string reason, doubl
   return memberParam(std::move(name), std::move(unit), std::move(reason), min, max, member);
 }
 
-std::string formatValue(double v);
-
-std::vector<NbvParamInfo> buildInfo() {
+std::vector<NbvParamInfo> buildNbvInfo() {
   using P = NbvParams;
   std::vector<NbvParamInfo> v;
-  v.push_back(param("sensor.fov_h_rad", "rad", "58 deg: the paper's RGB-D sensor", 1e-3, kPi, &P::fov_h_rad));
-  v.push_back(param("sensor.fov_v_rad", "rad", "45 deg: the paper's RGB-D sensor", 1e-3, kPi, &P::fov_v_rad));
+  v.push_back(param("sensor.fov_h_rad", "rad", "58 deg: the paper's RGB-D sensor", 1e-3, std::numbers::pi, &P::fov_h_rad));
+  v.push_back(param("sensor.fov_v_rad", "rad", "45 deg: the paper's RGB-D sensor", 1e-3, std::numbers::pi, &P::fov_v_rad));
   v.push_back(param("sensor.range_m", "m", "3.5 m: the paper's RGB-D sensor", 1e-3, 1000, &P::range_m));
   v.push_back(param("sensor.height_m", "m", "0.5 m above the floor: the paper's Pioneer-mounted sensor", 0, 100,
                     &P::sensor_height_m));
@@ -55,13 +54,13 @@ std::vector<NbvParamInfo> buildInfo() {
   v.push_back(param("sampling.n_w_test", "count", "10: the paper's value (ray casts per frontier)", 1, 1e6,
                     &P::n_w_test));
   v.push_back(param("sampling.theta_b_rad", "rad", "60 deg: views at most 60 deg off -s still face the frontier",
-                    1e-6, kPi / 2, &P::theta_b_rad));
+                    1e-6, std::numbers::pi / 2, &P::theta_b_rad));
   v.push_back(param("sampling.sigma_m", "m", "0.5 m, the representative interval: next neighbours weigh 0.61",
                     1e-3, 100, &P::sigma_m));
   v.push_back(param("sampling.r_min_m", "m", "0.5 m: an RGB-D sensor's minimum range", 0, 1000, &P::r_min_m));
   v.push_back(param("sampling.r_max_m", "m", "3.5 m: the sensor's range", 1e-3, 1000, &P::r_max_m));
   v.push_back(param("utility.gamma", "1", "0.35: the paper's value", 0, 1, &P::gamma));
-  v.push_back(param("ff.ray_spacing_rad", "rad", "2 deg: rays 0.12 m apart at 3.5 m, about one voxel", 1e-4, kPi,
+  v.push_back(param("ff.ray_spacing_rad", "rad", "2 deg: rays 0.12 m apart at 3.5 m, about one voxel", 1e-4, std::numbers::pi,
                     &P::ray_spacing_rad));
   v.push_back(param("robot.linear_speed_mps", "m/s", "0.5 m/s: a Pioneer-like ground robot (used by mission loops)",
                     1e-3, 100, &P::linear_speed_mps));
@@ -94,17 +93,6 @@ std::vector<NbvParamInfo> buildInfo() {
   side("ground.region_max_x_m", "highest x", true, 0);
   side("ground.region_max_y_m", "highest y", true, 1);
   return v;
-}
-
-std::string formatValue(double v) {
-  std::ostringstream s;
-  s.precision(10);
-  s << v;
-  return s.str();
-}
-
-double msSince(std::chrono::steady_clock::time_point t) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t).count();
 }
 
 // Gain of each view for the ff method; empty for sf (I is the visible length).
@@ -274,7 +262,7 @@ NbvResult plan(const VoxelStore& store, const std::vector<ViewTarget>& targets, 
 }  // namespace
 
 const std::vector<NbvParamInfo>& nbvParamInfo() {
-  static const std::vector<NbvParamInfo> info = buildInfo();
+  static const std::vector<NbvParamInfo> info = buildNbvInfo();
   return info;
 }
 

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 #include <numeric>
 #include <optional>
 #include <random>
@@ -12,14 +13,13 @@ namespace surfront {
 
 namespace {
 
-constexpr double kPi = std::numbers::pi;
 // Below this the projected viewing direction is noise (a vertical s on a wall's top rim).
 constexpr double kMinDirXy = 1e-3;
 // Targets evaluated per parallel batch: fixed, so that which targets get evaluated does not depend on
 // the thread count (only results up to the n_q-th accepted view are used either way).
 constexpr std::size_t kBatch = 32;
 
-[[nodiscard]] double wrapAngle(double a) { return std::remainder(a, 2.0 * kPi); }
+[[nodiscard]] double wrapAngle(double a) { return std::remainder(a, 2.0 * std::numbers::pi); }
 
 // 53 random bits to [0, 1): written out, not std::uniform_real_distribution, whose algorithm the
 // standard leaves to the library, so the views are the same with any standard library.

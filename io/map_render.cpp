@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <numbers>
 #include <utility>
 
 #include <Eigen/Geometry>
@@ -13,6 +14,7 @@
 
 #include "../engine/error.h"
 #include "../engine/parallel.h"
+#include "../engine/timing.h"
 #include "../engine/visibility.h"
 
 namespace surfront {
@@ -21,11 +23,6 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-double msSince(Clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-}
-
-constexpr double kPi = 3.14159265358979323846;
 constexpr Rgb kWhite = {255, 255, 255};
 constexpr Rgb kBlack = {0, 0, 0};
 constexpr float kNoHit = std::numeric_limits<float>::infinity();
@@ -240,7 +237,7 @@ MapCamera mapCamera(const MapBounds& bounds, const MapRenderOptions& o) {
     cam.top_z = hi.z() + 1.0;
     return cam;
   }
-  cam.tan_half_fov = std::tan(0.5 * o.fov_y_deg * kPi / 180.0);
+  cam.tan_half_fov = std::tan(0.5 * o.fov_y_deg * std::numbers::pi / 180.0);
   const Eigen::Vector3d target = o.target.value_or(centre);
   const auto basis = [&cam](const Eigen::Vector3d& forward) {
     cam.forward = forward.normalized();
@@ -259,11 +256,11 @@ MapCamera mapCamera(const MapBounds& bounds, const MapRenderOptions& o) {
   // Azimuth: given, or from the (min x, min y) side, 30 degrees off square to the longer side.
   double azimuth = 0.0;
   if (o.azimuth_deg) {
-    azimuth = *o.azimuth_deg * kPi / 180.0;
+    azimuth = *o.azimuth_deg * std::numbers::pi / 180.0;
   } else {
-    azimuth = (hi.x() - lo.x() >= hi.y() - lo.y() ? 240.0 : 210.0) * kPi / 180.0;
+    azimuth = (hi.x() - lo.x() >= hi.y() - lo.y() ? 240.0 : 210.0) * std::numbers::pi / 180.0;
   }
-  const double el = o.elevation_deg * kPi / 180.0;
+  const double el = o.elevation_deg * std::numbers::pi / 180.0;
   const Eigen::Vector3d back(std::cos(el) * std::cos(azimuth), std::cos(el) * std::sin(azimuth),
                              std::sin(el));  // target -> eye
   basis(-back);

@@ -4,14 +4,11 @@
 #include <cmath>
 
 #include "../engine/error.h"
+#include "../engine/timing.h"
 #include "../io/octomap_io.h"
 
 namespace surfront {
 namespace {
-
-double msSince(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-}
 
 octomap::point3d toPoint(const Eigen::Vector3d& p) {
   return {static_cast<float>(p.x()), static_cast<float>(p.y()), static_cast<float>(p.z())};

@@ -7,15 +7,12 @@
 #include <sstream>
 
 #include "../engine/error.h"
+#include "../engine/timing.h"
 
 namespace surfront {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-double msSince(Clock::time_point t0) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
-}
 
 double wrapAngle(double a) {
   a = std::fmod(a + std::numbers::pi, 2 * std::numbers::pi);
