@@ -274,8 +274,8 @@ RTCSceneFlags sceneFlags(const VisibilityOptions& o, bool two_level) {
 
 // Slots in BlockNeighborhood::blocks of the six face neighbours, in VoxelFace order.
 constexpr std::array<int, 6> kFaceNeighborSlot = {12, 14, 10, 16, 4, 22};
-constexpr std::uint64_t kColumnX0 = 0x0101010101010101ULL;  // x = 0 of every row of a mask word
-constexpr std::uint64_t kColumnX7 = 0x8080808080808080ULL;
+constexpr std::uint64_t kMaskColumnX0 = 0x0101010101010101ULL;  // x = 0 of every row of a mask word
+constexpr std::uint64_t kMaskColumnX7 = 0x8080808080808080ULL;
 
 // Appends the exposed faces of the block's occupied voxels to `prims`, in the order voxel by voxel
 // (increasing local index), faces in VoxelFace order within a voxel. Word-level: mask word z is the
@@ -295,8 +295,8 @@ void appendBlockFaces(const VoxelBlock& block, const BlockNeighborhood& nb,
   for (int z = 0; z < kMaskWords; ++z) {
     const std::uint64_t o = w[z];
     std::array<std::uint64_t, 6>& e = exposed[z];
-    e[0] = o & ~(((o << 1) & ~kColumnX0) | ((side[0][z] >> 7) & kColumnX0));
-    e[1] = o & ~(((o >> 1) & ~kColumnX7) | ((side[1][z] << 7) & kColumnX7));
+    e[0] = o & ~(((o << 1) & ~kMaskColumnX0) | ((side[0][z] >> 7) & kMaskColumnX0));
+    e[1] = o & ~(((o >> 1) & ~kMaskColumnX7) | ((side[1][z] << 7) & kMaskColumnX7));
     e[2] = o & ~((o << 8) | (side[2][z] >> 56));
     e[3] = o & ~((o >> 8) | (side[3][z] << 56));
     e[4] = o & ~(z > 0 ? w[z - 1] : side[4][kMaskWords - 1]);

@@ -7,7 +7,7 @@ namespace surfront {
 
 namespace {
 
-nlohmann::json vec3(const Eigen::Vector3d& v) { return nlohmann::json::array({v.x(), v.y(), v.z()}); }
+nlohmann::json jsonVec3(const Eigen::Vector3d& v) { return nlohmann::json::array({v.x(), v.y(), v.z()}); }
 
 }  // namespace
 
@@ -16,14 +16,14 @@ nlohmann::json nbvResultJson(const NbvResult& r, const std::vector<ViewTarget>& 
   nlohmann::json j;
   j["method"] = method;
   j["seed"] = seed;
-  j["pose"] = {{"position", vec3(pose.position_m)}, {"yaw", pose.yaw_rad}};
+  j["pose"] = {{"position", jsonVec3(pose.position_m)}, {"yaw", pose.yaw_rad}};
   j["floor_z_m"] = r.ground.floorZ();
   j["floor_estimated"] = r.ground.floorEstimated();
   j["reason"] = r.reason;
   nlohmann::json views = nlohmann::json::array();
   for (std::size_t i = 0; i < r.views.size(); ++i) {
     const NbvView& v = r.views[i];
-    nlohmann::json o{{"position", vec3(v.pose.position_m)}, {"yaw", v.pose.yaw_rad}, {"I", v.info},
+    nlohmann::json o{{"position", jsonVec3(v.pose.position_m)}, {"yaw", v.pose.yaw_rad}, {"I", v.info},
                      {"C", v.cost}, {"U", v.utility}, {"I_raw", v.info_raw}, {"cost_m", v.cost_m},
                      {"target", v.target_id}, {"visible", v.visible}};
     if (i == 0) {
@@ -35,7 +35,7 @@ nlohmann::json nbvResultJson(const NbvResult& r, const std::vector<ViewTarget>& 
   }
   j["views"] = std::move(views);
   nlohmann::json reps = nlohmann::json::array();
-  for (const ViewTarget& t : targets) reps.push_back({{"id", t.id}, {"p", vec3(t.p)}});
+  for (const ViewTarget& t : targets) reps.push_back({{"id", t.id}, {"p", jsonVec3(t.p)}});
   j["representatives"] = std::move(reps);
   const NbvTimings& t = r.timings;
   j["timings_ms"] = {{"ground", t.ground_ms}, {"path_cost", t.path_ms}, {"visibility_build", t.visibility_ms},

@@ -12,7 +12,7 @@ namespace surfront {
 
 namespace {
 
-constexpr Rgb kBlack = {0, 0, 0};
+constexpr Rgb kInk = {0, 0, 0};
 constexpr Rgb kGrid = {226, 226, 226};
 constexpr Rgb kGreyText = {110, 110, 110};
 constexpr double kHuge = 1e300;  // finite values beyond this are clamped, so that spans stay finite
@@ -152,32 +152,32 @@ RgbCanvas renderLinePlot(const PlotSpec& spec) {
   // Grid, frame, ticks and their labels.
   for (double v : l.x.values) c.fillRect(column(v), l.top, column(v), l.bottom, kGrid);
   for (double v : l.y.values) c.fillRect(l.left, row(v), l.right, row(v), kGrid);
-  c.fillRect(l.left - 1, l.top - 1, l.right + 1, l.top - 1, kBlack);
-  c.fillRect(l.left - 1, l.bottom + 1, l.right + 1, l.bottom + 1, kBlack);
-  c.fillRect(l.left - 1, l.top - 1, l.left - 1, l.bottom + 1, kBlack);
-  c.fillRect(l.right + 1, l.top - 1, l.right + 1, l.bottom + 1, kBlack);
+  c.fillRect(l.left - 1, l.top - 1, l.right + 1, l.top - 1, kInk);
+  c.fillRect(l.left - 1, l.bottom + 1, l.right + 1, l.bottom + 1, kInk);
+  c.fillRect(l.left - 1, l.top - 1, l.left - 1, l.bottom + 1, kInk);
+  c.fillRect(l.right + 1, l.top - 1, l.right + 1, l.bottom + 1, kInk);
   for (double v : l.x.values) {
     const int x = column(v);
-    c.fillRect(x, l.bottom + 2, x + s - 1, l.bottom + 1 + tick, kBlack);
+    c.fillRect(x, l.bottom + 2, x + s - 1, l.bottom + 1 + tick, kInk);
     const std::string label = tickLabel(v, l.x.step);
-    c.text(x - RgbCanvas::textWidth(label, s) / 2, l.bottom + 2 + tick + gap, label, kBlack, s);
+    c.text(x - RgbCanvas::textWidth(label, s) / 2, l.bottom + 2 + tick + gap, label, kInk, s);
   }
   for (double v : l.y.values) {
     const int y = row(v);
-    c.fillRect(l.left - 1 - tick, y, l.left - 2, y + s - 1, kBlack);
+    c.fillRect(l.left - 1 - tick, y, l.left - 2, y + s - 1, kInk);
     const std::string label = tickLabel(v, l.y.step);
     c.text(l.left - 1 - tick - gap - RgbCanvas::textWidth(label, s), y - RgbCanvas::kCapHeight * s / 2, label,
-           kBlack, s);
+           kInk, s);
   }
   const int centre_x = (l.left + l.right) / 2, centre_y = (l.top + l.bottom) / 2;
   if (!spec.title.empty())
-    c.text((spec.width - RgbCanvas::textWidth(spec.title, 2 * s)) / 2, 10 * s, spec.title, kBlack, 2 * s);
+    c.text((spec.width - RgbCanvas::textWidth(spec.title, 2 * s)) / 2, 10 * s, spec.title, kInk, 2 * s);
   if (!spec.x_label.empty()) {
     c.text(centre_x - RgbCanvas::textWidth(spec.x_label, s) / 2,
-           l.bottom + 2 + tick + gap * 2 + RgbCanvas::kCapHeight * s, spec.x_label, kBlack, s);
+           l.bottom + 2 + tick + gap * 2 + RgbCanvas::kCapHeight * s, spec.x_label, kInk, s);
   }
   if (!spec.y_label.empty())
-    c.textUp(10 * s, centre_y + RgbCanvas::textWidth(spec.y_label, s) / 2, spec.y_label, kBlack, s);
+    c.textUp(10 * s, centre_y + RgbCanvas::textWidth(spec.y_label, s) / 2, spec.y_label, kInk, s);
 
   // The series, cut to the data area. A point with no usable neighbour gets a dot, so that a
   // one-point series still shows.
@@ -244,7 +244,7 @@ RgbCanvas renderLinePlot(const PlotSpec& spec) {
       const int y = y0 + pad + static_cast<int>(k) * line_h;
       const double mid = y + RgbCanvas::kCapHeight * s / 2.0;
       c.line(x0 + pad, mid, x0 + pad + swatch, mid, entries[k]->colour, 2.0 * s);
-      c.text(x0 + pad * 2 + swatch, y, entries[k]->name, kBlack, s);
+      c.text(x0 + pad * 2 + swatch, y, entries[k]->name, kInk, s);
     }
   }
   return c;

@@ -19,10 +19,10 @@ namespace {
 constexpr float kVerticalNormalCos = 0.9f;
 // Chunk of voxels per task: the per-voxel work is ~30 bit operations, so chunks must be large for
 // scheduling not to dominate.
-constexpr std::size_t kGrain = 1024;
+constexpr std::size_t kThinningGrain = 1024;
 constexpr ThinningGrid kCentreBit = 1u << 4;
 
-bool lexLess(const Index3& a, const Index3& b) {
+bool indexLess(const Index3& a, const Index3& b) {
   return std::lexicographical_compare(a.data(), a.data() + 3, b.data(), b.data() + 3);
 }
 
@@ -78,7 +78,7 @@ void forEachVoxel(std::size_t n, bool threaded, const Body& body) {
     for (std::size_t i = 0; i < n; ++i) body(i);
     return;
   }
-  parallelFor(tbb::blocked_range<std::size_t>(0, n, kGrain),
+  parallelFor(tbb::blocked_range<std::size_t>(0, n, kThinningGrain),
               [&](const tbb::blocked_range<std::size_t>& r) {
                 for (std::size_t i = r.begin(); i != r.end(); ++i) body(i);
               });
@@ -215,7 +215,7 @@ VoxelSet thinFrontier(const VoxelSet& frontier, const ThinningParams& params, bo
           // Two voxels whose normals point at each other cover each other; only one may go.
           const bool mutual = hood[j].has_normal && d.dot(frontier.normals[j]) < 0.0f &&
                               thinningCell(-d, frame_u[j], frame_w[j]) == 4;
-          if (!mutual || lexLess(frontier.voxels[j], frontier.voxels[i])) return true;
+          if (!mutual || indexLess(frontier.voxels[j], frontier.voxels[i])) return true;
         }
         return false;
       });

@@ -14,7 +14,7 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-double wrapAngle(double a) {
+double wrapYaw(double a) {
   a = std::fmod(a + std::numbers::pi, 2 * std::numbers::pi);
   if (a < 0) a += 2 * std::numbers::pi;
   return a - std::numbers::pi;
@@ -154,10 +154,10 @@ class Runner {
   void rotateBy(double angle) {
     const double yaw0 = yaw_;
     const double duration = std::abs(angle) / p_.nbv.angular_speed_radps;
-    advance(duration, [&](double f) { yaw_ = wrapAngle(yaw0 + f * angle); }, [] { return true; });
+    advance(duration, [&](double f) { yaw_ = wrapYaw(yaw0 + f * angle); }, [] { return true; });
   }
 
-  void rotateTo(double yaw) { rotateBy(wrapAngle(yaw - yaw_)); }
+  void rotateTo(double yaw) { rotateBy(wrapYaw(yaw - yaw_)); }
 
   // Whether the map now shows an obstacle within the body (with part of the margin) of the rest of
   // the path.
