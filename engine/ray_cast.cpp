@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <string>
 
 #include <tbb/blocked_range.h>
@@ -81,16 +82,17 @@ namespace {
 // What stops a ray in one block: its occupied cells, and its Unknown ones unless they are ignored.
 struct BlockStops {
   const VoxelBlock* block = nullptr;  // nullptr: every cell is Unknown
+  bool ignore_unknown = false;
   bool open = false;                  // no cell of the block stops the ray
 
-  BlockStops(const VoxelBlock* b, bool ignore_unknown)
+  BlockStops(const VoxelBlock* b, bool ignore)
       : block(b),
-        open(b == nullptr ? ignore_unknown
-                          : !b->occupied.any() && (ignore_unknown || b->known.all())) {}
+        ignore_unknown(ignore),
+        open(b == nullptr ? ignore : !b->occupied.any() && (ignore || b->known.all())) {}
 
   // For a block that is not open: 1 when the cell is occupied, 2 when it is an Unknown cell that
   // stops the ray, 0 when the ray goes on.
-  [[nodiscard]] int at(int local, bool ignore_unknown) const {
+  [[nodiscard]] int at(int local) const {
     if (block == nullptr) return 2;
     if (block->occupied.test(local)) return 1;
     return ignore_unknown || block->known.test(local) ? 0 : 2;
@@ -122,7 +124,7 @@ bool ExactRayCaster::cast(const Eigen::Vector3f& origin, const Eigen::Vector3f& 
   BlockStops stops(blockAt(blockIndexOf(start)), ignore_unknown);
   int local = localIndexOf(start);
   if (!stops.open) {
-    const int s = stops.at(local, ignore_unknown);
+    const int s = stops.at(local);
     if (s != 0) {
       *end = octomapCentre(start, res);
       return s == 1;
@@ -183,7 +185,7 @@ bool ExactRayCaster::cast(const Eigen::Vector3f& origin, const Eigen::Vector3f& 
       local += local_step[axis];
     }
     if (!stops.open) {
-      const int s = stops.at(local, ignore_unknown);
+      const int s = stops.at(local);
       if (s != 0) return stopAt(s == 1);
     }
   }
@@ -232,26 +234,25 @@ void requireIgnoreUnknown(bool ignore_unknown_cells) {
 
 }  // namespace
 
-bool EmbreeRayCaster::prepare(VoxelAccessor& accessor, const Eigen::Vector3f& origin,
-                              const Eigen::Vector3f& direction, double max_range, Trace* trace,
-                              RayAnswer* answer) const {
+void EmbreeRayCaster::cast(VoxelAccessor& accessor, const Eigen::Vector3f& origin,
+                           const Eigen::Vector3f& direction, double max_range,
+                           RayAnswer* answer) const {
   const double res = store_->resolution();
   Index3 start;
   answer->hit = false;
-  if (!octomapIndexChecked(origin, res, &start)) return false;
+  if (!octomapIndexChecked(origin, res, &start)) return;
   // The scene holds faces only: a ray starting inside an occupied voxel would not see it.
   if (accessor.occupied(start)) {
     answer->hit = true;
     answer->end = octomapCentre(start, res);
-    return false;
+    return;
   }
   const Eigen::Vector3f dir = octomapNormalized(direction);
-  if (!moves(dir)) return false;
+  if (!moves(dir)) return;
   const bool range_set = max_range > 0.0;
   // A cell whose centre is within range has its entry face within range + half a diagonal.
-  trace->max_distance = range_set ? static_cast<float>(max_range + res)
-                                  : std::numeric_limits<float>::infinity();
-  trace->direction = dir;
+  const float t_max = range_set ? static_cast<float>(max_range + res)
+                                : std::numeric_limits<float>::infinity();
   // OctoMap's cells are half-open, [k, k + 1) res: a ray running exactly in a cell's lower face
   // plane belongs to that cell, not to the one below, whose top face Embree would report. A nudge
   // of 1e-4 voxel into the cell gives Embree the same reading; only such rays are moved.
@@ -263,30 +264,21 @@ bool EmbreeRayCaster::prepare(VoxelAccessor& accessor, const Eigen::Vector3f& or
     if (o[a] == lower) o[a] = static_cast<float>(lower + 1e-4 * res);
     if (o[a] == upper) o[a] = static_cast<float>(upper - 1e-4 * res);
   }
-  trace->origin = o;
-  return true;
-}
-
-bool EmbreeRayCaster::finish(const Trace& trace, std::optional<SurfaceHit> hit,
-                             const Eigen::Vector3f& origin, double max_range,
-                             Eigen::Vector3f* end) const {
-  const double res = store_->resolution();
-  const Eigen::Vector3f& dir = trace.direction;
-  const bool range_set = max_range > 0.0;
   // A face hit must be entered: a ray starting on the plane of the face of an occupied voxel
   // behind it reports that face at t = 0 while leaving it. Skip such hits.
+  std::optional<SurfaceHit> hit = visibility_->firstHit(o, dir, t_max);
   for (int retries = 0; hit && retries < 4; ++retries) {
     const int f = static_cast<int>(hit->face);
     const float outward = (f & 1) ? dir[f >> 1] : -dir[f >> 1];
     if (outward < 0.0f) break;
-    hit = visibility_->firstHit(trace.origin, dir, trace.max_distance,
-                                hit->distance + static_cast<float>(1e-4 * res));
+    hit = visibility_->firstHit(o, dir, t_max, hit->distance + static_cast<float>(1e-4 * res));
   }
   if (hit) {
     const Eigen::Vector3f c = octomapCentre(hit->voxel, res);
     if (!range_set || !octomapBeyondRange(c, origin, max_range * max_range)) {
-      *end = c;
-      return true;
+      answer->hit = true;
+      answer->end = c;
+      return;
     }
   }
   double t = range_set ? max_range : std::numeric_limits<double>::infinity();
@@ -302,8 +294,7 @@ bool EmbreeRayCaster::finish(const Trace& trace, std::optional<SurfaceHit> hit,
     const double x = std::floor((origin[a] + t * dir[a]) / res);
     cell[a] = static_cast<int>(std::clamp<double>(x, kMinVoxelIndex, kMaxVoxelIndex));
   }
-  *end = octomapCentre(cell, res);
-  return false;
+  answer->end = octomapCentre(cell, res);
 }
 
 bool EmbreeRayCaster::castRay(const octomap::point3d& origin, const octomap::point3d& direction,
@@ -312,15 +303,9 @@ bool EmbreeRayCaster::castRay(const octomap::point3d& origin, const octomap::poi
   requireIgnoreUnknown(ignore_unknown_cells);
   checkRayArguments(origin, direction);
   VoxelAccessor accessor(*store_);
-  const Eigen::Vector3f o = toEigen(origin);
   RayAnswer answer;
   answer.end = toEigen(end);
-  Trace trace;
-  if (prepare(accessor, o, toEigen(direction), max_range, &trace, &answer)) {
-    answer.hit = finish(trace, visibility_->firstHit(trace.origin, trace.direction,
-                                                     trace.max_distance),
-                        o, max_range, &answer.end);
-  }
+  cast(accessor, toEigen(origin), toEigen(direction), max_range, &answer);
   end = toPoint3d(answer.end);
   return answer.hit;
 }
@@ -332,12 +317,7 @@ std::vector<RayAnswer> EmbreeRayCaster::castRays(std::span<const RayQuery> rays,
   return castAll(rays, [&](const tbb::blocked_range<std::size_t>& r, std::vector<RayAnswer>* out) {
     VoxelAccessor accessor(*store_);
     for (std::size_t i = r.begin(); i != r.end(); ++i) {
-      RayAnswer& a = (*out)[i];
-      Trace t;
-      if (prepare(accessor, rays[i].origin, rays[i].direction, rays[i].max_range, &t, &a)) {
-        a.hit = finish(t, visibility_->firstHit(t.origin, t.direction, t.max_distance),
-                       rays[i].origin, rays[i].max_range, &a.end);
-      }
+      cast(accessor, rays[i].origin, rays[i].direction, rays[i].max_range, &(*out)[i]);
     }
   });
 }

@@ -14,7 +14,6 @@
 #pragma once
 
 #include <cstdint>
-#include <optional>
 #include <span>
 #include <vector>
 
@@ -91,20 +90,9 @@ class EmbreeRayCaster {
                                                 bool ignore_unknown_cells) const;
 
  private:
-  // The scene query a castRay makes.
-  struct Trace {
-    Eigen::Vector3f origin = Eigen::Vector3f::Zero();  // nudged, see ray_cast.cpp
-    Eigen::Vector3f direction = Eigen::Vector3f::UnitX();  // OctoMap's normalised direction
-    float max_distance = 0.0f;
-  };
-  // castRay up to its scene query: false when the answer needs none (`answer` holds it, its `end`
-  // unchanged where castRay leaves it), else true with the query in `trace`.
-  bool prepare(VoxelAccessor& accessor, const Eigen::Vector3f& origin,
-               const Eigen::Vector3f& direction, double max_range, Trace* trace,
-               RayAnswer* answer) const;
-  // castRay's answer from the first hit of `trace` (castRay's origin and max_range as given).
-  bool finish(const Trace& trace, std::optional<SurfaceHit> hit, const Eigen::Vector3f& origin,
-              double max_range, Eigen::Vector3f* end) const;
+  // castRay into `answer`, whose `end` is left unchanged where castRay leaves it.
+  void cast(VoxelAccessor& accessor, const Eigen::Vector3f& origin, const Eigen::Vector3f& direction,
+            double max_range, RayAnswer* answer) const;
 
   const VoxelStore* store_;
   const Visibility* visibility_;
