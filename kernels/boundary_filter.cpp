@@ -1,10 +1,14 @@
 #include "boundary_filter.h"
 
 #include <array>
+#include <bit>
 #include <cmath>
 #include <string>
 
 #include <Eigen/Eigenvalues>
+#if defined(__SSE2__)
+#include <immintrin.h>
+#endif
 
 #include "../engine/error.h"
 #include "surface_index.h"
@@ -41,28 +45,44 @@ constexpr float kMinProjection = 1e-3f;
 // neighbours leave it, so a step costs no hash lookup.
 class Cursor {
  public:
-  Cursor(const VoxelStore& store, const Index3& block_index, const BlockNeighborhood& nb)
-      : store_(&store), base_(block_index * kBlockSide), nb_(nb) {}
+  Cursor(const VoxelStore& store, const SlotIndex& exposed, const Index3& block_index, const BlockNeighborhood& nb)
+      : store_(&store), exposed_(&exposed), home_(block_index * kBlockSide), base_(home_) {
+    setBlocks(nb);
+    home_views_ = views_;
+  }
 
+  // Back to the block it was made for (a trace from there stays covered for d_thickness up to
+  // 6 voxels).
+  void reset() {
+    if (base_ == home_) return;
+    base_ = home_;
+    views_ = home_views_;
+  }
   // Makes the 26 neighbours of voxel v addressable.
   void cover(const Index3& v) {
     const Index3 r = v - base_;
     if ((r.array() >= -(kBlockSide - 1)).all() && (r.array() < 2 * kBlockSide - 1).all()) return;
     const Index3 b = blockIndexOf(v);
     base_ = b * kBlockSide;
-    nb_ = neighborhoodOf(*store_, b);
+    setBlocks(neighborhoodOf(*store_, b));
   }
-  // Block holding voxel v (covered) and v's local index in it.
-  [[nodiscard]] const VoxelBlock* block(const Index3& v, int* local) const {
+  // The exposed voxels of the block holding voxel v (covered), and v's local index in it.
+  [[nodiscard]] const SlotIndex::BlockView& exposedIn(const Index3& v, int* local) const {
     const Index3 r = v - base_;
     *local = localIndex(r.x() & 7, r.y() & 7, r.z() & 7);
-    return nb_.blocks[neighborBlockSlot(r.x(), r.y(), r.z())];
+    return views_[neighborBlockSlot(r.x(), r.y(), r.z())];
   }
 
  private:
+  void setBlocks(const BlockNeighborhood& nb) {
+    for (int i = 0; i < 27; ++i) views_[i] = exposed_->view(nb.blocks[i]);
+  }
+
   const VoxelStore* store_;
+  const SlotIndex* exposed_;
+  Index3 home_;
   Index3 base_;
-  BlockNeighborhood nb_;
+  std::array<SlotIndex::BlockView, 27> views_, home_views_;
 };
 
 // For a row of 2r + 1 bits (bit i: dx = i - r), their count, sum of dx and sum of dx^2; r = 1, 2.
@@ -84,7 +104,8 @@ const std::array<RowMoments, 2> kRowMoments = [] {
 }();
 
 struct Trace {
-  Index3 p, prev;
+  Index3 p;
+  int back = -1;  // offset number of the step back to the previous voxel; -1 at the start
   Eigen::Vector3f u;
   float run_vox = 0.0f;
   bool done = false;
@@ -110,6 +131,7 @@ class BoundaryOp {
     const BlockNeighborhood nb = store_->neighborhood(slot);
     known_.build(nb, [](const VoxelBlock& b) { return &b.known; }, 1);
     bool edge_rows_built = false;
+    Cursor cursor(*store_, *exposed_, block.index, nb);
     std::uint32_t pos = edges_->begin(slot);
     edges_->mask(slot).forEachSet([&](int l) {
       const Index3 c = localCoords(l);
@@ -123,7 +145,7 @@ class BoundaryOp {
             edge_.build(nb, [this](const VoxelBlock& b) { return &edges_->mask(edges_->slotOf(&b)); });
             edge_rows_built = true;
           }
-          Cursor cursor(*store_, block.index, nb);
+          cursor.reset();
           keep = onBoundary(block.voxelIndex(l), c, normals_[j], &cursor);
         }
       }
@@ -149,16 +171,20 @@ class BoundaryOp {
     const unsigned shift = static_cast<unsigned>(c.x() - r + kRowPad);
     const std::uint32_t width_mask = (1U << (2 * r + 1)) - 1;
     const RowMoments& table = kRowMoments[r - 1];
-    for (int dz = -r; dz <= r; ++dz)
+    // Rows first summed per plane (fixed dz), whose sums the plane's dz then weights.
+    for (int dz = -r; dz <= r; ++dz) {
+      int pn = 0, psx = 0, psy = 0, psxx = 0, psyy = 0, psxy = 0;
       for (int dy = -r; dy <= r; ++dy) {
         const std::uint32_t bits = (static_cast<std::uint32_t>(edge_.row(c.y() + dy, c.z() + dz)) >> shift) & width_mask;
         if (bits == 0) continue;
-        const int cnt = table.count[bits], sdx = table.sum[bits], sdx2 = table.sum2[bits];
-        n += cnt;
-        sx += sdx, sy += dy * cnt, sz += dz * cnt;
-        sxx += sdx2, syy += dy * dy * cnt, szz += dz * dz * cnt;
-        sxy += sdx * dy, sxz += sdx * dz, syz += dy * dz * cnt;
+        const int cnt = table.count[bits], sdx = table.sum[bits];
+        pn += cnt, psx += sdx, psxx += table.sum2[bits];
+        psy += dy * cnt, psyy += dy * dy * cnt, psxy += dy * sdx;
       }
+      n += pn, sx += psx, sy += psy, sz += dz * pn;
+      sxx += psxx, syy += psyy, szz += dz * dz * pn;
+      sxy += psxy, sxz += dz * psx, syz += dz * psy;
+    }
     if (n < 2) return false;
     // n^2 times the covariance, exact in integers.
     Eigen::Matrix3f m;
@@ -175,15 +201,20 @@ class BoundaryOp {
   }
 
   bool onBoundary(const Index3& v, const Index3& c, const Eigen::Vector3f& n, Cursor* cursor) const {
-    Eigen::Vector3f t1, t2;
-    tangentBasis(n, &t1, &t2);
+    // Across the edge axis; along the tangent basis' first axis when there is none to go across.
+    Eigen::Vector3f u;
     Eigen::Vector3f e;
-    Eigen::Vector3f u = t1;
+    bool across = false;
     if (edgeAxis(c, &e)) {
       const Eigen::Vector3f w = e.cross(n);
-      if (w.norm() > kMinProjection) u = w.normalized();
+      across = w.norm() > kMinProjection;
+      if (across) u = w.normalized();
     }
-    Trace a{v, v, u}, b{v, v, -u};
+    if (!across) {
+      Eigen::Vector3f t2;
+      tangentBasis(n, &u, &t2);
+    }
+    Trace a{v, -1, u}, b{v, -1, -u};
     for (;;) {
       if (!a.done) {
         if (!step(&a, cursor)) return true;
@@ -199,36 +230,55 @@ class BoundaryOp {
   }
 
   // Moves t onto the exposed neighbour best aligned with t->u (first in kNeighborOffsets order on
-  // ties); false when none lies within max_step_angle.
+  // ties), never straight back; false when none lies within max_step_angle.
   bool step(Trace* t, Cursor* cursor) const {
     cursor->cover(t->p);
+    // All 26 scores at once (the loop vectorises); only the neighbours within max_step_angle are
+    // then visited, in order.
+    const NeighborColumns& st = kNeighborColumns;
+    const float ux = t->u.x(), uy = t->u.y(), uz = t->u.z();
+    alignas(32) std::array<float, 32> score;
+    std::uint32_t candidates = 0;
+#if defined(__SSE2__)
+    // Four at a time, the comparison as a sign mask: a scalar loop compiles to a compare and a
+    // shift per neighbour, most of a step's instructions. The same operations in the same order.
+    const __m128 vx = _mm_set1_ps(ux), vy = _mm_set1_ps(uy), vz = _mm_set1_ps(uz), vc = _mm_set1_ps(cos_step_);
+    for (int g = 0; g < 32; g += 4) {
+      const __m128 sum = _mm_add_ps(_mm_add_ps(_mm_mul_ps(vx, _mm_load_ps(&st.x[g])), _mm_mul_ps(vy, _mm_load_ps(&st.y[g]))),
+                                    _mm_mul_ps(vz, _mm_load_ps(&st.z[g])));
+      const __m128 s4 = _mm_mul_ps(sum, _mm_load_ps(&st.inv_len[g]));
+      _mm_store_ps(&score[g], s4);
+      candidates |= static_cast<std::uint32_t>(_mm_movemask_ps(_mm_cmpgt_ps(s4, vc))) << g;
+    }
+#else
+    for (int k = 0; k < 32; ++k) {
+      score[k] = (ux * st.x[k] + uy * st.y[k] + uz * st.z[k]) * st.inv_len[k];
+      candidates |= static_cast<std::uint32_t>(score[k] > cos_step_) << k;
+    }
+#endif
+    candidates &= (1U << 26) - 1;  // the padding scores 0, below cos_step, but be explicit
+    if (t->back >= 0) candidates &= ~(1U << t->back);
     int best = -1;
     float best_score = cos_step_;
-    const VoxelBlock* best_block = nullptr;
-    int best_local = 0;
-    for (int k = 0; k < 26; ++k) {
-      // The score test first: it rejects most neighbours, and both tests only skip.
-      const float score = t->u.dot(kNeighborTables.offsets[k]) * kNeighborTables.inv_len[k];
-      if (score <= best_score) continue;
+    std::int64_t best_j = -1;
+    for (; candidates != 0; candidates &= candidates - 1) {
+      const int k = std::countr_zero(candidates);
+      if (score[k] <= best_score) continue;
       const auto& o = kNeighborOffsets[k];
-      const Index3 q = t->p + Index3(o[0], o[1], o[2]);
-      if (q == t->prev) continue;
       int local;
-      const VoxelBlock* b = cursor->block(q, &local);
-      if (!exposed_->contains(b, local)) continue;
+      const std::int64_t j = cursor->exposedIn(t->p + Index3(o[0], o[1], o[2]), &local).find(local);
+      if (j < 0) continue;
       best = k;
-      best_score = score;
-      best_block = b;
-      best_local = local;
+      best_score = score[k];
+      best_j = j;
     }
     if (best < 0) return false;
     const auto& o = kNeighborOffsets[best];
-    t->prev = t->p;
     t->p += Index3(o[0], o[1], o[2]);
+    t->back = st.opposite[best];
     t->run_vox += kNeighborTables.len[best];
-    const std::int64_t j = exposed_->find(best_block, best_local);
-    if (valid_[j] != 0) {
-      const Eigen::Vector3f& m = normals_[j];
+    if (valid_[best_j] != 0) {
+      const Eigen::Vector3f& m = normals_[best_j];
       const Eigen::Vector3f w = t->u - t->u.dot(m) * m;
       if (w.norm() > kMinProjection) t->u = w.normalized();
     }

@@ -9,6 +9,10 @@
 #include "../engine/error.h"
 #include "surface_index.h"
 
+#if defined(__SSE2__)
+#include <immintrin.h>
+#endif
+
 namespace surfront {
 
 void EdgeParams::validate() const {
@@ -121,6 +125,26 @@ GapCache& gapCache() {
   return cache;
 }
 
+// Cells of a block and a one-voxel margin, numbered (x + 1) + 10 (y + 1) + 100 (z + 1): per cell the
+// slot of its block in a BlockNeighborhood and its local index there (slot << 9 | local), and per
+// neighbour offset the step in that numbering, so a neighbour is found with two table reads.
+constexpr int kPadSide = kBlockSide + 2;
+constexpr int padIndex(int x, int y, int z) { return (x + 1) + kPadSide * ((y + 1) + kPadSide * (z + 1)); }
+struct PadCells {
+  std::array<std::uint16_t, kPadSide * kPadSide * kPadSide> cell{};
+  std::array<int, 26> delta{};
+  constexpr PadCells() {
+    for (int z = -1; z <= kBlockSide; ++z)
+      for (int y = -1; y <= kBlockSide; ++y)
+        for (int x = -1; x <= kBlockSide; ++x)
+          cell[padIndex(x, y, z)] =
+              static_cast<std::uint16_t>((neighborBlockSlot(x, y, z) << 9) | localIndex(x & 7, y & 7, z & 7));
+    for (int k = 0; k < 26; ++k)
+      delta[k] = kNeighborOffsets[k][0] + kPadSide * (kNeighborOffsets[k][1] + kPadSide * kNeighborOffsets[k][2]);
+  }
+};
+constexpr PadCells kPadCells;
+
 class EdgeOp {
  public:
   EdgeOp(const VoxelStore& store, const SlotIndex& exposed, const SurfaceNormals& normals,
@@ -140,6 +164,7 @@ class EdgeOp {
     if (exposed_->empty(slot)) return;
     nb_ = store_->neighborhood(slot);
     occ_.build(nb_, [](const VoxelBlock& b) { return &b.occupied; }, 1);
+    for (int i = 0; i < 27; ++i) views_[i] = exposed_->view(nb_.blocks[i]);
     cache_ = &gapCache();
     cache_->configure(cos_gap_, gap_limit_);
     std::uint32_t pos = exposed_->begin(slot);
@@ -152,10 +177,7 @@ class EdgeOp {
  private:
   bool isEdge(const Index3& c, std::uint32_t pos) const {
     const Eigen::Vector3f n = normals_[pos];
-    int ks[26];
-    int m = 0;
     const std::uint32_t present = occ_.neighborMask(c.x(), c.y(), c.z());
-    for (std::uint32_t b = present; b != 0; b &= b - 1) ks[m++] = std::countr_zero(b);
     const std::uint32_t tag = GapCache::kFilled | present;
     const std::array<std::uint32_t, 3> nbits = {std::bit_cast<std::uint32_t>(n.x()),
                                                  std::bit_cast<std::uint32_t>(n.y()),
@@ -164,12 +186,13 @@ class EdgeOp {
     if (e.tag != tag || e.n != nbits) {
       e.tag = tag;
       e.n = nbits;
-      e.result = largestGapExceeds(n, ks, m);
+      e.result = largestGapExceeds(n, present);
     }
-    return e.result || deviates(n, c, ks, m);
+    return e.result || deviates(n, c, present);
   }
 
-  bool largestGapExceeds(const Eigen::Vector3f& n, const int* ks, int m) const {
+  // `present`: the occupied neighbours, bits by kNeighborOffsets position.
+  bool largestGapExceeds(const Eigen::Vector3f& n, std::uint32_t present) const {
     Eigen::Vector3f t1, t2;
     tangentBasis(n, &t1, &t2);
     struct Projected {
@@ -177,10 +200,11 @@ class EdgeOp {
     };
     Projected p[26];
     int c = 0;
-    for (int i = 0; i < m; ++i) {
-      const Eigen::Vector3f& d = kNeighborTables.offsets[ks[i]];
+    for (std::uint32_t b = present; b != 0; b &= b - 1) {
+      const int k = std::countr_zero(b);
+      const Eigen::Vector3f& d = kNeighborTables.offsets[k];
       const float px = d.dot(t1), py = d.dot(t2);
-      if (px * px + py * py < kMinProjected2 * kNeighborTables.len2[ks[i]]) continue;
+      if (px * px + py * py < kMinProjected2 * kNeighborTables.len2[k]) continue;
       p[c++] = Projected{diamondAngle(px, py), px, py};
     }
     if (c < 2) return true;
@@ -208,17 +232,47 @@ class EdgeOp {
     return false;
   }
 
-  bool deviates(const Eigen::Vector3f& n, const Index3& c, const int* ks, int m) const {
+  // The offsets within theta_t of the tangent plane of n (|n . o| / |o| <= sin theta_t), as bits by
+  // kNeighborOffsets position.
+  std::uint32_t patchOffsets(const Eigen::Vector3f& n) const {
+    const NeighborColumns& t = kNeighborColumns;
+    std::uint32_t out = 0;
+#if defined(__SSE2__)
+    // Four at a time (the scalar loop is a compare and a shift per offset); the same operations in
+    // the same order as n.dot(o) * inv_len.
+    const __m128 nx = _mm_set1_ps(n.x()), ny = _mm_set1_ps(n.y()), nz = _mm_set1_ps(n.z());
+    const __m128 sign = _mm_set1_ps(-0.0f), limit = _mm_set1_ps(sin_t_);
+    for (int g = 0; g < 28; g += 4) {
+      const __m128 dot = _mm_add_ps(_mm_add_ps(_mm_mul_ps(nx, _mm_load_ps(&t.x[g])), _mm_mul_ps(ny, _mm_load_ps(&t.y[g]))),
+                                    _mm_mul_ps(nz, _mm_load_ps(&t.z[g])));
+      const __m128 s4 = _mm_mul_ps(_mm_andnot_ps(sign, dot), _mm_load_ps(&t.inv_len[g]));
+      out |= static_cast<std::uint32_t>(_mm_movemask_ps(_mm_cmple_ps(s4, limit))) << g;
+    }
+#else
+    for (int k = 0; k < 26; ++k) {
+      const float dot = n.x() * t.x[k] + n.y() * t.y[k] + n.z() * t.z[k];
+      out |= static_cast<std::uint32_t>(std::abs(dot) * t.inv_len[k] <= sin_t_) << k;
+    }
+#endif
+    return out & ((1U << 26) - 1);
+  }
+
+  bool deviates(const Eigen::Vector3f& n, const Index3& c, std::uint32_t present) const {
     float sum = 0.0f;
     int count = 0;
-    for (int i = 0; i < m; ++i) {
-      const int k = ks[i];
-      if (std::abs(n.dot(kNeighborTables.offsets[k])) * kNeighborTables.inv_len[k] > sin_t_) continue;
-      const auto& o = kNeighborOffsets[k];
-      const int x = c.x() + o[0], y = c.y() + o[1], z = c.z() + o[2];
-      const std::int64_t j = exposed_->find(nb_.blocks[neighborBlockSlot(x, y, z)], localIndex(x & 7, y & 7, z & 7));
+    const int home = padIndex(c.x(), c.y(), c.z());
+    for (std::uint32_t b = present & patchOffsets(n); b != 0; b &= b - 1) {
+      const int k = std::countr_zero(b);
+      const std::uint16_t where = kPadCells.cell[home + kPadCells.delta[k]];
+      const std::int64_t j = views_[where >> 9].find(where & 511);
       if (j < 0 || valid_[j] == 0) continue;
-      sum += normals_[j].cross(n).norm();
+      // |n_j x n|, written out: the same operations as Eigen's cross().norm(), without its
+      // expression machinery in this inner loop.
+      const Eigen::Vector3f& a = normals_[j];
+      const float cx = a.y() * n.z() - a.z() * n.y();
+      const float cy = a.z() * n.x() - a.x() * n.z();
+      const float cz = a.x() * n.y() - a.y() * n.x();
+      sum += std::sqrt(cx * cx + cy * cy + cz * cz);
       ++count;
     }
     return count > 0 && sum > static_cast<float>(count) * kappa_;
@@ -231,6 +285,7 @@ class EdgeOp {
   std::uint8_t* flags_;
   float cos_gap_, gap_limit_, sin_t_, kappa_;
   BlockNeighborhood nb_;
+  std::array<SlotIndex::BlockView, 27> views_;  // the exposed voxels of nb_'s blocks
   PaddedRows occ_;
   GapCache* cache_ = nullptr;
 };

@@ -53,45 +53,41 @@ NeighborIndex::NeighborIndex(const std::vector<Index3>& voxels, bool threaded)
   }
   const auto link = [&](std::size_t id) {
     Block& b = blocks_[id];
-    // Only the neighbouring blocks that a voxel on a face, edge or corner of the block can reach.
-    std::uint32_t reached = 0;
-    b.mask.forEachSet([&](int local) {
-      const int x = local & 7, y = (local >> 3) & 7, z = local >> 6;
-      const int x0 = x == 0 ? 0 : 1, x1 = x == 7 ? 2 : 1, y0 = y == 0 ? 0 : 1, y1 = y == 7 ? 2 : 1,
-                z0 = z == 0 ? 0 : 1, z1 = z == 7 ? 2 : 1;
-      for (int bz = z0; bz <= z1; ++bz)
-        for (int by = y0; by <= y1; ++by)
-          for (int bx = x0; bx <= x1; ++bx) reached |= 1U << (bx + 3 * by + 9 * bz);
-    });
+    // The neighbouring blocks a voxel of the block can reach, per axis: the block before along x
+    // when some voxel has x = 0, the one after when some has x = 7, and so on. Their product may name
+    // a few blocks no single voxel reaches (one voxel at x = 0, another at y = 0); looking those up
+    // as well changes nothing.
+    std::uint64_t any = 0;
+    for (const std::uint64_t w : b.mask.words) any |= w;
+    const bool lo[3] = {(any & 0x0101010101010101ULL) != 0, (any & 0xffULL) != 0, b.mask.words[0] != 0};
+    const bool hi[3] = {(any & 0x8080808080808080ULL) != 0, (any & 0xff00000000000000ULL) != 0,
+                        b.mask.words[kMaskWords - 1] != 0};
     b.neighbors.fill(-1);
     b.neighbors[13] = static_cast<std::int32_t>(id);
-    for (std::uint32_t m = reached & ~(1U << 13); m != 0; m &= m - 1) {
-      const int slot = std::countr_zero(m);
-      const Index3 d(slot % 3 - 1, (slot / 3) % 3 - 1, slot / 9 - 1);
-      const auto it = block_ids_.find(packBlockIndex(block_index[id] + d));
-      if (it != block_ids_.end()) b.neighbors[slot] = static_cast<std::int32_t>(it->second);
-    }
-    // Only the rows a voxel of the block reads: (y + dy, z + dz) for dy, dz in {-1, 0, 1}.
-    std::array<std::uint8_t, kRows * kRows> needed{};
-    b.mask.forEachSet([&](int local) {
-      const int y = (local >> 3) & 7, z = local >> 6;
-      for (int dz = 0; dz < 3; ++dz)
-        for (int dy = 0; dy < 3; ++dy) needed[(y + dy) + kRows * (z + dz)] = 1;
-    });
+    for (int dz = lo[2] ? -1 : 0; dz <= (hi[2] ? 1 : 0); ++dz)
+      for (int dy = lo[1] ? -1 : 0; dy <= (hi[1] ? 1 : 0); ++dy)
+        for (int dx = lo[0] ? -1 : 0; dx <= (hi[0] ? 1 : 0); ++dx) {
+          if (dx == 0 && dy == 0 && dz == 0) continue;
+          const auto it = block_ids_.find(packBlockIndex(block_index[id] + Index3(dx, dy, dz)));
+          if (it != block_ids_.end()) b.neighbors[(dx + 1) + 3 * (dy + 1) + 9 * (dz + 1)] = static_cast<std::int32_t>(it->second);
+        }
+    // All rows of the block and its margin: each is three byte extracts from the plane's mask words,
+    // cheaper than finding out which rows the block's voxels read.
     for (int pz = 0; pz < kRows; ++pz) {
       const int lz = pz - 1, bz = (lz >> kBlockBits) + 1;
-      for (int py = 0; py < kRows; ++py) {
-        if (!needed[py + kRows * pz]) continue;
-        const int ly = py - 1, by = (ly >> kBlockBits) + 1;
-        std::uint32_t row = 0;
+      std::uint64_t w[3][3];
+      for (int by = 0; by < 3; ++by)
         for (int bx = 0; bx < 3; ++bx) {
           const std::int32_t nb = b.neighbors[bx + 3 * by + 9 * bz];
-          if (nb < 0) continue;
-          const std::uint32_t r8 = static_cast<std::uint32_t>(
-              (blocks_[static_cast<std::size_t>(nb)].mask.words[lz & 7] >> ((ly & 7) * 8)) & 0xffU);
-          // x in [-1, 8] at bit x + 1: the left block's x = 7, the block's 0..7, the right's x = 0.
-          row |= bx == 0 ? (r8 >> 7) : (bx == 1 ? r8 << 1 : (r8 & 1U) << 9);
+          w[by][bx] = nb < 0 ? 0U : blocks_[static_cast<std::size_t>(nb)].mask.words[lz & 7];
         }
+      for (int py = 0; py < kRows; ++py) {
+        const int ly = py - 1, by = (ly >> kBlockBits) + 1;
+        const unsigned sh = static_cast<unsigned>((ly & 7) * 8);
+        // x in [-1, 8] at bit x + 1: the left block's x = 7, the block's 0..7, the right's x = 0.
+        const std::uint32_t row = static_cast<std::uint32_t>((w[by][0] >> (sh + 7)) & 1U) |
+                                  static_cast<std::uint32_t>(((w[by][1] >> sh) & 0xffU) << 1) |
+                                  static_cast<std::uint32_t>(((w[by][2] >> sh) & 1U) << 9);
         b.rows[py + kRows * pz] = static_cast<std::uint16_t>(row);
       }
     }

@@ -88,6 +88,35 @@ Eigen::Vector3f orientationFallback(const Eigen::Vector3f& v) {
   return v;
 }
 
+// The cells of a 3^3 cube (bit (dx+1) + 3 (dy+1) + 9 (dz+1)) on each side of its centre, by axis:
+// [axis][0] where the offset along it is -1, [axis][1] where it is +1.
+constexpr std::array<std::array<std::uint32_t, 2>, 3> kCubeSide = [] {
+  std::array<std::array<std::uint32_t, 2>, 3> t{};
+  for (int b = 0; b < 27; ++b) {
+    const int d[3] = {b % 3 - 1, (b / 3) % 3 - 1, b / 9 - 1};
+    for (int a = 0; a < 3; ++a)
+      if (d[a] != 0) t[a][d[a] > 0 ? 1 : 0] |= 1U << b;
+  }
+  return t;
+}();
+
+// Per 3 x 3 plane of a cube (bits (dx+1) + 3 (dy+1)): its count and its sums of dx, dy, dx^2, dy^2
+// and dx dy; the plane's dz gives the rest.
+struct PlaneMoments {
+  int n = 0, sx = 0, sy = 0, sxx = 0, syy = 0, sxy = 0;
+};
+constexpr std::array<PlaneMoments, 512> kPlaneMoments = [] {
+  std::array<PlaneMoments, 512> t{};
+  for (int bits = 0; bits < 512; ++bits)
+    for (int b = 0; b < 9; ++b) {
+      if (((bits >> b) & 1) == 0) continue;
+      const int dx = b % 3 - 1, dy = b / 3 - 1;
+      PlaneMoments& m = t[bits];
+      ++m.n, m.sx += dx, m.sy += dy, m.sxx += dx * dx, m.syy += dy * dy, m.sxy += dx * dy;
+    }
+  return t;
+}();
+
 // Fitted (unoriented) normals by 3^3 occupancy pattern. The fit is a pure function of the pattern and
 // surfaces repeat few patterns, so most voxels skip the eigen solve (about half the stage's
 // instructions). Direct-mapped; an entry is only used when its full pattern matches, so the cache
@@ -153,6 +182,10 @@ class NormalOp {
   }
 
   void compute(int x, int y, int z, std::uint32_t pos) {
+    if constexpr (R == 1) {
+      computeFromPattern(x, y, z, pos);
+      return;
+    }
     const unsigned shift = static_cast<unsigned>(x + kRowPad - R);
     int n = 0, sx = 0, sy = 0, sz = 0, sxx = 0, syy = 0, szz = 0, sxy = 0, sxz = 0, syz = 0;
     // For R = 1 the 3^3 occupancy pattern decides the fit: key of the fit cache.
@@ -193,6 +226,36 @@ class NormalOp {
       fit = fitNormal(n, sx, sy, sz, sxx, syy, szz, sxy, sxz, syz);
     }
     normals_[pos] = orient(fit, Eigen::Vector3i(sx, sy, sz), x, y, z);
+    valid_[pos] = 1;
+  }
+
+  // R = 1: the 3^3 occupancy pattern decides everything but the orientation ties, so it is read
+  // once (nine row reads) and the counts the orientation needs come from popcounts; the full moments
+  // are only formed when the fit cache misses.
+  void computeFromPattern(int x, int y, int z, std::uint32_t pos) {
+    const std::uint32_t pattern = pad_.occupied.cube(x, y, z);
+    const int n = bitCount(pattern);  // counts the voxel itself
+    if (n - 1 < 3) {
+      normals_[pos] = Eigen::Vector3f::Zero();
+      valid_[pos] = 0;
+      return;
+    }
+    const auto count = [pattern](std::uint32_t mask) { return bitCount(pattern & mask); };
+    const Eigen::Vector3i occ_sum(count(kCubeSide[0][1]) - count(kCubeSide[0][0]),
+                                  count(kCubeSide[1][1]) - count(kCubeSide[1][0]),
+                                  count(kCubeSide[2][1]) - count(kCubeSide[2][0]));
+    FitCache::Entry& e = fitCache().slot(pattern);
+    if (e.pattern != pattern) {
+      int sxx = 0, syy = 0, szz = 0, sxy = 0, sxz = 0, syz = 0;
+      for (int dz = -1; dz <= 1; ++dz) {
+        const PlaneMoments& m = kPlaneMoments[(pattern >> (9 * (dz + 1))) & 511U];
+        sxx += m.sxx, syy += m.syy, szz += dz * dz * m.n;
+        sxy += m.sxy, sxz += dz * m.sx, syz += dz * m.sy;
+      }
+      e.pattern = pattern;
+      e.fit = fitNormal(n, occ_sum.x(), occ_sum.y(), occ_sum.z(), sxx, syy, szz, sxy, sxz, syz);
+    }
+    normals_[pos] = orient(e.fit, occ_sum, x, y, z);
     valid_[pos] = 1;
   }
 

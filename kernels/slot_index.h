@@ -61,6 +61,27 @@ class SlotIndex {
     return b != nullptr && masks_[slotOf(b)].test(local);
   }
 
+  // The listed voxels of one block, for many lookups in it without the slot arithmetic.
+  struct BlockView {
+    const BlockMask* mask = nullptr;  // nullptr: no block
+    const std::uint32_t* word_begin = nullptr;
+
+    // Position of voxel `local` of the block in the list, or -1.
+    [[nodiscard]] std::int64_t find(int local) const {
+      if (mask == nullptr) return -1;
+      const int w = local >> 6;
+      const std::uint64_t bit = std::uint64_t{1} << (local & 63);
+      if ((mask->words[w] & bit) == 0) return -1;
+      return static_cast<std::int64_t>(word_begin[w]) + bitCount(mask->words[w] & (bit - 1));
+    }
+  };
+  // b may be nullptr.
+  [[nodiscard]] BlockView view(const VoxelBlock* b) const {
+    if (b == nullptr) return {};
+    const std::size_t s = slotOf(b);
+    return {&masks_[s], word_begin_[s].data()};
+  }
+
  private:
   const VoxelBlock* base_ = nullptr;
   std::vector<BlockMask> masks_;

@@ -30,6 +30,19 @@ inline constexpr std::array<std::uint8_t, 27> kOffsetOfCubeBit = [] {
   return t;
 }();
 
+// For each 9-bit plane dz of a 3 x 3 x 3 cube (bits (dx+1) + 3 (dy+1)), the same cells as bits by
+// kNeighborOffsets position (the centre left out), so a cube converts with three table reads.
+inline constexpr std::array<std::array<std::uint32_t, 512>, 3> kOffsetMaskOfPlane = [] {
+  std::array<std::array<std::uint32_t, 512>, 3> t{};
+  for (int dz = 0; dz < 3; ++dz)
+    for (int bits = 0; bits < 512; ++bits)
+      for (int b = 0; b < 9; ++b) {
+        const int cube_bit = b + 9 * dz;
+        if (((bits >> b) & 1) != 0 && cube_bit != 13) t[dz][bits] |= 1U << kOffsetOfCubeBit[cube_bit];
+      }
+  return t;
+}();
+
 // Margin of neighbour voxels kept around a block: enough for a (2r+1)^3 stencil with r <= 2.
 inline constexpr int kRowPad = 2;
 inline constexpr int kRowSide = kBlockSide + 2 * kRowPad;  // 12
@@ -54,10 +67,9 @@ struct PaddedRows {
   }
   // The set neighbours of (x, y, z) as a 26-bit mask by kNeighborOffsets position.
   [[nodiscard]] std::uint32_t neighborMask(int x, int y, int z) const {
-    std::uint32_t present = 0;
-    for (std::uint32_t m = cube(x, y, z) & ~(1U << 13); m != 0; m &= m - 1)
-      present |= 1U << kOffsetOfCubeBit[std::countr_zero(m)];
-    return present;
+    const std::uint32_t c = cube(x, y, z);
+    return kOffsetMaskOfPlane[0][c & 511U] | kOffsetMaskOfPlane[1][(c >> 9) & 511U] |
+           kOffsetMaskOfPlane[2][c >> 18];
   }
 
   // Fills the rows of y, z in [-pad, 8 + pad) from the 27 blocks of nb (the rest stay as they were);
@@ -70,16 +82,21 @@ struct PaddedRows {
     for (int pz = kRowPad - pad; pz < kRowSide - kRowPad + pad; ++pz) {
       const int z = pz - kRowPad;
       const int bz = (z >> kBlockBits) + 1, lz = z & 7;
-      for (int py = kRowPad - pad; py < kRowSide - kRowPad + pad; ++py) {
-        const int y = py - kRowPad;
-        const int by = (y >> kBlockBits) + 1, ly = y & 7;
-        std::uint32_t r8[3];
+      // The plane's 3 x 3 mask words (8 x 8 slices), zero for absent blocks: each row is then three
+      // byte extracts, with no test per row.
+      std::uint64_t w[3][3];
+      for (int by = 0; by < 3; ++by)
         for (int bx = 0; bx < 3; ++bx) {
           const BlockMask* m = masks[bx + 3 * by + 9 * bz];
-          r8[bx] = m == nullptr ? 0U : static_cast<std::uint32_t>((m->words[lz] >> (ly * 8)) & 0xffU);
+          w[by][bx] = m == nullptr ? 0U : m->words[lz];
         }
+      for (int py = kRowPad - pad; py < kRowSide - kRowPad + pad; ++py) {
+        const int y = py - kRowPad;
+        const int by = (y >> kBlockBits) + 1;
+        const unsigned sh = static_cast<unsigned>((y & 7) * 8);
+        const auto r8 = [&](int bx) { return static_cast<std::uint32_t>((w[by][bx] >> sh) & 0xffU); };
         rows[py + kRowSide * pz] = static_cast<std::uint16_t>(
-            (r8[0] >> (8 - kRowPad)) | (r8[1] << kRowPad) | ((r8[2] & ((1U << kRowPad) - 1)) << 10));
+            (r8(0) >> (8 - kRowPad)) | (r8(1) << kRowPad) | ((r8(2) & ((1U << kRowPad) - 1)) << 10));
       }
     }
   }
@@ -120,6 +137,28 @@ inline void tangentBasis(const Eigen::Vector3f& n, Eigen::Vector3f* t1, Eigen::V
 [[nodiscard]] constexpr int neighborBlockSlot(int x, int y, int z) {
   return ((x >> kBlockBits) + 1) + 3 * ((y >> kBlockBits) + 1) + 9 * ((z >> kBlockBits) + 1);
 }
+
+// kNeighborOffsets as columns of floats, padded to 32 with zero offsets (inverse length 0), for
+// four-wide loops over all offsets; and the offset back along each. Built from the constexpr offsets
+// (globals of other sources may not be constructed yet), with the same float operations as
+// NeighborTables, so the same values.
+struct NeighborColumns {
+  alignas(16) std::array<float, 32> x{}, y{}, z{}, inv_len{};
+  std::array<std::int8_t, 26> opposite{};
+  NeighborColumns() {
+    for (int k = 0; k < 26; ++k) {
+      const auto& o = kNeighborOffsets[k];
+      x[k] = static_cast<float>(o[0]);
+      y[k] = static_cast<float>(o[1]);
+      z[k] = static_cast<float>(o[2]);
+      inv_len[k] = 1.0f / std::sqrt(x[k] * x[k] + y[k] * y[k] + z[k] * z[k]);
+      for (int j = 0; j < 26; ++j)
+        if (kNeighborOffsets[j][0] == -o[0] && kNeighborOffsets[j][1] == -o[1] && kNeighborOffsets[j][2] == -o[2])
+          opposite[k] = static_cast<std::int8_t>(j);
+    }
+  }
+};
+inline const NeighborColumns kNeighborColumns;
 
 // kNeighborOffsets as float vectors, their squared lengths and inverse lengths.
 struct NeighborTables {

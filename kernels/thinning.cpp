@@ -28,6 +28,10 @@ bool indexLess(const Index3& a, const Index3& b) {
 
 constexpr int cellBit(int a, int b) { return (b + 1) * 3 + (a + 1); }
 
+// A projected offset rounded half away from zero and clamped to [-1, 1]: the same as
+// clamp(lround(x), -1, 1), without the library call (twice per neighbour).
+constexpr int roundToCell(float x) { return (x >= 0.5f ? 1 : 0) - (x <= -0.5f ? 1 : 0); }
+
 // Grid rows are written top (b = +1) to bottom (b = -1), left (a = -1) to right; '1' hit, '0' miss.
 ThinningElement elementFromRows(const char* top, const char* mid, const char* bottom) {
   ThinningElement e;
@@ -72,9 +76,13 @@ struct Neighbourhood {
   bool has_normal = false;
 };
 
+// Below this many voxels a loop runs on the calling thread: the later sub-passes judge a few dozen
+// voxels each, and waking the pool for them cost more than the judging (most of the stage's time).
+constexpr std::size_t kThinningSerialBelow = 4 * kThinningGrain;
+
 template <class Body>
 void forEachVoxel(std::size_t n, bool threaded, const Body& body) {
-  if (!threaded) {
+  if (!threaded || n < kThinningSerialBelow) {
     for (std::size_t i = 0; i < n; ++i) body(i);
     return;
   }
@@ -106,9 +114,7 @@ void tangentFrame(const Eigen::Vector3f& n, Eigen::Vector3f* u, Eigen::Vector3f*
 }
 
 int thinningCell(const Eigen::Vector3f& d, const Eigen::Vector3f& u, const Eigen::Vector3f& w) {
-  const int a = std::clamp(static_cast<int>(std::lround(d.dot(u))), -1, 1);
-  const int b = std::clamp(static_cast<int>(std::lround(d.dot(w))), -1, 1);
-  return cellBit(a, b);
+  return cellBit(roundToCell(d.dot(u)), roundToCell(d.dot(w)));
 }
 
 VoxelSet thinFrontier(const VoxelSet& frontier, const ThinningParams& params, bool threaded) {
@@ -147,14 +153,36 @@ VoxelSet thinFrontier(const VoxelSet& frontier, const ThinningParams& params, bo
   });
 
   std::vector<std::uint8_t> alive(n, 1);
-  const auto grid = [&](std::size_t i) {
-    ThinningGrid g = kCentreBit;
+  // Each voxel's grid is kept up to date as voxels go, instead of being rebuilt from its hood at every
+  // judgement: per cell the number of live neighbours projecting into it (several may: a stack along
+  // the normal), and the grid's bit set while that number is not zero.
+  std::vector<std::array<std::uint8_t, 9>> cell_count(n);
+  std::vector<ThinningGrid> grids(n, kCentreBit);
+  forEachVoxel(n, threaded, [&](std::size_t i) {
     const Neighbourhood& h = hood[i];
-    for (int k = 0; k < h.count; ++k)
-      if (alive[static_cast<std::size_t>(h.index[k])])
-        g |= static_cast<ThinningGrid>(1u << h.cell[k]);
-    return g;
+    cell_count[i].fill(0);
+    for (int k = 0; k < h.count; ++k) {
+      ++cell_count[i][h.cell[k]];
+      grids[i] |= static_cast<ThinningGrid>(1u << h.cell[k]);
+    }
+  });
+  // Voxel r leaves the grids of its neighbours (those with a normal hold it in their hoods).
+  const auto removeFromGrids = [&](std::uint32_t r) {
+    const Neighbourhood& h = hood[r];
+    for (int k = 0; k < h.count; ++k) {
+      const auto j = static_cast<std::size_t>(h.index[k]);
+      const Neighbourhood& hj = hood[j];
+      if (!hj.has_normal) continue;
+      for (int q = 0; q < hj.count; ++q) {
+        if (hj.index[q] != static_cast<std::int32_t>(r)) continue;
+        const std::uint8_t c = hj.cell[q];
+        // The centre cell stays set: it is the voxel itself.
+        if (--cell_count[j][c] == 0 && (1u << c) != kCentreBit) grids[j] &= static_cast<ThinningGrid>(~(1u << c));
+        break;
+      }
+    }
   };
+  const auto grid = [&](std::size_t i) { return grids[i]; };
   // A sub-pass judges each voxel on the liveness of its neighbours only, so a voxel whose neighbours
   // are unchanged since the last sub-pass of the same kind (one pass earlier), which kept it, keeps it
   // again and is not judged: after the first pass, only the neighbours of the voxels removed in the
@@ -194,7 +222,10 @@ VoxelSet thinFrontier(const VoxelSet& frontier, const ThinningParams& params, bo
     removed.clear();
     for (std::size_t c = 0; c < candidates.size(); ++c)
       if (verdict[c]) removed.push_back(candidates[c]);
-    for (std::uint32_t r : removed) alive[r] = 0;
+    for (std::uint32_t r : removed) {
+      alive[r] = 0;
+      removeFromGrids(r);
+    }
     ++sub_pass;
     return !removed.empty();
   };
