@@ -46,28 +46,30 @@ int compareContours(const Contour& a, const Contour& b) {
 }
 
 template <class Body>
-void forEachIndex(std::size_t n, const Body& body) {
-  parallelFor(tbb::blocked_range<std::size_t>(0, n, kGrain),
+void forEachIndex(std::size_t n, const Body& body, std::size_t grain = kGrain) {
+  parallelFor(tbb::blocked_range<std::size_t>(0, n, grain),
               [&](const tbb::blocked_range<std::size_t>& r) {
                 for (std::size_t i = r.begin(); i != r.end(); ++i) body(i);
               });
 }
+
+// Chains per task when chains become contours: each costs two allocations and a pass over its voxels.
+constexpr std::size_t kChainGrain = 64;
 
 // Sorts contours by compareContours, stably, and `ids` (empty, or one entry per contour) with them. The
 // first voxels decide nearly always; only runs with equal first voxels compare whole contours.
 void sortContours(std::vector<Contour>* contours, std::vector<std::array<std::uint32_t, 2>>* ids) {
   std::vector<Contour>& cs = *contours;
   struct Key {
-    std::array<int, 3> first;
+    Index3 first;
     std::uint32_t index;
   };
   std::vector<Key> keys(cs.size());
-  for (std::size_t c = 0; c < cs.size(); ++c) {
-    const Index3 f = cs[c].voxels.empty() ? Index3::Zero() : cs[c].voxels.front();
-    keys[c] = {{f.x(), f.y(), f.z()}, static_cast<std::uint32_t>(c)};
-  }
+  for (std::size_t c = 0; c < cs.size(); ++c)
+    keys[c] = {cs[c].voxels.empty() ? Index3::Zero() : cs[c].voxels.front(), static_cast<std::uint32_t>(c)};
   std::sort(keys.begin(), keys.end(), [&](const Key& a, const Key& b) {
-    if (a.first != b.first) return a.first < b.first;
+    if (lexLess(a.first, b.first)) return true;
+    if (lexLess(b.first, a.first)) return false;
     const int c = compareContours(cs[a.index], cs[b.index]);
     return c != 0 ? c < 0 : a.index < b.index;
   });
@@ -78,6 +80,42 @@ void sortContours(std::vector<Contour>* contours, std::vector<std::array<std::ui
   std::vector<std::array<std::uint32_t, 2>> sorted_ids(ids->size());
   for (std::size_t k = 0; k < keys.size(); ++k) sorted_ids[k] = (*ids)[keys[k].index];
   ids->swap(sorted_ids);
+}
+
+// Positions of `voxels` in lexicographic order. The coordinates, offset from their minimum, are packed
+// into one 63-bit key when their span allows (a map's always does), so the sort compares integers.
+std::vector<std::uint32_t> lexicographicOrder(const std::vector<Index3>& voxels) {
+  const std::size_t n = voxels.size();
+  std::vector<std::uint32_t> order(n);
+  if (n == 0) return order;
+  Index3 lo = voxels[0], hi = voxels[0];
+  for (const Index3& v : voxels) {
+    lo = lo.cwiseMin(v);
+    hi = hi.cwiseMax(v);
+  }
+  constexpr std::int64_t kSpan = std::int64_t{1} << 21;
+  bool packable = true;
+  for (int a = 0; a < 3; ++a) packable &= static_cast<std::int64_t>(hi[a]) - lo[a] < kSpan;
+  if (!packable) {
+    std::iota(order.begin(), order.end(), 0u);
+    std::sort(order.begin(), order.end(),
+              [&](std::uint32_t a, std::uint32_t b) { return lexLess(voxels[a], voxels[b]); });
+    return order;
+  }
+  struct Key {
+    std::uint64_t key;
+    std::uint32_t index;
+  };
+  std::vector<Key> keys(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const auto u = [&](int a) {
+      return static_cast<std::uint64_t>(static_cast<std::int64_t>(voxels[i][a]) - lo[a]);
+    };
+    keys[i] = {u(0) << 42 | u(1) << 21 | u(2), static_cast<std::uint32_t>(i)};
+  }
+  std::sort(keys.begin(), keys.end(), [](const Key& a, const Key& b) { return a.key < b.key; });
+  for (std::size_t i = 0; i < n; ++i) order[i] = keys[i].index;
+  return order;
 }
 
 int squaredNorm(const Index3& d) { return d.squaredNorm(); }
@@ -122,6 +160,7 @@ bool canonicalize(Contour* c) {
 struct Graph {
   std::vector<std::array<std::int32_t, 26>> adj;
   std::vector<std::uint8_t> degree;
+  std::vector<std::uint8_t> removed;  // empty, or per voxel: taken out of the graph (degree 0, no edges)
 
   [[nodiscard]] int slotOf(std::size_t a, std::int32_t b) const {
     for (int k = 0; k < degree[a]; ++k)
@@ -147,25 +186,53 @@ struct ReplacementTable {
 };
 const ReplacementTable kReplacement;
 
-Graph buildGraph(const std::vector<Index3>& voxels) {
-  const std::size_t n = voxels.size();
-  const NeighborIndex index(voxels);
+// Row a of the reduced graph, from a's neighbours in `index` that are not removed. It depends on
+// nothing but which of a's 26 neighbours are present.
+void fillGraphRow(const NeighborIndex& index, std::size_t a, Graph* g) {
+  std::array<std::int32_t, 26> at;
+  std::uint32_t present = 0;
+  const bool any_removed = !g->removed.empty();
+  index.forEachNeighbor(a, [&](int k, std::size_t j) {
+    if (any_removed && g->removed[j]) return;
+    at[k] = static_cast<std::int32_t>(j);
+    present |= 1U << k;
+  });
+  int degree = 0;
+  for (std::uint32_t m = present; m != 0; m &= m - 1) {
+    const int k = std::countr_zero(m);
+    if ((present & kReplacement.mask[k]) == 0) g->adj[a][degree++] = at[k];
+  }
+  g->degree[a] = static_cast<std::uint8_t>(degree);
+}
+
+Graph buildGraph(const NeighborIndex& index) {
+  const std::size_t n = index.size();
   Graph g;
   g.adj.resize(n);
   g.degree.assign(n, 0);
-  forEachIndex(n, [&](std::size_t a) {
-    std::array<std::int32_t, 26> at;
-    std::uint32_t present = 0;
-    index.forEachNeighbor(a, [&](int k, std::size_t j) {
-      at[k] = static_cast<std::int32_t>(j);
-      present |= 1U << k;
-    });
-    for (std::uint32_t m = present; m != 0; m &= m - 1) {
-      const int k = std::countr_zero(m);
-      if ((present & kReplacement.mask[k]) == 0) g.adj[a][g.degree[a]++] = at[k];
-    }
-  });
+  forEachIndex(n, [&](std::size_t a) { fillGraphRow(index, a, &g); });
   return g;
+}
+
+// Takes the `drop` voxels out of g, exactly as if the graph were built without them. Only the rows
+// of their neighbours change (a row depends only on which neighbours are present): they lose the
+// edges to dropped voxels, and may get back an edge that a dropped voxel's two shorter edges had
+// replaced.
+void removeFromGraph(const NeighborIndex& index, std::vector<std::uint8_t> drop, Graph* g) {
+  const std::size_t n = g->degree.size();
+  g->removed = std::move(drop);
+  std::vector<std::uint8_t> affected(n, 0);
+  std::vector<std::uint32_t> rows;
+  for (std::size_t d = 0; d < n; ++d) {
+    if (!g->removed[d]) continue;
+    g->degree[d] = 0;
+    index.forEachNeighbor(d, [&](int, std::size_t j) {
+      if (g->removed[j] || affected[j]) return;
+      affected[j] = 1;
+      rows.push_back(static_cast<std::uint32_t>(j));
+    });
+  }
+  for (std::uint32_t a : rows) fillGraphRow(index, a, g);
 }
 
 // End e of the contour list: contour e / 2, its front when e is even, its back when odd.
@@ -391,97 +458,120 @@ bool EndMerger::round(std::vector<Contour>* contours) {
   return true;
 }
 
-// A chain of the walk, with what its end voxels are in the graph.
-struct Chain {
-  Contour contour;
-  bool spur = false;            // one end is a free end point, the other a junction
-  bool junction_front = false;  // the front voxel is a junction
+// The chains of a walk, as voxel positions, one chain after another.
+struct Chains {
+  std::vector<std::uint32_t> voxels;
+  std::vector<std::uint32_t> begin{0};  // chain c is voxels[begin[c], begin[c + 1])
+  std::vector<std::uint8_t> closed;
+
+  [[nodiscard]] std::size_t size() const { return closed.size(); }
 };
 
-// Walks the reduced graph of `voxels` (sorted) into chains: from every end point and junction along
-// each edge not walked yet, then around the cycles left over.
-std::vector<Chain> chainVoxels(const std::vector<Index3>& voxels,
-                               const std::vector<Eigen::Vector3f>& normals, double resolution_m) {
-  const std::size_t n = voxels.size();
-  const Graph g = buildGraph(voxels);
-
-  std::vector<std::array<std::uint8_t, 26>> used(n);
-  for (auto& u : used) u.fill(0);
+// Walks the reduced graph of the sorted voxels into chains: from every end point and junction along
+// each edge not walked yet, then around the cycles left over. Removed voxels are no part of it.
+Chains chainVoxels(const Graph& g) {
+  const std::size_t n = g.degree.size();
+  const bool any_removed = !g.removed.empty();
+  std::vector<std::uint32_t> used(n, 0);  // per voxel, bit k: the edge in adjacency slot k was walked
   std::vector<std::uint8_t> visited(n, 0);
-  const auto markEdge = [&](std::size_t a, std::size_t b) {
-    used[a][g.slotOf(a, static_cast<std::int32_t>(b))] = 1;
-    used[b][g.slotOf(b, static_cast<std::int32_t>(a))] = 1;
+  const auto markEdge = [&](std::size_t a, int slot, std::size_t b) {
+    used[a] |= 1U << slot;
+    used[b] |= 1U << g.slotOf(b, static_cast<std::int32_t>(a));
   };
-  const auto emit = [&](const std::vector<std::size_t>& chain, bool closed,
-                        std::vector<Chain>* out) {
-    Contour c;
-    c.closed = closed;
-    c.voxels.reserve(chain.size());
-    c.normals.reserve(chain.size());
-    for (std::size_t i : chain) {
-      c.voxels.push_back(voxels[i]);
-      c.normals.push_back(normals[i]);
-    }
-    c.length_m = contourLength(c, resolution_m);
-    const int d_front = g.degree[chain.front()], d_back = g.degree[chain.back()];
-    Chain ch;
-    ch.spur = !closed && ((d_front == 1 && d_back >= 3) || (d_front >= 3 && d_back == 1));
-    ch.junction_front = d_front >= 3;
-    ch.contour = std::move(c);
-    out->push_back(std::move(ch));
+  // The slot a walk leaves a degree-2 voxel by: the edge not walked yet; -1 when both were.
+  const auto exitSlot = [&](std::size_t v) {
+    return (used[v] & 1U) == 0 ? 0 : ((used[v] & 2U) == 0 ? 1 : -1);
+  };
+  Chains out;
+  out.voxels.reserve(n + n / 8);
+  const auto finish = [&](bool closed) {
+    out.begin.push_back(static_cast<std::uint32_t>(out.voxels.size()));
+    out.closed.push_back(closed ? 1 : 0);
   };
 
-  std::vector<Chain> contours;
   // Open chains: from every end point and junction, along each edge not walked yet.
   for (std::size_t s = 0; s < n; ++s) {
-    if (g.degree[s] == 2) continue;
+    if (g.degree[s] == 2 || (any_removed && g.removed[s])) continue;
     visited[s] = 1;
     if (g.degree[s] == 0) {
-      emit({s}, false, &contours);
+      out.voxels.push_back(static_cast<std::uint32_t>(s));
+      finish(false);
       continue;
     }
     for (int k = 0; k < g.degree[s]; ++k) {
-      if (used[s][k]) continue;
-      std::vector<std::size_t> chain{s};
-      std::size_t prev = s, cur = static_cast<std::size_t>(g.adj[s][k]);
-      markEdge(prev, cur);
+      if ((used[s] >> k & 1U) != 0) continue;
+      const std::size_t start = out.voxels.size();
+      out.voxels.push_back(static_cast<std::uint32_t>(s));
+      auto cur = static_cast<std::size_t>(g.adj[s][k]);
+      markEdge(s, k, cur);
       for (;;) {
-        chain.push_back(cur);
+        out.voxels.push_back(static_cast<std::uint32_t>(cur));
         visited[cur] = 1;
         if (g.degree[cur] != 2) break;
-        const int slot = used[cur][0] ? 1 : 0;
-        if (used[cur][slot]) break;
-        prev = cur;
-        cur = static_cast<std::size_t>(g.adj[prev][slot]);
-        markEdge(prev, cur);
+        const int slot = exitSlot(cur);
+        if (slot < 0) break;
+        const auto next = static_cast<std::size_t>(g.adj[cur][slot]);
+        markEdge(cur, slot, next);
+        cur = next;
       }
-      const bool loop = chain.size() > 2 && chain.front() == chain.back();
-      if (loop) chain.pop_back();
-      emit(chain, loop, &contours);
+      const bool loop = out.voxels.size() - start > 2 && out.voxels[start] == out.voxels.back();
+      if (loop) out.voxels.pop_back();
+      finish(loop);
     }
   }
   // What is left has degree 2 everywhere: cycles. Each starts at its smallest voxel (the first
   // found in sorted order) toward its smaller neighbour.
   for (std::size_t s = 0; s < n; ++s) {
-    if (visited[s]) continue;
-    std::vector<std::size_t> chain{s};
+    if (visited[s] || (any_removed && g.removed[s])) continue;
+    out.voxels.push_back(static_cast<std::uint32_t>(s));
     visited[s] = 1;
-    std::size_t prev = s;
-    std::size_t cur = static_cast<std::size_t>(std::min(g.adj[s][0], g.adj[s][1]));
-    markEdge(prev, cur);
+    const int first = g.adj[s][0] < g.adj[s][1] ? 0 : 1;
+    auto cur = static_cast<std::size_t>(g.adj[s][first]);
+    markEdge(s, first, cur);
     while (cur != s) {
-      chain.push_back(cur);
+      out.voxels.push_back(static_cast<std::uint32_t>(cur));
       visited[cur] = 1;
-      const int slot = used[cur][0] ? 1 : 0;
-      if (used[cur][slot]) break;
-      prev = cur;
-      cur = static_cast<std::size_t>(g.adj[prev][slot]);
-      markEdge(prev, cur);
+      const int slot = exitSlot(cur);
+      if (slot < 0) break;
+      const auto next = static_cast<std::size_t>(g.adj[cur][slot]);
+      markEdge(cur, slot, next);
+      cur = next;
     }
-    emit(chain, true, &contours);
+    finish(true);
   }
+  return out;
+}
 
-  return contours;
+// Length of open chain c, exactly as contourLength gives it for the chain's contour.
+double chainLength(const Chains& chains, std::size_t c, const std::vector<Index3>& voxels,
+                   double resolution_m) {
+  double len = 0.0;
+  for (std::uint32_t k = chains.begin[c] + 1; k < chains.begin[c + 1]; ++k)
+    len += (voxels[chains.voxels[k]] - voxels[chains.voxels[k - 1]]).cast<double>().norm();
+  return len * resolution_m;
+}
+
+// The chains as contours, with their lengths, in canonical form.
+std::vector<Contour> contoursOf(const Chains& chains, const std::vector<Index3>& voxels,
+                                const std::vector<Eigen::Vector3f>& normals, double resolution_m) {
+  std::vector<Contour> out(chains.size());
+  forEachIndex(
+      chains.size(),
+      [&](std::size_t c) {
+        Contour& contour = out[c];
+        contour.closed = chains.closed[c] != 0;
+        const std::uint32_t b = chains.begin[c], e = chains.begin[c + 1];
+        contour.voxels.reserve(e - b);
+        contour.normals.reserve(e - b);
+        for (std::uint32_t k = b; k < e; ++k) {
+          contour.voxels.push_back(voxels[chains.voxels[k]]);
+          contour.normals.push_back(normals[chains.voxels[k]]);
+        }
+        contour.length_m = contourLength(contour, resolution_m);
+        canonicalize(&contour);
+      },
+      kChainGrain);
+  return out;
 }
 
 }  // namespace
@@ -518,49 +608,41 @@ std::vector<Contour> extractContours(const VoxelSet& thinned, double resolution_
   // Everything below runs on the lexicographically sorted voxels, so the walk does not depend on
   // the order of the input.
   const std::size_t n = thinned.voxels.size();
-  std::vector<std::uint32_t> order(n);
-  std::iota(order.begin(), order.end(), 0u);
-  std::sort(order.begin(), order.end(), [&](std::uint32_t a, std::uint32_t b) {
-    return lexLess(thinned.voxels[a], thinned.voxels[b]);
-  });
+  const std::vector<std::uint32_t> order = lexicographicOrder(thinned.voxels);
   std::vector<Index3> voxels(n);
   std::vector<Eigen::Vector3f> normals(n);
   for (std::size_t i = 0; i < n; ++i) {
     voxels[i] = thinned.voxels[order[i]];
     normals[i] = thinned.normals[order[i]];
   }
-  std::vector<Chain> chains = chainVoxels(voxels, normals, resolution_m);
+  const NeighborIndex index(voxels);
+  Graph graph = buildGraph(index);
+  Chains chains = chainVoxels(graph);
   // The hit-or-miss thinning leaves short bars and forks at the ends of bands and at corners; as
   // branches they would split the rim at a false junction. They are removed (the junction voxel
   // stays) and the rest chained again.
   if (params.max_spur_length_m > 0.0) {
     std::vector<std::uint8_t> drop(n, 0);
     bool any = false;
-    const VoxelIndexMap where(voxels);
-    for (const Chain& ch : chains) {
-      if (!ch.spur || ch.contour.length_m >= params.max_spur_length_m * (1.0 - 1e-9)) continue;
-      const std::vector<Index3>& vs = ch.contour.voxels;
-      for (std::size_t i = 0; i < vs.size(); ++i) {
-        const bool is_junction = ch.junction_front ? i == 0 : i + 1 == vs.size();
-        if (!is_junction) drop[static_cast<std::size_t>(where.find(vs[i]))] = 1;
-      }
+    for (std::size_t c = 0; c < chains.size(); ++c) {
+      if (chains.closed[c]) continue;
+      const std::uint32_t b = chains.begin[c], e = chains.begin[c + 1];
+      const int d_front = graph.degree[chains.voxels[b]], d_back = graph.degree[chains.voxels[e - 1]];
+      // A spur: one end is a free end point, the other a junction.
+      if (!((d_front == 1 && d_back >= 3) || (d_front >= 3 && d_back == 1))) continue;
+      if (chainLength(chains, c, voxels, resolution_m) >= params.max_spur_length_m * (1.0 - 1e-9))
+        continue;
+      const bool junction_front = d_front >= 3;
+      for (std::uint32_t k = junction_front ? b + 1 : b; k < (junction_front ? e : e - 1); ++k)
+        drop[chains.voxels[k]] = 1;
       any = true;
     }
     if (any) {
-      std::vector<Index3> kept_voxels;
-      std::vector<Eigen::Vector3f> kept_normals;
-      for (std::size_t i = 0; i < n; ++i) {
-        if (drop[i]) continue;
-        kept_voxels.push_back(voxels[i]);
-        kept_normals.push_back(normals[i]);
-      }
-      chains = chainVoxels(kept_voxels, kept_normals, resolution_m);
+      removeFromGraph(index, std::move(drop), &graph);
+      chains = chainVoxels(graph);
     }
   }
-  std::vector<Contour> contours;
-  for (Chain& ch : chains) contours.push_back(std::move(ch.contour));
-
-  for (Contour& c : contours) canonicalize(&c);
+  std::vector<Contour> contours = contoursOf(chains, voxels, normals, resolution_m);
   std::vector<std::array<std::uint32_t, 2>> no_ids;
   sortContours(&contours, &no_ids);
   if (params.d_merge_m > 0.0) {
