@@ -258,7 +258,9 @@ class EdgeOp {
   }
 
   bool deviates(const Eigen::Vector3f& n, const Index3& c, std::uint32_t present) const {
-    float sum = 0.0f;
+    // The patch's normals gathered first, then |n_j x n| four at a time, then summed in patch order:
+    // the same operations per term and the same order of additions as a plain loop.
+    alignas(16) std::array<float, 28> ax, ay, az, term;
     int count = 0;
     const int home = padIndex(c.x(), c.y(), c.z());
     for (std::uint32_t b = present & patchOffsets(n); b != 0; b &= b - 1) {
@@ -266,16 +268,32 @@ class EdgeOp {
       const std::uint16_t where = kPadCells.cell[home + kPadCells.delta[k]];
       const std::int64_t j = views_[where >> 9].find(where & 511);
       if (j < 0 || valid_[j] == 0) continue;
-      // |n_j x n|, written out: the same operations as Eigen's cross().norm(), without its
-      // expression machinery in this inner loop.
       const Eigen::Vector3f& a = normals_[j];
-      const float cx = a.y() * n.z() - a.z() * n.y();
-      const float cy = a.z() * n.x() - a.x() * n.z();
-      const float cz = a.x() * n.y() - a.y() * n.x();
-      sum += std::sqrt(cx * cx + cy * cy + cz * cz);
+      ax[count] = a.x(), ay[count] = a.y(), az[count] = a.z();
       ++count;
     }
-    return count > 0 && sum > static_cast<float>(count) * kappa_;
+    if (count == 0) return false;
+    for (int i = count; i % 4 != 0; ++i) ax[i] = ay[i] = az[i] = 0.0f;  // the last group's spare lanes
+#if defined(__SSE2__)
+    const __m128 nx = _mm_set1_ps(n.x()), ny = _mm_set1_ps(n.y()), nz = _mm_set1_ps(n.z());
+    for (int g = 0; g < count; g += 4) {
+      const __m128 x = _mm_load_ps(&ax[g]), y = _mm_load_ps(&ay[g]), z = _mm_load_ps(&az[g]);
+      const __m128 cx = _mm_sub_ps(_mm_mul_ps(y, nz), _mm_mul_ps(z, ny));
+      const __m128 cy = _mm_sub_ps(_mm_mul_ps(z, nx), _mm_mul_ps(x, nz));
+      const __m128 cz = _mm_sub_ps(_mm_mul_ps(x, ny), _mm_mul_ps(y, nx));
+      _mm_store_ps(&term[g], _mm_sqrt_ps(_mm_add_ps(_mm_add_ps(_mm_mul_ps(cx, cx), _mm_mul_ps(cy, cy)), _mm_mul_ps(cz, cz))));
+    }
+#else
+    for (int i = 0; i < count; ++i) {
+      const float cx = ay[i] * n.z() - az[i] * n.y();
+      const float cy = az[i] * n.x() - ax[i] * n.z();
+      const float cz = ax[i] * n.y() - ay[i] * n.x();
+      term[i] = std::sqrt(cx * cx + cy * cy + cz * cz);
+    }
+#endif
+    float sum = 0.0f;
+    for (int i = 0; i < count; ++i) sum += term[i];
+    return sum > static_cast<float>(count) * kappa_;
   }
 
   const VoxelStore* store_;
