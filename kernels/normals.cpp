@@ -184,16 +184,19 @@ class NormalOp {
   void compute(int x, int y, int z, std::uint32_t pos) {
     if constexpr (R == 1) {
       computeFromPattern(x, y, z, pos);
-      return;
+    } else {
+      computeFromRows(x, y, z, pos);
     }
+  }
+
+  // R = 2: the 5^3 moments row by row, and a fit per voxel (5^3 patterns do not repeat enough for a
+  // cache).
+  void computeFromRows(int x, int y, int z, std::uint32_t pos) {
     const unsigned shift = static_cast<unsigned>(x + kRowPad - R);
     int n = 0, sx = 0, sy = 0, sz = 0, sxx = 0, syy = 0, szz = 0, sxy = 0, sxz = 0, syz = 0;
-    // For R = 1 the 3^3 occupancy pattern decides the fit: key of the fit cache.
-    std::uint32_t pattern = 0;
     for (int dz = -R; dz <= R; ++dz) {
       for (int dy = -R; dy <= R; ++dy) {
         const unsigned bits = (static_cast<unsigned>(pad_.occupied.row(y + dy, z + dz)) >> shift) & kRowMask;
-        if constexpr (R == 1) pattern |= bits << (3 * ((dy + 1) + 3 * (dz + 1)));
         if (bits == 0) continue;
         const int c = kTables.count[bits], t1 = kTables.sum[bits], t2 = kTables.sq[bits];
         n += c;
@@ -214,17 +217,7 @@ class NormalOp {
       valid_[pos] = 0;
       return;
     }
-    Eigen::Vector3f fit;
-    if constexpr (R == 1) {
-      FitCache::Entry& e = fitCache().slot(pattern);
-      if (e.pattern != pattern) {
-        e.pattern = pattern;
-        e.fit = fitNormal(n, sx, sy, sz, sxx, syy, szz, sxy, sxz, syz);
-      }
-      fit = e.fit;
-    } else {
-      fit = fitNormal(n, sx, sy, sz, sxx, syy, szz, sxy, sxz, syz);
-    }
+    const Eigen::Vector3f fit = fitNormal(n, sx, sy, sz, sxx, syy, szz, sxy, sxz, syz);
     normals_[pos] = orient(fit, Eigen::Vector3i(sx, sy, sz), x, y, z);
     valid_[pos] = 1;
   }
