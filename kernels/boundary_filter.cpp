@@ -6,9 +6,6 @@
 #include <string>
 
 #include <Eigen/Eigenvalues>
-#if defined(__SSE2__)
-#include <immintrin.h>
-#endif
 
 #include "../engine/error.h"
 #include "surface_index.h"
@@ -233,30 +230,10 @@ class BoundaryOp {
   // ties), never straight back; false when none lies within max_step_angle.
   bool step(Trace* t, Cursor* cursor) const {
     cursor->cover(t->p);
-    // All 26 scores at once (the loop vectorises); only the neighbours within max_step_angle are
-    // then visited, in order.
-    const NeighborColumns& st = kNeighborColumns;
-    const float ux = t->u.x(), uy = t->u.y(), uz = t->u.z();
-    alignas(32) std::array<float, 32> score;
-    std::uint32_t candidates = 0;
-#if defined(__SSE2__)
-    // Four at a time, the comparison as a sign mask: a scalar loop compiles to a compare and a
-    // shift per neighbour, most of a step's instructions. The same operations in the same order.
-    const __m128 vx = _mm_set1_ps(ux), vy = _mm_set1_ps(uy), vz = _mm_set1_ps(uz), vc = _mm_set1_ps(cos_step_);
-    for (int g = 0; g < 32; g += 4) {
-      const __m128 sum = _mm_add_ps(_mm_add_ps(_mm_mul_ps(vx, _mm_load_ps(&st.x[g])), _mm_mul_ps(vy, _mm_load_ps(&st.y[g]))),
-                                    _mm_mul_ps(vz, _mm_load_ps(&st.z[g])));
-      const __m128 s4 = _mm_mul_ps(sum, _mm_load_ps(&st.inv_len[g]));
-      _mm_store_ps(&score[g], s4);
-      candidates |= static_cast<std::uint32_t>(_mm_movemask_ps(_mm_cmpgt_ps(s4, vc))) << g;
-    }
-#else
-    for (int k = 0; k < 32; ++k) {
-      score[k] = (ux * st.x[k] + uy * st.y[k] + uz * st.z[k]) * st.inv_len[k];
-      candidates |= static_cast<std::uint32_t>(score[k] > cos_step_) << k;
-    }
-#endif
-    candidates &= (1U << 26) - 1;  // the padding scores 0, below cos_step, but be explicit
+    // All 26 scores at once; only the neighbours within max_step_angle are then visited, in order.
+    const OffsetCosines scores(t->u);
+    const std::array<float, OffsetCosines::kLanes>& score = scores.cos;
+    std::uint32_t candidates = scores.above(cos_step_);
     if (t->back >= 0) candidates &= ~(1U << t->back);
     int best = -1;
     float best_score = cos_step_;
@@ -275,7 +252,7 @@ class BoundaryOp {
     if (best < 0) return false;
     const auto& o = kNeighborOffsets[best];
     t->p += Index3(o[0], o[1], o[2]);
-    t->back = st.opposite[best];
+    t->back = kNeighborColumns.opposite[best];
     t->run_vox += kNeighborTables.len[best];
     if (valid_[best_j] != 0) {
       const Eigen::Vector3f& m = normals_[best_j];

@@ -162,9 +162,9 @@ class EdgeOp {
 
   void operator()(const VoxelBlock&, std::size_t slot) {
     if (exposed_->empty(slot)) return;
-    nb_ = store_->neighborhood(slot);
-    occ_.build(nb_, [](const VoxelBlock& b) { return &b.occupied; }, 1);
-    for (int i = 0; i < 27; ++i) views_[i] = exposed_->view(nb_.blocks[i]);
+    const BlockNeighborhood nb = store_->neighborhood(slot);
+    occ_.build(nb, [](const VoxelBlock& b) { return &b.occupied; }, 1);
+    for (int i = 0; i < 27; ++i) views_[i] = exposed_->view(nb.blocks[i]);
     cache_ = &gapCache();
     cache_->configure(cos_gap_, gap_limit_);
     std::uint32_t pos = exposed_->begin(slot);
@@ -232,38 +232,14 @@ class EdgeOp {
     return false;
   }
 
-  // The offsets within theta_t of the tangent plane of n (|n . o| / |o| <= sin theta_t), as bits by
-  // kNeighborOffsets position.
-  std::uint32_t patchOffsets(const Eigen::Vector3f& n) const {
-    const NeighborColumns& t = kNeighborColumns;
-    std::uint32_t out = 0;
-#if defined(__SSE2__)
-    // Four at a time (the scalar loop is a compare and a shift per offset); the same operations in
-    // the same order as n.dot(o) * inv_len.
-    const __m128 nx = _mm_set1_ps(n.x()), ny = _mm_set1_ps(n.y()), nz = _mm_set1_ps(n.z());
-    const __m128 sign = _mm_set1_ps(-0.0f), limit = _mm_set1_ps(sin_t_);
-    for (int g = 0; g < 28; g += 4) {
-      const __m128 dot = _mm_add_ps(_mm_add_ps(_mm_mul_ps(nx, _mm_load_ps(&t.x[g])), _mm_mul_ps(ny, _mm_load_ps(&t.y[g]))),
-                                    _mm_mul_ps(nz, _mm_load_ps(&t.z[g])));
-      const __m128 s4 = _mm_mul_ps(_mm_andnot_ps(sign, dot), _mm_load_ps(&t.inv_len[g]));
-      out |= static_cast<std::uint32_t>(_mm_movemask_ps(_mm_cmple_ps(s4, limit))) << g;
-    }
-#else
-    for (int k = 0; k < 26; ++k) {
-      const float dot = n.x() * t.x[k] + n.y() * t.y[k] + n.z() * t.z[k];
-      out |= static_cast<std::uint32_t>(std::abs(dot) * t.inv_len[k] <= sin_t_) << k;
-    }
-#endif
-    return out & ((1U << 26) - 1);
-  }
-
   bool deviates(const Eigen::Vector3f& n, const Index3& c, std::uint32_t present) const {
     // The patch's normals gathered first, then |n_j x n| four at a time, then summed in patch order:
     // the same operations per term and the same order of additions as a plain loop.
     alignas(16) std::array<float, 28> ax, ay, az, term;
     int count = 0;
     const int home = padIndex(c.x(), c.y(), c.z());
-    for (std::uint32_t b = present & patchOffsets(n); b != 0; b &= b - 1) {
+    // The patch: neighbours within theta_t of the tangent plane (|n . o| / |o| <= sin theta_t).
+    for (std::uint32_t b = present & OffsetCosines(n).absAtMost(sin_t_); b != 0; b &= b - 1) {
       const int k = std::countr_zero(b);
       const std::uint16_t where = kPadCells.cell[home + kPadCells.delta[k]];
       const std::int64_t j = views_[where >> 9].find(where & 511);
@@ -302,8 +278,7 @@ class EdgeOp {
   const std::uint8_t* valid_;
   std::uint8_t* flags_;
   float cos_gap_, gap_limit_, sin_t_, kappa_;
-  BlockNeighborhood nb_;
-  std::array<SlotIndex::BlockView, 27> views_;  // the exposed voxels of nb_'s blocks
+  std::array<SlotIndex::BlockView, 27> views_;  // the exposed voxels of the block's neighbourhood
   PaddedRows occ_;
   GapCache* cache_ = nullptr;
 };

@@ -34,8 +34,7 @@ class NeighborIndex {
     for (int dz = 0; dz < 3; ++dz)
       for (int dy = 0; dy < 3; ++dy)
         cube |= ((static_cast<std::uint32_t>(home.rows[(y + dy) + kRows * (z + dz)]) >> x) & 7U) << (3 * dy + 9 * dz);
-    const std::uint32_t present = kOffsetMaskOfPlane[0][cube & 511U] | kOffsetMaskOfPlane[1][(cube >> 9) & 511U] |
-                                  kOffsetMaskOfPlane[2][cube >> 18];  // by offset number
+    const std::uint32_t present = offsetMaskOfCube(cube);  // by offset number
     for (std::uint32_t m = present; m != 0; m &= m - 1) {
       const int k = std::countr_zero(m);
       const auto& o = kNeighborOffsets[k];

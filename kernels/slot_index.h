@@ -48,15 +48,7 @@ class SlotIndex {
     return static_cast<std::size_t>(b - base_);
   }
   // Position of voxel `local` of block b in the list, or -1 (b may be nullptr).
-  [[nodiscard]] std::int64_t find(const VoxelBlock* b, int local) const {
-    if (b == nullptr) return -1;
-    const std::size_t s = slotOf(b);
-    const BlockMask& m = masks_[s];
-    const int w = local >> 6;
-    const std::uint64_t bit = std::uint64_t{1} << (local & 63);
-    if ((m.words[w] & bit) == 0) return -1;
-    return static_cast<std::int64_t>(word_begin_[s][w]) + bitCount(m.words[w] & (bit - 1));
-  }
+  [[nodiscard]] std::int64_t find(const VoxelBlock* b, int local) const { return view(b).find(local); }
   [[nodiscard]] bool contains(const VoxelBlock* b, int local) const {
     return b != nullptr && masks_[slotOf(b)].test(local);
   }

@@ -11,6 +11,9 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#if defined(__SSE2__)
+#include <immintrin.h>
+#endif
 
 #include "../engine/voxel_store.h"
 #include "frontier_types.h"
@@ -43,6 +46,12 @@ inline constexpr std::array<std::array<std::uint32_t, 512>, 3> kOffsetMaskOfPlan
   return t;
 }();
 
+// A 3 x 3 x 3 cube (bit (dx+1) + 3 (dy+1) + 9 (dz+1)) as bits by kNeighborOffsets position, the
+// centre left out.
+[[nodiscard]] inline std::uint32_t offsetMaskOfCube(std::uint32_t cube) {
+  return kOffsetMaskOfPlane[0][cube & 511U] | kOffsetMaskOfPlane[1][(cube >> 9) & 511U] | kOffsetMaskOfPlane[2][cube >> 18];
+}
+
 // Margin of neighbour voxels kept around a block: enough for a (2r+1)^3 stencil with r <= 2.
 inline constexpr int kRowPad = 2;
 inline constexpr int kRowSide = kBlockSide + 2 * kRowPad;  // 12
@@ -67,9 +76,7 @@ struct PaddedRows {
   }
   // The set neighbours of (x, y, z) as a 26-bit mask by kNeighborOffsets position.
   [[nodiscard]] std::uint32_t neighborMask(int x, int y, int z) const {
-    const std::uint32_t c = cube(x, y, z);
-    return kOffsetMaskOfPlane[0][c & 511U] | kOffsetMaskOfPlane[1][(c >> 9) & 511U] |
-           kOffsetMaskOfPlane[2][c >> 18];
+    return offsetMaskOfCube(cube(x, y, z));
   }
 
   // Fills the rows of y, z in [-pad, 8 + pad) from the 27 blocks of nb (the rest stay as they were);
@@ -138,12 +145,13 @@ inline void tangentBasis(const Eigen::Vector3f& n, Eigen::Vector3f* t1, Eigen::V
   return ((x >> kBlockBits) + 1) + 3 * ((y >> kBlockBits) + 1) + 9 * ((z >> kBlockBits) + 1);
 }
 
-// kNeighborOffsets as columns of floats, padded to 32 with zero offsets (inverse length 0), for
-// four-wide loops over all offsets; and the offset back along each. Built from the constexpr offsets
+// kNeighborOffsets as columns of floats, padded to whole groups of four with zero offsets (inverse
+// length 0), for four-wide loops over all offsets; and the offset back along each. Built from the constexpr offsets
 // (globals of other sources may not be constructed yet), with the same float operations as
 // NeighborTables, so the same values.
+inline constexpr int kOffsetLanes = 28;  // 26 rounded up to whole groups of four
 struct NeighborColumns {
-  alignas(16) std::array<float, 32> x{}, y{}, z{}, inv_len{};
+  alignas(16) std::array<float, kOffsetLanes> x{}, y{}, z{}, inv_len{};
   std::array<std::int8_t, 26> opposite{};
   NeighborColumns() {
     for (int k = 0; k < 26; ++k) {
@@ -159,6 +167,57 @@ struct NeighborColumns {
   }
 };
 inline const NeighborColumns kNeighborColumns;
+
+// The cosines (v . o) / |o| between a vector and the 26 neighbour offsets o (0 in the padding lanes),
+// four at a time with SSE where there is SSE, and masks of the offsets they select (bits by
+// kNeighborOffsets position). The SSE and the scalar code do the same float operations in the same
+// order, so they give the same bits.
+struct OffsetCosines {
+  static constexpr int kLanes = kOffsetLanes;
+  alignas(16) std::array<float, kLanes> cos;
+
+  explicit OffsetCosines(const Eigen::Vector3f& v) {
+    const NeighborColumns& t = kNeighborColumns;
+#if defined(__SSE2__)
+    const __m128 vx = _mm_set1_ps(v.x()), vy = _mm_set1_ps(v.y()), vz = _mm_set1_ps(v.z());
+    for (int g = 0; g < kLanes; g += 4) {
+      const __m128 dot = _mm_add_ps(_mm_add_ps(_mm_mul_ps(vx, _mm_load_ps(&t.x[g])), _mm_mul_ps(vy, _mm_load_ps(&t.y[g]))),
+                                    _mm_mul_ps(vz, _mm_load_ps(&t.z[g])));
+      _mm_store_ps(&cos[g], _mm_mul_ps(dot, _mm_load_ps(&t.inv_len[g])));
+    }
+#else
+    for (int k = 0; k < kLanes; ++k) cos[k] = (v.x() * t.x[k] + v.y() * t.y[k] + v.z() * t.z[k]) * t.inv_len[k];
+#endif
+  }
+  // The offsets with cosine above c.
+  [[nodiscard]] std::uint32_t above(float c) const {
+    std::uint32_t out = 0;
+#if defined(__SSE2__)
+    // A compare and a sign mask per four: a scalar loop is a compare and a shift per offset.
+    const __m128 limit = _mm_set1_ps(c);
+    for (int g = 0; g < kLanes; g += 4)
+      out |= static_cast<std::uint32_t>(_mm_movemask_ps(_mm_cmpgt_ps(_mm_load_ps(&cos[g]), limit))) << g;
+#else
+    for (int k = 0; k < kLanes; ++k) out |= static_cast<std::uint32_t>(cos[k] > c) << k;
+#endif
+    return out & kAllOffsets;
+  }
+  // The offsets with |cosine| at most c.
+  [[nodiscard]] std::uint32_t absAtMost(float c) const {
+    std::uint32_t out = 0;
+#if defined(__SSE2__)
+    const __m128 limit = _mm_set1_ps(c), sign = _mm_set1_ps(-0.0f);
+    for (int g = 0; g < kLanes; g += 4)
+      out |= static_cast<std::uint32_t>(_mm_movemask_ps(_mm_cmple_ps(_mm_andnot_ps(sign, _mm_load_ps(&cos[g])), limit))) << g;
+#else
+    for (int k = 0; k < kLanes; ++k) out |= static_cast<std::uint32_t>(std::abs(cos[k]) <= c) << k;
+#endif
+    return out & kAllOffsets;
+  }
+
+ private:
+  static constexpr std::uint32_t kAllOffsets = (1U << 26) - 1;
+};
 
 // kNeighborOffsets as float vectors, their squared lengths and inverse lengths.
 struct NeighborTables {

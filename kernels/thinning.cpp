@@ -182,7 +182,6 @@ VoxelSet thinFrontier(const VoxelSet& frontier, const ThinningParams& params, bo
       }
     }
   };
-  const auto grid = [&](std::size_t i) { return grids[i]; };
   // A sub-pass judges each voxel on the liveness of its neighbours only, so a voxel whose neighbours
   // are unchanged since the last sub-pass of the same kind (one pass earlier), which kept it, keeps it
   // again and is not judged: after the first pass, only the neighbours of the voxels removed in the
@@ -253,7 +252,7 @@ VoxelSet thinFrontier(const VoxelSet& frontier, const ThinningParams& params, bo
     }
     for (const ThinningElement& e : thinningElements()) {
       changed |= subPass([&](std::size_t i) {
-        const ThinningGrid g = grid(i);
+        const ThinningGrid g = grids[i];
         return (g & e.hit) == e.hit && (g & e.miss) == 0;
       });
     }
