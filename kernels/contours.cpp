@@ -56,32 +56,6 @@ void forEachIndex(std::size_t n, const Body& body, std::size_t grain = kGrain) {
 // Chains per task when chains become contours: each costs two allocations and a pass over its voxels.
 constexpr std::size_t kChainGrain = 64;
 
-// Sorts contours by compareContours, stably, and `ids` (empty, or one entry per contour) with them. The
-// first voxels decide nearly always; only runs with equal first voxels compare whole contours.
-void sortContours(std::vector<Contour>* contours, std::vector<std::array<std::uint32_t, 2>>* ids) {
-  std::vector<Contour>& cs = *contours;
-  struct Key {
-    Index3 first;
-    std::uint32_t index;
-  };
-  std::vector<Key> keys(cs.size());
-  for (std::size_t c = 0; c < cs.size(); ++c)
-    keys[c] = {cs[c].voxels.empty() ? Index3::Zero() : cs[c].voxels.front(), static_cast<std::uint32_t>(c)};
-  std::sort(keys.begin(), keys.end(), [&](const Key& a, const Key& b) {
-    if (lexLess(a.first, b.first)) return true;
-    if (lexLess(b.first, a.first)) return false;
-    const int c = compareContours(cs[a.index], cs[b.index]);
-    return c != 0 ? c < 0 : a.index < b.index;
-  });
-  std::vector<Contour> sorted(cs.size());
-  for (std::size_t k = 0; k < keys.size(); ++k) sorted[k] = std::move(cs[keys[k].index]);
-  cs.swap(sorted);
-  if (ids->empty()) return;
-  std::vector<std::array<std::uint32_t, 2>> sorted_ids(ids->size());
-  for (std::size_t k = 0; k < keys.size(); ++k) sorted_ids[k] = (*ids)[keys[k].index];
-  ids->swap(sorted_ids);
-}
-
 // Positions of `voxels` in lexicographic order. The coordinates, offset from their minimum, are packed
 // into one 63-bit key when their span allows (a map's always does), so the sort compares integers.
 std::vector<std::uint32_t> lexicographicOrder(const std::vector<Index3>& voxels) {
@@ -118,39 +92,97 @@ std::vector<std::uint32_t> lexicographicOrder(const std::vector<Index3>& voxels)
   return order;
 }
 
+// Sorts contours by compareContours, stably. The first voxels decide nearly always (as integers,
+// packed like lexicographicOrder's keys when their span allows); only runs with equal first voxels
+// compare whole contours.
+void sortContours(std::vector<Contour>* contours) {
+  std::vector<Contour>& cs = *contours;
+  const std::size_t n = cs.size();
+  std::vector<Index3> first(n);
+  for (std::size_t c = 0; c < n; ++c) first[c] = cs[c].voxels.empty() ? Index3::Zero() : cs[c].voxels.front();
+  std::vector<std::uint32_t> by_first = lexicographicOrder(first);
+  for (std::size_t k = 0; k < n;) {
+    std::size_t e = k + 1;
+    while (e < n && first[by_first[e]] == first[by_first[k]]) ++e;
+    if (e - k > 1) {
+      // Equal contours keep their input order: the sort stays stable.
+      std::sort(by_first.begin() + static_cast<std::ptrdiff_t>(k), by_first.begin() + static_cast<std::ptrdiff_t>(e),
+                [&](std::uint32_t a, std::uint32_t b) {
+                  const int c = compareContours(cs[a], cs[b]);
+                  return c != 0 ? c < 0 : a < b;
+                });
+    }
+    k = e;
+  }
+  std::vector<Contour> sorted(n);
+  for (std::size_t k = 0; k < n; ++k) sorted[k] = std::move(cs[by_first[k]]);
+  cs.swap(sorted);
+}
+
 int squaredNorm(const Index3& d) { return d.squaredNorm(); }
 
-double contourLength(const Contour& c, double resolution_m) {
+// A contour's length in voxels: its steps, and the closing step of a closed one.
+double latticeLength(const Contour& c) {
   double len = 0.0;
   for (std::size_t i = 1; i < c.voxels.size(); ++i)
     len += (c.voxels[i] - c.voxels[i - 1]).cast<double>().norm();
   if (c.closed && c.voxels.size() > 1)
     len += (c.voxels.front() - c.voxels.back()).cast<double>().norm();
-  return len * resolution_m;
+  return len;
 }
+
+double contourLength(const Contour& c, double resolution_m) { return latticeLength(c) * resolution_m; }
 
 void reverseContour(Contour* c) {
   std::reverse(c->voxels.begin(), c->voxels.end());
   std::reverse(c->normals.begin(), c->normals.end());
 }
 
-// Puts a contour in the canonical form the header describes; true when an open contour was reversed.
-bool canonicalize(Contour* c) {
-  if (c->voxels.size() < 2) return false;
+// Puts a contour in the canonical form the header describes: of the sequences that describe it (an
+// open contour read either way; a closed one from any element, either way round), the
+// lexicographically smallest. Nearly always the first voxels decide; a voxel a contour passes twice
+// (a junction where merged pieces meet) can leave a tie that the rest of the sequence breaks.
+void canonicalize(Contour* c) {
+  const std::size_t n = c->voxels.size();
+  if (n < 2) return;
+  const std::vector<Index3>& v = c->voxels;
+  // The sequence from element `start` in direction `dir` (+1 or -1, cyclic for a closed contour)
+  // against the one from `best_start`, `best_dir`: < 0 when smaller.
+  const auto at = [&](std::size_t start, int dir, std::size_t i) -> const Index3& {
+    return v[dir > 0 ? (start + i) % n : (start + n - i) % n];
+  };
+  const auto compare = [&](std::size_t start, int dir, std::size_t best_start, int best_dir) {
+    for (std::size_t i = 0; i < n; ++i) {
+      const Index3& x = at(start, dir, i);
+      const Index3& y = at(best_start, best_dir, i);
+      if (lexLess(x, y)) return -1;
+      if (lexLess(y, x)) return 1;
+    }
+    return 0;
+  };
   if (!c->closed) {
-    if (!lexLess(c->voxels.back(), c->voxels.front())) return false;
-    reverseContour(c);
-    return true;
+    if (lexLess(v.back(), v.front()) || (v.back() == v.front() && compare(n - 1, -1, 0, 1) < 0)) {
+      reverseContour(c);
+    }
+    return;
   }
-  const auto first =
-      std::min_element(c->voxels.begin(), c->voxels.end(), lexLess) - c->voxels.begin();
-  std::rotate(c->voxels.begin(), c->voxels.begin() + first, c->voxels.end());
-  std::rotate(c->normals.begin(), c->normals.begin() + first, c->normals.end());
-  if (lexLess(c->voxels.back(), c->voxels[1])) {
+  std::size_t best_start = static_cast<std::size_t>(std::min_element(v.begin(), v.end(), lexLess) - v.begin());
+  int best_dir = lexLess(v[(best_start + n - 1) % n], v[(best_start + 1) % n]) ? -1 : 1;
+  const bool tie = v[(best_start + n - 1) % n] == v[(best_start + 1) % n] ||
+                   std::count(v.begin(), v.end(), v[best_start]) > 1;
+  if (tie) {
+    for (std::size_t s = 0; s < n; ++s) {
+      if (v[s] != v[best_start]) continue;
+      for (const int dir : {1, -1})
+        if (compare(s, dir, best_start, best_dir) < 0) best_start = s, best_dir = dir;
+    }
+  }
+  std::rotate(c->voxels.begin(), c->voxels.begin() + static_cast<std::ptrdiff_t>(best_start), c->voxels.end());
+  std::rotate(c->normals.begin(), c->normals.begin() + static_cast<std::ptrdiff_t>(best_start), c->normals.end());
+  if (best_dir < 0) {
     std::reverse(c->voxels.begin() + 1, c->voxels.end());
     std::reverse(c->normals.begin() + 1, c->normals.end());
   }
-  return false;
 }
 
 // The reduced voxel graph: per voxel (in lexicographic order), its neighbours in kNeighborOffsets
@@ -252,73 +284,149 @@ End endOf(const Contour& c, bool back) {
   return e;
 }
 
-// How straight end f continues end e: the cosine between e's outward direction and the reverse of
-// f's, as the exact fraction num / sqrt(den) over e's length (den 1, num 0 when either is a single
-// voxel), so that equal alignments compare equal whatever the vectors' lengths.
-struct Alignment {
-  std::int64_t num = 0, den = 1;
+// The order in which pairs of ends are taken, as one 128-bit key, smaller first: the squared
+// distance between the tips, then the straighter continuation, then the names of the two ends
+// (2 c + side in the contour order before merging, side 1 the back), smaller name first.
+// Straightness is the cosine between one end's outward direction and the reverse of the other's
+// (the same from either end; 0 when either end is a single voxel), keyed by its signed square
+// num^2 / den held as a float. An outward vector spans at most kEndTangentElements 26-steps, so
+// num^2 and den are at most 27^2 and two different values of num^2 / den differ by more than 1e-6:
+// the float keeps their order, and equal cosines get equal keys whatever the vectors' lengths.
+struct PairKey {
+  std::uint64_t hi = 0, lo = 0;
+  friend bool operator<(const PairKey& a, const PairKey& b) {
+    return a.hi != b.hi ? a.hi < b.hi : a.lo < b.lo;
+  }
+  friend bool operator>(const PairKey& a, const PairKey& b) { return b < a; }
 };
 
-Alignment alignmentOf(const End& e, const End& f) {
-  Alignment a;
-  const std::int64_t len2 = f.outward.squaredNorm();
-  if (len2 == 0 || e.outward.squaredNorm() == 0) return a;
-  a.num = -static_cast<std::int64_t>(e.outward.dot(f.outward));
-  a.den = len2;
-  return a;
+PairKey pairKey(const End& e, std::uint32_t name_e, const End& f, std::uint32_t name_f, int d2) {
+  static_assert(kEndTangentElements <= 3, "the float key of straightness needs num^2, den <= 27^2");
+  const std::int64_t le = e.outward.squaredNorm(), lf = f.outward.squaredNorm();
+  float square = 0.0f;  // +0 for the cosine 0, never -0
+  if (le != 0 && lf != 0) {
+    const std::int64_t num = -static_cast<std::int64_t>(e.outward.dot(f.outward));
+    if (num != 0) {
+      square = static_cast<float>(static_cast<double>(num * num) / static_cast<double>(le * lf));
+      if (num < 0) square = -square;
+    }
+  }
+  // Floats to unsigned integers in the same order; complemented, so that straighter comes first.
+  const auto bits = std::bit_cast<std::uint32_t>(square);
+  const std::uint32_t ordered = (bits & 0x80000000u) != 0 ? ~bits : bits | 0x80000000u;
+  PairKey k;
+  k.hi = static_cast<std::uint64_t>(d2) << 32 | static_cast<std::uint32_t>(~ordered);
+  k.lo = static_cast<std::uint64_t>(std::min(name_e, name_f)) << 32 | std::max(name_e, name_f);
+  return k;
 }
 
-// a > b, exactly.
-bool straighter(const Alignment& a, const Alignment& b) {
-  const int sa = (a.num > 0) - (a.num < 0), sb = (b.num > 0) - (b.num < 0);
-  if (sa != sb) return sa > sb;
-  const std::int64_t l = a.num * a.num * b.den, r = b.num * b.num * a.den;
-  return sa >= 0 ? l > r : l < r;
-}
-
-// Contour merging. An end keeps its tip voxel through every round (merging joins two contours at
-// two of their ends; the others stay where they were), and ends only ever leave the pool. So an end
-// that has no candidate within reach never gets one: it is set aside for the rounds after. Ends are
-// named by a persistent id, 2 c + side in the contour order before the first round.
-class EndMerger {
+// The open ends' tips in cells the size of the reach: the 27 cells around a tip's cell hold every
+// end within reach of it. Each occupied cell lists its occupied neighbours (itself included) once,
+// nearest first; a search visits them in that order and stops at the first one farther than the
+// best end so far.
+class EndGrid {
  public:
-  EndMerger(std::size_t contours, double resolution_m, double d_merge_m)
-      : resolution_m_(resolution_m),
-        d_merge_m_(d_merge_m),
-        reach_vox_(d_merge_m / resolution_m),
-        // Lattice distances are square roots of integers: comparing squared voxel distances is
-        // exact, with a small tolerance so that a d_merge that is a whole number of voxels includes
-        // that distance.
-        reach2_(reach_vox_ * reach_vox_ * (1.0 + 1e-9)),
-        // Cells the size of the reach: 27 of them hold every end within reach. They are searched in
-        // order of their smallest possible distance, and skipped when that exceeds the best so far.
-        cell_(std::max(1, static_cast<int>(std::ceil(reach_vox_)))),
-        ids_(contours),
-        isolated_(2 * contours, 0) {
-    for (std::size_t c = 0; c < contours; ++c)
-      ids_[c] = {static_cast<std::uint32_t>(2 * c), static_cast<std::uint32_t>(2 * c + 1)};
-    const int span = static_cast<int>(std::ceil(reach_vox_ / cell_)) + 1;
-    const auto gap = [this](int d) { return d == 0 ? 0 : (std::abs(d) - 1) * cell_ + 1; };
-    for (int dz = -span; dz <= span; ++dz)
-      for (int dy = -span; dy <= span; ++dy)
-        for (int dx = -span; dx <= span; ++dx) {
-          const int l2 = gap(dx) * gap(dx) + gap(dy) * gap(dy) + gap(dz) * gap(dz);
-          if (l2 <= reach2_) offsets_.push_back({Index3(dx, dy, dz), l2});
-        }
-    std::stable_sort(offsets_.begin(), offsets_.end(),
-                     [](const Offset& a, const Offset& b) { return a.lower2 < b.lower2; });
+  static constexpr std::uint32_t kNone = std::numeric_limits<std::uint32_t>::max();
+
+  EndGrid(const std::vector<End>& ends, const std::vector<std::uint32_t>& open, double reach_vox,
+          double reach2)
+      : ends_(&ends), reach2_(reach2), cell_(std::max(1, static_cast<int>(std::ceil(reach_vox)))),
+        cell_of_end_(ends.size(), kNone) {
+    std::vector<std::pair<std::uint64_t, std::uint32_t>> by_cell(open.size());
+    for (std::size_t k = 0; k < open.size(); ++k)
+      by_cell[k] = {packVoxelIndex(cellOf(ends[open[k]].voxel)), open[k]};
+    std::sort(by_cell.begin(), by_cell.end());
+    tsl::robin_map<std::uint64_t, std::uint32_t, BlockKeyHash> cell_of_key;
+    cell_of_key.reserve(by_cell.size());
+    order_.resize(by_cell.size());
+    for (std::uint32_t k = 0; k < by_cell.size(); ++k) {
+      order_[k] = by_cell[k].second;
+      if (k == 0 || by_cell[k].first != by_cell[k - 1].first) {
+        cell_of_key.emplace(by_cell[k].first, static_cast<std::uint32_t>(cells_.size()));
+        cells_.push_back({cellOf(ends[order_[k]].voxel), k});
+      }
+      cell_of_end_[order_[k]] = static_cast<std::uint32_t>(cells_.size() - 1);
+    }
+    cells_.push_back({Index3::Zero(), static_cast<std::uint32_t>(by_cell.size())});  // the end
+    std::vector<Index3> steps;
+    for (int dz = -1; dz <= 1; ++dz)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) steps.push_back(Index3(dx, dy, dz));
+    std::stable_sort(steps.begin(), steps.end(), [](const Index3& a, const Index3& b) {
+      return a.cwiseAbs().sum() < b.cwiseAbs().sum();
+    });
+    near_.resize(cells_.size() - 1);
+    forEachIndex(
+        near_.size(),
+        [&](std::size_t c) {
+          Near& near = near_[c];
+          for (const Index3& d : steps) {
+            const auto it = cell_of_key.find(packVoxelIndex(cells_[c].cell + d));
+            if (it == cell_of_key.end()) continue;
+            near.cell[near.count] = it->second;
+            near.lower2[near.count] = static_cast<std::uint8_t>(d.cwiseAbs().sum());
+            ++near.count;
+          }
+        },
+        64);
   }
 
-  // Persistent ids of contour c's front and back.
-  std::vector<std::array<std::uint32_t, 2>>& ids() { return ids_; }
+  // The ends grouped by cell.
+  [[nodiscard]] const std::vector<std::uint32_t>& order() const { return order_; }
 
-  // One merging round; returns false when nothing was merged.
-  bool round(std::vector<Contour>* contours);
+  // The first end f by PairKey among those within reach of end e with usable(f), or kNone.
+  template <class Usable>
+  std::uint32_t best(std::uint32_t e, const Usable& usable, PairKey* key) const {
+    const std::vector<End>& ends = *ends_;
+    const Index3& p = ends[e].voxel;
+    const Near& near = near_[cell_of_end_[e]];
+    int best_d2 = std::numeric_limits<int>::max();
+    std::uint32_t best = kNone;
+    bool keyed = false;  // *key is best's: keys are made only to break a tie of distance
+    for (int i = 0; i < near.count; ++i) {
+      if (near.lower2[i] > best_d2) break;
+      const Cell& c = cells_[near.cell[i]];
+      int l2 = 0;  // the exact smallest squared distance from p to the cell's voxels
+      for (int a = 0; a < 3; ++a) {
+        const int lo = c.cell[a] * cell_, hi = lo + cell_ - 1;
+        const int g = p[a] < lo ? lo - p[a] : (p[a] > hi ? p[a] - hi : 0);
+        l2 += g * g;
+      }
+      if (l2 > best_d2 || l2 > reach2_) continue;
+      for (std::uint32_t q = c.begin; q < cells_[near.cell[i] + 1].begin; ++q) {
+        const std::uint32_t f = order_[q];
+        if (f == e) continue;
+        const int d2 = squaredNorm(ends[f].voxel - p);
+        if (d2 > reach2_ || d2 > best_d2 || !usable(f)) continue;
+        if (d2 < best_d2) {
+          best_d2 = d2;
+          best = f;
+          keyed = false;
+          continue;
+        }
+        if (!keyed) *key = pairKey(ends[e], e, ends[best], best, best_d2);
+        keyed = true;
+        const PairKey k = pairKey(ends[e], e, ends[f], f, d2);
+        if (k < *key) {
+          best = f;
+          *key = k;
+        }
+      }
+    }
+    if (best != kNone && !keyed) *key = pairKey(ends[e], e, ends[best], best, best_d2);
+    return best;
+  }
 
  private:
-  struct Offset {
-    Index3 d;
-    int lower2;  // smallest squared distance between voxels of two cells this far apart
+  struct Cell {
+    Index3 cell;
+    std::uint32_t begin;  // its ends are order_[begin, next cell's begin)
+  };
+  // A cell's occupied neighbours (itself included), nearest first.
+  struct Near {
+    std::uint8_t count = 0;
+    std::array<std::uint8_t, 27> lower2{};  // smallest squared distance between voxels of the two
+    std::array<std::uint32_t, 27> cell{};
   };
 
   [[nodiscard]] Index3 cellOf(const Index3& v) const {
@@ -326,136 +434,183 @@ class EndMerger {
   }
   [[nodiscard]] int floorDiv(int a) const { return a >= 0 ? a / cell_ : -((-a + cell_ - 1) / cell_); }
 
-  double resolution_m_, d_merge_m_, reach_vox_, reach2_;
+  const std::vector<End>* ends_;
+  double reach2_;
   int cell_;
-  std::vector<Offset> offsets_;
-  std::vector<std::array<std::uint32_t, 2>> ids_;
-  std::vector<std::uint8_t> isolated_;  // by persistent id
+  std::vector<std::uint32_t> order_;        // the ends by cell
+  std::vector<std::uint32_t> cell_of_end_;  // by end name
+  std::vector<Cell> cells_;                 // and one past the last
+  std::vector<Near> near_;
 };
 
-bool EndMerger::round(std::vector<Contour>* contours) {
+// Contour merging, in rounds (the header gives the rule). A pair is possible while both ends are
+// free and they lie on different contours, or on one contour long enough to close. A pair once
+// impossible stays so: ends only leave the pool, and a contour whose two ends are both free cannot
+// grow. So an end whose pick is still possible keeps it without searching again (nothing it could
+// prefer has appeared), and an end with no possible pair within reach leaves the pool for good.
+// Contours are not rebuilt between rounds: a join only links two ends (and merges the two groups'
+// lengths and voxel counts); the joined contours are walked out at the end, put in canonical form
+// and sorted.
+void mergeEnds(std::vector<Contour>* contours, double resolution_m, double d_merge_m) {
+  constexpr std::uint32_t kNone = EndGrid::kNone;
   std::vector<Contour>& cs = *contours;
-  std::vector<End> ends(2 * cs.size());
-  std::vector<std::uint32_t> end_ids;  // the open ends still in the pool
-  for (std::size_t c = 0; c < cs.size(); ++c) {
+  const std::size_t n = cs.size();
+  const double reach_vox = d_merge_m / resolution_m;
+  // Lattice distances are square roots of integers: comparing squared voxel distances is exact,
+  // with a small tolerance so that a d_merge that is a whole number of voxels includes that distance.
+  const double reach2 = reach_vox * reach_vox * (1.0 + 1e-9);
+  std::vector<End> ends(2 * n);
+  std::vector<std::uint32_t> pool;
+  for (std::size_t c = 0; c < n; ++c) {
     if (cs[c].closed || cs[c].voxels.empty()) continue;
     for (int side = 0; side < 2; ++side) {
       const auto e = static_cast<std::uint32_t>(2 * c + side);
       ends[e] = endOf(cs[c], side == 1);
-      if (!isolated_[ids_[c][side]]) end_ids.push_back(e);
+      pool.push_back(e);
     }
   }
-  if (end_ids.empty()) return false;
+  const EndGrid grid(ends, pool, reach_vox, reach2);
+  pool = grid.order();  // by cell: neighbouring searches read the same cells
 
-  // The pool sorted by cell; the map gives each occupied cell's range.
-  std::vector<std::pair<std::uint64_t, std::uint32_t>> by_cell(end_ids.size());
-  for (std::size_t k = 0; k < end_ids.size(); ++k)
-    by_cell[k] = {packVoxelIndex(cellOf(ends[end_ids[k]].voxel)), end_ids[k]};
-  std::sort(by_cell.begin(), by_cell.end());
-  tsl::robin_map<std::uint64_t, std::pair<std::uint32_t, std::uint32_t>, BlockKeyHash> cells;
-  cells.reserve(by_cell.size());
-  for (std::uint32_t k = 0; k < by_cell.size();) {
-    std::uint32_t e = k;
-    while (e < by_cell.size() && by_cell[e].first == by_cell[k].first) ++e;
-    cells.emplace(by_cell[k].first, std::make_pair(k, e));
-    k = e;
+  // The joined contours so far: per contour its group, per group its members, length in voxels and
+  // voxel count. A join relabels the smaller group.
+  std::vector<std::uint32_t> group(n);
+  std::iota(group.begin(), group.end(), 0u);
+  std::vector<std::vector<std::uint32_t>> members(n);
+  std::vector<double> length_vox(n, 0.0);
+  std::vector<std::size_t> count(n, 0);
+  for (std::size_t c = 0; c < n; ++c) {
+    length_vox[c] = latticeLength(cs[c]);
+    count[c] = cs[c].voxels.size();
   }
+  std::vector<std::uint32_t> partner(2 * n, kNone);
+  std::vector<std::uint32_t> closed_at(n, kNone);  // per group: the end whose pair closed it
+  // A free end f is a possible partner of free end e: another contour, or e's own contour when it
+  // is long enough to close.
+  const auto possible = [&](std::uint32_t e, std::uint32_t f) {
+    if (partner[f] != kNone) return false;
+    const std::uint32_t g = group[e / 2];
+    if (g != group[f / 2]) return true;
+    return length_vox[g] * resolution_m >= kSelfCloseLengthFactor * d_merge_m && count[g] > 2;
+  };
 
-  std::vector<std::int64_t> nearest(ends.size(), -1);
-  forEachIndex(end_ids.size(), [&](std::size_t k) {
-    const std::uint32_t e = end_ids[k];
-    const std::size_t contour = e / 2;
-    const bool may_close =
-        cs[contour].length_m >= kSelfCloseLengthFactor * d_merge_m_ && cs[contour].voxels.size() > 2;
-    const Index3& p = ends[e].voxel;
-    const Index3 home = cellOf(p);
-    // The best candidate by (distance, alignment, end id): a total order, so the result does not
-    // depend on the order the cells are searched in.
-    int best_d2 = std::numeric_limits<int>::max();
-    Alignment best_align;
-    std::int64_t best = -1;
-    for (const Offset& off : offsets_) {
-      if (off.lower2 > best_d2) break;
-      const Index3 c = home + off.d;
-      int l2 = 0;  // the exact smallest distance from p to the cell's voxels
-      for (int a = 0; a < 3; ++a) {
-        const int lo = c[a] * cell_, hi = lo + cell_ - 1;
-        const int g = p[a] < lo ? lo - p[a] : (p[a] > hi ? p[a] - hi : 0);
-        l2 += g * g;
-      }
-      if (l2 > best_d2 || l2 > reach2_) continue;
-      const auto it = cells.find(packVoxelIndex(c));
-      if (it == cells.end()) continue;
-      for (std::uint32_t q = it->second.first; q < it->second.second; ++q) {
-        const std::uint32_t f = by_cell[q].second;
-        if (f == e || (f / 2 == contour && !may_close)) continue;
-        const int d2 = squaredNorm(ends[f].voxel - p);
-        if (d2 > reach2_ || d2 > best_d2) continue;
-        const Alignment align = alignmentOf(ends[e], ends[f]);
-        if (d2 < best_d2 || straighter(align, best_align) || (!straighter(best_align, align) && f < best)) {
-          best_d2 = d2;
-          best_align = align;
-          best = f;
-        }
-      }
+  std::vector<std::uint32_t> choice(2 * n, kNone);
+  std::vector<PairKey> choice_key(2 * n);
+  std::vector<std::uint32_t> stale;
+  struct Taken {
+    PairKey key;
+    std::uint32_t e, f;
+  };
+  std::vector<Taken> mutual;
+  bool any = false;
+  while (!pool.empty()) {
+    stale.clear();
+    for (const std::uint32_t e : pool)
+      if (choice[e] == kNone || !possible(e, choice[e])) stale.push_back(e);
+    forEachIndex(
+        stale.size(),
+        [&](std::size_t k) {
+          const std::uint32_t e = stale[k];
+          choice[e] = grid.best(e, [&](std::uint32_t f) { return possible(e, f); }, &choice_key[e]);
+        },
+        64);
+    mutual.clear();
+    std::size_t kept = 0;
+    for (const std::uint32_t e : pool) {
+      const std::uint32_t f = choice[e];
+      if (f == kNone) continue;  // nothing possible within reach, now or later
+      pool[kept++] = e;
+      if (e < f && choice[f] == e) mutual.push_back({choice_key[e], e, f});
     }
-    nearest[e] = best;
-    // Nothing within reach, the contour's own other end included: nothing ever will be (that end
-    // is only replaced by an end of a contour it merges with, which was a candidate already).
-    if (best < 0) isolated_[ids_[contour][e % 2]] = 1;
-  });
-
-  std::vector<std::uint8_t> touched(cs.size(), 0);
-  std::vector<std::int64_t> partner_of(cs.size(), -1);
-  std::vector<std::pair<std::uint32_t, std::uint32_t>> pair_of(cs.size());
-  bool merged = false;
-  for (std::uint32_t e : end_ids) {
-    const std::int64_t f = nearest[e];
-    if (f < 0 || static_cast<std::int64_t>(e) >= f || nearest[static_cast<std::size_t>(f)] != e)
-      continue;
-    const std::size_t a = e / 2, b = static_cast<std::size_t>(f) / 2;
-    if (touched[a] || touched[b]) continue;
-    touched[a] = touched[b] = 1;
-    partner_of[a] = static_cast<std::int64_t>(b);
-    pair_of[a] = {e, static_cast<std::uint32_t>(f)};
-    merged = true;
+    pool.resize(kept);
+    if (mutual.empty()) break;
+    std::sort(mutual.begin(), mutual.end(),
+              [](const Taken& a, const Taken& b) { return a.key < b.key; });
+    for (const Taken& t : mutual) {
+      if (!possible(t.e, t.f)) continue;  // an earlier pair of this round joined their contours
+      std::uint32_t a = group[t.e / 2], b = group[t.f / 2];
+      const int d2 = static_cast<int>(t.key.hi >> 32);
+      if (a == b) {
+        closed_at[a] = t.e;
+      } else {
+        if (members[a].size() + 1 < members[b].size() + 1 && !members[b].empty()) std::swap(a, b);
+        const auto relabel = [&](std::uint32_t from) {
+          if (members[from].empty()) {
+            group[from] = a;
+            members[a].push_back(from);
+          } else {
+            for (const std::uint32_t c : members[from]) {
+              group[c] = a;
+              members[a].push_back(c);
+            }
+            members[from].clear();
+          }
+        };
+        if (members[a].empty()) members[a].push_back(a);
+        relabel(b);
+        length_vox[a] += length_vox[b] + std::sqrt(static_cast<double>(d2));
+        count[a] += count[b] - (d2 == 0 ? 1 : 0);
+      }
+      partner[t.e] = t.f;
+      partner[t.f] = t.e;
+      any = true;
+    }
+    kept = 0;
+    for (const std::uint32_t e : pool)
+      if (partner[e] == kNone) pool[kept++] = e;
+    pool.resize(kept);
   }
-  if (!merged) return false;
+  if (!any) return;
 
+  // Walks a joined contour from end `start` of its first piece: through each piece to its other
+  // end, then on to that end's partner. The two tips of a join are one element when they are the
+  // same voxel (two contours that met at a junction).
+  std::vector<std::uint8_t> walked(n, 0);
+  const auto walk = [&](std::uint32_t start, bool closed) {
+    Contour m;
+    m.closed = closed;
+    for (std::uint32_t entry = start;;) {
+      const std::uint32_t c = entry / 2;
+      walked[c] = 1;
+      const Contour& piece = cs[c];
+      const std::size_t k = piece.voxels.size();
+      const bool forward = entry % 2 == 0;
+      const Index3& tip = forward ? piece.voxels.front() : piece.voxels.back();
+      const std::size_t skip = !m.voxels.empty() && m.voxels.back() == tip ? 1 : 0;
+      for (std::size_t i = skip; i < k; ++i) {
+        const std::size_t j = forward ? i : k - 1 - i;
+        m.voxels.push_back(piece.voxels[j]);
+        m.normals.push_back(piece.normals[j]);
+      }
+      const std::uint32_t next = partner[entry ^ 1u];
+      if (next == kNone || next == start) break;
+      entry = next;
+    }
+    canonicalize(&m);
+    m.length_m = contourLength(m, resolution_m);  // summed in canonical order, whatever the walk's
+    return m;
+  };
   std::vector<Contour> out;
-  std::vector<std::array<std::uint32_t, 2>> out_ids;
-  out.reserve(cs.size());
-  out_ids.reserve(cs.size());
-  for (std::size_t c = 0; c < cs.size(); ++c) {
-    if (!touched[c]) {
+  out.reserve(n);
+  for (std::size_t c = 0; c < n; ++c) {
+    if (walked[c]) continue;
+    const auto front = static_cast<std::uint32_t>(2 * c), back = front + 1;
+    if (cs[c].closed || cs[c].voxels.empty() || (partner[front] == kNone && partner[back] == kNone)) {
       out.push_back(std::move(cs[c]));
-      out_ids.push_back(ids_[c]);
       continue;
     }
-    if (partner_of[c] < 0) continue;  // absorbed by its partner, which has the smaller index
-    const auto [e, f] = pair_of[c];
-    const std::size_t b = static_cast<std::size_t>(partner_of[c]);
-    if (b == c) {
-      cs[c].closed = true;
-      cs[c].length_m = contourLength(cs[c], resolution_m_);
-      out.push_back(std::move(cs[c]));
-      out_ids.push_back(ids_[c]);
-      continue;
+    const std::uint32_t g = group[c];
+    if (closed_at[g] != kNone) {
+      out.push_back(walk(partner[closed_at[g]], true));  // the closing pair is the last link
+    } else if (partner[front] == kNone) {
+      out.push_back(walk(front, false));
+    } else if (partner[back] == kNone) {
+      out.push_back(walk(back, false));
     }
-    Contour joined = std::move(cs[c]);
-    if (e % 2 == 0) reverseContour(&joined);  // the joining end goes last
-    Contour tail = std::move(cs[b]);
-    if (f % 2 == 1) reverseContour(&tail);  // the joining end goes first
-    const std::size_t skip = joined.voxels.back() == tail.voxels.front() ? 1 : 0;
-    joined.voxels.insert(joined.voxels.end(), tail.voxels.begin() + skip, tail.voxels.end());
-    joined.normals.insert(joined.normals.end(), tail.normals.begin() + skip, tail.normals.end());
-    joined.length_m = contourLength(joined, resolution_m_);
-    out.push_back(std::move(joined));
-    out_ids.push_back({ids_[c][e % 2 == 0 ? 1 : 0], ids_[b][f % 2 == 1 ? 0 : 1]});
+    // else: inside an open joined contour, walked from one of its two end pieces.
   }
   cs.swap(out);
-  ids_.swap(out_ids);
-  return true;
+  sortContours(&cs);
 }
 
 // The chains of a walk, as voxel positions, one chain after another.
@@ -643,17 +798,8 @@ std::vector<Contour> extractContours(const VoxelSet& thinned, double resolution_
     }
   }
   std::vector<Contour> contours = contoursOf(chains, voxels, normals, resolution_m);
-  std::vector<std::array<std::uint32_t, 2>> no_ids;
-  sortContours(&contours, &no_ids);
-  if (params.d_merge_m > 0.0) {
-    EndMerger merger(contours.size(), resolution_m, params.d_merge_m);
-    std::vector<std::array<std::uint32_t, 2>>& ids = merger.ids();
-    while (merger.round(&contours)) {
-      for (std::size_t c = 0; c < contours.size(); ++c)
-        if (canonicalize(&contours[c])) std::swap(ids[c][0], ids[c][1]);
-      sortContours(&contours, &ids);
-    }
-  }
+  sortContours(&contours);
+  if (params.d_merge_m > 0.0) mergeEnds(&contours, resolution_m, params.d_merge_m);
 
   std::vector<Contour> kept;
   // Lengths are sums of lattice steps; the tolerance keeps a contour of exactly the minimum length.

@@ -33,16 +33,20 @@ void validateContourParams(const ContourParams& params);
 // become closed contours. A junction voxel ends each contour that reaches it. Spurs (junction to
 // free end, shorter than max_spur_length_m) are removed, but for their junction voxel, and the rest
 // is walked again; a walk that returns to its own junction is a closed contour. Ends are then
-// merged in rounds: two ends of different contours are joined when each is the other's nearest end
-// within d_merge_m (equal distances prefer the straighter continuation, then the canonical order);
-// a contour at least 4 d_merge_m long whose two ends are each other's nearest is closed. A merged
-// contour may have consecutive elements up to d_merge_m apart; its length counts the gap. Contours
-// shorter than min_contour_length_m are dropped last.
+// merged in rounds: in each, every free end picks the nearest free end within d_merge_m that it may
+// pair with (equal distances prefer the straighter continuation, judged on the directions of the
+// two ends' own unmerged contours, then the smaller end names, 2 c + side in the canonical order
+// before merging), and the pairs that picked each other are taken in that order: two ends of
+// different contours join them; the two ends of one contour close it when it is at least
+// 4 d_merge_m long and has more than two voxels (and may not pair otherwise). Rounds go on until no
+// pair is taken. A merged contour may have consecutive elements up to d_merge_m apart; its length
+// counts the gap. Contours shorter than min_contour_length_m are dropped last.
 //
-// Output is canonical, so it does not depend on the thread count or on the order of `thinned`: an
-// open contour runs from its lexicographically smaller end; a closed one starts at its smallest
-// voxel and runs toward the smaller of that voxel's two contour neighbours; contours are sorted by
-// their first voxel. Parallel over voxels where the work is per voxel.
+// Output is canonical, so it does not depend on the thread count or on the order of `thinned`: each
+// contour is the lexicographically smallest of the voxel sequences that describe it (an open one
+// read from either end, a closed one from any voxel either way round: it starts at its smallest
+// voxel), and contours are sorted by their voxel sequences. Parallel over voxels where the work is
+// per voxel, and over ends in the merging rounds.
 [[nodiscard]] std::vector<Contour> extractContours(const VoxelSet& thinned, double resolution_m,
                                                    const ContourParams& params = {});
 

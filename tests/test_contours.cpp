@@ -196,10 +196,12 @@ TEST(Contours, WithoutMergingPruningOrDroppingEveryVoxelIsChained) {
   }
 }
 
-// Serial reference of the merging, by brute force: rounds in which every open end takes the nearest
-// other open end within reach (then the straighter continuation, then the smaller end number), and
-// mutually nearest pairs are joined in order; contours are put in canonical order after each round.
-// Its input is extractContours' own output without merging or dropping, which is canonical.
+// Serial reference of the merging, by brute force: rounds in which every free end picks the free end
+// within reach that it may pair with and that comes first by distance, then the straighter
+// continuation, then the end numbers (2 c + side in the unmerged order); the pairs that picked each
+// other are taken in that order, each if still possible: joining two contours by concatenation, or
+// closing one that is long enough. Then canonical form and order. Its input is extractContours' own
+// output without merging or dropping, which is canonical.
 struct RefEnd {
   Index3 tip, out;
 };
@@ -212,16 +214,41 @@ RefEnd refEndOf(const Contour& c, bool back) {
   return {tip, tip - inner};
 }
 
-// Compares the cosines -(a.b)/(|a||b|) and -(a.c)/(|a||c|) of two candidates b, c for end a, in long
-// double: -1, 0 or 1. Lattice vectors this short give cosines that are equal or far apart.
-int refCompareAlign(const Index3& a, const Index3& b, const Index3& c) {
-  const auto cosine = [&](const Index3& v) -> long double {
-    if (a.squaredNorm() == 0 || v.squaredNorm() == 0) return 0.0L;
-    return -static_cast<long double>(a.dot(v)) / std::sqrt(static_cast<long double>(v.squaredNorm()));
+// The cosine -(a.b)/(|a||b|) between one end's outward direction and the reverse of the other's, in
+// long double; 0 when either is a single voxel. Lattice vectors this short give cosines that are
+// equal or far apart.
+long double refCosine(const Index3& a, const Index3& b) {
+  if (a.squaredNorm() == 0 || b.squaredNorm() == 0) return 0.0L;
+  return -static_cast<long double>(a.dot(b)) /
+         std::sqrt(static_cast<long double>(a.squaredNorm()) * static_cast<long double>(b.squaredNorm()));
+}
+
+// The lexicographically smallest of the sequences that describe the contour: an open one read
+// either way, a closed one from any element either way round.
+void refCanonicalize(Contour* c) {
+  const std::size_t n = c->voxels.size();
+  if (n < 2) return;
+  const auto lex = [](const Index3& u, const Index3& v) {
+    return std::lexicographical_compare(u.data(), u.data() + 3, v.data(), v.data() + 3);
   };
-  const long double x = cosine(b), y = cosine(c);
-  if (std::abs(x - y) < 1e-12L) return 0;
-  return x < y ? -1 : 1;
+  std::vector<std::pair<std::vector<Index3>, std::vector<Eigen::Vector3f>>> readings;
+  for (std::size_t s = 0; s < (c->closed ? n : 1); ++s) {
+    for (int dir : {1, -1}) {
+      std::vector<Index3> v;
+      std::vector<Eigen::Vector3f> nn;
+      for (std::size_t i = 0; i < n; ++i) {
+        const std::size_t k = c->closed ? (dir > 0 ? (s + i) % n : (s + n - i) % n) : (dir > 0 ? i : n - 1 - i);
+        v.push_back(c->voxels[k]);
+        nn.push_back(c->normals[k]);
+      }
+      readings.emplace_back(std::move(v), std::move(nn));
+    }
+  }
+  const auto smallest = std::min_element(readings.begin(), readings.end(), [&](const auto& a, const auto& b) {
+    return std::lexicographical_compare(a.first.begin(), a.first.end(), b.first.begin(), b.first.end(), lex);
+  });
+  c->voxels = smallest->first;
+  c->normals = smallest->second;
 }
 
 bool refLess(const Contour& a, const Contour& b) {
@@ -235,108 +262,99 @@ bool refLess(const Contour& a, const Contour& b) {
   return a.closed < b.closed;
 }
 
-void refCanonicalize(Contour* c) {
-  const auto lex = [](const Index3& u, const Index3& v) {
-    return std::lexicographical_compare(u.data(), u.data() + 3, v.data(), v.data() + 3);
-  };
-  if (c->voxels.size() < 2) return;
-  const auto reverse_all = [&] {
-    std::reverse(c->voxels.begin(), c->voxels.end());
-    std::reverse(c->normals.begin(), c->normals.end());
-  };
-  if (!c->closed) {
-    if (lex(c->voxels.back(), c->voxels.front())) reverse_all();
-    return;
-  }
-  const auto first = std::min_element(c->voxels.begin(), c->voxels.end(), lex) - c->voxels.begin();
-  std::rotate(c->voxels.begin(), c->voxels.begin() + first, c->voxels.end());
-  std::rotate(c->normals.begin(), c->normals.begin() + first, c->normals.end());
-  if (lex(c->voxels.back(), c->voxels[1])) {
-    std::reverse(c->voxels.begin() + 1, c->voxels.end());
-    std::reverse(c->normals.begin() + 1, c->normals.end());
-  }
-}
-
-std::vector<Contour> referenceMerge(std::vector<Contour> cs, double d_merge_m, double min_length_m) {
+std::vector<Contour> referenceMerge(const std::vector<Contour>& cs, double d_merge_m, double min_length_m) {
   const double reach = d_merge_m / kRes, reach2 = reach * reach * (1.0 + 1e-9);
-  for (;;) {
-    std::vector<RefEnd> ends(2 * cs.size());
-    for (std::size_t c = 0; c < cs.size(); ++c) {
-      ends[2 * c] = refEndOf(cs[c], false);
-      ends[2 * c + 1] = refEndOf(cs[c], true);
-    }
-    std::vector<long> nearest(ends.size(), -1);
-    for (std::size_t e = 0; e < ends.size(); ++e) {
-      const Contour& ce = cs[e / 2];
-      if (ce.closed) continue;
-      const bool may_close = ce.length_m >= 4.0 * d_merge_m && ce.voxels.size() > 2;
-      long best = -1;
-      int best_d2 = 0;
-      for (std::size_t f = 0; f < ends.size(); ++f) {
-        if (f == e || cs[f / 2].closed || (f / 2 == e / 2 && !may_close)) continue;
-        const int d2 = (ends[f].tip - ends[e].tip).squaredNorm();
-        if (d2 > reach2) continue;
-        const bool better =
-            best < 0 || d2 < best_d2 ||
-            (d2 == best_d2 && refCompareAlign(ends[e].out, ends[f].out, ends[static_cast<std::size_t>(best)].out) > 0);
-        if (better) {
-          best = static_cast<long>(f);
-          best_d2 = d2;
-        }
-      }
-      nearest[e] = best;
-    }
-    std::vector<long> partner(cs.size(), -1);
-    std::vector<std::pair<std::size_t, std::size_t>> joint(cs.size());
-    std::vector<bool> touched(cs.size(), false);
+  struct Pair {
+    int d2;
+    long double cosine;
+    std::size_t e, f;
+  };
+  const auto first = [](const Pair& a, const Pair& b) {
+    if (a.d2 != b.d2) return a.d2 < b.d2;
+    if (std::abs(a.cosine - b.cosine) >= 1e-12L) return a.cosine > b.cosine;
+    const std::size_t a_lo = std::min(a.e, a.f), b_lo = std::min(b.e, b.f);
+    if (a_lo != b_lo) return a_lo < b_lo;
+    return std::max(a.e, a.f) < std::max(b.e, b.f);
+  };
+  std::vector<RefEnd> ends(2 * cs.size());
+  for (std::size_t c = 0; c < cs.size(); ++c) {
+    ends[2 * c] = refEndOf(cs[c], false);
+    ends[2 * c + 1] = refEndOf(cs[c], true);
+  }
+  // The joined contours, each with the numbers of its two free ends (front, back).
+  struct Piece {
+    Contour c;
+    std::size_t front, back;
+    bool alive = true;
     bool merged = false;
+  };
+  std::vector<Piece> pieces;
+  std::vector<std::size_t> holder(ends.size());
+  for (std::size_t c = 0; c < cs.size(); ++c) {
+    pieces.push_back({cs[c], 2 * c, 2 * c + 1});
+    holder[2 * c] = holder[2 * c + 1] = c;
+  }
+  std::vector<bool> taken(ends.size(), false);
+  const auto possible = [&](std::size_t e, std::size_t f) {
+    if (e == f || taken[e] || taken[f] || cs[e / 2].closed || cs[f / 2].closed) return false;
+    if ((ends[f].tip - ends[e].tip).squaredNorm() > reach2) return false;
+    const Piece& x = pieces[holder[e]];
+    return holder[e] != holder[f] || (x.c.length_m >= 4.0 * d_merge_m && x.c.voxels.size() > 2);
+  };
+  const auto reversePiece = [](Piece* p) {
+    std::reverse(p->c.voxels.begin(), p->c.voxels.end());
+    std::reverse(p->c.normals.begin(), p->c.normals.end());
+    std::swap(p->front, p->back);
+  };
+  for (;;) {
+    std::vector<long> pick(ends.size(), -1);
+    std::vector<Pair> best(ends.size());
     for (std::size_t e = 0; e < ends.size(); ++e) {
-      const long f = nearest[e];
-      if (f < 0 || static_cast<long>(e) >= f || nearest[static_cast<std::size_t>(f)] != static_cast<long>(e)) continue;
-      const std::size_t a = e / 2, b = static_cast<std::size_t>(f) / 2;
-      if (touched[a] || touched[b]) continue;
-      touched[a] = touched[b] = true;
-      partner[a] = static_cast<long>(b);
-      joint[a] = {e, static_cast<std::size_t>(f)};
-      merged = true;
-    }
-    if (!merged) break;
-    std::vector<Contour> out;
-    for (std::size_t c = 0; c < cs.size(); ++c) {
-      if (!touched[c]) {
-        out.push_back(cs[c]);
-        continue;
+      for (std::size_t f = 0; f < ends.size(); ++f) {
+        if (!possible(e, f)) continue;
+        const Pair p{(ends[f].tip - ends[e].tip).squaredNorm(), refCosine(ends[e].out, ends[f].out), e, f};
+        if (pick[e] < 0 || first(p, best[e])) {
+          pick[e] = static_cast<long>(f);
+          best[e] = p;
+        }
       }
-      if (partner[c] < 0) continue;
-      const auto [e, f] = joint[c];
-      const std::size_t b = static_cast<std::size_t>(partner[c]);
-      Contour joined = cs[c];
-      if (b == c) {
-        joined.closed = true;
+    }
+    std::vector<Pair> mutual;
+    for (std::size_t e = 0; e < ends.size(); ++e) {
+      const long f = pick[e];
+      if (f > static_cast<long>(e) && pick[static_cast<std::size_t>(f)] == static_cast<long>(e)) mutual.push_back(best[e]);
+    }
+    if (mutual.empty()) break;
+    std::sort(mutual.begin(), mutual.end(), first);
+    for (const Pair& pr : mutual) {
+      if (!possible(pr.e, pr.f)) continue;
+      Piece& x = pieces[holder[pr.e]];
+      Piece& y = pieces[holder[pr.f]];
+      if (&x == &y) {
+        x.c.closed = true;
       } else {
-        if (e % 2 == 0) {
-          std::reverse(joined.voxels.begin(), joined.voxels.end());
-          std::reverse(joined.normals.begin(), joined.normals.end());
-        }
-        Contour tail = cs[b];
-        if (f % 2 == 1) {
-          std::reverse(tail.voxels.begin(), tail.voxels.end());
-          std::reverse(tail.normals.begin(), tail.normals.end());
-        }
-        const std::size_t skip = joined.voxels.back() == tail.voxels.front() ? 1 : 0;
-        joined.voxels.insert(joined.voxels.end(), tail.voxels.begin() + skip, tail.voxels.end());
-        joined.normals.insert(joined.normals.end(), tail.normals.begin() + skip, tail.normals.end());
+        if (x.front == pr.e) reversePiece(&x);  // e goes last
+        if (y.back == pr.f) reversePiece(&y);   // f goes first
+        const std::size_t skip = x.c.voxels.back() == y.c.voxels.front() ? 1 : 0;
+        x.c.voxels.insert(x.c.voxels.end(), y.c.voxels.begin() + skip, y.c.voxels.end());
+        x.c.normals.insert(x.c.normals.end(), y.c.normals.begin() + skip, y.c.normals.end());
+        x.back = y.back;
+        holder[y.back] = holder[pr.e];
+        y.alive = false;
       }
-      joined.length_m = chainLength(joined);
-      out.push_back(std::move(joined));
+      x.c.length_m = chainLength(x.c);
+      x.merged = true;
+      taken[pr.e] = taken[pr.f] = true;
     }
-    for (Contour& c : out) refCanonicalize(&c);
-    std::sort(out.begin(), out.end(), refLess);
-    cs = std::move(out);
   }
   std::vector<Contour> kept;
-  for (Contour& c : cs)
-    if (c.length_m >= min_length_m * (1.0 - 1e-9)) kept.push_back(std::move(c));
+  for (Piece& p : pieces) {
+    if (!p.alive) continue;
+    refCanonicalize(&p.c);
+    if (p.merged) p.c.length_m = chainLength(p.c);  // in canonical order
+    if (p.c.length_m >= min_length_m * (1.0 - 1e-9)) kept.push_back(std::move(p.c));
+  }
+  std::sort(kept.begin(), kept.end(), refLess);
   return kept;
 }
 
