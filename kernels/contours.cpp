@@ -336,39 +336,61 @@ class EndGrid {
     for (std::size_t k = 0; k < open.size(); ++k)
       by_cell[k] = {packVoxelIndex(cellOf(ends[open[k]].voxel)), open[k]};
     std::sort(by_cell.begin(), by_cell.end());
-    tsl::robin_map<std::uint64_t, std::uint32_t, BlockKeyHash> cell_of_key;
-    cell_of_key.reserve(by_cell.size());
+    std::vector<std::uint64_t> keys;  // per cell, in increasing order
     order_.resize(by_cell.size());
     for (std::uint32_t k = 0; k < by_cell.size(); ++k) {
       order_[k] = by_cell[k].second;
       if (k == 0 || by_cell[k].first != by_cell[k - 1].first) {
-        cell_of_key.emplace(by_cell[k].first, static_cast<std::uint32_t>(cells_.size()));
+        keys.push_back(by_cell[k].first);
         cells_.push_back({cellOf(ends[order_[k]].voxel), k});
       }
       cell_of_end_[order_[k]] = static_cast<std::uint32_t>(cells_.size() - 1);
     }
     cells_.push_back({Index3::Zero(), static_cast<std::uint32_t>(by_cell.size())});  // the end
-    std::vector<Index3> steps;
-    for (int dz = -1; dz <= 1; ++dz)
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dx = -1; dx <= 1; ++dx) steps.push_back(Index3(dx, dy, dz));
-    std::stable_sort(steps.begin(), steps.end(), [](const Index3& a, const Index3& b) {
-      return a.cwiseAbs().sum() < b.cwiseAbs().sum();
-    });
-    near_.resize(cells_.size() - 1);
-    forEachIndex(
-        near_.size(),
-        [&](std::size_t c) {
-          Near& near = near_[c];
-          for (const Index3& d : steps) {
-            const auto it = cell_of_key.find(packVoxelIndex(cells_[c].cell + d));
-            if (it == cell_of_key.end()) continue;
-            near.cell[near.count] = it->second;
-            near.lower2[near.count] = static_cast<std::uint8_t>(d.cwiseAbs().sum());
-            ++near.count;
+
+    // Packed keys put x in the lowest bits, so the three cells x - 1, x, x + 1 of a row are
+    // consecutive keys, and the row (dy, dz) of cell c starts at key(c) + row offset - 1, which
+    // grows with c: per row, one pointer into `keys` sweeps forward as c does. Cell coordinates
+    // stay far inside the 21 bits per axis, so the sums never carry between axes.
+    const std::size_t n_cells = keys.size();
+    near_.resize(n_cells);
+    // A few hundred instructions per cell: on the calling thread (waking the pool costs more).
+    const auto sweep = [&](const tbb::blocked_range<std::size_t>& r) {
+      std::array<std::size_t, 9> at{};
+      std::array<std::int64_t, 9> row_offset{};
+      for (int dz = -1, i = 0; dz <= 1; ++dz)
+        for (int dy = -1; dy <= 1; ++dy, ++i) {
+          row_offset[i] = (static_cast<std::int64_t>(dz) << 42) + (static_cast<std::int64_t>(dy) << 21) - 1;
+          const std::uint64_t first = keys[r.begin()] + static_cast<std::uint64_t>(row_offset[i]);
+          at[i] = static_cast<std::size_t>(std::lower_bound(keys.begin(), keys.end(), first) - keys.begin());
+        }
+      for (std::size_t c = r.begin(); c != r.end(); ++c) {
+        std::array<std::uint32_t, 27> found;
+        std::array<std::uint8_t, 27> lower2;
+        int count = 0;
+        for (int i = 0; i < 9; ++i) {
+          const std::uint64_t first = keys[c] + static_cast<std::uint64_t>(row_offset[i]);
+          while (at[i] < n_cells && keys[at[i]] < first) ++at[i];
+          const int dy = i % 3 - 1, dz = i / 3 - 1;
+          for (std::size_t q = at[i]; q < n_cells && keys[q] <= first + 2; ++q) {
+            const int dx = static_cast<int>(keys[q] - first) - 1;
+            found[count] = static_cast<std::uint32_t>(q);
+            lower2[count] = static_cast<std::uint8_t>((dx != 0) + (dy != 0) + (dz != 0));
+            ++count;
           }
-        },
-        64);
+        }
+        // Nearest first: by the smallest possible distance, 0 to 3.
+        Near& near = near_[c];
+        for (std::uint8_t l = 0; l <= 3; ++l)
+          for (int k = 0; k < count; ++k)
+            if (lower2[k] == l) {
+              near.cell[near.count] = found[k];
+              near.lower2[near.count] = l;
+              ++near.count;
+            }
+      }
+    };
+    if (n_cells > 0) sweep(tbb::blocked_range<std::size_t>(0, n_cells));
   }
 
   // The ends grouped by cell.
@@ -443,6 +465,10 @@ class EndGrid {
   std::vector<Near> near_;
 };
 
+// Rounds of the merge with fewer searches than this run them on the calling thread: waking the pool
+// costs about as much as a thousand searches.
+constexpr std::size_t kParallelSearchesFrom = 2048;
+
 // Contour merging, in rounds (the header gives the rule). A pair is possible while both ends are
 // free and they lie on different contours, or on one contour long enough to close. A pair once
 // impossible stays so: ends only leave the pool, and a contour whose two ends are both free cannot
@@ -507,13 +533,16 @@ void mergeEnds(std::vector<Contour>* contours, double resolution_m, double d_mer
     stale.clear();
     for (const std::uint32_t e : pool)
       if (choice[e] == kNone || !possible(e, choice[e])) stale.push_back(e);
-    forEachIndex(
-        stale.size(),
-        [&](std::size_t k) {
-          const std::uint32_t e = stale[k];
-          choice[e] = grid.best(e, [&](std::uint32_t f) { return possible(e, f); }, &choice_key[e]);
-        },
-        64);
+    const auto search = [&](std::size_t k) {
+      const std::uint32_t e = stale[k];
+      choice[e] = grid.best(e, [&](std::uint32_t f) { return possible(e, f); }, &choice_key[e]);
+    };
+    // A search is a few hundred instructions: the later, small rounds stay on the calling thread.
+    if (stale.size() >= kParallelSearchesFrom) {
+      forEachIndex(stale.size(), search, 64);
+    } else {
+      for (std::size_t k = 0; k < stale.size(); ++k) search(k);
+    }
     mutual.clear();
     std::size_t kept = 0;
     for (const std::uint32_t e : pool) {
