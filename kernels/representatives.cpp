@@ -75,11 +75,22 @@ Polyline polylineOf(const VoxelStore& store, const Contour& c, const Segment& s)
   Polyline pl;
   pl.elements = segmentPolyline(c, s);
   pl.own = s.end - s.begin;
+  pl.points.reserve(pl.elements.size());
+  pl.arc.reserve(pl.elements.size());
   for (std::size_t t = 0; t < pl.elements.size(); ++t) {
     pl.points.push_back(store.centre(c.voxels[pl.elements[t]]));
     pl.arc.push_back(t == 0 ? 0.0 : pl.arc.back() + (pl.points[t] - pl.points[t - 1]).norm());
   }
   return pl;
+}
+
+// polylineOf(store, c, s).length(), the same sum, without building the polyline.
+double polylineLength(const VoxelStore& store, const Contour& c, const Segment& s) {
+  const std::vector<std::uint32_t> elements = segmentPolyline(c, s);
+  double arc = 0.0;
+  for (std::size_t t = 1; t < elements.size(); ++t)
+    arc += (store.centre(c.voxels[elements[t]]) - store.centre(c.voxels[elements[t - 1]])).norm();
+  return arc;
 }
 
 std::size_t pieceCount(double length_m, double interval_m) {
@@ -192,11 +203,14 @@ std::vector<Representative> makeRepresentatives(const VoxelStore& store,
 
   // Piece counts first, so that every segment knows where its representatives start in the output.
   std::vector<std::size_t> first(segments.size() + 1, 0);
-  for (std::size_t i = 0; i < segments.size(); ++i) {
-    const Segment& s = segments[i];
-    const Polyline pl = polylineOf(store, contours[s.contour], s);
-    first[i + 1] = first[i] + pieceCount(pl.length(), params.interval_m);
-  }
+  parallelFor(tbb::blocked_range<std::size_t>(0, segments.size()),
+              [&](const tbb::blocked_range<std::size_t>& r) {
+                for (std::size_t i = r.begin(); i != r.end(); ++i) {
+                  const Segment& s = segments[i];
+                  first[i + 1] = pieceCount(polylineLength(store, contours[s.contour], s), params.interval_m);
+                }
+              });
+  for (std::size_t i = 0; i < segments.size(); ++i) first[i + 1] += first[i];
   std::vector<Representative> reps(first.back());
   parallelFor(tbb::blocked_range<std::size_t>(0, segments.size()),
               [&](const tbb::blocked_range<std::size_t>& r) {
