@@ -48,6 +48,56 @@ inline float diamondAngle(float x, float y) {
   return x < 0.0f ? 2.0f - y / (-x - y) : 3.0f + x / (x - y);
 }
 
+// The 26 neighbour offsets projected onto a tangent plane (basis t1, t2), four at a time with SSE
+// where there is SSE: per offset its coordinates, its pseudo-angle, and in `directed` (bits by
+// kNeighborOffsets position) whether the projection is long enough to carry a direction. The SSE and
+// the scalar code do the same float operations in the same order as Eigen's d.dot(t) and
+// diamondAngle, so they give the same bits; the pseudo-angle is written as quadrant + |one
+// coordinate| / (|x| + |y|), which is that same division in each quadrant.
+struct TangentProjections {
+  alignas(16) std::array<float, kOffsetLanes> x, y, angle;
+  std::uint32_t directed = 0;
+
+  TangentProjections(const Eigen::Vector3f& t1, const Eigen::Vector3f& t2) {
+    const NeighborColumns& t = kNeighborColumns;
+#if defined(__SSE2__)
+    const __m128 ux = _mm_set1_ps(t1.x()), uy = _mm_set1_ps(t1.y()), uz = _mm_set1_ps(t1.z());
+    const __m128 wx = _mm_set1_ps(t2.x()), wy = _mm_set1_ps(t2.y()), wz = _mm_set1_ps(t2.z());
+    const __m128 min2 = _mm_set1_ps(kMinProjected2), zero = _mm_setzero_ps(), sign = _mm_set1_ps(-0.0f);
+    for (int g = 0; g < kOffsetLanes; g += 4) {
+      const __m128 ox = _mm_load_ps(&t.x[g]), oy = _mm_load_ps(&t.y[g]), oz = _mm_load_ps(&t.z[g]);
+      // Eigen sums a 3-vector dot product as x + (y + z).
+      const __m128 px = _mm_add_ps(_mm_mul_ps(ox, ux), _mm_add_ps(_mm_mul_ps(oy, uy), _mm_mul_ps(oz, uz)));
+      const __m128 py = _mm_add_ps(_mm_mul_ps(ox, wx), _mm_add_ps(_mm_mul_ps(oy, wy), _mm_mul_ps(oz, wz)));
+      const __m128 len2 = _mm_add_ps(_mm_add_ps(_mm_mul_ps(ox, ox), _mm_mul_ps(oy, oy)), _mm_mul_ps(oz, oz));
+      const __m128 long_enough = _mm_cmpnlt_ps(_mm_add_ps(_mm_mul_ps(px, px), _mm_mul_ps(py, py)), _mm_mul_ps(min2, len2));
+      directed |= static_cast<std::uint32_t>(_mm_movemask_ps(long_enough)) << g;
+      const __m128 ax = _mm_andnot_ps(sign, px), ay = _mm_andnot_ps(sign, py);
+      const __m128 x_pos = _mm_cmpge_ps(px, zero), y_pos = _mm_cmpge_ps(py, zero);
+      // Quadrants 0 (x, y >= 0) and 2 (x, y < 0) divide |y|, quadrants 1 and 3 divide |x|.
+      const __m128 same = _mm_castsi128_ps(_mm_cmpeq_epi32(_mm_castps_si128(x_pos), _mm_castps_si128(y_pos)));
+      const __m128 num = _mm_or_ps(_mm_and_ps(same, ay), _mm_andnot_ps(same, ax));
+      const __m128 quadrant = _mm_or_ps(_mm_and_ps(y_pos, _mm_andnot_ps(x_pos, _mm_set1_ps(1.0f))),
+                                        _mm_andnot_ps(y_pos, _mm_or_ps(_mm_andnot_ps(x_pos, _mm_set1_ps(2.0f)),
+                                                                       _mm_and_ps(x_pos, _mm_set1_ps(3.0f)))));
+      _mm_store_ps(&x[g], px);
+      _mm_store_ps(&y[g], py);
+      _mm_store_ps(&angle[g], _mm_add_ps(quadrant, _mm_div_ps(num, _mm_add_ps(ax, ay))));
+    }
+#else
+    for (int k = 0; k < kOffsetLanes; ++k) {
+      const float ox = t.x[k], oy = t.y[k], oz = t.z[k];
+      x[k] = ox * t1.x() + (oy * t1.y() + oz * t1.z());
+      y[k] = ox * t2.x() + (oy * t2.y() + oz * t2.z());
+      const float len2 = ox * ox + oy * oy + oz * oz;
+      directed |= static_cast<std::uint32_t>(!(x[k] * x[k] + y[k] * y[k] < kMinProjected2 * len2)) << k;
+      angle[k] = diamondAngle(x[k], y[k]);
+    }
+#endif
+    directed &= (1U << 26) - 1;
+  }
+};
+
 // Sectors of the pseudo-angle for a quick gap bound: 32 sectors of 1/8 pseudo unit each, 7.1 to 14.1
 // degrees of true angle. A largest gap spanning r empty sectors is at least the narrowest r
 // consecutive sectors and at most the widest r + 2, which decides most voxels without sorting.
@@ -198,18 +248,16 @@ class EdgeOp {
     struct Projected {
       float a, x, y;
     };
+    const TangentProjections proj(t1, t2);
     Projected p[26];
     int c = 0;
-    for (std::uint32_t b = present; b != 0; b &= b - 1) {
+    std::uint32_t sectors = 0;
+    for (std::uint32_t b = present & proj.directed; b != 0; b &= b - 1) {
       const int k = std::countr_zero(b);
-      const Eigen::Vector3f& d = kNeighborTables.offsets[k];
-      const float px = d.dot(t1), py = d.dot(t2);
-      if (px * px + py * py < kMinProjected2 * kNeighborTables.len2[k]) continue;
-      p[c++] = Projected{diamondAngle(px, py), px, py};
+      p[c++] = Projected{proj.angle[k], proj.x[k], proj.y[k]};
+      sectors |= 1U << std::min(kSectors - 1, static_cast<int>(proj.angle[k] * 8.0f));
     }
     if (c < 2) return true;
-    std::uint32_t sectors = 0;
-    for (int i = 0; i < c; ++i) sectors |= 1U << std::min(kSectors - 1, static_cast<int>(p[i].a * 8.0f));
     const int empty_run = longestCircularRun(~sectors);
     if (kSectorSpans.max_span[empty_run + 2] <= gap_limit_) return false;
     if (kSectorSpans.min_span[empty_run] > gap_limit_) return true;
