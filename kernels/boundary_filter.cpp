@@ -204,8 +204,9 @@ class BoundaryOp {
     bool across = false;
     if (edgeAxis(c, &e)) {
       const Eigen::Vector3f w = e.cross(n);
-      across = w.norm() > kMinProjection;
-      if (across) u = w.normalized();
+      const float len = w.norm();
+      across = len > kMinProjection;
+      if (across) u = w / len;  // w.normalized(), without taking the norm again
     }
     if (!across) {
       Eigen::Vector3f t2;
@@ -257,7 +258,8 @@ class BoundaryOp {
     if (valid_[best_j] != 0) {
       const Eigen::Vector3f& m = normals_[best_j];
       const Eigen::Vector3f w = t->u - t->u.dot(m) * m;
-      if (w.norm() > kMinProjection) t->u = w.normalized();
+      const float len = w.norm();
+      if (len > kMinProjection) t->u = w / len;  // w.normalized(), without taking the norm again
     }
     return true;
   }
