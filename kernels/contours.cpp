@@ -120,6 +120,11 @@ void sortContours(std::vector<Contour>* contours) {
 }
 
 int squaredNorm(const Index3& d) { return d.squaredNorm(); }
+// The same without overflow, for voxels any distance apart.
+std::int64_t squaredNorm64(const Index3& d) {
+  const Eigen::Matrix<std::int64_t, 3, 1> w = d.cast<std::int64_t>();
+  return w.squaredNorm();
+}
 
 // A contour's length in voxels: its steps, and the closing step of a closed one.
 double latticeLength(const Contour& c) {
@@ -284,23 +289,26 @@ End endOf(const Contour& c, bool back) {
   return e;
 }
 
-// The order in which pairs of ends are taken, as one 128-bit key, smaller first: the squared
-// distance between the tips, then the straighter continuation, then the names of the two ends
-// (2 c + side in the contour order before merging, side 1 the back), smaller name first.
-// Straightness is the cosine between one end's outward direction and the reverse of the other's
-// (the same from either end; 0 when either end is a single voxel), keyed by its signed square
-// num^2 / den held as a float. An outward vector spans at most kEndTangentElements 26-steps, so
-// num^2 and den are at most 27^2 and two different values of num^2 / den differ by more than 1e-6:
-// the float keeps their order, and equal cosines get equal keys whatever the vectors' lengths.
+// The order in which pairs of ends are taken, smaller key first: the squared distance between the
+// tips (in voxels), then the straighter continuation, then the names of the two ends (2 c + side in
+// the contour order before merging, side 1 the back), smaller name first. Straightness is the cosine
+// between one end's outward direction and the reverse of the other's (the same from either end; 0
+// when either end is a single voxel), keyed by its signed square num^2 / den held as a float. An
+// outward vector spans at most kEndTangentElements 26-steps, so num^2 and den are at most 27^2 and two
+// different values of num^2 / den differ by more than 1e-6: the float keeps their order, and equal
+// cosines get equal keys whatever the vectors' lengths.
 struct PairKey {
-  std::uint64_t hi = 0, lo = 0;
+  std::int64_t d2 = 0;
+  std::uint64_t rest = 0;   // the straightness: its float's bits in increasing order, complemented
+  std::uint64_t names = 0;
   friend bool operator<(const PairKey& a, const PairKey& b) {
-    return a.hi != b.hi ? a.hi < b.hi : a.lo < b.lo;
+    if (a.d2 != b.d2) return a.d2 < b.d2;
+    return a.rest != b.rest ? a.rest < b.rest : a.names < b.names;
   }
   friend bool operator>(const PairKey& a, const PairKey& b) { return b < a; }
 };
 
-PairKey pairKey(const End& e, std::uint32_t name_e, const End& f, std::uint32_t name_f, int d2) {
+PairKey pairKey(const End& e, std::uint32_t name_e, const End& f, std::uint32_t name_f, std::int64_t d2) {
   static_assert(kEndTangentElements <= 3, "the float key of straightness needs num^2, den <= 27^2");
   const std::int64_t le = e.outward.squaredNorm(), lf = f.outward.squaredNorm();
   float square = 0.0f;  // +0 for the cosine 0, never -0
@@ -315,8 +323,9 @@ PairKey pairKey(const End& e, std::uint32_t name_e, const End& f, std::uint32_t 
   const auto bits = std::bit_cast<std::uint32_t>(square);
   const std::uint32_t ordered = (bits & 0x80000000u) != 0 ? ~bits : bits | 0x80000000u;
   PairKey k;
-  k.hi = static_cast<std::uint64_t>(d2) << 32 | static_cast<std::uint32_t>(~ordered);
-  k.lo = static_cast<std::uint64_t>(std::min(name_e, name_f)) << 32 | std::max(name_e, name_f);
+  k.d2 = d2;
+  k.rest = static_cast<std::uint32_t>(~ordered);
+  k.names = static_cast<std::uint64_t>(std::min(name_e, name_f)) << 32 | std::max(name_e, name_f);
   return k;
 }
 
@@ -330,7 +339,11 @@ class EndGrid {
 
   EndGrid(const std::vector<End>& ends, const std::vector<std::uint32_t>& open, double reach_vox,
           double reach2)
-      : ends_(&ends), reach2_(reach2), cell_(std::max(1, static_cast<int>(std::ceil(reach_vox)))),
+      : ends_(&ends),
+        reach2_(reach2),
+        // Voxel indices span less than 2^16 per axis: cells of that side already put every pair of
+        // tips in neighbouring cells, however far the reach.
+        cell_(static_cast<int>(std::clamp(std::ceil(reach_vox), 1.0, 65536.0))),
         cell_of_end_(ends.size(), kNone) {
     std::vector<std::pair<std::uint64_t, std::uint32_t>> by_cell(open.size());
     for (std::size_t k = 0; k < open.size(); ++k)
@@ -402,24 +415,24 @@ class EndGrid {
     const std::vector<End>& ends = *ends_;
     const Index3& p = ends[e].voxel;
     const Near& near = near_[cell_of_end_[e]];
-    int best_d2 = std::numeric_limits<int>::max();
+    std::int64_t best_d2 = std::numeric_limits<std::int64_t>::max();
     std::uint32_t best = kNone;
     bool keyed = false;  // *key is best's: keys are made only to break a tie of distance
     for (int i = 0; i < near.count; ++i) {
       if (near.lower2[i] > best_d2) break;
       const Cell& c = cells_[near.cell[i]];
-      int l2 = 0;  // the exact smallest squared distance from p to the cell's voxels
+      std::int64_t l2 = 0;  // the exact smallest squared distance from p to the cell's voxels
       for (int a = 0; a < 3; ++a) {
-        const int lo = c.cell[a] * cell_, hi = lo + cell_ - 1;
-        const int g = p[a] < lo ? lo - p[a] : (p[a] > hi ? p[a] - hi : 0);
+        const std::int64_t lo = static_cast<std::int64_t>(c.cell[a]) * cell_, hi = lo + cell_ - 1;
+        const std::int64_t g = p[a] < lo ? lo - p[a] : (p[a] > hi ? p[a] - hi : 0);
         l2 += g * g;
       }
-      if (l2 > best_d2 || l2 > reach2_) continue;
+      if (l2 > best_d2 || static_cast<double>(l2) > reach2_) continue;
       for (std::uint32_t q = c.begin; q < cells_[near.cell[i] + 1].begin; ++q) {
         const std::uint32_t f = order_[q];
         if (f == e) continue;
-        const int d2 = squaredNorm(ends[f].voxel - p);
-        if (d2 > reach2_ || d2 > best_d2 || !usable(f)) continue;
+        const std::int64_t d2 = squaredNorm64(ends[f].voxel - p);
+        if (static_cast<double>(d2) > reach2_ || d2 > best_d2 || !usable(f)) continue;
         if (d2 < best_d2) {
           best_d2 = d2;
           best = f;
@@ -558,7 +571,7 @@ void mergeEnds(std::vector<Contour>* contours, double resolution_m, double d_mer
     for (const Taken& t : mutual) {
       if (!possible(t.e, t.f)) continue;  // an earlier pair of this round joined their contours
       std::uint32_t a = group[t.e / 2], b = group[t.f / 2];
-      const int d2 = static_cast<int>(t.key.hi >> 32);
+      const std::int64_t d2 = t.key.d2;
       if (a == b) {
         closed_at[a] = t.e;
       } else {

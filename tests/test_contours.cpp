@@ -111,6 +111,21 @@ TEST(Contours, MergingPrefersTheMutualNearestEnd) {
   EXPECT_EQ(extractContours(apart, kRes, {}).size(), 2u);
 }
 
+TEST(Contours, AMergeDistanceBeyondTheMapJoinsPiecesAtAnyDistance) {
+  // Ends 50,000 voxels apart: their squared distance (2.5e9) is beyond a 32-bit int, and a d_merge
+  // of 1e7 m (1e8 voxels) or even 1e300 m is larger than any map.
+  const VoxelSet far = join(line(-20009, -20000), line(30000, 30009));
+  for (const double d_merge : {1e7, 1e300}) {
+    ContourParams p;
+    p.d_merge_m = d_merge;
+    const std::vector<Contour> merged = extractContours(far, kRes, p);
+    ASSERT_EQ(merged.size(), 1u) << d_merge;
+    EXPECT_EQ(merged[0].voxels.size(), 20u);
+    EXPECT_FALSE(merged[0].closed);  // its two ends are within reach, but it is far shorter than 4 d_merge
+    EXPECT_NEAR(merged[0].length_m, 0.9 + 5000.0 + 0.9, 1e-6);
+  }
+}
+
 TEST(Contours, ShortContoursAreDropped) {
   const VoxelSet s = join(line(0, 1), line(10, 12));  // 0.1 m and 0.2 m long, 0.8 m apart
   const std::vector<Contour> cs = extractContours(s, kRes, {});
