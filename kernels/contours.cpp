@@ -10,10 +10,10 @@
 #include <string>
 
 #include <tbb/blocked_range.h>
-#include <tsl/robin_map.h>
 
 #include "../engine/error.h"
 #include "../engine/parallel.h"
+#include "../engine/voxel_traversal.h"
 #include "neighbor_index.h"
 
 namespace surfront {
@@ -305,7 +305,6 @@ struct PairKey {
     if (a.d2 != b.d2) return a.d2 < b.d2;
     return a.rest != b.rest ? a.rest < b.rest : a.names < b.names;
   }
-  friend bool operator>(const PairKey& a, const PairKey& b) { return b < a; }
 };
 
 PairKey pairKey(const End& e, std::uint32_t name_e, const End& f, std::uint32_t name_f, std::int64_t d2) {
@@ -362,22 +361,23 @@ class EndGrid {
     cells_.push_back({Index3::Zero(), static_cast<std::uint32_t>(by_cell.size())});  // the end
 
     // Packed keys put x in the lowest bits, so the three cells x - 1, x, x + 1 of a row are
-    // consecutive keys, and the row (dy, dz) of cell c starts at key(c) + row offset - 1, which
-    // grows with c: per row, one pointer into `keys` sweeps forward as c does. Cell coordinates
-    // stay far inside the 21 bits per axis, so the sums never carry between axes.
+    // consecutive keys, and row (dy, dz) of cell c starts at key(c) + row_offset (which includes the
+    // -1 for x - 1); that grows with c, so per row one pointer into `keys` sweeps forward as c does.
+    // Cell coordinates lie within the voxel index range (checked by extractContours), far inside the
+    // 21 bits per axis, so the sums never borrow or carry between axes. A few hundred instructions
+    // per cell: on the calling thread (waking the pool would cost more).
     const std::size_t n_cells = keys.size();
     near_.resize(n_cells);
-    // A few hundred instructions per cell: on the calling thread (waking the pool costs more).
-    const auto sweep = [&](const tbb::blocked_range<std::size_t>& r) {
+    if (n_cells > 0) {
       std::array<std::size_t, 9> at{};
       std::array<std::int64_t, 9> row_offset{};
       for (int dz = -1, i = 0; dz <= 1; ++dz)
         for (int dy = -1; dy <= 1; ++dy, ++i) {
           row_offset[i] = (static_cast<std::int64_t>(dz) << 42) + (static_cast<std::int64_t>(dy) << 21) - 1;
-          const std::uint64_t first = keys[r.begin()] + static_cast<std::uint64_t>(row_offset[i]);
+          const std::uint64_t first = keys[0] + static_cast<std::uint64_t>(row_offset[i]);
           at[i] = static_cast<std::size_t>(std::lower_bound(keys.begin(), keys.end(), first) - keys.begin());
         }
-      for (std::size_t c = r.begin(); c != r.end(); ++c) {
+      for (std::size_t c = 0; c < n_cells; ++c) {
         std::array<std::uint32_t, 27> found;
         std::array<std::uint8_t, 27> lower2;
         int count = 0;
@@ -402,8 +402,7 @@ class EndGrid {
               ++near.count;
             }
       }
-    };
-    if (n_cells > 0) sweep(tbb::blocked_range<std::size_t>(0, n_cells));
+    }
   }
 
   // The ends grouped by cell.
@@ -530,7 +529,9 @@ void mergeEnds(std::vector<Contour>* contours, double resolution_m, double d_mer
     if (partner[f] != kNone) return false;
     const std::uint32_t g = group[e / 2];
     if (g != group[f / 2]) return true;
-    return length_vox[g] * resolution_m >= kSelfCloseLengthFactor * d_merge_m && count[g] > 2;
+    // The tolerance, as for the other lengths, keeps a contour of exactly the limit.
+    return length_vox[g] * resolution_m >= kSelfCloseLengthFactor * d_merge_m * (1.0 - 1e-9) &&
+           count[g] > 2;
   };
 
   std::vector<std::uint32_t> choice(2 * n, kNone);
@@ -575,7 +576,7 @@ void mergeEnds(std::vector<Contour>* contours, double resolution_m, double d_mer
       if (a == b) {
         closed_at[a] = t.e;
       } else {
-        if (members[a].size() + 1 < members[b].size() + 1 && !members[b].empty()) std::swap(a, b);
+        if (members[a].size() < members[b].size()) std::swap(a, b);
         const auto relabel = [&](std::uint32_t from) {
           if (members[from].empty()) {
             group[from] = a;
@@ -627,6 +628,11 @@ void mergeEnds(std::vector<Contour>* contours, double resolution_m, double d_mer
       const std::uint32_t next = partner[entry ^ 1u];
       if (next == kNone || next == start) break;
       entry = next;
+    }
+    // A contour closed by a pair of ends at one voxel (a junction) would list that voxel twice.
+    if (closed && m.voxels.size() > 1 && m.voxels.back() == m.voxels.front()) {
+      m.voxels.pop_back();
+      m.normals.pop_back();
     }
     canonicalize(&m);
     m.length_m = contourLength(m, resolution_m);  // summed in canonical order, whatever the walk's
@@ -800,6 +806,13 @@ std::vector<Contour> extractContours(const VoxelSet& thinned, double resolution_
   }
   if (thinned.normals.size() != thinned.voxels.size()) {
     throw ParameterError("extractContours: thinned.normals must be aligned with thinned.voxels");
+  }
+  for (const Index3& v : thinned.voxels) {
+    if (v.minCoeff() < kMinVoxelIndex || v.maxCoeff() > kMaxVoxelIndex) {
+      throw ParameterError("extractContours: voxel (" + std::to_string(v.x()) + ", " + std::to_string(v.y()) +
+                           ", " + std::to_string(v.z()) + ") lies outside OctoMap's key range [" +
+                           std::to_string(kMinVoxelIndex) + ", " + std::to_string(kMaxVoxelIndex) + "]");
+    }
   }
 
   // Everything below runs on the lexicographically sorted voxels, so the walk does not depend on

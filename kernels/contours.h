@@ -37,10 +37,13 @@ void validateContourParams(const ContourParams& params);
 // pair with (equal distances prefer the straighter continuation, judged on the directions of the
 // two ends' own unmerged contours, then the smaller end names, 2 c + side in the canonical order
 // before merging), and the pairs that picked each other are taken in that order: two ends of
-// different contours join them; the two ends of one contour close it when it is at least
-// 4 d_merge_m long and has more than two voxels (and may not pair otherwise). Rounds go on until no
-// pair is taken. A merged contour may have consecutive elements up to d_merge_m apart; its length
-// counts the gap. Contours shorter than min_contour_length_m are dropped last.
+// different contours join them (where the two ends are one voxel, it is listed once); the two ends
+// of one contour close it when it is at least 4 d_merge_m long and has more than two voxels (and may
+// not pair otherwise). Rounds go on until no pair is taken. A merged contour may have consecutive
+// elements up to d_merge_m apart; its length counts the gap. Contours shorter than
+// min_contour_length_m are dropped last.
+//
+// The voxels must lie within OctoMap's key range (as a VoxelStore's do); others are a ParameterError.
 //
 // Output is canonical, so it does not depend on the thread count or on the order of `thinned`: each
 // contour is the lexicographically smallest of the voxel sequences that describe it (an open one

@@ -9,8 +9,11 @@
 
 #include "surface_frontier_scenes.h"
 #include "surfront/engine/error.h"
+#include "surfront/engine/pipeline.h"
+#include "surfront/io/octomap_io.h"
 #include "surfront/kernels/contours.h"
 #include "surfront/kernels/thinning.h"
+#include "test_utils.h"
 
 namespace surfront {
 namespace {
@@ -21,12 +24,12 @@ bool adjacent26(const Index3& a, const Index3& b) {
   return a != b && (a - b).cwiseAbs().maxCoeff() <= 1;
 }
 
-double chainLength(const Contour& c) {
+double chainLength(const Contour& c, double res = kRes) {
   double len = 0.0;
   for (std::size_t i = 1; i < c.voxels.size(); ++i)
     len += (c.voxels[i] - c.voxels[i - 1]).cast<double>().norm();
   if (c.closed) len += (c.voxels.front() - c.voxels.back()).cast<double>().norm();
-  return len * kRes;
+  return len * res;
 }
 
 void expectSame(const std::vector<Contour>& a, const std::vector<Contour>& b) {
@@ -277,8 +280,9 @@ bool refLess(const Contour& a, const Contour& b) {
   return a.closed < b.closed;
 }
 
-std::vector<Contour> referenceMerge(const std::vector<Contour>& cs, double d_merge_m, double min_length_m) {
-  const double reach = d_merge_m / kRes, reach2 = reach * reach * (1.0 + 1e-9);
+std::vector<Contour> referenceMerge(const std::vector<Contour>& cs, double d_merge_m, double min_length_m,
+                                    double res = kRes) {
+  const double reach = d_merge_m / res, reach2 = reach * reach * (1.0 + 1e-9);
   struct Pair {
     int d2;
     long double cosine;
@@ -314,7 +318,8 @@ std::vector<Contour> referenceMerge(const std::vector<Contour>& cs, double d_mer
     if (e == f || taken[e] || taken[f] || cs[e / 2].closed || cs[f / 2].closed) return false;
     if ((ends[f].tip - ends[e].tip).squaredNorm() > reach2) return false;
     const Piece& x = pieces[holder[e]];
-    return holder[e] != holder[f] || (x.c.length_m >= 4.0 * d_merge_m && x.c.voxels.size() > 2);
+    return holder[e] != holder[f] ||
+           (x.c.length_m >= 4.0 * d_merge_m * (1.0 - 1e-9) && x.c.voxels.size() > 2);
   };
   const auto reversePiece = [](Piece* p) {
     std::reverse(p->c.voxels.begin(), p->c.voxels.end());
@@ -347,6 +352,10 @@ std::vector<Contour> referenceMerge(const std::vector<Contour>& cs, double d_mer
       Piece& y = pieces[holder[pr.f]];
       if (&x == &y) {
         x.c.closed = true;
+        if (x.c.voxels.back() == x.c.voxels.front()) {  // closed at one voxel: listed once
+          x.c.voxels.pop_back();
+          x.c.normals.pop_back();
+        }
       } else {
         if (x.front == pr.e) reversePiece(&x);  // e goes last
         if (y.back == pr.f) reversePiece(&y);   // f goes first
@@ -357,7 +366,7 @@ std::vector<Contour> referenceMerge(const std::vector<Contour>& cs, double d_mer
         holder[y.back] = holder[pr.e];
         y.alive = false;
       }
-      x.c.length_m = chainLength(x.c);
+      x.c.length_m = chainLength(x.c, res);
       x.merged = true;
       taken[pr.e] = taken[pr.f] = true;
     }
@@ -366,7 +375,7 @@ std::vector<Contour> referenceMerge(const std::vector<Contour>& cs, double d_mer
   for (Piece& p : pieces) {
     if (!p.alive) continue;
     refCanonicalize(&p.c);
-    if (p.merged) p.c.length_m = chainLength(p.c);  // in canonical order
+    if (p.merged) p.c.length_m = chainLength(p.c, res);  // in canonical order
     if (p.c.length_m >= min_length_m * (1.0 - 1e-9)) kept.push_back(std::move(p.c));
   }
   std::sort(kept.begin(), kept.end(), refLess);
@@ -389,6 +398,63 @@ TEST(Contours, MergingEqualsBruteForceReference) {
       expectSame(extractContours(thin, kRes, merged), expected);
     }
   }
+}
+
+TEST(Contours, MergingEqualsBruteForceReferenceOnARealMap) {
+  // Thousands of ends in 3-D: the rounds' parallel searches and every neighbouring cell row.
+  SURFRONT_DATA_OR_SKIP(path, "maps/geb079.bt");
+  SURFRONT_SKIP_UNSELECTED_MAP("geb079.bt");
+  const LoadedMap map = loadMap(path);
+  const double res = map.store.resolution();
+  const FrontierResult r = Pipeline().run(map.store);
+  // The 45% of the thinned voxels with the smallest x: enough ends for the parallel rounds, few
+  // enough for the brute-force reference (quadratic in the ends) under the sanitizers.
+  std::vector<int> xs;
+  for (const Index3& v : r.thinned.voxels) xs.push_back(v.x());
+  std::nth_element(xs.begin(), xs.begin() + static_cast<std::ptrdiff_t>(xs.size() * 45 / 100), xs.end());
+  const int x_cut = xs[xs.size() * 45 / 100];
+  VoxelSet part;
+  for (std::size_t i = 0; i < r.thinned.voxels.size(); ++i)
+    if (r.thinned.voxels[i].x() < x_cut) test::addVoxel(&part, r.thinned.voxels[i], r.thinned.normals[i]);
+  ContourParams unmerged;
+  unmerged.d_merge_m = 0.0;
+  unmerged.min_contour_length_m = 0.0;
+  const ContourParams merged;
+  const std::vector<Contour> chains = extractContours(part, res, unmerged);
+  ASSERT_GT(chains.size(), 1100u);  // more than 2048 ends: the first round searches in parallel
+  expectSame(extractContours(part, res, merged),
+             referenceMerge(chains, merged.d_merge_m, merged.min_contour_length_m, res));
+}
+
+TEST(Contours, AContourClosedAtAJunctionListsItOnce) {
+  // Four branches leave J = (0, 0, 0): A (-x) and C (+x) continue each other and join at J; B (+y,
+  // then +z, then back -y) and D (+z) leave it at right angles, their far ends 3 voxels apart. The
+  // far ends join (round 1), then the joined contour, 2 m long, closes on its two ends at J.
+  VoxelSet s;
+  const auto add = [&](int x, int y, int z) { test::addVoxel(&s, Index3(x, y, z), Eigen::Vector3f::UnitX()); };
+  add(0, 0, 0);
+  for (int k = 1; k <= 8; ++k) add(-k, 0, 0), add(k, 0, 0);
+  for (int k = 1; k <= 5; ++k) add(0, k, 0), add(0, 5, k), add(0, 0, k);
+  add(0, 4, 5);
+  add(0, 3, 5);
+  ContourParams p;
+  p.max_spur_length_m = 0.0;
+  const std::vector<Contour> cs = extractContours(s, kRes, p);
+  ASSERT_EQ(cs.size(), 2u);
+  const Contour& line = cs[0].closed ? cs[1] : cs[0];
+  const Contour& loop = cs[0].closed ? cs[0] : cs[1];
+  EXPECT_FALSE(line.closed);
+  EXPECT_EQ(line.voxels.size(), 17u);
+  EXPECT_TRUE(loop.closed);
+  EXPECT_EQ(loop.voxels.size(), 18u);  // J once
+  EXPECT_EQ(test::keySet(VoxelSet{loop.voxels, loop.normals}).size(), 18u);
+  EXPECT_EQ(loop.voxels.front(), Index3(0, 0, 0));  // its smallest voxel
+  EXPECT_NEAR(loop.length_m, 2.0, 1e-9);
+  // The reference does the same.
+  ContourParams raw = p;
+  raw.d_merge_m = 0.0;
+  raw.min_contour_length_m = 0.0;
+  expectSame(cs, referenceMerge(extractContours(s, kRes, raw), p.d_merge_m, p.min_contour_length_m));
 }
 
 TEST(Contours, BadParametersThrowNamingThem) {
