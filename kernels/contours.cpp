@@ -299,11 +299,11 @@ End endOf(const Contour& c, bool back) {
 // cosines get equal keys whatever the vectors' lengths.
 struct PairKey {
   std::int64_t d2 = 0;
-  std::uint64_t rest = 0;   // the straightness: its float's bits in increasing order, complemented
+  std::uint32_t straightness = 0;  // its float's bits in increasing order, complemented
   std::uint64_t names = 0;
   friend bool operator<(const PairKey& a, const PairKey& b) {
     if (a.d2 != b.d2) return a.d2 < b.d2;
-    return a.rest != b.rest ? a.rest < b.rest : a.names < b.names;
+    return a.straightness != b.straightness ? a.straightness < b.straightness : a.names < b.names;
   }
 };
 
@@ -323,7 +323,7 @@ PairKey pairKey(const End& e, std::uint32_t name_e, const End& f, std::uint32_t 
   const std::uint32_t ordered = (bits & 0x80000000u) != 0 ? ~bits : bits | 0x80000000u;
   PairKey k;
   k.d2 = d2;
-  k.rest = static_cast<std::uint32_t>(~ordered);
+  k.straightness = ~ordered;
   k.names = static_cast<std::uint64_t>(std::min(name_e, name_f)) << 32 | std::max(name_e, name_f);
   return k;
 }
@@ -416,7 +416,7 @@ class EndGrid {
     const Near& near = near_[cell_of_end_[e]];
     std::int64_t best_d2 = std::numeric_limits<std::int64_t>::max();
     std::uint32_t best = kNone;
-    bool keyed = false;  // *key is best's: keys are made only to break a tie of distance
+    bool keyed = false;  // *key is best's
     for (int i = 0; i < near.count; ++i) {
       if (near.lower2[i] > best_d2) break;
       const Cell& c = cells_[near.cell[i]];
@@ -432,12 +432,13 @@ class EndGrid {
         if (f == e) continue;
         const std::int64_t d2 = squaredNorm64(ends[f].voxel - p);
         if (static_cast<double>(d2) > reach2_ || d2 > best_d2 || !usable(f)) continue;
-        if (d2 < best_d2) {
+        if (d2 < best_d2) {  // nearer: better whatever the rest of the key
           best_d2 = d2;
           best = f;
           keyed = false;
           continue;
         }
+        // A tie of distance: the rest of the key decides (keys are made only here, and at the end).
         if (!keyed) *key = pairKey(ends[e], e, ends[best], best, best_d2);
         keyed = true;
         const PairKey k = pairKey(ends[e], e, ends[f], f, d2);
@@ -576,21 +577,15 @@ void mergeEnds(std::vector<Contour>* contours, double resolution_m, double d_mer
       if (a == b) {
         closed_at[a] = t.e;
       } else {
+        // An empty member list is a group of one: the contour with the group's id.
         if (members[a].size() < members[b].size()) std::swap(a, b);
-        const auto relabel = [&](std::uint32_t from) {
-          if (members[from].empty()) {
-            group[from] = a;
-            members[a].push_back(from);
-          } else {
-            for (const std::uint32_t c : members[from]) {
-              group[c] = a;
-              members[a].push_back(c);
-            }
-            members[from].clear();
-          }
-        };
         if (members[a].empty()) members[a].push_back(a);
-        relabel(b);
+        if (members[b].empty()) members[b].push_back(b);
+        for (const std::uint32_t c : members[b]) {
+          group[c] = a;
+          members[a].push_back(c);
+        }
+        members[b].clear();
         length_vox[a] += length_vox[b] + std::sqrt(static_cast<double>(d2));
         count[a] += count[b] - (d2 == 0 ? 1 : 0);
       }
