@@ -56,8 +56,48 @@ void forEachIndex(std::size_t n, const Body& body, std::size_t grain = kGrain) {
 // Chains per task when chains become contours: each costs two allocations and a pass over its voxels.
 constexpr std::size_t kChainGrain = 64;
 
-// Positions of `voxels` in lexicographic order. The coordinates, offset from their minimum, are packed
-// into one 63-bit key when their span allows (a map's always does), so the sort compares integers.
+// An item to sort: a key and the item's position.
+struct Keyed {
+  std::uint64_t key;
+  std::uint32_t index;
+};
+
+// Sorts items by key, stably (equal keys keep their order): a least-significant-digit radix sort over
+// the bits in which the keys differ, 11 bits per pass. The kernels' keys are packed coordinates of
+// a few tens of bits, so this is two to five linear passes, where a comparison sort of the tens of
+// thousands of thinned voxels costs a dozen or more.
+void radixSort(std::vector<Keyed>* items) {
+  std::vector<Keyed>& a = *items;
+  const std::size_t n = a.size();
+  if (n < 2) return;
+  if (n < 256) {
+    std::stable_sort(a.begin(), a.end(), [](const Keyed& x, const Keyed& y) { return x.key < y.key; });
+    return;
+  }
+  std::uint64_t varying = 0;
+  for (const Keyed& k : a) varying |= k.key ^ a[0].key;
+  constexpr int kDigitBits = 11;
+  constexpr std::uint64_t kDigitMask = (std::uint64_t{1} << kDigitBits) - 1;
+  std::vector<Keyed> other(n);
+  std::array<std::uint32_t, kDigitMask + 1> start{};
+  for (int shift = 0; shift < 64 && (varying >> shift) != 0; shift += kDigitBits) {
+    if (((varying >> shift) & kDigitMask) == 0) continue;  // equal in these bits: already in order
+    start.fill(0);
+    for (const Keyed& k : a) ++start[(k.key >> shift) & kDigitMask];
+    std::uint32_t sum = 0;
+    for (std::uint32_t& c : start) {
+      const std::uint32_t count = c;
+      c = sum;
+      sum += count;
+    }
+    for (const Keyed& k : a) other[start[(k.key >> shift) & kDigitMask]++] = k;
+    a.swap(other);
+  }
+}
+
+// Positions of `voxels` in lexicographic order (stable: equal voxels keep their order). The
+// coordinates, offset from their minimum, are packed into one key of just the bits their spans need,
+// so the sort is a radix sort of integers; spans too wide for 63 bits fall back to comparisons.
 std::vector<std::uint32_t> lexicographicOrder(const std::vector<Index3>& voxels) {
   const std::size_t n = voxels.size();
   std::vector<std::uint32_t> order(n);
@@ -67,27 +107,24 @@ std::vector<std::uint32_t> lexicographicOrder(const std::vector<Index3>& voxels)
     lo = lo.cwiseMin(v);
     hi = hi.cwiseMax(v);
   }
-  constexpr std::int64_t kSpan = std::int64_t{1} << 21;
-  bool packable = true;
-  for (int a = 0; a < 3; ++a) packable &= static_cast<std::int64_t>(hi[a]) - lo[a] < kSpan;
-  if (!packable) {
+  std::array<int, 3> width{};
+  for (int a = 0; a < 3; ++a)
+    width[a] = std::bit_width(static_cast<std::uint64_t>(static_cast<std::int64_t>(hi[a]) - lo[a]));
+  if (width[0] + width[1] + width[2] > 63) {
     std::iota(order.begin(), order.end(), 0u);
-    std::sort(order.begin(), order.end(),
-              [&](std::uint32_t a, std::uint32_t b) { return lexLess(voxels[a], voxels[b]); });
+    std::stable_sort(order.begin(), order.end(),
+                     [&](std::uint32_t a, std::uint32_t b) { return lexLess(voxels[a], voxels[b]); });
     return order;
   }
-  struct Key {
-    std::uint64_t key;
-    std::uint32_t index;
-  };
-  std::vector<Key> keys(n);
+  std::vector<Keyed> keys(n);
   for (std::size_t i = 0; i < n; ++i) {
     const auto u = [&](int a) {
       return static_cast<std::uint64_t>(static_cast<std::int64_t>(voxels[i][a]) - lo[a]);
     };
-    keys[i] = {u(0) << 42 | u(1) << 21 | u(2), static_cast<std::uint32_t>(i)};
+    // x most significant; the widths sum to at most 63, so no shift reaches 64.
+    keys[i] = {(u(0) << (width[1] + width[2])) | (u(1) << width[2]) | u(2), static_cast<std::uint32_t>(i)};
   }
-  std::sort(keys.begin(), keys.end(), [](const Key& a, const Key& b) { return a.key < b.key; });
+  radixSort(&keys);
   for (std::size_t i = 0; i < n; ++i) order[i] = keys[i].index;
   return order;
 }
@@ -344,16 +381,17 @@ class EndGrid {
         // tips in neighbouring cells, however far the reach.
         cell_(static_cast<int>(std::clamp(std::ceil(reach_vox), 1.0, 65536.0))),
         cell_of_end_(ends.size(), kNone) {
-    std::vector<std::pair<std::uint64_t, std::uint32_t>> by_cell(open.size());
+    // By cell, and within a cell in the order of `open` (increasing names).
+    std::vector<Keyed> by_cell(open.size());
     for (std::size_t k = 0; k < open.size(); ++k)
       by_cell[k] = {packVoxelIndex(cellOf(ends[open[k]].voxel)), open[k]};
-    std::sort(by_cell.begin(), by_cell.end());
+    radixSort(&by_cell);
     std::vector<std::uint64_t> keys;  // per cell, in increasing order
     order_.resize(by_cell.size());
     for (std::uint32_t k = 0; k < by_cell.size(); ++k) {
-      order_[k] = by_cell[k].second;
-      if (k == 0 || by_cell[k].first != by_cell[k - 1].first) {
-        keys.push_back(by_cell[k].first);
+      order_[k] = by_cell[k].index;
+      if (k == 0 || by_cell[k].key != by_cell[k - 1].key) {
+        keys.push_back(by_cell[k].key);
         cells_.push_back({cellOf(ends[order_[k]].voxel), k});
       }
       cell_of_end_[order_[k]] = static_cast<std::uint32_t>(cells_.size() - 1);
@@ -740,13 +778,50 @@ Chains chainVoxels(const Graph& g) {
   return out;
 }
 
-// Length of open chain c, exactly as contourLength gives it for the chain's contour.
-double chainLength(const Chains& chains, std::size_t c, const std::vector<Index3>& voxels,
-                   double resolution_m) {
-  double len = 0.0;
-  for (std::uint32_t k = chains.begin[c] + 1; k < chains.begin[c + 1]; ++k)
-    len += (voxels[chains.voxels[k]] - voxels[chains.voxels[k - 1]]).cast<double>().norm();
-  return len * resolution_m;
+// The voxels of the spurs of the graph (none removed yet): the chains from an end point (degree 1) to
+// a junction (degree 3 or more) shorter than max_spur_length_m, without the junction; empty when
+// there are none. Each is walked from its end point only as far as it could still be a spur. Its
+// length is summed in the direction chainVoxels would walk it, from the smaller of its two end
+// voxels.
+std::vector<std::uint8_t> findSpurs(const Graph& g, const std::vector<Index3>& voxels, double resolution_m,
+                                    double max_spur_length_m) {
+  const std::size_t n = g.degree.size();
+  const double limit = max_spur_length_m * (1.0 - 1e-9);
+  std::vector<std::uint8_t> drop;
+  std::vector<std::uint32_t> path;
+  for (std::size_t s = 0; s < n; ++s) {
+    if (g.degree[s] != 1) continue;
+    path.assign(1, static_cast<std::uint32_t>(s));
+    std::size_t prev = s, cur = static_cast<std::size_t>(g.adj[s][0]);
+    // Every step is at least one voxel long: a chain of `steps` steps is at least that long.
+    bool too_long = false;
+    while (g.degree[cur] == 2) {
+      path.push_back(static_cast<std::uint32_t>(cur));
+      if (static_cast<double>(path.size() - 1) * resolution_m >= limit) {
+        too_long = true;
+        break;
+      }
+      const std::size_t next = static_cast<std::size_t>(g.adj[cur][0]) == prev
+                                   ? static_cast<std::size_t>(g.adj[cur][1])
+                                   : static_cast<std::size_t>(g.adj[cur][0]);
+      prev = cur;
+      cur = next;
+    }
+    if (too_long || g.degree[cur] < 3) continue;
+    path.push_back(static_cast<std::uint32_t>(cur));
+    double len = 0.0;
+    const std::size_t m = path.size();
+    const bool from_junction = cur < s;
+    for (std::size_t k = 1; k < m; ++k) {
+      const std::uint32_t a = from_junction ? path[m - k] : path[k - 1];
+      const std::uint32_t b = from_junction ? path[m - 1 - k] : path[k];
+      len += (voxels[b] - voxels[a]).cast<double>().norm();
+    }
+    if (len * resolution_m >= limit) continue;
+    if (drop.empty()) drop.assign(n, 0);
+    for (std::size_t k = 0; k + 1 < m; ++k) drop[path[k]] = 1;
+  }
+  return drop;
 }
 
 // The chains as contours, with their lengths, in canonical form.
@@ -822,31 +897,14 @@ std::vector<Contour> extractContours(const VoxelSet& thinned, double resolution_
   }
   const NeighborIndex index(voxels);
   Graph graph = buildGraph(index);
-  Chains chains = chainVoxels(graph);
   // The hit-or-miss thinning leaves short bars and forks at the ends of bands and at corners; as
   // branches they would split the rim at a false junction. They are removed (the junction voxel
-  // stays) and the rest chained again.
+  // stays) before the graph is chained.
   if (params.max_spur_length_m > 0.0) {
-    std::vector<std::uint8_t> drop(n, 0);
-    bool any = false;
-    for (std::size_t c = 0; c < chains.size(); ++c) {
-      if (chains.closed[c]) continue;
-      const std::uint32_t b = chains.begin[c], e = chains.begin[c + 1];
-      const int d_front = graph.degree[chains.voxels[b]], d_back = graph.degree[chains.voxels[e - 1]];
-      // A spur: one end is a free end point, the other a junction.
-      if (!((d_front == 1 && d_back >= 3) || (d_front >= 3 && d_back == 1))) continue;
-      if (chainLength(chains, c, voxels, resolution_m) >= params.max_spur_length_m * (1.0 - 1e-9))
-        continue;
-      const bool junction_front = d_front >= 3;
-      for (std::uint32_t k = junction_front ? b + 1 : b; k < (junction_front ? e : e - 1); ++k)
-        drop[chains.voxels[k]] = 1;
-      any = true;
-    }
-    if (any) {
-      removeFromGraph(index, std::move(drop), &graph);
-      chains = chainVoxels(graph);
-    }
+    std::vector<std::uint8_t> drop = findSpurs(graph, voxels, resolution_m, params.max_spur_length_m);
+    if (!drop.empty()) removeFromGraph(index, std::move(drop), &graph);
   }
+  const Chains chains = chainVoxels(graph);
   std::vector<Contour> contours = contoursOf(chains, voxels, normals, resolution_m);
   sortContours(&contours);
   if (params.d_merge_m > 0.0) mergeEnds(&contours, resolution_m, params.d_merge_m);

@@ -188,39 +188,34 @@ VoxelSet thinFrontier(const VoxelSet& frontier, const ThinningParams& params, bo
   // last `kinds` sub-passes are.
   const std::size_t kinds = thinningElements().size() + (params.remove_stacked ? 1 : 0);
   std::vector<std::vector<std::uint32_t>> removed_in(kinds);  // by sub-pass modulo kinds
-  std::vector<std::uint32_t> candidates, stamp(n, 0);
+  std::vector<std::uint32_t> with_normal, candidates, stamp(n, 0);
+  for (std::size_t i = 0; i < n; ++i)
+    if (hood[i].has_normal) with_normal.push_back(static_cast<std::uint32_t>(i));
   std::vector<std::uint8_t> verdict;
   std::size_t sub_pass = 0;
-  // Runs one sub-pass: removes the voxels `remove` selects, judged on the liveness before it.
-  const auto subPass = [&](const auto& remove) {
+  // The voxels the current sub-pass judges: in the first pass every voxel with a normal, later the
+  // live neighbours of the voxels removed since the last sub-pass of the same kind.
+  const auto judged = [&]() -> const std::vector<std::uint32_t>& {
+    if (sub_pass < kinds) return with_normal;
+    // A removed voxel has a normal, so its hood holds all its neighbours, and every voxel whose
+    // hood holds it is among them. Stamps are sub-pass numbers plus one, to drop repeats.
     candidates.clear();
-    if (sub_pass < kinds) {
-      for (std::size_t i = 0; i < n; ++i)
-        if (hood[i].has_normal) candidates.push_back(static_cast<std::uint32_t>(i));
-    } else {
-      // A removed voxel has a normal, so its hood holds all its neighbours, and every voxel whose
-      // hood holds it is among them. Stamps are sub-pass numbers plus one, to drop repeats.
-      const auto mark = static_cast<std::uint32_t>(sub_pass + 1);
-      for (const auto& removed : removed_in)
-        for (std::uint32_t r : removed) {
-          const Neighbourhood& h = hood[r];
-          for (int k = 0; k < h.count; ++k) {
-            const auto j = static_cast<std::uint32_t>(h.index[k]);
-            if (stamp[j] == mark || !alive[j] || !hood[j].has_normal) continue;
-            stamp[j] = mark;
-            candidates.push_back(j);
-          }
+    const auto mark = static_cast<std::uint32_t>(sub_pass + 1);
+    for (const auto& removed : removed_in)
+      for (std::uint32_t r : removed) {
+        const Neighbourhood& h = hood[r];
+        for (int k = 0; k < h.count; ++k) {
+          const auto j = static_cast<std::uint32_t>(h.index[k]);
+          if (stamp[j] == mark || !alive[j] || !hood[j].has_normal) continue;
+          stamp[j] = mark;
+          candidates.push_back(j);
         }
-    }
-    verdict.assign(candidates.size(), 0);
-    forEachVoxel(candidates.size(), threaded, [&](std::size_t c) {
-      const std::size_t i = candidates[c];
-      verdict[c] = alive[i] && remove(i);
-    });
-    std::vector<std::uint32_t>& removed = removed_in[sub_pass % kinds];
-    removed.clear();
-    for (std::size_t c = 0; c < candidates.size(); ++c)
-      if (verdict[c]) removed.push_back(candidates[c]);
+      }
+    return candidates;
+  };
+  // Ends a sub-pass whose verdicts are in removed_in[sub_pass % kinds]: they all go at once.
+  const auto finishSubPass = [&]() {
+    const std::vector<std::uint32_t>& removed = removed_in[sub_pass % kinds];
     for (std::uint32_t r : removed) {
       alive[r] = 0;
       removeFromGrids(r);
@@ -228,13 +223,40 @@ VoxelSet thinFrontier(const VoxelSet& frontier, const ThinningParams& params, bo
     ++sub_pass;
     return !removed.empty();
   };
+  // A sub-pass of a hit-or-miss element: a test of two masks per voxel, cheaper on the calling
+  // thread than any split of the loop.
+  const auto elementSubPass = [&](const ThinningElement& e) {
+    const std::vector<std::uint32_t>& list = judged();
+    std::vector<std::uint32_t>& removed = removed_in[sub_pass % kinds];
+    removed.clear();
+    for (const std::uint32_t i : list) {
+      const ThinningGrid g = grids[i];
+      if (alive[i] && (g & e.hit) == e.hit && (g & e.miss) == 0) removed.push_back(i);
+    }
+    return finishSubPass();
+  };
+  // The stacked sub-pass: removes the voxels `remove` selects, judged (in parallel) on the liveness
+  // before it.
+  const auto stackedSubPass = [&](const auto& remove) {
+    const std::vector<std::uint32_t>& list = judged();
+    verdict.assign(list.size(), 0);
+    forEachVoxel(list.size(), threaded, [&](std::size_t c) {
+      const std::size_t i = list[c];
+      verdict[c] = alive[i] && remove(i);
+    });
+    std::vector<std::uint32_t>& removed = removed_in[sub_pass % kinds];
+    removed.clear();
+    for (std::size_t c = 0; c < list.size(); ++c)
+      if (verdict[c]) removed.push_back(list[c]);
+    return finishSubPass();
+  };
 
   for (int pass = 0; pass < params.max_passes; ++pass) {
     bool changed = false;
     if (params.remove_stacked) {
       // Stacks are resolved from the open side inward: the outermost voxel of a stack is never
       // covered, so every stack keeps at least one voxel.
-      changed |= subPass([&](std::size_t i) {
+      changed |= stackedSubPass([&](std::size_t i) {
         if (!covered[i]) return false;
         const Neighbourhood& h = hood[i];
         for (int k = 0; k < h.count; ++k) {
@@ -250,12 +272,7 @@ VoxelSet thinFrontier(const VoxelSet& frontier, const ThinningParams& params, bo
         return false;
       });
     }
-    for (const ThinningElement& e : thinningElements()) {
-      changed |= subPass([&](std::size_t i) {
-        const ThinningGrid g = grids[i];
-        return (g & e.hit) == e.hit && (g & e.miss) == 0;
-      });
-    }
+    for (const ThinningElement& e : thinningElements()) changed |= elementSubPass(e);
     if (!changed) break;
   }
 
