@@ -365,6 +365,11 @@ PairKey pairKey(const End& e, std::uint32_t name_e, const End& f, std::uint32_t 
   return k;
 }
 
+// EndGrid lists the neighbours of this many cells or more in parallel, in ranges of kCellGrain:
+// below, waking the pool costs more than the lists.
+constexpr std::size_t kParallelCellsFrom = 1024;
+constexpr std::size_t kCellGrain = 512;
+
 // The open ends' tips in cells the size of the reach: the 27 cells around a tip's cell hold every
 // end within reach of it. Each occupied cell lists its occupied neighbours (itself included) once,
 // nearest first; a search visits them in that order and stops at the first one farther than the
@@ -400,22 +405,23 @@ class EndGrid {
 
     // Packed keys put x in the lowest bits, so the three cells x - 1, x, x + 1 of a row are
     // consecutive keys, and row (dy, dz) of cell c starts at key(c) + row_offset (which includes the
-    // -1 for x - 1); that grows with c, so per row one pointer into `keys` sweeps forward as c does.
-    // Cell coordinates lie within the voxel index range (checked by extractContours), far inside the
-    // 21 bits per axis, so the sums never borrow or carry between axes. A few hundred instructions
-    // per cell: on the calling thread (waking the pool would cost more).
+    // -1 for x - 1); that grows with c, so per row one pointer into `keys` sweeps forward as c does
+    // through a range of cells. Cell coordinates lie within the voxel index range (checked by
+    // extractContours), far inside the 21 bits per axis, so the sums never borrow or carry between
+    // axes. A few hundred instructions per cell: ranges of cells in parallel when there are many.
     const std::size_t n_cells = keys.size();
     near_.resize(n_cells);
-    if (n_cells > 0) {
+    std::array<std::int64_t, 9> row_offset{};
+    for (int dz = -1, i = 0; dz <= 1; ++dz)
+      for (int dy = -1; dy <= 1; ++dy, ++i)
+        row_offset[i] = (static_cast<std::int64_t>(dz) << 42) + (static_cast<std::int64_t>(dy) << 21) - 1;
+    const auto listRange = [&](std::size_t begin, std::size_t end) {
       std::array<std::size_t, 9> at{};
-      std::array<std::int64_t, 9> row_offset{};
-      for (int dz = -1, i = 0; dz <= 1; ++dz)
-        for (int dy = -1; dy <= 1; ++dy, ++i) {
-          row_offset[i] = (static_cast<std::int64_t>(dz) << 42) + (static_cast<std::int64_t>(dy) << 21) - 1;
-          const std::uint64_t first = keys[0] + static_cast<std::uint64_t>(row_offset[i]);
-          at[i] = static_cast<std::size_t>(std::lower_bound(keys.begin(), keys.end(), first) - keys.begin());
-        }
-      for (std::size_t c = 0; c < n_cells; ++c) {
+      for (int i = 0; i < 9; ++i) {
+        const std::uint64_t first = keys[begin] + static_cast<std::uint64_t>(row_offset[i]);
+        at[i] = static_cast<std::size_t>(std::lower_bound(keys.begin(), keys.end(), first) - keys.begin());
+      }
+      for (std::size_t c = begin; c < end; ++c) {
         std::array<std::uint32_t, 27> found;
         std::array<std::uint8_t, 27> lower2;
         int count = 0;
@@ -440,6 +446,12 @@ class EndGrid {
               ++near.count;
             }
       }
+    };
+    if (n_cells >= kParallelCellsFrom) {
+      parallelFor(tbb::blocked_range<std::size_t>(0, n_cells, kCellGrain),
+                  [&](const tbb::blocked_range<std::size_t>& r) { listRange(r.begin(), r.end()); });
+    } else if (n_cells > 0) {
+      listRange(0, n_cells);
     }
   }
 
