@@ -287,16 +287,10 @@ VoxelSet filterBoundary(const VoxelStore& store, const SurfaceNormals& normals, 
   }
   SlotIndex own;
   const SlotIndex& exposed = exposedSlots(store, normals, &own);
-  const SlotIndex edge_index(store, edges.voxels);
+  const SlotIndex edge_index(store, edges.voxels, threaded);
   std::vector<std::uint8_t> flags(edges.voxels.size(), 0);
   store.forEachBlock(BoundaryOp(store, exposed, normals, edge_index, params, flags.data()), threaded, 4);
-  VoxelSet out;
-  for (std::size_t i = 0; i < flags.size(); ++i) {
-    if (flags[i] == 0) continue;
-    out.voxels.push_back(edges.voxels[i]);
-    out.normals.push_back(edges.normals[i]);
-  }
-  return out;
+  return selectVoxels(edges.voxels, edges.normals, flags, threaded);
 }
 
 }  // namespace surfront

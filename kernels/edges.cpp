@@ -341,7 +341,7 @@ VoxelSet detectEdges(const VoxelStore& store, const SurfaceNormals& normals, con
   const SlotIndex& exposed = exposedSlots(store, normals, &own);
   std::vector<std::uint8_t> flags(normals.voxels.size(), 0);
   store.forEachBlock(EdgeOp(store, exposed, normals, params, flags.data()), threaded, 4);
-  return selectVoxels(normals, flags);
+  return selectVoxels(normals.voxels, normals.normals, flags, threaded);
 }
 
 }  // namespace surfront

@@ -44,8 +44,8 @@ class VoxelIndexMap {
 class ExposedIndex {
  public:
   ExposedIndex() = default;
-  ExposedIndex(const VoxelStore& store, const std::vector<Index3>& exposed)
-      : store_(&store), slots_(store, exposed), size_(exposed.size()) {}
+  ExposedIndex(const VoxelStore& store, const std::vector<Index3>& exposed, bool threaded = true)
+      : store_(&store), slots_(store, exposed, threaded), size_(exposed.size()) {}
   // Position of v in the list, or -1.
   [[nodiscard]] std::int64_t find(const Index3& v) const {
     return store_ == nullptr ? -1 : slots_.find(store_->findBlock(blockIndexOf(v)), localIndexOf(v));

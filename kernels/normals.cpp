@@ -282,7 +282,7 @@ SurfaceNormals computeNormals(const VoxelStore& store, const NormalParams& param
   out.voxels = store.exposedVoxels();
   out.normals.resize(out.voxels.size());
   out.valid.resize(out.voxels.size());
-  out.index = ExposedIndex(store, out.voxels);
+  out.index = ExposedIndex(store, out.voxels, threaded);
   const SlotIndex& exposed = out.index.slots();
   auto fit = [&] {
     if (params.radius_vox == 1) {

@@ -32,9 +32,11 @@ namespace surfront {
 class SlotIndex {
  public:
   SlotIndex() = default;
-  // `voxels` must be in the store's exposed order (sorted by slot, then local index) and name only
-  // voxels of existing blocks. One hash lookup per block run.
-  SlotIndex(const VoxelStore& store, const std::vector<Index3>& voxels);
+  // `voxels` must be grouped by block, in increasing local index inside each block (the store's
+  // exposed order, or a subset of it), and name only voxels of existing blocks; otherwise
+  // std::invalid_argument. One hash lookup per block run; the list is scanned and the masks filled
+  // in parallel when `threaded` (the index is the same either way).
+  SlotIndex(const VoxelStore& store, const std::vector<Index3>& voxels, bool threaded = true);
 
   // True when built over this store object's blocks (not a copy of it).
   [[nodiscard]] bool builtFor(const VoxelStore& store) const {

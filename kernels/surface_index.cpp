@@ -1,9 +1,13 @@
 #include "surface_index.h"
 
+#include <algorithm>
 #include <stdexcept>
 #include <string>
 
+#include <tbb/blocked_range.h>
+
 #include "../engine/error.h"
+#include "../engine/parallel.h"
 
 namespace surfront {
 
@@ -31,17 +35,40 @@ void checkNormalsMatch(const VoxelStore& store, const SurfaceNormals& normals, c
   }
 }
 
-VoxelSet selectVoxels(const SurfaceNormals& normals, const std::vector<std::uint8_t>& flags) {
+VoxelSet selectVoxels(const std::vector<Index3>& voxels, const std::vector<Eigen::Vector3f>& normals,
+                      const std::vector<std::uint8_t>& flags, bool threaded) {
+  // Fixed ranges of the flags: each counts its selected voxels, then copies them from its offset.
+  constexpr std::size_t kRange = 16384;
+  const std::size_t n = flags.size();
+  const std::size_t ranges = (n + kRange - 1) / kRange;
+  const auto forEachRange = [&](const auto& body) {
+    if (!threaded || ranges < 2) {
+      for (std::size_t c = 0; c < ranges; ++c) body(c);
+      return;
+    }
+    parallelFor(tbb::blocked_range<std::size_t>(0, ranges, 1), [&](const tbb::blocked_range<std::size_t>& r) {
+      for (std::size_t c = r.begin(); c != r.end(); ++c) body(c);
+    });
+  };
+  std::vector<std::size_t> offset(ranges + 1, 0);
+  forEachRange([&](std::size_t c) {
+    std::size_t count = 0;
+    for (std::size_t i = c * kRange; i < std::min(n, (c + 1) * kRange); ++i) count += flags[i] != 0;
+    offset[c + 1] = count;
+  });
+  for (std::size_t c = 0; c < ranges; ++c) offset[c + 1] += offset[c];
   VoxelSet out;
-  std::size_t count = 0;
-  for (auto f : flags) count += f != 0;
-  out.voxels.reserve(count);
-  out.normals.reserve(count);
-  for (std::size_t i = 0; i < flags.size(); ++i) {
-    if (flags[i] == 0) continue;
-    out.voxels.push_back(normals.voxels[i]);
-    out.normals.push_back(normals.normals[i]);
-  }
+  out.voxels.resize(offset[ranges]);
+  out.normals.resize(offset[ranges]);
+  forEachRange([&](std::size_t c) {
+    std::size_t k = offset[c];
+    for (std::size_t i = c * kRange; i < std::min(n, (c + 1) * kRange); ++i) {
+      if (flags[i] == 0) continue;
+      out.voxels[k] = voxels[i];
+      out.normals[k] = normals[i];
+      ++k;
+    }
+  });
   return out;
 }
 

@@ -239,8 +239,10 @@ void checkNormalsMatch(const VoxelStore& store, const SurfaceNormals& normals, c
   return *own;
 }
 
-// The voxels of `normals` whose flag is non-zero, in order, with their normals.
-[[nodiscard]] VoxelSet selectVoxels(const SurfaceNormals& normals, const std::vector<std::uint8_t>& flags);
+// The voxels whose flag is non-zero, in order, with their normals (`voxels`, `normals` and `flags`
+// aligned); counted and copied in parallel ranges when `threaded`.
+[[nodiscard]] VoxelSet selectVoxels(const std::vector<Index3>& voxels, const std::vector<Eigen::Vector3f>& normals,
+                                    const std::vector<std::uint8_t>& flags, bool threaded = true);
 
 // The 27-block neighbourhood of any block index, including absent centres.
 [[nodiscard]] BlockNeighborhood neighborhoodOf(const VoxelStore& store, const Index3& block_index);

@@ -1,0 +1,128 @@
+// SlotIndex (positions of a voxel list by block slot and bit rank) and selectVoxels: against serial
+// references on stores large enough for several of their parallel ranges, threaded and not.
+#include <random>
+#include <stdexcept>
+#include <utility>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "surfront/kernels/slot_index.h"
+#include "surfront/kernels/surface_index.h"
+
+namespace surfront {
+namespace {
+
+// A store of random occupied and free voxels whose exposed list has more than 16,384 voxels (the
+// scan range), so block runs straddle range borders.
+VoxelStore randomStore(unsigned seed) {
+  VoxelStore s(0.1);
+  std::mt19937 rng(seed);
+  std::uniform_int_distribution<int> c(-40, 39);
+  std::uniform_int_distribution<int> st(0, 2);
+  for (int i = 0; i < 120000; ++i) {
+    s.setState(Index3(c(rng), c(rng), c(rng)), st(rng) == 0 ? VoxelState::kFree : VoxelState::kOccupied);
+  }
+  s.refreshExposed();
+  return s;
+}
+
+// Serial reference for find(): v's position in the list, or -1.
+void expectIndexes(const VoxelStore& store, const std::vector<Index3>& listed, const SlotIndex& index) {
+  std::vector<std::int64_t> position_of(store.blockCount() * kBlockVoxels, -1);
+  for (std::size_t i = 0; i < listed.size(); ++i) {
+    const std::int64_t slot = store.findSlot(blockIndexOf(listed[i]));
+    ASSERT_GE(slot, 0);
+    position_of[static_cast<std::size_t>(slot) * kBlockVoxels + static_cast<std::size_t>(localIndexOf(listed[i]))] =
+        static_cast<std::int64_t>(i);
+  }
+  std::size_t found = 0;
+  for (std::size_t slot = 0; slot < store.blockCount(); ++slot) {
+    const VoxelBlock* b = &store.blocks()[slot];
+    std::uint32_t count = 0;
+    for (int l = 0; l < kBlockVoxels; ++l) {
+      const std::int64_t expected = position_of[slot * kBlockVoxels + static_cast<std::size_t>(l)];
+      ASSERT_EQ(index.find(b, l), expected) << "slot " << slot << " local " << l;
+      EXPECT_EQ(index.contains(b, l), expected >= 0);
+      count += expected >= 0 ? 1 : 0;
+    }
+    EXPECT_EQ(index.count(slot), count);
+    EXPECT_EQ(index.empty(slot), count == 0);
+    found += count;
+  }
+  EXPECT_EQ(found, listed.size());
+  EXPECT_EQ(index.find(nullptr, 0), -1);
+}
+
+TEST(SlotIndex, ExposedListMatchesReferenceThreadedAndSerial) {
+  const VoxelStore store = randomStore(3);
+  const std::vector<Index3>& exposed = store.exposedVoxels();
+  ASSERT_GT(exposed.size(), 3u * 16384u);
+  const SlotIndex threaded(store, exposed, true), serial(store, exposed, false);
+  EXPECT_TRUE(threaded.builtFor(store));
+  expectIndexes(store, exposed, threaded);
+  expectIndexes(store, exposed, serial);
+}
+
+TEST(SlotIndex, SubsetInExposedOrderMatchesReference) {
+  const VoxelStore store = randomStore(4);
+  std::vector<Index3> subset;
+  std::mt19937 rng(5);
+  for (const Index3& v : store.exposedVoxels())
+    if (rng() % 3 == 0) subset.push_back(v);
+  expectIndexes(store, subset, SlotIndex(store, subset));
+  expectIndexes(store, {}, SlotIndex(store, {}));
+}
+
+TEST(SlotIndex, RejectsListsNotInExposedOrder) {
+  const VoxelStore store = randomStore(6);
+  const std::vector<Index3>& exposed = store.exposedVoxels();
+  // Two voxels of one block swapped, far into the list (past the first scan range).
+  std::size_t i = 20000;
+  while (blockIndexOf(exposed[i]) != blockIndexOf(exposed[i + 1])) ++i;
+  std::vector<Index3> swapped = exposed;
+  std::swap(swapped[i], swapped[i + 1]);
+  EXPECT_THROW(SlotIndex(store, swapped), std::invalid_argument);
+  EXPECT_THROW(SlotIndex(store, swapped, false), std::invalid_argument);
+  // A duplicate.
+  std::vector<Index3> duplicated = exposed;
+  duplicated.insert(duplicated.begin() + static_cast<std::ptrdiff_t>(i), exposed[i]);
+  EXPECT_THROW(SlotIndex(store, duplicated), std::invalid_argument);
+  // One block's voxels in two runs: its first voxel moved to the end of the list.
+  std::vector<Index3> split(exposed.begin() + 1, exposed.end());
+  split.push_back(exposed.front());
+  ASSERT_EQ(blockIndexOf(exposed[0]), blockIndexOf(exposed[1]));
+  EXPECT_THROW(SlotIndex(store, split), std::invalid_argument);
+  // A voxel outside every block.
+  std::vector<Index3> outside = exposed;
+  outside.push_back(Index3(1000, 1000, 1000));
+  EXPECT_THROW(SlotIndex(store, outside), std::invalid_argument);
+}
+
+TEST(SelectVoxels, EqualsSerialLoopThreadedAndSerial) {
+  std::mt19937 rng(7);
+  for (const std::size_t n : {std::size_t{0}, std::size_t{1000}, std::size_t{16384}, std::size_t{70001}}) {
+    std::vector<Index3> voxels(n);
+    std::vector<Eigen::Vector3f> normals(n);
+    std::vector<std::uint8_t> flags(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      voxels[i] = Index3(static_cast<int>(i), -static_cast<int>(i), 3);
+      normals[i] = Eigen::Vector3f(static_cast<float>(i), 0.5f, -1.0f);
+      flags[i] = static_cast<std::uint8_t>(rng() % 4 == 0 ? rng() % 255 + 1 : 0);
+    }
+    VoxelSet expected;
+    for (std::size_t i = 0; i < n; ++i) {
+      if (flags[i] == 0) continue;
+      expected.voxels.push_back(voxels[i]);
+      expected.normals.push_back(normals[i]);
+    }
+    for (const bool threaded : {true, false}) {
+      const VoxelSet got = selectVoxels(voxels, normals, flags, threaded);
+      EXPECT_EQ(got.voxels, expected.voxels) << n;
+      EXPECT_EQ(got.normals, expected.normals) << n;
+    }
+  }
+}
+
+}  // namespace
+}  // namespace surfront
