@@ -232,13 +232,18 @@ void canonicalize(Contour* c) {
 // connectivity (by induction on edge length, face edges are never removed) and turns the triangles
 // that 26-connectivity makes at every staircase step into plain paths.
 struct Graph {
-  std::vector<std::array<std::int32_t, 26>> adj;
+  // Row a is adj[row[a], row[a] + degree[a]); it has room for all of a's neighbours in the index
+  // (row[a + 1] - row[a]), which a removal can only make fewer. Rows are a few entries each, so the
+  // whole graph stays in a core's cache while the chains are walked.
+  std::vector<std::uint32_t> row;  // n + 1
+  std::vector<std::int32_t> adj;
   std::vector<std::uint8_t> degree;
   std::vector<std::uint8_t> removed;  // empty, or per voxel: taken out of the graph (degree 0, no edges)
 
+  [[nodiscard]] std::size_t at(std::size_t a, int k) const { return static_cast<std::size_t>(adj[row[a] + k]); }
   [[nodiscard]] int slotOf(std::size_t a, std::int32_t b) const {
     for (int k = 0; k < degree[a]; ++k)
-      if (adj[a][k] == b) return k;
+      if (adj[row[a] + k] == b) return k;
     return -1;
   }
 };
@@ -274,7 +279,7 @@ void fillGraphRow(const NeighborIndex& index, std::size_t a, Graph* g) {
   int degree = 0;
   for (std::uint32_t m = present; m != 0; m &= m - 1) {
     const int k = std::countr_zero(m);
-    if ((present & kReplacement.mask[k]) == 0) g->adj[a][degree++] = at[k];
+    if ((present & kReplacement.mask[k]) == 0) g->adj[g->row[a] + degree++] = at[k];
   }
   g->degree[a] = static_cast<std::uint8_t>(degree);
 }
@@ -282,7 +287,10 @@ void fillGraphRow(const NeighborIndex& index, std::size_t a, Graph* g) {
 Graph buildGraph(const NeighborIndex& index) {
   const std::size_t n = index.size();
   Graph g;
-  g.adj.resize(n);
+  g.row.assign(n + 1, 0);
+  forEachIndex(n, [&](std::size_t a) { g.row[a + 1] = static_cast<std::uint32_t>(std::popcount(index.neighborMask(a))); });
+  for (std::size_t a = 0; a < n; ++a) g.row[a + 1] += g.row[a];
+  g.adj.resize(g.row[n]);
   g.degree.assign(n, 0);
   forEachIndex(n, [&](std::size_t a) { fillGraphRow(index, a, &g); });
   return g;
@@ -750,7 +758,7 @@ Chains chainVoxels(const Graph& g) {
       if ((used[s] >> k & 1U) != 0) continue;
       const std::size_t start = out.voxels.size();
       out.voxels.push_back(static_cast<std::uint32_t>(s));
-      auto cur = static_cast<std::size_t>(g.adj[s][k]);
+      auto cur = g.at(s, k);
       markEdge(s, k, cur);
       for (;;) {
         out.voxels.push_back(static_cast<std::uint32_t>(cur));
@@ -758,7 +766,7 @@ Chains chainVoxels(const Graph& g) {
         if (g.degree[cur] != 2) break;
         const int slot = exitSlot(cur);
         if (slot < 0) break;
-        const auto next = static_cast<std::size_t>(g.adj[cur][slot]);
+        const auto next = g.at(cur, slot);
         markEdge(cur, slot, next);
         cur = next;
       }
@@ -773,15 +781,15 @@ Chains chainVoxels(const Graph& g) {
     if (visited[s] || (any_removed && g.removed[s])) continue;
     out.voxels.push_back(static_cast<std::uint32_t>(s));
     visited[s] = 1;
-    const int first = g.adj[s][0] < g.adj[s][1] ? 0 : 1;
-    auto cur = static_cast<std::size_t>(g.adj[s][first]);
+    const int first = g.at(s, 0) < g.at(s, 1) ? 0 : 1;
+    auto cur = g.at(s, first);
     markEdge(s, first, cur);
     while (cur != s) {
       out.voxels.push_back(static_cast<std::uint32_t>(cur));
       visited[cur] = 1;
       const int slot = exitSlot(cur);
       if (slot < 0) break;
-      const auto next = static_cast<std::size_t>(g.adj[cur][slot]);
+      const auto next = g.at(cur, slot);
       markEdge(cur, slot, next);
       cur = next;
     }
@@ -804,7 +812,7 @@ std::vector<std::uint8_t> findSpurs(const Graph& g, const std::vector<Index3>& v
   for (std::size_t s = 0; s < n; ++s) {
     if (g.degree[s] != 1) continue;
     path.assign(1, static_cast<std::uint32_t>(s));
-    std::size_t prev = s, cur = static_cast<std::size_t>(g.adj[s][0]);
+    std::size_t prev = s, cur = g.at(s, 0);
     // Every step is at least one voxel long: a chain of `steps` steps is at least that long.
     bool too_long = false;
     while (g.degree[cur] == 2) {
@@ -813,9 +821,7 @@ std::vector<std::uint8_t> findSpurs(const Graph& g, const std::vector<Index3>& v
         too_long = true;
         break;
       }
-      const std::size_t next = static_cast<std::size_t>(g.adj[cur][0]) == prev
-                                   ? static_cast<std::size_t>(g.adj[cur][1])
-                                   : static_cast<std::size_t>(g.adj[cur][0]);
+      const std::size_t next = g.at(cur, 0) == prev ? g.at(cur, 1) : g.at(cur, 0);
       prev = cur;
       cur = next;
     }

@@ -22,10 +22,8 @@ class NeighborIndex {
 
   [[nodiscard]] std::size_t size() const { return block_of_.size(); }
 
-  // Calls f(k, j) for every offset k of kNeighborOffsets, in order, whose neighbour of voxel i is in
-  // the list; j is its position.
-  template <class F>
-  void forEachNeighbor(std::size_t i, F&& f) const {
+  // The offsets k of kNeighborOffsets whose neighbour of voxel i is in the list, bit k.
+  [[nodiscard]] std::uint32_t neighborMask(std::size_t i) const {
     const Block& home = blocks_[block_of_[i]];
     const int local = local_of_[i];
     const int x = local & 7, y = (local >> 3) & 7, z = local >> 6;
@@ -34,7 +32,17 @@ class NeighborIndex {
     for (int dz = 0; dz < 3; ++dz)
       for (int dy = 0; dy < 3; ++dy)
         cube |= ((static_cast<std::uint32_t>(home.rows[(y + dy) + kRows * (z + dz)]) >> x) & 7U) << (3 * dy + 9 * dz);
-    const std::uint32_t present = offsetMaskOfCube(cube);  // by offset number
+    return offsetMaskOfCube(cube);
+  }
+
+  // Calls f(k, j) for every offset k of kNeighborOffsets, in order, whose neighbour of voxel i is in
+  // the list; j is its position.
+  template <class F>
+  void forEachNeighbor(std::size_t i, F&& f) const {
+    const Block& home = blocks_[block_of_[i]];
+    const int local = local_of_[i];
+    const int x = local & 7, y = (local >> 3) & 7, z = local >> 6;
+    const std::uint32_t present = neighborMask(i);
     for (std::uint32_t m = present; m != 0; m &= m - 1) {
       const int k = std::countr_zero(m);
       const auto& o = kNeighborOffsets[k];
