@@ -1,8 +1,10 @@
 #include "thinning.h"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <string>
+#include <vector>
 
 #include <tbb/blocked_range.h>
 
@@ -68,12 +70,22 @@ std::array<ThinningElement, 8> makeElements() {
   return out;
 }
 
-// Per voxel, its frontier 26-neighbours (positions in the set) and the grid cell each projects to.
-struct Neighbourhood {
-  std::array<std::int32_t, 26> index;
-  std::array<std::uint8_t, 26> cell;
-  std::uint8_t count = 0;
-  bool has_normal = false;
+// Per voxel, its frontier 26-neighbours (positions in the set) and the grid cell each projects to,
+// in flat arrays: voxel i's are entries [begin[i], begin[i + 1]). A voxel without a normal has none.
+// A few entries per voxel, so the sub-passes' scattered reads of neighbours' hoods stay in cache.
+struct Hoods {
+  std::vector<std::uint32_t> begin;  // n + 1
+  std::vector<std::int32_t> index;
+  std::vector<std::uint8_t> cell;
+
+  struct View {
+    const std::int32_t* index;
+    const std::uint8_t* cell;
+    int count;
+  };
+  [[nodiscard]] View of(std::size_t i) const {
+    return {index.data() + begin[i], cell.data() + begin[i], static_cast<int>(begin[i + 1] - begin[i])};
+  }
 };
 
 // Below this many voxels a loop runs on the calling thread: the later sub-passes judge a few dozen
@@ -127,28 +139,36 @@ VoxelSet thinFrontier(const VoxelSet& frontier, const ThinningParams& params, bo
 
   // Neighbours and their cells never change (the frame depends on the voxel's own normal only), so
   // they are found once; the sub-passes then only test liveness bits.
-  std::vector<Neighbourhood> hood(n);
+  Hoods hoods;
+  std::vector<std::uint8_t> has_normal(n, 0);
+  hoods.begin.assign(n + 1, 0);
+  forEachVoxel(n, threaded, [&](std::size_t i) {
+    has_normal[i] = frontier.normals[i].squaredNorm() > 0.5f ? 1 : 0;
+    if (has_normal[i]) hoods.begin[i + 1] = static_cast<std::uint32_t>(std::popcount(index.neighborMask(i)));
+  });
+  for (std::size_t i = 0; i < n; ++i) hoods.begin[i + 1] += hoods.begin[i];
+  hoods.index.resize(hoods.begin[n]);
+  hoods.cell.resize(hoods.begin[n]);
   // A voxel with a stacked neighbour above it, i.e. on its open side along the normal.
   std::vector<std::uint8_t> covered(n, 0);
   std::vector<Eigen::Vector3f> frame_u(n, Eigen::Vector3f::Zero()),
       frame_w(n, Eigen::Vector3f::Zero());
   forEachVoxel(n, threaded, [&](std::size_t i) {
-    Neighbourhood& h = hood[i];
-    const Eigen::Vector3f& normal = frontier.normals[i];
-    h.has_normal = normal.squaredNorm() > 0.5f;
-    if (!h.has_normal) return;
-    const Eigen::Vector3f nn = normal.normalized();
+    if (!has_normal[i]) return;
+    const Eigen::Vector3f nn = frontier.normals[i].normalized();
     Eigen::Vector3f& u = frame_u[i];
     Eigen::Vector3f& w = frame_w[i];
     tangentFrame(nn, &u, &w);
+    std::uint32_t at = hoods.begin[i];
     index.forEachNeighbor(i, [&](int k, std::size_t j) {
       const auto& o = kNeighborOffsets[k];
       const Eigen::Vector3f d(static_cast<float>(o[0]), static_cast<float>(o[1]),
                               static_cast<float>(o[2]));
-      h.index[h.count] = static_cast<std::int32_t>(j);
-      h.cell[h.count] = static_cast<std::uint8_t>(thinningCell(d, u, w));
-      if (h.cell[h.count] == 4 && d.dot(nn) > 0.0f) covered[i] = 1;
-      ++h.count;
+      const auto cell = static_cast<std::uint8_t>(thinningCell(d, u, w));
+      hoods.index[at] = static_cast<std::int32_t>(j);
+      hoods.cell[at] = cell;
+      if (cell == 4 && d.dot(nn) > 0.0f) covered[i] = 1;
+      ++at;
     });
   });
 
@@ -159,7 +179,7 @@ VoxelSet thinFrontier(const VoxelSet& frontier, const ThinningParams& params, bo
   std::vector<std::array<std::uint8_t, 9>> cell_count(n);
   std::vector<ThinningGrid> grids(n, kCentreBit);
   forEachVoxel(n, threaded, [&](std::size_t i) {
-    const Neighbourhood& h = hood[i];
+    const Hoods::View h = hoods.of(i);
     cell_count[i].fill(0);
     for (int k = 0; k < h.count; ++k) {
       ++cell_count[i][h.cell[k]];
@@ -168,11 +188,11 @@ VoxelSet thinFrontier(const VoxelSet& frontier, const ThinningParams& params, bo
   });
   // Voxel r leaves the grids of its neighbours (those with a normal hold it in their hoods).
   const auto removeFromGrids = [&](std::uint32_t r) {
-    const Neighbourhood& h = hood[r];
+    const Hoods::View h = hoods.of(r);
     for (int k = 0; k < h.count; ++k) {
       const auto j = static_cast<std::size_t>(h.index[k]);
-      const Neighbourhood& hj = hood[j];
-      if (!hj.has_normal) continue;
+      const Hoods::View hj = hoods.of(j);
+      if (!has_normal[j]) continue;
       for (int q = 0; q < hj.count; ++q) {
         if (hj.index[q] != static_cast<std::int32_t>(r)) continue;
         const std::uint8_t c = hj.cell[q];
@@ -190,7 +210,7 @@ VoxelSet thinFrontier(const VoxelSet& frontier, const ThinningParams& params, bo
   std::vector<std::vector<std::uint32_t>> removed_in(kinds);  // by sub-pass modulo kinds
   std::vector<std::uint32_t> with_normal, candidates, stamp(n, 0);
   for (std::size_t i = 0; i < n; ++i)
-    if (hood[i].has_normal) with_normal.push_back(static_cast<std::uint32_t>(i));
+    if (has_normal[i]) with_normal.push_back(static_cast<std::uint32_t>(i));
   std::vector<std::uint8_t> verdict;
   std::size_t sub_pass = 0;
   // The voxels the current sub-pass judges: in the first pass every voxel with a normal, later the
@@ -203,10 +223,10 @@ VoxelSet thinFrontier(const VoxelSet& frontier, const ThinningParams& params, bo
     const auto mark = static_cast<std::uint32_t>(sub_pass + 1);
     for (const auto& removed : removed_in)
       for (std::uint32_t r : removed) {
-        const Neighbourhood& h = hood[r];
+        const Hoods::View h = hoods.of(r);
         for (int k = 0; k < h.count; ++k) {
           const auto j = static_cast<std::uint32_t>(h.index[k]);
-          if (stamp[j] == mark || !alive[j] || !hood[j].has_normal) continue;
+          if (stamp[j] == mark || !alive[j] || !has_normal[j]) continue;
           stamp[j] = mark;
           candidates.push_back(j);
         }
@@ -258,14 +278,14 @@ VoxelSet thinFrontier(const VoxelSet& frontier, const ThinningParams& params, bo
       // covered, so every stack keeps at least one voxel.
       changed |= stackedSubPass([&](std::size_t i) {
         if (!covered[i]) return false;
-        const Neighbourhood& h = hood[i];
+        const Hoods::View h = hoods.of(i);
         for (int k = 0; k < h.count; ++k) {
           const std::size_t j = static_cast<std::size_t>(h.index[k]);
           if (h.cell[k] != 4 || !alive[j]) continue;
           const Eigen::Vector3f d = (frontier.voxels[j] - frontier.voxels[i]).cast<float>();
           if (d.dot(frontier.normals[i]) <= 0.0f) continue;
           // Two voxels whose normals point at each other cover each other; only one may go.
-          const bool mutual = hood[j].has_normal && d.dot(frontier.normals[j]) < 0.0f &&
+          const bool mutual = has_normal[j] != 0 && d.dot(frontier.normals[j]) < 0.0f &&
                               thinningCell(-d, frame_u[j], frame_w[j]) == 4;
           if (!mutual || indexLess(frontier.voxels[j], frontier.voxels[i])) return true;
         }
