@@ -286,7 +286,7 @@ VoxelSet filterBoundary(const VoxelStore& store, const SurfaceNormals& normals, 
     throw ParameterError("filterBoundary: edges.normals and edges.voxels differ in length");
   }
   SlotIndex own;
-  const SlotIndex& exposed = exposedSlots(store, normals, &own);
+  const SlotIndex& exposed = exposedSlots(store, normals, &own, threaded);
   const SlotIndex edge_index(store, edges.voxels, threaded);
   std::vector<std::uint8_t> flags(edges.voxels.size(), 0);
   store.forEachBlock(BoundaryOp(store, exposed, normals, edge_index, params, flags.data()), threaded, 4);

@@ -64,8 +64,8 @@ struct Keyed {
 
 // Sorts items by key, stably (equal keys keep their order): a least-significant-digit radix sort over
 // the bits in which the keys differ, 11 bits per pass. The kernels' keys are packed coordinates of
-// a few tens of bits, so this is two to five linear passes, where a comparison sort of the tens of
-// thousands of thinned voxels costs a dozen or more.
+// a few tens of bits (at most 63), so this is two to six linear passes, where a comparison sort of
+// the tens of thousands of thinned voxels costs a dozen or more.
 void radixSort(std::vector<Keyed>* items) {
   std::vector<Keyed>& a = *items;
   const std::size_t n = a.size();
@@ -76,6 +76,7 @@ void radixSort(std::vector<Keyed>* items) {
   }
   std::uint64_t varying = 0;
   for (const Keyed& k : a) varying |= k.key ^ a[0].key;
+  if (varying == 0) return;  // all keys equal: already in order
   constexpr int kDigitBits = 11;
   constexpr std::uint64_t kDigitMask = (std::uint64_t{1} << kDigitBits) - 1;
   std::vector<Keyed> other(n);

@@ -338,7 +338,7 @@ VoxelSet detectEdges(const VoxelStore& store, const SurfaceNormals& normals, con
   params.validate();
   checkNormalsMatch(store, normals, "detectEdges");
   SlotIndex own;
-  const SlotIndex& exposed = exposedSlots(store, normals, &own);
+  const SlotIndex& exposed = exposedSlots(store, normals, &own, threaded);
   std::vector<std::uint8_t> flags(normals.voxels.size(), 0);
   store.forEachBlock(EdgeOp(store, exposed, normals, params, flags.data()), threaded, 4);
   return selectVoxels(normals.voxels, normals.normals, flags, threaded);

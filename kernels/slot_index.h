@@ -26,9 +26,9 @@ namespace surfront {
 }
 
 // Position of every voxel of a list in exposed-voxel order (the exposed list itself, or a subset such
-// as the edges), found from a block pointer and a local index by a popcount: the list is sorted by
-// (block slot, local index), so a voxel's position is its block's first position plus the number of
-// listed voxels before it in the block.
+// as the edges), found from a block pointer and a local index by a popcount: the list holds each
+// block's voxels together and in increasing local index, so a voxel's position is its block's first
+// position plus the number of listed voxels before it in the block.
 class SlotIndex {
  public:
   SlotIndex() = default;

@@ -233,9 +233,9 @@ void checkNormalsMatch(const VoxelStore& store, const SurfaceNormals& normals, c
 // The exposed voxels' SlotIndex for `store`: the normals' own, or, when they were computed on another
 // (equal) copy of the store, one built into *own.
 [[nodiscard]] inline const SlotIndex& exposedSlots(const VoxelStore& store, const SurfaceNormals& normals,
-                                                   SlotIndex* own) {
+                                                   SlotIndex* own, bool threaded = true) {
   if (normals.index.slots().builtFor(store)) return normals.index.slots();
-  *own = SlotIndex(store, normals.voxels);
+  *own = SlotIndex(store, normals.voxels, threaded);
   return *own;
 }
 

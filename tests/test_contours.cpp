@@ -1,5 +1,6 @@
 #include <algorithm>
 #include <cmath>
+#include <map>
 #include <random>
 #include <set>
 #include <string>
@@ -157,6 +158,75 @@ TEST(Contours, SpursArePrunedAndTheLineStaysWhole) {
   std::size_t straight = ct[0].voxels.size() > ct[1].voxels.size() ? 0 : 1;
   EXPECT_EQ(ct[straight].voxels.size(), 31u);
   for (const Index3& v : ct[straight].voxels) EXPECT_EQ(v.y(), 0);
+}
+
+// Reference spur pruning from the unpruned chains: a voxel's degree in the reduced graph is the
+// number of chain steps at it (every edge is one step of exactly one chain); a spur is an open chain
+// from a voxel of degree 1 to one of degree 3 or more, shorter than max_spur_length_m. The expected
+// contours are the chains of the voxels left after dropping the spurs (junctions stay).
+std::vector<Contour> referencePruned(const VoxelSet& thin, double res, double max_spur_m) {
+  ContourParams raw;
+  raw.d_merge_m = 0.0;
+  raw.min_contour_length_m = 0.0;
+  raw.max_spur_length_m = 0.0;
+  const std::vector<Contour> chains = extractContours(thin, res, raw);
+  std::map<test::Key, int> degree;
+  for (const Contour& c : chains) {
+    const std::size_t n = c.voxels.size();
+    for (std::size_t i = 0; i + 1 < n; ++i) {
+      ++degree[test::keyOf(c.voxels[i])];
+      ++degree[test::keyOf(c.voxels[i + 1])];
+    }
+    if (c.closed && n > 1) {
+      ++degree[test::keyOf(c.voxels.front())];
+      ++degree[test::keyOf(c.voxels.back())];
+    }
+  }
+  std::set<test::Key> drop;
+  for (const Contour& c : chains) {
+    if (c.closed || c.voxels.size() < 2) continue;
+    const int front = degree[test::keyOf(c.voxels.front())], back = degree[test::keyOf(c.voxels.back())];
+    if (!((front == 1 && back >= 3) || (front >= 3 && back == 1))) continue;
+    if (chainLength(c, res) >= max_spur_m * (1.0 - 1e-9)) continue;
+    for (std::size_t i = 0; i < c.voxels.size(); ++i) {
+      const bool junction = (i == 0 && front >= 3) || (i + 1 == c.voxels.size() && back >= 3);
+      if (!junction) drop.insert(test::keyOf(c.voxels[i]));
+    }
+  }
+  VoxelSet kept;
+  for (std::size_t i = 0; i < thin.voxels.size(); ++i)
+    if (drop.count(test::keyOf(thin.voxels[i])) == 0) test::addVoxel(&kept, thin.voxels[i], thin.normals[i]);
+  return extractContours(kept, res, raw);
+}
+
+TEST(Contours, SpurPruningEqualsChainingWithoutTheSpurs) {
+  for (const double max_spur : {0.2, 0.35, 0.6}) {
+    for (std::uint32_t seed = 21; seed <= 24; ++seed) {
+      const VoxelSet thin = thinFrontier(test::randomFloorBlobs(seed, 40, 140));
+      ContourParams pruned;
+      pruned.d_merge_m = 0.0;
+      pruned.min_contour_length_m = 0.0;
+      pruned.max_spur_length_m = max_spur;
+      const std::vector<Contour> expected = referencePruned(thin, kRes, max_spur);
+      SCOPED_TRACE("max_spur " + std::to_string(max_spur) + " seed " + std::to_string(seed));
+      expectSame(extractContours(thin, kRes, pruned), expected);
+    }
+  }
+}
+
+TEST(Contours, SpurPruningEqualsChainingWithoutTheSpursOnARealMap) {
+  SURFRONT_DATA_OR_SKIP(path, "maps/fr_078_tidyup.bt");
+  SURFRONT_SKIP_UNSELECTED_MAP("fr_078_tidyup.bt");
+  const LoadedMap map = loadMap(path);
+  const FrontierResult r = Pipeline().run(map.store);
+  ContourParams pruned;
+  pruned.d_merge_m = 0.0;
+  pruned.min_contour_length_m = 0.0;
+  const std::vector<Contour> got = extractContours(r.thinned, map.store.resolution(), pruned);
+  const std::vector<Contour> expected =
+      referencePruned(r.thinned, map.store.resolution(), pruned.max_spur_length_m);
+  ASSERT_GT(expected.size(), 500u);
+  expectSame(got, expected);
 }
 
 TEST(Contours, LShapedRimIsOneContour) {

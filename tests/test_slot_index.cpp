@@ -74,16 +74,31 @@ TEST(SlotIndex, SubsetInExposedOrderMatchesReference) {
   expectIndexes(store, {}, SlotIndex(store, {}));
 }
 
+// The first i >= from with exposed[i - 1] and exposed[i] in one block.
+std::size_t pairInOneBlockFrom(const std::vector<Index3>& exposed, std::size_t from) {
+  std::size_t i = from;
+  while (i < exposed.size() && blockIndexOf(exposed[i - 1]) != blockIndexOf(exposed[i])) ++i;
+  return i;
+}
+
 TEST(SlotIndex, RejectsListsNotInExposedOrder) {
   const VoxelStore store = randomStore(6);
   const std::vector<Index3>& exposed = store.exposedVoxels();
-  // Two voxels of one block swapped, far into the list (past the first scan range).
-  std::size_t i = 20000;
-  while (blockIndexOf(exposed[i]) != blockIndexOf(exposed[i + 1])) ++i;
-  std::vector<Index3> swapped = exposed;
-  std::swap(swapped[i], swapped[i + 1]);
-  EXPECT_THROW(SlotIndex(store, swapped), std::invalid_argument);
-  EXPECT_THROW(SlotIndex(store, swapped, false), std::invalid_argument);
+  ASSERT_GT(exposed.size(), 3u * 16384u);
+  // Two voxels of one block swapped: far into the list, and with the second exactly at the start of
+  // a scan range (16,384 voxels each), which compares it with the last voxel of the range before.
+  for (const std::size_t from : {std::size_t{20001}, std::size_t{2 * 16384}}) {
+    const std::size_t i = pairInOneBlockFrom(exposed, from);
+    ASSERT_LT(i, exposed.size());
+    if (from == 2 * 16384) {
+      ASSERT_EQ(i, from) << "the test store no longer has a block across the border";
+    }
+    std::vector<Index3> swapped = exposed;
+    std::swap(swapped[i - 1], swapped[i]);
+    EXPECT_THROW(SlotIndex(store, swapped), std::invalid_argument) << i;
+    EXPECT_THROW(SlotIndex(store, swapped, false), std::invalid_argument) << i;
+  }
+  const std::size_t i = pairInOneBlockFrom(exposed, 20001);
   // A duplicate.
   std::vector<Index3> duplicated = exposed;
   duplicated.insert(duplicated.begin() + static_cast<std::ptrdiff_t>(i), exposed[i]);
@@ -93,15 +108,19 @@ TEST(SlotIndex, RejectsListsNotInExposedOrder) {
   split.push_back(exposed.front());
   ASSERT_EQ(blockIndexOf(exposed[0]), blockIndexOf(exposed[1]));
   EXPECT_THROW(SlotIndex(store, split), std::invalid_argument);
+  EXPECT_THROW(SlotIndex(store, split, false), std::invalid_argument);
   // A voxel outside every block.
   std::vector<Index3> outside = exposed;
   outside.push_back(Index3(1000, 1000, 1000));
   EXPECT_THROW(SlotIndex(store, outside), std::invalid_argument);
+  EXPECT_THROW(SlotIndex(store, outside, false), std::invalid_argument);
 }
 
 TEST(SelectVoxels, EqualsSerialLoopThreadedAndSerial) {
   std::mt19937 rng(7);
-  for (const std::size_t n : {std::size_t{0}, std::size_t{1000}, std::size_t{16384}, std::size_t{70001}}) {
+  // One range, exactly one range, one voxel into a second range, several ranges.
+  for (const std::size_t n : {std::size_t{0}, std::size_t{1000}, std::size_t{16384}, std::size_t{16385},
+                              std::size_t{70001}}) {
     std::vector<Index3> voxels(n);
     std::vector<Eigen::Vector3f> normals(n);
     std::vector<std::uint8_t> flags(n);
