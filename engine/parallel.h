@@ -62,6 +62,19 @@ void parallelFor(const Range& range, const Body& body) {
 #endif
 }
 
+// body(begin, end) over [0, n) in ranges of about `grain` items, in parallel, when `threaded` and n
+// is more than one grain; otherwise once over all of [0, n) on the calling thread (not at all when n
+// is 0).
+template <class Body>
+void forRanges(std::size_t n, std::size_t grain, bool threaded, const Body& body) {
+  if (!threaded || n <= grain) {
+    if (n > 0) body(std::size_t{0}, n);
+    return;
+  }
+  parallelFor(tbb::blocked_range<std::size_t>(0, n, grain),
+              [&](const tbb::blocked_range<std::size_t>& r) { body(r.begin(), r.end()); });
+}
+
 // tbb::parallel_for(first, last, f): f(i) for every i in [first, last).
 template <class Index, class Function>
 void parallelFor(Index first, Index last, const Function& f) {

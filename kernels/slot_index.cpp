@@ -3,8 +3,6 @@
 #include <algorithm>
 #include <stdexcept>
 
-#include <tbb/blocked_range.h>
-
 #include "../engine/parallel.h"
 
 namespace surfront {
@@ -15,16 +13,6 @@ namespace {
 constexpr std::size_t kScanRange = 16384;
 // Runs (blocks) per task when their masks are filled.
 constexpr std::size_t kRunGrain = 256;
-
-template <class Body>
-void forRanges(std::size_t n, std::size_t grain, bool threaded, const Body& body) {
-  if (!threaded || n <= grain) {
-    if (n > 0) body(std::size_t{0}, n);
-    return;
-  }
-  parallelFor(tbb::blocked_range<std::size_t>(0, n, grain),
-              [&](const tbb::blocked_range<std::size_t>& r) { body(r.begin(), r.end()); });
-}
 
 }  // namespace
 

@@ -4,8 +4,6 @@
 #include <stdexcept>
 #include <string>
 
-#include <tbb/blocked_range.h>
-
 #include "../engine/error.h"
 #include "../engine/parallel.h"
 
@@ -42,12 +40,8 @@ VoxelSet selectVoxels(const std::vector<Index3>& voxels, const std::vector<Eigen
   const std::size_t n = flags.size();
   const std::size_t ranges = (n + kRange - 1) / kRange;
   const auto forEachRange = [&](const auto& body) {
-    if (!threaded || ranges < 2) {
-      for (std::size_t c = 0; c < ranges; ++c) body(c);
-      return;
-    }
-    parallelFor(tbb::blocked_range<std::size_t>(0, ranges, 1), [&](const tbb::blocked_range<std::size_t>& r) {
-      for (std::size_t c = r.begin(); c != r.end(); ++c) body(c);
+    forRanges(ranges, 1, threaded, [&](std::size_t first, std::size_t last) {
+      for (std::size_t c = first; c < last; ++c) body(c);
     });
   };
   std::vector<std::size_t> offset(ranges + 1, 0);

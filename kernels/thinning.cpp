@@ -191,8 +191,8 @@ VoxelSet thinFrontier(const VoxelSet& frontier, const ThinningParams& params, bo
     const Hoods::View h = hoods.of(r);
     for (int k = 0; k < h.count; ++k) {
       const auto j = static_cast<std::size_t>(h.index[k]);
-      const Hoods::View hj = hoods.of(j);
       if (!has_normal[j]) continue;
+      const Hoods::View hj = hoods.of(j);
       for (int q = 0; q < hj.count; ++q) {
         if (hj.index[q] != static_cast<std::int32_t>(r)) continue;
         const std::uint8_t c = hj.cell[q];
