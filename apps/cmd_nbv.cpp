@@ -90,22 +90,17 @@ Runner addNbvCommand(CLI::App& app) {
     LoadOptions lo;
     lo.max_memory_bytes = parseBytes(o->common.max_memory, "--max-memory");
     const LoadedMap map = loadMap(o->map, lo);
-    NbvResult result;
-    std::vector<ViewTarget> targets;
-    double detection_ms = 0;
-    if (o->method == "sf") {
-      const FrontierResult fr = Pipeline().run(map.store);
-      detection_ms = fr.total_ms;
-      targets = representativeTargets(map.store, fr.representatives);
-      result = planNextBestView(map.store, fr, pose, params, o->seed);
-    } else {
-      const FreeSpaceResult fr = runFreeSpacePipeline(map.store);
-      detection_ms = fr.total_ms;
-      targets = patchTargets(fr.patches);
-      result = planNextBestView(map.store, fr.patches, pose, params, o->seed);
-    }
+    // The ground map, path costs and visibility scene are built while the detection runs.
+    NbvDecision d = decideNextBestView(map.store, pose, o->method == "sf" ? NbvMethod::kSurface : NbvMethod::kFreeSpace,
+                                       params, o->seed);
+    const std::vector<ViewTarget> targets = o->method == "sf"
+                                                ? representativeTargets(map.store, d.frontiers.representatives)
+                                                : patchTargets(d.free_space.patches);
+    const NbvResult& result = d.plan;
+    const double detection_ms = d.detection_ms;
     nlohmann::json j = nbvResultJson(result, targets, pose, params, o->method, o->seed);
     j["timings_ms"]["detection"] = detection_ms;
+    j["timings_ms"]["decision"] = d.total_ms;
     if (!o->out.empty()) writeJson(j, o->out);
     if (!o->png.empty()) writePng(renderNbv(result, targets, pose), o->png);
     if (o->json) {
@@ -123,8 +118,9 @@ Runner addNbvCommand(CLI::App& app) {
                   b.pose.position_m.x(), b.pose.position_m.y(), b.pose.position_m.z(), b.pose.yaw_rad, b.info,
                   b.cost, b.utility, b.visible.size(), b.cost_m);
     }
-    std::printf("ms: detection %.1f ground %.1f path %.1f visibility %.1f sampling %.1f utility %.1f\n",
-                detection_ms, t.ground_ms, t.path_ms, t.visibility_ms, t.sampling_ms, t.utility_ms);
+    std::printf("ms: decision %.1f = detection %.1f, during it ground %.1f path %.1f visibility %.1f, then sampling "
+                "%.1f utility %.1f\n",
+                d.total_ms, detection_ms, t.ground_ms, t.path_ms, t.visibility_ms, t.sampling_ms, t.utility_ms);
     return kExitOk;
   };
 }

@@ -1,7 +1,9 @@
 // Time per next-best-view decision (paper §IV; issue 6): detection + ground map + path cost +
 // visibility scene + sampling + utility, on real maps from fixed poses, both methods. The total is
 // the benchmark's time; each part is a counter (ms per decision), planner_ms all of them but the
-// detection.
+// detection. NbvDecision/<sf|ff>/ is decideNextBestView (ground map, path cost and scene built while
+// the detection runs); NbvDecision/<sf|ff>_sequential/ is the baseline in the same binary: the
+// detection, then planNextBestView.
 //
 // Frozen inputs, do not modify or the numbers are not comparable: the maps, the seed, and the poses,
 // found once by taking, on a 15-cell lattice of the default ground map, the C_free cell with at least
@@ -39,11 +41,16 @@ struct Case {
 
 constexpr std::uint64_t kSeed = 1;
 
+enum class Mode {
+  kDecide,      // decideNextBestView: the setup (ground map, paths, scene) runs during the detection
+  kSequential,  // the baseline: the detection, then planNextBestView
+};
+
 // kept_scene: the visibility scene is built once, outside the timed loop, and handed to the planner
-// (planNextBestView's `scene`), as a mission loop that keeps one and update()s it after each map
-// change would; on these static maps its per-decision cost is then nil, so that variant shows the
-// decision without the scene build, not the cost of a mission step's update.
-void decision(benchmark::State& state, const Case& c, bool surface, bool kept_scene) {
+// (its `scene`), as a mission loop that keeps one and update()s it after each map change would; on
+// these static maps its per-decision cost is then nil, so that variant shows the decision without the
+// scene build, not the cost of a mission step's update.
+void decision(benchmark::State& state, const Case& c, bool surface, Mode mode, bool kept_scene) {
   const VoxelStore* s = loaded(c.map);
   if (s == nullptr) {
     state.SkipWithError(("cannot read " + mapPath(c.map)).c_str());
@@ -56,7 +63,12 @@ void decision(benchmark::State& state, const Case& c, bool surface, bool kept_sc
   std::size_t views = 0, targets = 0, quads = 0;
   for (auto _ : state) {
     NbvResult r;
-    if (surface) {
+    if (mode == Mode::kDecide) {
+      NbvDecision d = decideNextBestView(*s, c.pose, surface ? NbvMethod::kSurface : NbvMethod::kFreeSpace,
+                                         NbvParams{}, kSeed, true, {}, {}, scene.get());
+      detection += d.detection_ms;
+      r = std::move(d.plan);
+    } else if (surface) {
       const FrontierResult fr = Pipeline().run(*s);
       detection += fr.total_ms;
       r = planNextBestView(*s, fr, c.pose, NbvParams{}, kSeed, nullptr, true, scene.get());
@@ -83,7 +95,9 @@ void decision(benchmark::State& state, const Case& c, bool surface, bool kept_sc
   state.counters["visibility_ms"] = sum.visibility_ms / n;
   state.counters["sampling_ms"] = sum.sampling_ms / n;
   state.counters["utility_ms"] = sum.utility_ms / n;
-  state.counters["planner_ms"] = sum.total_ms / n;  // everything but detection
+  // Everything but the detection, summed; with kDecide the ground map, paths and scene ran during
+  // the detection, so detection_ms + planner_ms exceeds the decision's time.
+  state.counters["planner_ms"] = sum.total_ms / n;
   state.counters["scene_quads"] = static_cast<double>(quads);
   state.counters["views"] = static_cast<double>(views);
   state.counters["targets"] = static_cast<double>(targets);
@@ -98,11 +112,15 @@ void registerAll() {
   for (const Case& c : cases) {
     const std::string tag = c.map.substr(0, c.map.find('.'));
     for (const bool kept : {false, true}) {
-      for (const bool surface : {true, false}) {
-        const std::string impl = std::string(surface ? "sf" : "ff") + (kept ? "_kept_scene" : "");
-        auto* b = benchmark::RegisterBenchmark(("NbvDecision/" + impl + "/" + tag).c_str(), decision, c, surface, kept);
-        b->UseRealTime()->Unit(benchmark::kMillisecond);
-        if (quick) b->Iterations(1);
+      for (const Mode mode : {Mode::kDecide, Mode::kSequential}) {
+        for (const bool surface : {true, false}) {
+          const std::string impl = std::string(surface ? "sf" : "ff") +
+                                   (mode == Mode::kSequential ? "_sequential" : "") + (kept ? "_kept_scene" : "");
+          auto* b = benchmark::RegisterBenchmark(("NbvDecision/" + impl + "/" + tag).c_str(), decision, c, surface,
+                                                 mode, kept);
+          b->UseRealTime()->Unit(benchmark::kMillisecond);
+          if (quick) b->Iterations(1);
+        }
       }
     }
   }

@@ -10,8 +10,11 @@
 // tbb::parallel_for itself (no extra code).
 #pragma once
 
+#include <exception>
+
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 
 #if defined(__SANITIZE_THREAD__)
 #define SURFRONT_TSAN_ANNOTATIONS 1
@@ -86,6 +89,54 @@ void parallelFor(Index first, Index last, const Function& f) {
 #else
   tbb::parallel_for(first, last, f);
 #endif
+}
+
+// f() and g() at the same time (tbb::parallel_invoke) when `threaded`, else f() then g(). Both always
+// run to their end: an exception from either is caught and rethrown once both have finished (f's
+// first). Letting it reach TBB would cancel the other's nested parallel loops, which then return as
+// if they had finished, and the other would go on with half its results.
+template <class F, class G>
+void invokeBoth(bool threaded, const F& f, const G& g) {
+  std::exception_ptr error_f, error_g;
+  const auto run_f = [&] {
+    try {
+      f();
+    } catch (...) {
+      error_f = std::current_exception();
+    }
+  };
+  const auto run_g = [&] {
+    try {
+      g();
+    } catch (...) {
+      error_g = std::current_exception();
+    }
+  };
+  if (threaded) {
+#ifdef SURFRONT_TSAN_ANNOTATIONS
+    detail::TsanLoopTokens tokens;
+    __tsan_release(&tokens.fork);
+    tbb::parallel_invoke(
+        [&] {
+          __tsan_acquire(&tokens.fork);
+          run_f();
+          __tsan_release(&tokens.join);
+        },
+        [&] {
+          __tsan_acquire(&tokens.fork);
+          run_g();
+          __tsan_release(&tokens.join);
+        });
+    __tsan_acquire(&tokens.join);
+#else
+    tbb::parallel_invoke(run_f, run_g);
+#endif
+  } else {
+    run_f();
+    run_g();
+  }
+  if (error_f) std::rethrow_exception(error_f);
+  if (error_g) std::rethrow_exception(error_g);
 }
 
 }  // namespace surfront

@@ -98,123 +98,139 @@ std::vector<NbvParamInfo> buildNbvInfo() {
 // Gain of each view for the ff method; empty for sf (I is the visible length).
 using GainFn = std::function<std::vector<double>(const std::vector<SensorPose>&)>;
 
-NbvResult plan(const VoxelStore& store, const std::vector<ViewTarget>& targets, const RobotPose& pose,
-               const NbvParams& params, std::uint64_t seed, std::vector<ViewSample>* samples, bool threaded,
-               const GainFn& gain, const Visibility* scene) {
-  using Clock = std::chrono::steady_clock;
-  const auto start = Clock::now();
-  params.validate();
-  const Eigen::Vector3d& x = pose.position_m;
-  if (!x.allFinite() || !std::isfinite(pose.yaw_rad)) {
-    throw ParameterError("pose: every coordinate and the yaw must be finite numbers, got " + formatValue(x.x()) +
-                         "," + formatValue(x.y()) + "," + formatValue(x.z()) + "," + formatValue(pose.yaw_rad));
-  }
-  NbvResult r;
-  r.targets = targets.size();
-  auto t = Clock::now();
-  r.ground = GroundMap(store, params.ground(), threaded);
-  r.timings.ground_ms = msSince(t);
-  const GroundMap& g = r.ground;
-  const Eigen::Vector2i cell = g.cellOf(x.x(), x.y());
-  if (!g.inside(cell.x(), cell.y())) {
-    const Eigen::Vector2d lo = g.cellCentre(0, 0), hi = g.cellCentre(g.width() - 1, g.height() - 1);
-    throw ParameterError("pose: (" + formatValue(x.x()) + ", " + formatValue(x.y()) +
-                         ") lies outside the map's ground grid x in [" + formatValue(lo.x()) + ", " +
-                         formatValue(hi.x()) + "], y in [" + formatValue(lo.y()) + ", " + formatValue(hi.y()) + "]");
-  }
-  if (g.cell(cell.x(), cell.y()) == GroundCell::kObstacle || store.state(store.indexOf(x)) == VoxelState::kOccupied) {
-    throw ParameterError("pose: (" + formatValue(x.x()) + ", " + formatValue(x.y()) + ", " + formatValue(x.z()) +
-                         ") lies inside an obstacle (floor at z = " + formatValue(g.floorZ()) + " m)");
-  }
-  if (targets.empty()) {
-    r.reason = "no frontier: the map has no frontier targets to view";
-    r.timings.total_ms = msSince(start);
-    return r;
-  }
-  t = Clock::now();
-  const PathCostField paths(g, cell, params.robot_radius_m);
-  r.timings.path_ms = msSince(t);
-  t = Clock::now();
+}  // namespace
+
+struct NbvSetup::State {
+  const VoxelStore* store = nullptr;
+  RobotPose pose;
+  NbvParams params;
+  bool threaded = true;
+  GroundMap ground;
+  Eigen::Vector2i cell = Eigen::Vector2i::Zero();
+  PathCostField paths;  // points at `ground`
+  const Visibility* kept = nullptr;
+  std::unique_ptr<Visibility> built;
+  double built_offset_m = -1.0;  // the target offset bound `built` covers
+  bool built_all = false;        // `built` holds every chunk
+  NbvTimings timings;
+};
+
+namespace {
+
+// The planner's scene. All chunks when `all_chunks` (diagnostics: Alg. 1's order casts rays from
+// every sample with clearance). Otherwise every ray starts at a view sample in a reachable cell (the
+// sampler casts none elsewhere, see GroundViewSampler) and ends at a target voxel's centre, within
+// `offset_m` of the target's p, and p within the range of the view: the scene needs only the chunks
+// within that reach of the reachable cells.
+std::unique_ptr<Visibility> plannerScene(const NbvSetup::State& s, double offset_m, bool all_chunks) {
+  const VoxelStore& store = *s.store;
+  const GroundMap& g = s.ground;
   VisibilityOptions vo;
-  vo.threaded = threaded;
-  // Without diagnostics every ray starts at a view sample in a reachable cell (the sampler casts none
-  // elsewhere, see GroundViewSampler) and ends at a target within range: the scene needs only the
-  // chunks within that reach of the reachable cells. With them, Alg. 1's order casts rays from every
-  // sample with clearance, and the scene holds every chunk.
+  vo.threaded = s.threaded;
+  if (all_chunks) return std::make_unique<Visibility>(store, vo);
   // Per column of chunks (32 x 32 cells), the bounding box of its reachable cells, in cells.
   constexpr int kChunkBits = Visibility::kChunkVoxelBits;
   struct Column {
     int x0 = INT_MAX, y0 = INT_MAX, x1 = INT_MIN, y1 = INT_MIN;
   };
   std::vector<Column> columns;
-  double reach_m = 0;
-  const double view_z = g.floorZ() + params.sensor_height_m;
-  if (samples == nullptr && scene == nullptr) {
-    const int kx0 = g.origin().x() >> kChunkBits, ky0 = g.origin().y() >> kChunkBits;
-    const int nkx = ((g.origin().x() + g.width() - 1) >> kChunkBits) - kx0 + 1;
-    const int nky = ((g.origin().y() + g.height() - 1) >> kChunkBits) - ky0 + 1;
-    std::vector<Column> grid(static_cast<std::size_t>(nkx) * nky);
-    for (int cy = 0; cy < g.height(); ++cy) {
-      for (int cx = 0; cx < g.width(); ++cx) {
-        if (!std::isfinite(paths.costs()[g.linear(cx, cy)])) continue;
-        Column& c = grid[static_cast<std::size_t>(((cy + g.origin().y()) >> kChunkBits) - ky0) * nkx +
-                         (((cx + g.origin().x()) >> kChunkBits) - kx0)];
-        c.x0 = std::min(c.x0, cx);
-        c.x1 = std::max(c.x1, cx);
-        c.y0 = std::min(c.y0, cy);
-        c.y1 = std::max(c.y1, cy);
-      }
+  const double view_z = g.floorZ() + s.params.sensor_height_m;
+  const int kx0 = g.origin().x() >> kChunkBits, ky0 = g.origin().y() >> kChunkBits;
+  const int nkx = ((g.origin().x() + g.width() - 1) >> kChunkBits) - kx0 + 1;
+  const int nky = ((g.origin().y() + g.height() - 1) >> kChunkBits) - ky0 + 1;
+  std::vector<Column> grid(static_cast<std::size_t>(nkx) * nky);
+  for (int cy = 0; cy < g.height(); ++cy) {
+    for (int cx = 0; cx < g.width(); ++cx) {
+      if (!std::isfinite(s.paths.costs()[g.linear(cx, cy)])) continue;
+      Column& c = grid[static_cast<std::size_t>(((cy + g.origin().y()) >> kChunkBits) - ky0) * nkx +
+                       (((cx + g.origin().x()) >> kChunkBits) - kx0)];
+      c.x0 = std::min(c.x0, cx);
+      c.x1 = std::max(c.x1, cx);
+      c.y0 = std::min(c.y0, cy);
+      c.y1 = std::max(c.y1, cy);
     }
-    for (const Column& c : grid)
-      if (c.x0 <= c.x1) columns.push_back(c);
-    // A ray ends on the way to its target voxel's centre, which lies within `off` of the target's p,
-    // and p within the range of the view.
+  }
+  for (const Column& c : grid)
+    if (c.x0 <= c.x1) columns.push_back(c);
+  const double res = store.resolution();
+  const double reach_m = s.params.range_m + offset_m + res;  // one voxel more than the bound: rounding
+  // By value: the scene keeps the function, and calls it again on an update.
+  const int ox = g.origin().x(), oy = g.origin().y();
+  vo.include_chunk = [columns = std::move(columns), view_z, reach_m, res, ox, oy](const Index3& lo,
+                                                                                   const Index3& hi) {
+    // Vertical gap between the views' height and the chunk.
+    const double z0 = lo.z() * res, z1 = (hi.z() + 1) * res;
+    const double dz = view_z < z0 ? z0 - view_z : (view_z > z1 ? view_z - z1 : 0.0);
+    if (!(dz <= reach_m)) return false;
+    // In cells between centres: a view lies within res / sqrt(2) of its reachable cell's centre,
+    // a point of the chunk within res / sqrt(2) of its own cell's centre.
+    const double xy = std::sqrt(reach_m * reach_m - dz * dz) / res + std::sqrt(2.0) + 1.0;
+    const double xy2 = xy * xy;
+    const int x0 = lo.x() - ox, x1 = hi.x() - ox;
+    const int y0 = lo.y() - oy, y1 = hi.y() - oy;
+    for (const Column& c : columns) {
+      // The boxes' gap is at most the gap between any reachable cell of c and any cell of the chunk.
+      const double dx = std::max({0, c.x0 - x1, x0 - c.x1}), dy = std::max({0, c.y0 - y1, y0 - c.y1});
+      if (dx * dx + dy * dy <= xy2) return true;
+    }
+    return false;
+  };
+  return std::make_unique<Visibility>(store, vo);
+}
+
+NbvResult plan(NbvSetup::State& s, const std::vector<ViewTarget>& targets, std::uint64_t seed,
+               std::vector<ViewSample>* samples, const GainFn& gain) {
+  using Clock = std::chrono::steady_clock;
+  const auto start = Clock::now();
+  const VoxelStore& store = *s.store;
+  const NbvParams& params = s.params;
+  const bool threaded = s.threaded;
+  NbvResult r;
+  r.targets = targets.size();
+  r.timings = s.timings;
+  const auto finish = [&] {
+    r.ground = std::move(s.ground);
+    r.timings.total_ms = s.timings.total_ms + msSince(start);
+  };
+  if (targets.empty()) {
+    r.reason = "no frontier: the map has no frontier targets to view";
+    finish();
+    return r;
+  }
+  const GroundMap& g = s.ground;
+  const PathCostField& paths = s.paths;
+  const Visibility* scene = s.kept;
+  if (scene == nullptr) {
+    // A ray ends on the way to its target voxel's centre, which lies within `off` of the target's p.
     const double res = store.resolution();
     double off = 0;
     for (const ViewTarget& f : targets) {
       const Eigen::Vector3d c = (f.voxel.cast<double>().array() + 0.5).matrix() * res;
       off = std::max(off, (c - f.p).norm());
     }
-    reach_m = params.range_m + off + res;  // one voxel more than the bound: rounding
-    vo.include_chunk = [&](const Index3& lo, const Index3& hi) {
-      // Vertical gap between the views' height and the chunk.
-      const double z0 = lo.z() * store.resolution(), z1 = (hi.z() + 1) * store.resolution();
-      const double dz = view_z < z0 ? z0 - view_z : (view_z > z1 ? view_z - z1 : 0.0);
-      if (!(dz <= reach_m)) return false;
-      // In cells between centres: a view lies within res / sqrt(2) of its reachable cell's centre,
-      // a point of the chunk within res / sqrt(2) of its own cell's centre.
-      const double xy = std::sqrt(reach_m * reach_m - dz * dz) / store.resolution() + std::sqrt(2.0) + 1.0;
-      const double xy2 = xy * xy;
-      const int x0 = lo.x() - g.origin().x(), x1 = hi.x() - g.origin().x();
-      const int y0 = lo.y() - g.origin().y(), y1 = hi.y() - g.origin().y();
-      for (const Column& c : columns) {
-        // The boxes' gap is at most the gap between any reachable cell of c and any cell of the chunk.
-        const double dx = std::max({0, c.x0 - x1, x0 - c.x1}), dy = std::max({0, c.y0 - y1, y0 - c.y1});
-        if (dx * dx + dy * dy <= xy2) return true;
-      }
-      return false;
-    };
+    const bool all = samples != nullptr;
+    if (!s.built || !(s.built_all || (!all && off <= s.built_offset_m))) {
+      const auto t = Clock::now();
+      s.built = plannerScene(s, off, all);
+      s.built_offset_m = off;
+      s.built_all = all;
+      r.timings.visibility_ms += msSince(t);
+    }
+    scene = s.built.get();
   }
-  std::optional<Visibility> built;
-  if (scene == nullptr) {
-    built.emplace(store, vo);
-  } else if (scene->resolution() != store.resolution()) {
-    throw ParameterError("planNextBestView: the scene's resolution " + formatValue(scene->resolution()) +
-                         " m differs from the store's " + formatValue(store.resolution()) + " m");
-  }
-  const Visibility& visibility = scene != nullptr ? *scene : *built;
-  r.timings.visibility_ms = msSince(t);
+  const Visibility& visibility = *scene;
   r.scene_quads = visibility.stats().quads;
   r.scene_chunks = visibility.stats().chunks - visibility.stats().excluded_chunks;
 
-  t = Clock::now();
+  const Eigen::Vector3d& x = s.pose.position_m;
+  auto t = Clock::now();
   const GroundViewSampler sampler(g, paths, visibility, params.sampler(), threaded);
   const std::vector<SampledView> sampled = sampler.sample(targets, x, seed, samples);
   r.timings.sampling_ms = msSince(t);
   if (sampled.empty()) {
     r.reason = "no reachable view: none of the " + std::to_string(targets.size()) +
                " frontier targets has a sampled view in C_free reachable from the pose";
-    r.timings.total_ms = msSince(start);
+    finish();
     return r;
   }
 
@@ -223,39 +239,39 @@ NbvResult plan(const VoxelStore& store, const std::vector<ViewTarget>& targets, 
   const SensorModel sensor = params.sensor();
   const TargetGrid in_range(targets, sensor.range_m);
   auto score = [&](std::size_t i) {
-    ScoredView& s = scored[i];
-    s.pose = sampled[i].pose;
-    s.target = sampled[i].target;
-    s.visible = visibleTargets(s.pose, targets, in_range, sensor, visibility);
-    s.info_raw = visibleLength(s.visible, targets);
-    const Eigen::Vector2i c = g.cellOf(s.pose.position_m.x(), s.pose.position_m.y());
-    s.cost_m = paths.cost(c.x(), c.y());
+    ScoredView& sv = scored[i];
+    sv.pose = sampled[i].pose;
+    sv.target = sampled[i].target;
+    sv.visible = visibleTargets(sv.pose, targets, in_range, sensor, visibility);
+    sv.info_raw = visibleLength(sv.visible, targets);
+    const Eigen::Vector2i c = g.cellOf(sv.pose.position_m.x(), sv.pose.position_m.y());
+    sv.cost_m = paths.cost(c.x(), c.y());
   };
   if (threaded) parallelFor(std::size_t{0}, scored.size(), score);
   else for (std::size_t i = 0; i < scored.size(); ++i) score(i);
   if (gain) {
     std::vector<SensorPose> poses;
-    for (const auto& s : scored) poses.push_back(s.pose);
+    for (const auto& sv : scored) poses.push_back(sv.pose);
     const std::vector<double> gains = gain(poses);
     for (std::size_t i = 0; i < scored.size(); ++i) scored[i].info_raw = gains[i];
   }
   rankViews(scored, params.gamma);
-  for (const ScoredView& s : scored) {
+  for (const ScoredView& sv : scored) {
     NbvView v;
-    v.pose = s.pose;
-    v.target_id = targets[s.target].id;
-    v.info = s.info;
-    v.cost = s.cost;
-    v.utility = s.utility;
-    v.info_raw = s.info_raw;
-    v.cost_m = s.cost_m;
-    for (std::uint32_t i : s.visible) v.visible.push_back(targets[i].id);
+    v.pose = sv.pose;
+    v.target_id = targets[sv.target].id;
+    v.info = sv.info;
+    v.cost = sv.cost;
+    v.utility = sv.utility;
+    v.info_raw = sv.info_raw;
+    v.cost_m = sv.cost_m;
+    for (std::uint32_t i : sv.visible) v.visible.push_back(targets[i].id);
     r.views.push_back(std::move(v));
   }
   const Eigen::Vector2i best = g.cellOf(r.views[0].pose.position_m.x(), r.views[0].pose.position_m.y());
   r.path = paths.path(best.x(), best.y());
   r.timings.utility_ms = msSince(t);
-  r.timings.total_ms = msSince(start);
+  finish();
   return r;
 }
 
@@ -360,17 +376,84 @@ std::vector<ViewTarget> patchTargets(const std::vector<FrontierPatch>& patches) 
   return out;
 }
 
-NbvResult planNextBestView(const VoxelStore& store, const FrontierResult& frontiers, const RobotPose& pose,
-                           const NbvParams& params, std::uint64_t seed, std::vector<ViewSample>* samples,
-                           bool threaded, const Visibility* scene) {
-  return plan(store, representativeTargets(store, frontiers.representatives), pose, params, seed, samples, threaded,
-              nullptr, scene);
+NbvSetup::NbvSetup(const VoxelStore& store, const RobotPose& pose, const NbvParams& params, double target_offset_m,
+                   bool threaded, const Visibility* scene)
+    : state_(std::make_unique<State>()) {
+  using Clock = std::chrono::steady_clock;
+  const auto start = Clock::now();
+  params.validate();
+  if (std::isnan(target_offset_m)) throw ParameterError("NbvSetup: target_offset_m is NaN");
+  State& s = *state_;
+  s.store = &store;
+  s.pose = pose;
+  s.params = params;
+  s.threaded = threaded;
+  s.kept = scene;
+  const Eigen::Vector3d& x = pose.position_m;
+  if (!x.allFinite() || !std::isfinite(pose.yaw_rad)) {
+    throw ParameterError("pose: every coordinate and the yaw must be finite numbers, got " + formatValue(x.x()) +
+                         "," + formatValue(x.y()) + "," + formatValue(x.z()) + "," + formatValue(pose.yaw_rad));
+  }
+  if (scene != nullptr && scene->resolution() != store.resolution()) {
+    throw ParameterError("planNextBestView: the scene's resolution " + formatValue(scene->resolution()) +
+                         " m differs from the store's " + formatValue(store.resolution()) + " m");
+  }
+  auto t = Clock::now();
+  s.ground = GroundMap(store, params.ground(), threaded);
+  s.timings.ground_ms = msSince(t);
+  const GroundMap& g = s.ground;
+  s.cell = g.cellOf(x.x(), x.y());
+  if (!g.inside(s.cell.x(), s.cell.y())) {
+    const Eigen::Vector2d lo = g.cellCentre(0, 0), hi = g.cellCentre(g.width() - 1, g.height() - 1);
+    throw ParameterError("pose: (" + formatValue(x.x()) + ", " + formatValue(x.y()) +
+                         ") lies outside the map's ground grid x in [" + formatValue(lo.x()) + ", " +
+                         formatValue(hi.x()) + "], y in [" + formatValue(lo.y()) + ", " + formatValue(hi.y()) + "]");
+  }
+  if (g.cell(s.cell.x(), s.cell.y()) == GroundCell::kObstacle ||
+      store.state(store.indexOf(x)) == VoxelState::kOccupied) {
+    throw ParameterError("pose: (" + formatValue(x.x()) + ", " + formatValue(x.y()) + ", " + formatValue(x.z()) +
+                         ") lies inside an obstacle (floor at z = " + formatValue(g.floorZ()) + " m)");
+  }
+  t = Clock::now();
+  s.paths = PathCostField(g, s.cell, params.robot_radius_m);
+  s.timings.path_ms = msSince(t);
+  if (scene == nullptr && target_offset_m >= 0.0) {
+    t = Clock::now();
+    s.built = plannerScene(s, target_offset_m, false);
+    s.built_offset_m = target_offset_m;
+    s.timings.visibility_ms = msSince(t);
+  }
+  s.timings.total_ms = msSince(start);
 }
 
-NbvResult planNextBestView(const VoxelStore& store, const std::vector<FrontierPatch>& patches, const RobotPose& pose,
-                           const NbvParams& params, std::uint64_t seed, std::vector<ViewSample>* samples,
-                           bool threaded, const Visibility* scene) {
-  params.validate();
+NbvSetup::~NbvSetup() = default;
+NbvSetup::NbvSetup(NbvSetup&&) noexcept = default;
+NbvSetup& NbvSetup::operator=(NbvSetup&&) noexcept = default;
+
+const GroundMap& NbvSetup::ground() const { return state_->ground; }
+const NbvTimings& NbvSetup::timings() const { return state_->timings; }
+
+namespace {
+
+NbvSetup::State& consume(NbvSetup::State* s) {
+  if (s == nullptr) throw ParameterError("planNextBestView: the NbvSetup was already used by a plan");
+  return *s;
+}
+
+}  // namespace
+
+NbvResult planNextBestView(NbvSetup&& setup, const FrontierResult& frontiers, std::uint64_t seed,
+                           std::vector<ViewSample>* samples) {
+  const std::unique_ptr<NbvSetup::State> state = std::move(setup.state_);
+  NbvSetup::State& s = consume(state.get());
+  return plan(s, representativeTargets(*s.store, frontiers.representatives), seed, samples, nullptr);
+}
+
+NbvResult planNextBestView(NbvSetup&& setup, const std::vector<FrontierPatch>& patches, std::uint64_t seed,
+                           std::vector<ViewSample>* samples) {
+  const std::unique_ptr<NbvSetup::State> state = std::move(setup.state_);
+  NbvSetup::State& s = consume(state.get());
+  const NbvParams& params = s.params;
   RayGainParams rg;
   rg.fov_h_rad = params.fov_h_rad;
   rg.fov_v_rad = params.fov_v_rad;
@@ -378,10 +461,61 @@ NbvResult planNextBestView(const VoxelStore& store, const std::vector<FrontierPa
   rg.ray_spacing_rad = params.ray_spacing_rad;
   validateRayGainParams(rg);
   auto gain = [&](const std::vector<SensorPose>& poses) {
-    const std::vector<std::uint64_t> g = rayCastGains(store, poses, rg, threaded);
+    const std::vector<std::uint64_t> g = rayCastGains(*s.store, poses, rg, s.threaded);
     return std::vector<double>(g.begin(), g.end());
   };
-  return plan(store, patchTargets(patches), pose, params, seed, samples, threaded, gain, scene);
+  return plan(s, patchTargets(patches), seed, samples, gain);
+}
+
+NbvResult planNextBestView(const VoxelStore& store, const FrontierResult& frontiers, const RobotPose& pose,
+                           const NbvParams& params, std::uint64_t seed, std::vector<ViewSample>* samples,
+                           bool threaded, const Visibility* scene) {
+  return planNextBestView(NbvSetup(store, pose, params, -1.0, threaded, scene), frontiers, seed, samples);
+}
+
+NbvResult planNextBestView(const VoxelStore& store, const std::vector<FrontierPatch>& patches, const RobotPose& pose,
+                           const NbvParams& params, std::uint64_t seed, std::vector<ViewSample>* samples,
+                           bool threaded, const Visibility* scene) {
+  return planNextBestView(NbvSetup(store, pose, params, -1.0, threaded, scene), patches, seed, samples);
+}
+
+double representativeTargetOffset(double resolution_m) {
+  // A hair more than the bound: p's own rounding and the centre's.
+  return 1.5 * std::sqrt(3.0) * resolution_m * (1.0 + 1e-6);
+}
+
+double patchTargetOffset(const ClusterParams& cluster) {
+  // The clustering's relative tolerance is 1e-9; the centroid's sum rounds a little too.
+  return cluster.radius_m * (1.0 + 1e-6);
+}
+
+NbvDecision decideNextBestView(const VoxelStore& store, const RobotPose& pose, NbvMethod method,
+                               const NbvParams& params, std::uint64_t seed, bool threaded,
+                               const PipelineParams& pipeline, const FreeSpaceParams& free_space,
+                               const Visibility* scene) {
+  const auto start = std::chrono::steady_clock::now();
+  NbvDecision d;
+  d.method = method;
+  const bool surface = method == NbvMethod::kSurface;
+  const double offset =
+      surface ? representativeTargetOffset(store.resolution()) : patchTargetOffset(free_space.cluster);
+  std::optional<NbvSetup> setup;
+  invokeBoth(
+      threaded,
+      [&] {
+        if (surface) {
+          d.frontiers = Pipeline(pipeline).run(store, threaded);
+          d.detection_ms = d.frontiers.total_ms;
+        } else {
+          d.free_space = runFreeSpacePipeline(store, free_space, threaded);
+          d.detection_ms = d.free_space.total_ms;
+        }
+      },
+      [&] { setup.emplace(store, pose, params, offset, threaded, scene); });
+  d.plan = surface ? planNextBestView(std::move(*setup), d.frontiers, seed)
+                   : planNextBestView(std::move(*setup), d.free_space.patches, seed);
+  d.total_ms = msSince(start);
+  return d;
 }
 
 }  // namespace surfront

@@ -4,6 +4,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <numbers>
 #include <string>
 #include <vector>
@@ -12,6 +13,7 @@
 #include <Eigen/Geometry>
 
 #include "../kernels/clustering.h"
+#include "free_space_pipeline.h"
 #include "ground_map.h"
 #include "param_table.h"
 #include "pipeline.h"
@@ -122,6 +124,74 @@ struct NbvResult {
                                          const RobotPose& pose, const NbvParams& params = {},
                                          std::uint64_t seed = 1, std::vector<ViewSample>* samples = nullptr,
                                          bool threaded = true, const Visibility* scene = nullptr);
+
+// The part of a decision that needs no frontier: the checks of the pose, the ground map, the path
+// costs from the robot's cell and the visibility scene. None of it depends on the targets, so it can
+// be made while the detection runs (decideNextBestView does), then handed to planNextBestView below,
+// which gives the same views as the planNextBestView above that makes its own.
+//
+// `target_offset_m`: an upper bound on the distance between each target's point p and the centre of
+// its voxel, for the targets the plan will get (representativeTargetOffset, patchTargetOffset). The
+// scene then holds the chunks within sensor range plus that bound of the cells reachable from the
+// pose; more chunks than the targets need, never fewer, so the same rays see the same faces. Negative:
+// no scene is built here, and the plan builds it for its targets (as the planNextBestView above).
+// A plan whose targets break the bound, or that records `samples` (it needs every chunk), builds its
+// own scene instead. `scene`: one the caller keeps, as above; then none is built.
+// Throws ParameterError for bad parameters and a bad pose, as planNextBestView does.
+class NbvSetup {
+ public:
+  NbvSetup(const VoxelStore& store, const RobotPose& pose, const NbvParams& params, double target_offset_m,
+           bool threaded = true, const Visibility* scene = nullptr);
+  ~NbvSetup();
+  NbvSetup(NbvSetup&&) noexcept;
+  NbvSetup& operator=(NbvSetup&&) noexcept;
+
+  [[nodiscard]] const GroundMap& ground() const;
+  // ground_ms, path_ms and visibility_ms (0 when no scene was built); total_ms their wall time.
+  [[nodiscard]] const NbvTimings& timings() const;
+
+  struct State;
+
+ private:
+  friend NbvResult planNextBestView(NbvSetup&&, const FrontierResult&, std::uint64_t, std::vector<ViewSample>*);
+  friend NbvResult planNextBestView(NbvSetup&&, const std::vector<FrontierPatch>&, std::uint64_t,
+                                    std::vector<ViewSample>*);
+  std::unique_ptr<State> state_;  // on the heap: the path costs point at the ground map
+};
+
+// The plans on a setup (consumed: its ground map moves into the result). The store, pose, parameters,
+// thread use and kept scene are the setup's; total_ms counts the setup's time and the plan's.
+[[nodiscard]] NbvResult planNextBestView(NbvSetup&& setup, const FrontierResult& frontiers, std::uint64_t seed = 1,
+                                         std::vector<ViewSample>* samples = nullptr);
+[[nodiscard]] NbvResult planNextBestView(NbvSetup&& setup, const std::vector<FrontierPatch>& patches,
+                                         std::uint64_t seed = 1, std::vector<ViewSample>* samples = nullptr);
+
+// Bounds on |centre(voxel) - p| of the targets representativeTargets and patchTargets make, for
+// NbvSetup: p lies in the voxel of its cell, and the target voxel is that voxel or one of its 26
+// neighbours ((sqrt(3) / 2 + sqrt(3)) res); a patch's centroid lies within the cluster radius of its
+// seed voxel's centre, the target voxel.
+[[nodiscard]] double representativeTargetOffset(double resolution_m);
+[[nodiscard]] double patchTargetOffset(const ClusterParams& cluster);
+
+enum class NbvMethod { kSurface, kFreeSpace };
+
+struct NbvDecision {
+  NbvMethod method = NbvMethod::kSurface;
+  FrontierResult frontiers;    // kSurface: the surface frontier pipeline's result
+  FreeSpaceResult free_space;  // kFreeSpace: the baseline's
+  NbvResult plan;
+  double detection_ms = 0.0;   // the detector's own total
+  double total_ms = 0.0;       // wall time of the whole decision
+};
+
+// One decision from scratch: detection, then the plan. The setup (ground map, path costs, scene; see
+// NbvSetup) runs while the detection does, on the same threads, when `threaded`. The same views as
+// the detector followed by planNextBestView, at any thread count. `scene`: as for planNextBestView.
+[[nodiscard]] NbvDecision decideNextBestView(const VoxelStore& store, const RobotPose& pose, NbvMethod method,
+                                             const NbvParams& params = {}, std::uint64_t seed = 1,
+                                             bool threaded = true, const PipelineParams& pipeline = {},
+                                             const FreeSpaceParams& free_space = {},
+                                             const Visibility* scene = nullptr);
 
 // The targets each method samples around, as the planner builds them.
 [[nodiscard]] std::vector<ViewTarget> representativeTargets(const VoxelStore& store,

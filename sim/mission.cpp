@@ -4,9 +4,11 @@
 #include <chrono>
 #include <cmath>
 #include <numbers>
+#include <optional>
 #include <sstream>
 
 #include "../engine/error.h"
+#include "../engine/parallel.h"
 #include "../engine/timing.h"
 
 namespace surfront {
@@ -240,30 +242,32 @@ class Runner {
 
     FrontierResult sf;
     FreeSpaceResult ff;
-    const bool need_sf = p_.method == ExploreMethod::kSurface || p_.compare_detectors;
-    const bool need_ff = p_.method == ExploreMethod::kFreeSpace || p_.compare_detectors;
-    if (need_sf) {
-      const auto t0 = Clock::now();
+    const bool surface = p_.method == ExploreMethod::kSurface;
+    auto detectSf = [&](DetectorRecord& d) {
       sf = Pipeline(p_.pipeline).run(store, p_.threaded);
-      const double ms = msSince(t0);
-      DetectorRecord& d = p_.method == ExploreMethod::kSurface ? rec.detect : rec.other;
       d.total_ms = sf.total_ms;
       d.stages = sf.stages;
       d.frontier_voxels = countVoxels(sf.frontier);
       d.targets = sf.representatives.size();
-      if (p_.method == ExploreMethod::kSurface) compute_ms_ += ms;
-    }
-    if (need_ff) {
-      const auto t0 = Clock::now();
+    };
+    auto detectFf = [&](DetectorRecord& d) {
       ff = runFreeSpacePipeline(store, p_.free_space, p_.threaded);
-      const double ms = msSince(t0);
-      DetectorRecord& d = p_.method == ExploreMethod::kFreeSpace ? rec.detect : rec.other;
       d.total_ms = ff.total_ms;
       d.stages = ff.stages;
       d.frontier_voxels = ff.frontier.size();
       d.targets = ff.patches.size();
-      if (p_.method == ExploreMethod::kFreeSpace) compute_ms_ += ms;
-    }
+    };
+    // The method's detection, and meanwhile the part of the plan that needs no frontier (the ground
+    // map, path costs and visibility scene; NbvSetup). Only these count as compute time.
+    std::optional<NbvSetup> setup;
+    const double offset = surface ? representativeTargetOffset(store.resolution())
+                                  : patchTargetOffset(p_.free_space.cluster);
+    const auto t_detect = Clock::now();
+    invokeBoth(
+        p_.threaded, [&] { surface ? detectSf(rec.detect) : detectFf(rec.detect); },
+        [&] { setup.emplace(store, pose, np, offset, p_.threaded); });
+    compute_ms_ += msSince(t_detect);
+    if (p_.compare_detectors) surface ? detectFf(rec.other) : detectSf(rec.other);
 
     // A ground robot's sensor reaches heights within range * sin(fov_v / 2) of its own, at best:
     // frontiers whose unknown side lies beyond that band (the top rim of the seen part of a tall
@@ -290,9 +294,8 @@ class Runner {
     rec.detect.targets = p_.method == ExploreMethod::kSurface ? sf.representatives.size() : ff.patches.size();
 
     const auto t0 = Clock::now();
-    NbvResult plan = p_.method == ExploreMethod::kSurface
-                         ? planNextBestView(store, sf, pose, np, seed, nullptr, p_.threaded)
-                         : planNextBestView(store, ff.patches, pose, np, seed, nullptr, p_.threaded);
+    NbvResult plan = surface ? planNextBestView(std::move(*setup), sf, seed)
+                             : planNextBestView(std::move(*setup), ff.patches, seed);
     compute_ms_ += msSince(t0);
     rec.plan = plan.timings;
     rec.views = plan.views.size();

@@ -12,6 +12,7 @@
 #include <tbb/task_arena.h>
 
 #include "surfront/engine/error.h"
+#include "surfront/engine/parallel.h"
 #include "surfront/engine/free_space_pipeline.h"
 #include "surfront/engine/path_cost.h"
 #include "surfront/engine/pipeline.h"
@@ -375,6 +376,143 @@ TEST(Nbv, SceneLeavesOutChunksBeyondReachOfTheReachableCells) {
   EXPECT_LT(fast.scene_quads, full.scene_quads);
   EXPECT_LT(fast.scene_chunks, all.stats().chunks);
   expectSameViews(full, fast);
+}
+
+// decideNextBestView builds the ground map, path costs and scene while the detection runs: the same
+// views as the detector followed by planNextBestView, for both methods at 1 and 2 threads.
+TEST(Nbv, DecisionEqualsTheDetectionThenThePlan) {
+  const VoxelStore store = rimScene();
+  for (const int threads : {1, 2}) {
+    tbb::task_arena arena(threads);
+    arena.execute([&] {
+      for (const bool surface : {true, false}) {
+        const NbvDecision d = decideNextBestView(store, poseAt(0.05, 0.05),
+                                                 surface ? NbvMethod::kSurface : NbvMethod::kFreeSpace, NbvParams{}, 5);
+        NbvResult seq;
+        if (surface) {
+          const FrontierResult fr = Pipeline().run(store);
+          EXPECT_EQ(d.frontiers.representatives.size(), fr.representatives.size());
+          seq = planNextBestView(store, fr, poseAt(0.05, 0.05), NbvParams{}, 5);
+        } else {
+          const FreeSpaceResult ff = runFreeSpacePipeline(store);
+          EXPECT_EQ(d.free_space.patches.size(), ff.patches.size());
+          seq = planNextBestView(store, ff.patches, poseAt(0.05, 0.05), NbvParams{}, 5);
+        }
+        ASSERT_FALSE(d.plan.views.empty()) << d.plan.reason;
+        expectSameViews(seq, d.plan);
+        EXPECT_GT(d.detection_ms, 0.0);
+        EXPECT_GE(d.total_ms, d.detection_ms);
+        EXPECT_GT(d.plan.timings.visibility_ms, 0.0);
+        // Not threaded: the same, one after the other.
+        expectSameViews(seq, decideNextBestView(store, poseAt(0.05, 0.05),
+                                                surface ? NbvMethod::kSurface : NbvMethod::kFreeSpace, NbvParams{}, 5,
+                                                false)
+                                 .plan);
+      }
+    });
+  }
+}
+
+// The offset bounds NbvSetup builds its scene with hold for every target of a real map, and the
+// decision there equals the detection followed by the plan.
+TEST(Nbv, TargetOffsetBoundsHoldOnARealMapAndTheDecisionMatches) {
+  SURFRONT_DATA_OR_SKIP(path, "maps/geb079.bt");
+  const LoadedMap map = loadMap(path);
+  const double res = map.store.resolution();
+  const RobotPose pose{Eigen::Vector3d(12.36, -0.36, 0.5), 0.0};  // bench_nbv's
+  const FrontierResult fr = Pipeline().run(map.store);
+  const FreeSpaceResult ff = runFreeSpacePipeline(map.store);
+  auto maxOffset = [&](const std::vector<ViewTarget>& targets) {
+    double off = 0;
+    for (const ViewTarget& t : targets) off = std::max(off, (map.store.centre(t.voxel) - t.p).norm());
+    return off;
+  };
+  const double sf_off = maxOffset(representativeTargets(map.store, fr.representatives));
+  const double ff_off = maxOffset(patchTargets(ff.patches));
+  EXPECT_GT(sf_off, 0.5 * res);  // the bound is not idle: some targets are the open neighbour
+  EXPECT_LE(sf_off, representativeTargetOffset(res));
+  EXPECT_LE(ff_off, patchTargetOffset(FreeSpaceParams{}.cluster));
+  const NbvDecision sf = decideNextBestView(map.store, pose, NbvMethod::kSurface);
+  const NbvResult sf_seq = planNextBestView(map.store, fr, pose);
+  ASSERT_FALSE(sf.plan.views.empty()) << sf.plan.reason;
+  expectSameViews(sf_seq, sf.plan);
+  // The setup's scene has the chunks of the looser bound: at least those of the plan's own.
+  EXPECT_GE(sf.plan.scene_quads, sf_seq.scene_quads);
+  const NbvDecision fd = decideNextBestView(map.store, pose, NbvMethod::kFreeSpace);
+  ASSERT_FALSE(fd.plan.views.empty()) << fd.plan.reason;
+  expectSameViews(planNextBestView(map.store, ff.patches, pose), fd.plan);
+}
+
+// A setup whose bound the targets break, and a plan that records samples, build their own scene:
+// still the same views. A setup plans once.
+TEST(Nbv, SetupWithATooSmallBoundOrWithSamplesStillGivesTheSameViews) {
+  CornerScene corner;  // the target voxel is the open neighbour of p: an offset of one voxel
+  const RobotPose pose = poseAt(0.5, -1.0);
+  const NbvResult seq = planNextBestView(corner.store, corner.frontiers, pose, NbvParams{}, 2);
+  ASSERT_FALSE(seq.views.empty()) << seq.reason;
+  NbvSetup tight(corner.store, pose, NbvParams{}, 0.0);
+  EXPECT_GT(tight.timings().visibility_ms, 0.0);
+  const NbvResult a = planNextBestView(std::move(tight), corner.frontiers, 2);
+  expectSameViews(seq, a);
+  EXPECT_EQ(a.scene_quads, seq.scene_quads);  // rebuilt for the targets, not the setup's
+  EXPECT_THROW((void)planNextBestView(std::move(tight), corner.frontiers, 2), ParameterError);  // NOLINT: used
+  std::vector<ViewSample> samples;
+  const NbvResult b = planNextBestView(
+      NbvSetup(corner.store, pose, NbvParams{}, representativeTargetOffset(kRes)), corner.frontiers, 2, &samples);
+  expectSameViews(seq, b);
+  EXPECT_FALSE(samples.empty());
+  const Visibility all(corner.store);
+  EXPECT_EQ(b.scene_quads, all.stats().quads);
+}
+
+TEST(Nbv, DecisionWithABadPoseThrowsAfterTheDetectionFinishes) {
+  CornerScene corner;
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  for (const bool threaded : {true, false}) {
+    for (const NbvMethod m : {NbvMethod::kSurface, NbvMethod::kFreeSpace}) {
+      EXPECT_THROW((void)decideNextBestView(corner.store, poseAt(nan, 0), m, NbvParams{}, 1, threaded),
+                   ParameterError);
+      EXPECT_THROW((void)decideNextBestView(corner.store, poseAt(2.05, -1.0), m, NbvParams{}, 1, threaded),
+                   ParameterError);  // in the wall
+    }
+  }
+  PipelineParams bad;
+  bad.contours.d_merge_m = -1.0;
+  EXPECT_THROW((void)decideNextBestView(corner.store, poseAt(0.5, -1.0), NbvMethod::kSurface, NbvParams{}, 1, true,
+                                        bad),
+               ParameterError);
+}
+
+// invokeBoth runs both functions to their end even when one throws (TBB would cancel the other's
+// nested loops), and rethrows f's exception first.
+TEST(InvokeBoth, BothFinishAndTheErrorComesBackAfterwards) {
+  for (const bool threaded : {true, false}) {
+    std::vector<std::uint8_t> done(1 << 16, 0);
+    bool f_ran = false;
+    try {
+      invokeBoth(
+          threaded,
+          [&] {
+            f_ran = true;
+            throw ParameterError("from f");
+          },
+          [&] {
+            for (int round = 0; round < 20; ++round) {
+              parallelFor(tbb::blocked_range<std::size_t>(0, done.size(), 64),
+                          [&](const tbb::blocked_range<std::size_t>& r) {
+                            for (std::size_t i = r.begin(); i != r.end(); ++i) done[i] = 1;
+                          });
+            }
+            throw std::runtime_error("from g");
+          });
+      ADD_FAILURE() << "no exception";
+    } catch (const ParameterError& e) {
+      EXPECT_STREQ(e.what(), "from f");
+    }
+    EXPECT_TRUE(f_ran);
+    EXPECT_EQ(std::count(done.begin(), done.end(), 1), static_cast<std::ptrdiff_t>(done.size())) << threaded;
+    EXPECT_THROW(invokeBoth(threaded, [] {}, [] { throw std::runtime_error("g"); }), std::runtime_error);
+  }
 }
 
 TEST(TargetGrid, WithinEqualsAScanOverEveryTarget) {
