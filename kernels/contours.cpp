@@ -390,7 +390,9 @@ class EndGrid {
   EndGrid(const std::vector<End>& ends, const std::vector<std::uint32_t>& open, double reach_vox,
           double reach2)
       : ends_(&ends),
-        reach2_(reach2),
+        // A squared distance is an integer: at most reach2 exactly when at most its floor.
+        reach2_(reach2 >= 9e18 ? std::numeric_limits<std::int64_t>::max()
+                               : static_cast<std::int64_t>(std::floor(reach2))),
         // Voxel indices span less than 2^16 per axis: cells of that side already put every pair of
         // tips in neighbouring cells, however far the reach.
         cell_(static_cast<int>(std::clamp(std::ceil(reach_vox), 1.0, 65536.0))),
@@ -402,11 +404,13 @@ class EndGrid {
     radixSort(&by_cell);
     std::vector<std::uint64_t> keys;  // per cell, in increasing order
     order_.resize(by_cell.size());
+    tips_.resize(by_cell.size());
     for (std::uint32_t k = 0; k < by_cell.size(); ++k) {
       order_[k] = by_cell[k].index;
+      tips_[k] = ends[order_[k]].voxel;
       if (k == 0 || by_cell[k].key != by_cell[k - 1].key) {
         keys.push_back(by_cell[k].key);
-        cells_.push_back({cellOf(ends[order_[k]].voxel), k});
+        cells_.push_back({cellOf(ends[order_[k]].voxel) * cell_, k});
       }
       cell_of_end_[order_[k]] = static_cast<std::uint32_t>(cells_.size() - 1);
     }
@@ -476,23 +480,28 @@ class EndGrid {
     std::int64_t best_d2 = std::numeric_limits<std::int64_t>::max();
     std::uint32_t best = kNone;
     bool keyed = false;  // *key is best's
+    std::int64_t limit = reach2_;  // min(reach2_, best_d2): a nearer-or-tied candidate is at most this
     for (int i = 0; i < near.count; ++i) {
       if (near.lower2[i] > best_d2) break;
       const Cell& c = cells_[near.cell[i]];
       std::int64_t l2 = 0;  // the exact smallest squared distance from p to the cell's voxels
       for (int a = 0; a < 3; ++a) {
-        const std::int64_t lo = static_cast<std::int64_t>(c.cell[a]) * cell_, hi = lo + cell_ - 1;
+        const std::int64_t lo = c.lo[a], hi = lo + cell_ - 1;
         const std::int64_t g = p[a] < lo ? lo - p[a] : (p[a] > hi ? p[a] - hi : 0);
         l2 += g * g;
       }
-      if (l2 > best_d2 || static_cast<double>(l2) > reach2_) continue;
-      for (std::uint32_t q = c.begin; q < cells_[near.cell[i] + 1].begin; ++q) {
+      if (l2 > limit) continue;
+      // The tips lie in cell order beside the names: the scan reads them in sequence and looks up
+      // the name, and asks `usable`, only for tips within the limit.
+      const std::uint32_t end = cells_[near.cell[i] + 1].begin;
+      for (std::uint32_t q = c.begin; q < end; ++q) {
+        const std::int64_t d2 = squaredNorm64(tips_[q] - p);
+        if (d2 > limit) continue;
         const std::uint32_t f = order_[q];
-        if (f == e) continue;
-        const std::int64_t d2 = squaredNorm64(ends[f].voxel - p);
-        if (static_cast<double>(d2) > reach2_ || d2 > best_d2 || !usable(f)) continue;
+        if (f == e || !usable(f)) continue;
         if (d2 < best_d2) {  // nearer: better whatever the rest of the key
           best_d2 = d2;
+          limit = d2;
           best = f;
           keyed = false;
           continue;
@@ -513,7 +522,7 @@ class EndGrid {
 
  private:
   struct Cell {
-    Index3 cell;
+    Index3 lo;            // its lowest voxel
     std::uint32_t begin;  // its ends are order_[begin, next cell's begin)
   };
   // A cell's occupied neighbours (itself included), nearest first.
@@ -529,9 +538,10 @@ class EndGrid {
   [[nodiscard]] int floorDiv(int a) const { return a >= 0 ? a / cell_ : -((-a + cell_ - 1) / cell_); }
 
   const std::vector<End>* ends_;
-  double reach2_;
+  std::int64_t reach2_;  // the squared reach, rounded down
   int cell_;
   std::vector<std::uint32_t> order_;        // the ends by cell
+  std::vector<Index3> tips_;                // their tips, in the same order
   std::vector<std::uint32_t> cell_of_end_;  // by end name
   std::vector<Cell> cells_;                 // and one past the last
   std::vector<Near> near_;
