@@ -14,7 +14,6 @@
 
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
-#include <tbb/parallel_invoke.h>
 
 #if defined(__SANITIZE_THREAD__)
 #define SURFRONT_TSAN_ANNOTATIONS 1
@@ -82,18 +81,23 @@ void forRanges(std::size_t n, std::size_t grain, bool threaded, const Body& body
 template <class Index, class Function>
 void parallelFor(Index first, Index last, const Function& f) {
 #ifdef SURFRONT_TSAN_ANNOTATIONS
-  detail::TsanLoopTokens tokens;
-  __tsan_release(&tokens.fork);
-  tbb::parallel_for(first, last, detail::tsanBody(tokens, f));
-  __tsan_acquire(&tokens.join);
+  // Through the range overload (the same split: grain 1, TBB's default partitioner). TBB's index
+  // overload hands its tasks a reference to the body on this thread's stack, which a worker reads
+  // before it can acquire the fork token; the range overload copies the body into its tasks, and
+  // that copy is TBB's own bookkeeping (.ci/tsan.supp).
+  if (first < last) {
+    parallelFor(tbb::blocked_range<Index>(first, last, 1), [&f](const tbb::blocked_range<Index>& r) {
+      for (Index i = r.begin(); i != r.end(); ++i) f(i);
+    });
+  }
 #else
   tbb::parallel_for(first, last, f);
 #endif
 }
 
-// f() and g() at the same time (tbb::parallel_invoke) when `threaded`, else f() then g(). Both always
-// run to their end: an exception from either is caught and rethrown once both have finished (f's
-// first). Letting it reach TBB would cancel the other's nested parallel loops, which then return as
+// f() and g() at the same time (two tasks of one parallel loop) when `threaded`, else f() then
+// g(). Both always run to their end: an exception from either is caught and rethrown once both have
+// finished (f's first). Letting it reach TBB would cancel the other's nested parallel loops, which then return as
 // if they had finished, and the other would go on with half its results.
 template <class F, class G>
 void invokeBoth(bool threaded, const F& f, const G& g) {
@@ -113,24 +117,11 @@ void invokeBoth(bool threaded, const F& f, const G& g) {
     }
   };
   if (threaded) {
-#ifdef SURFRONT_TSAN_ANNOTATIONS
-    detail::TsanLoopTokens tokens;
-    __tsan_release(&tokens.fork);
-    tbb::parallel_invoke(
-        [&] {
-          __tsan_acquire(&tokens.fork);
-          run_f();
-          __tsan_release(&tokens.join);
-        },
-        [&] {
-          __tsan_acquire(&tokens.fork);
-          run_g();
-          __tsan_release(&tokens.join);
-        });
-    __tsan_acquire(&tokens.join);
-#else
-    tbb::parallel_invoke(run_f, run_g);
-#endif
+    // A loop of two rather than tbb::parallel_invoke: parallelFor's fork and join are what TSan is
+    // told about (and what .ci/tsan.supp knows of TBB's own bookkeeping).
+    parallelFor(tbb::blocked_range<int>(0, 2, 1), [&](const tbb::blocked_range<int>& r) {
+      for (int i = r.begin(); i != r.end(); ++i) i == 0 ? run_f() : run_g();
+    });
   } else {
     run_f();
     run_g();
