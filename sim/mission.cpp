@@ -10,6 +10,7 @@
 #include "../engine/error.h"
 #include "../engine/parallel.h"
 #include "../engine/timing.h"
+#include "../engine/visibility.h"
 
 namespace surfront {
 namespace {
@@ -263,9 +264,23 @@ class Runner {
     const double offset = surface ? representativeTargetOffset(store.resolution())
                                   : patchTargetOffset(p_.free_space.cluster);
     const auto t_detect = Clock::now();
+    // One visibility scene for the whole mission, brought up to date with the map at each step: only
+    // the chunks holding blocks the scans changed (and their neighbours) are rebuilt.
+    double scene_ms = 0.0;
     invokeBoth(
         p_.threaded, [&] { surface ? detectSf(rec.detect) : detectFf(rec.detect); },
-        [&] { setup.emplace(store, pose, np, offset, p_.threaded); });
+        [&] {
+          const auto t_scene = Clock::now();
+          if (!scene_) {
+            VisibilityOptions vo;
+            vo.threaded = p_.threaded;
+            scene_ = std::make_unique<Visibility>(store, vo);
+          } else {
+            scene_->update(store);
+          }
+          scene_ms = msSince(t_scene);
+          setup.emplace(store, pose, np, offset, p_.threaded, scene_.get());
+        });
     compute_ms_ += msSince(t_detect);
     if (p_.compare_detectors) surface ? detectFf(rec.other) : detectSf(rec.other);
 
@@ -298,6 +313,8 @@ class Runner {
                              : planNextBestView(std::move(*setup), ff.patches, seed);
     compute_ms_ += msSince(t0);
     rec.plan = plan.timings;
+    rec.plan.visibility_ms = scene_ms;  // the kept scene's build or update
+    rec.plan.total_ms += scene_ms;
     rec.views = plan.views.size();
     if (plan.views.empty()) {
       finish("no_valid_view", plan.reason.empty() ? "the planner found no valid view" : plan.reason);
@@ -356,6 +373,7 @@ class Runner {
   double compute_ms_ = 0.0, step_map_ms_ = 0.0;
   std::size_t step_changed_ = 0;
   std::vector<Eigen::Vector3d> exhausted_;
+  std::unique_ptr<Visibility> scene_;  // over mapper_.store(), updated before each decision
 };
 
 template <class T>
