@@ -430,9 +430,6 @@ NbvSetup::~NbvSetup() = default;
 NbvSetup::NbvSetup(NbvSetup&&) noexcept = default;
 NbvSetup& NbvSetup::operator=(NbvSetup&&) noexcept = default;
 
-const GroundMap& NbvSetup::ground() const { return state_->ground; }
-const NbvTimings& NbvSetup::timings() const { return state_->timings; }
-
 namespace {
 
 NbvSetup::State& consume(NbvSetup::State* s) {
@@ -441,6 +438,9 @@ NbvSetup::State& consume(NbvSetup::State* s) {
 }
 
 }  // namespace
+
+const GroundMap& NbvSetup::ground() const { return consume(state_.get()).ground; }
+const NbvTimings& NbvSetup::timings() const { return consume(state_.get()).timings; }
 
 NbvResult planNextBestView(NbvSetup&& setup, const FrontierResult& frontiers, std::uint64_t seed,
                            std::vector<ViewSample>* samples) {

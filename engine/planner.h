@@ -146,11 +146,12 @@ class NbvSetup {
   NbvSetup(NbvSetup&&) noexcept;
   NbvSetup& operator=(NbvSetup&&) noexcept;
 
+  // Both throw ParameterError once the setup was planned on (or moved from).
   [[nodiscard]] const GroundMap& ground() const;
   // ground_ms, path_ms and visibility_ms (0 when no scene was built); total_ms their wall time.
   [[nodiscard]] const NbvTimings& timings() const;
 
-  struct State;
+  struct State;  // planner.cpp's
 
  private:
   friend NbvResult planNextBestView(NbvSetup&&, const FrontierResult&, std::uint64_t, std::vector<ViewSample>*);

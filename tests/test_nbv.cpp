@@ -456,6 +456,7 @@ TEST(Nbv, SetupWithATooSmallBoundOrWithSamplesStillGivesTheSameViews) {
   expectSameViews(seq, a);
   EXPECT_EQ(a.scene_quads, seq.scene_quads);  // rebuilt for the targets, not the setup's
   EXPECT_THROW((void)planNextBestView(std::move(tight), corner.frontiers, 2), ParameterError);  // NOLINT: used
+  EXPECT_THROW((void)tight.ground(), ParameterError);  // NOLINT: used
   std::vector<ViewSample> samples;
   const NbvResult b = planNextBestView(
       NbvSetup(corner.store, pose, NbvParams{}, representativeTargetOffset(kRes)), corner.frontiers, 2, &samples);
