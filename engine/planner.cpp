@@ -106,7 +106,6 @@ struct NbvSetup::State {
   NbvParams params;
   bool threaded = true;
   GroundMap ground;
-  Eigen::Vector2i cell = Eigen::Vector2i::Zero();
   PathCostField paths;  // points at `ground`
   const Visibility* kept = nullptr;
   std::unique_ptr<Visibility> built;
@@ -402,20 +401,20 @@ NbvSetup::NbvSetup(const VoxelStore& store, const RobotPose& pose, const NbvPara
   s.ground = GroundMap(store, params.ground(), threaded);
   s.timings.ground_ms = msSince(t);
   const GroundMap& g = s.ground;
-  s.cell = g.cellOf(x.x(), x.y());
-  if (!g.inside(s.cell.x(), s.cell.y())) {
+  const Eigen::Vector2i cell = g.cellOf(x.x(), x.y());
+  if (!g.inside(cell.x(), cell.y())) {
     const Eigen::Vector2d lo = g.cellCentre(0, 0), hi = g.cellCentre(g.width() - 1, g.height() - 1);
     throw ParameterError("pose: (" + formatValue(x.x()) + ", " + formatValue(x.y()) +
                          ") lies outside the map's ground grid x in [" + formatValue(lo.x()) + ", " +
                          formatValue(hi.x()) + "], y in [" + formatValue(lo.y()) + ", " + formatValue(hi.y()) + "]");
   }
-  if (g.cell(s.cell.x(), s.cell.y()) == GroundCell::kObstacle ||
+  if (g.cell(cell.x(), cell.y()) == GroundCell::kObstacle ||
       store.state(store.indexOf(x)) == VoxelState::kOccupied) {
     throw ParameterError("pose: (" + formatValue(x.x()) + ", " + formatValue(x.y()) + ", " + formatValue(x.z()) +
                          ") lies inside an obstacle (floor at z = " + formatValue(g.floorZ()) + " m)");
   }
   t = Clock::now();
-  s.paths = PathCostField(g, s.cell, params.robot_radius_m);
+  s.paths = PathCostField(g, cell, params.robot_radius_m);
   s.timings.path_ms = msSince(t);
   if (scene == nullptr && target_offset_m >= 0.0) {
     t = Clock::now();

@@ -260,13 +260,12 @@ class Runner {
     };
     // The method's detection, and meanwhile the part of the plan that needs no frontier (the ground
     // map, path costs and visibility scene; NbvSetup). Only these count as compute time.
-    std::optional<NbvSetup> setup;
-    const double offset = surface ? representativeTargetOffset(store.resolution())
-                                  : patchTargetOffset(p_.free_space.cluster);
-    const auto t_detect = Clock::now();
     // One visibility scene for the whole mission, brought up to date with the map at each step: only
-    // the chunks holding blocks the scans changed (and their neighbours) are rebuilt.
+    // the chunks holding blocks the scans changed (and their neighbours) are rebuilt. The setup uses
+    // it, so it builds none and needs no bound on the targets' offsets.
+    std::optional<NbvSetup> setup;
     double scene_ms = 0.0;
+    const auto t_detect = Clock::now();
     invokeBoth(
         p_.threaded, [&] { surface ? detectSf(rec.detect) : detectFf(rec.detect); },
         [&] {
@@ -279,7 +278,7 @@ class Runner {
             scene_->update(store);
           }
           scene_ms = msSince(t_scene);
-          setup.emplace(store, pose, np, offset, p_.threaded, scene_.get());
+          setup.emplace(store, pose, np, -1.0, p_.threaded, scene_.get());
         });
     compute_ms_ += msSince(t_detect);
     if (p_.compare_detectors) surface ? detectFf(rec.other) : detectSf(rec.other);
