@@ -1,5 +1,7 @@
 // `surfront explore` (and the demo's mission) run as a child process on the tiny world.
+#include <chrono>
 #include <filesystem>
+#include <vector>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -90,19 +92,32 @@ TEST(CliExplore, KilledRunsLeaveOutputsWholeOrUntouched) {
   const std::string cache = d.file("cache");
   const std::vector<std::string> files = {"summary.json", "steps.csv", "trajectory.csv", "final_map.bt",
                                           "map.png", "map_top.png", "coverage_distance.png", "coverage_time.png"};
-  // The first, complete run fills the cache (so later runs reach their writes quickly).
-  ASSERT_EQ(run(cli() + " explore --world tiny --no-progress --out " + out + " --cache-dir " + cache).status, 0);
-  int killed = 0;
-  for (int ms = 150; ms <= 3000; ms += 150) {
+  // A mission of two decisions still writes all eight outputs. The first complete run fills the cache
+  // (so later runs reach their writes quickly); the second times a run, T, which places the kills:
+  // six spread over the run, ten over its last fifth and just past its end, where the outputs are
+  // written.
+  const std::string mission = cli() + " explore --world tiny --no-progress --set mission.max_steps=2 --out " +
+                              out + " --cache-dir " + cache;
+  ASSERT_EQ(run(mission).status, 0);
+  const auto start = std::chrono::steady_clock::now();
+  ASSERT_EQ(run(mission + " --seed 1").status, 0);
+  const double t_run = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  std::vector<double> kill_at;
+  for (int k = 1; k <= 6; ++k) kill_at.push_back(t_run * 0.8 * k / 7.0);
+  for (int k = 0; k < 10; ++k) kill_at.push_back(t_run * (0.8 + 0.03 * k));
+  int killed = 0, killed_writing = 0;
+  for (std::size_t i = 0; i < kill_at.size(); ++i) {
     for (const auto& f : files) test::writeBytes(out + "/" + f, "OLD");
-    const auto r = run("timeout -s KILL " + std::to_string(ms / 1000.0) + " " + cli() +
-                       " explore --world tiny --no-progress --seed " + std::to_string(ms) + " --out " + out +
-                       " --cache-dir " + cache);
+    const auto r = run("timeout -s KILL " + std::to_string(kill_at[i]) + " " + mission + " --seed " +
+                       std::to_string(i + 2));
     killed += r.status != 0 ? 1 : 0;
+    int rewritten = 0;
     for (const auto& f : files) {
       const std::string b = readFile(out + "/" + f);
       if (b == "OLD") continue;
-      SCOPED_TRACE(f + " after a kill at " + std::to_string(ms) + " ms");
+      ++rewritten;
+      SCOPED_TRACE(f + " after a kill at " + std::to_string(kill_at[i]) + " s of a " + std::to_string(t_run) +
+                   " s run");
       if (f.ends_with(".png")) {
         ASSERT_GE(b.size(), 20u);
         EXPECT_EQ(b.compare(b.size() - 8, 4, "IEND"), 0);  // the PNG's last chunk is there
@@ -115,8 +130,11 @@ TEST(CliExplore, KilledRunsLeaveOutputsWholeOrUntouched) {
         EXPECT_EQ(info.status, 0) << info.err;
       }
     }
+    if (r.status != 0 && rewritten > 0) ++killed_writing;
   }
-  std::printf("[kill test] %d of 20 runs killed before they finished\n", killed);
+  std::printf("[kill test] %d of %zu runs killed before they finished, %d of them after writing some "
+              "outputs (a whole run: %.2f s)\n",
+              killed, kill_at.size(), killed_writing, t_run);
   EXPECT_GT(killed, 0);
 }
 

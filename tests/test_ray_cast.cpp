@@ -441,8 +441,7 @@ TEST_P(RealMapRayCast, ExactAgreesWithOctomapAndEmbreeAlmost) {
   ASSERT_NE(tree, nullptr);
   const VoxelStore store = fromOctree(*tree);
   const double res = store.resolution();
-  constexpr std::size_t kRays = 1'000'000;
-  const std::vector<RayCase> rays = makeRays(store, kRays, 20240613);
+  const std::vector<RayCase> rays = makeRays(store, test::realMapRayCount(1'000'000), 20240613);
   const auto t1 = Clock::now();
 
   // OctoMap's castRay is const and only reads the tree (search, keyToCoord), so it runs in parallel.

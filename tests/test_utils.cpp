@@ -50,6 +50,18 @@ bool realMapSelected(const std::string& name) {
   return std::find(chosen.begin(), chosen.end(), name) != chosen.end();
 }
 
+std::size_t realMapRayCount(std::size_t full) {
+  const char* env = std::getenv("SURFRONT_TEST_RAYS");
+  if (env == nullptr || *env == '\0') return full;
+  char* end = nullptr;
+  const unsigned long long n = std::strtoull(env, &end, 10);
+  if (*end != '\0' || n == 0 || env[0] == '-') {
+    ADD_FAILURE() << "SURFRONT_TEST_RAYS must be a positive count, got '" << env << "'";
+    return full;
+  }
+  return static_cast<std::size_t>(n);
+}
+
 VoxelStore referenceStoreFromLeaves(const octomap::OcTree& tree) {
   VoxelStore store(tree.getResolution());
   const unsigned depth = tree.getTreeDepth();

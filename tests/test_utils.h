@@ -31,6 +31,11 @@ std::vector<std::string> realMapNames();
 // fails the test.
 std::vector<std::string> selectedRealMapNames();
 bool realMapSelected(const std::string& name);
+// The number of random rays per real map for the ray-cast agreement tests: `full`, or
+// SURFRONT_TEST_RAYS when set (scripts/tsan casts fewer under ThreadSanitizer, where the point is the
+// parallel batch code, not the agreement statistics; the plain suite always casts `full`). A value
+// that is not a positive count fails the test.
+std::size_t realMapRayCount(std::size_t full);
 // In a test parameterised over realMapNames(): skips a map that SURFRONT_TEST_MAPS leaves out.
 #define SURFRONT_SKIP_UNSELECTED_MAP(name)                                          \
   if (!::surfront::test::realMapSelected(name)) {                                   \
