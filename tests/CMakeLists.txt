@@ -9,12 +9,28 @@ target_compile_definitions(surfront_test_utils PUBLIC
   SURFRONT_DATA_DIR="${SURFRONT_DATA_DIR}"
   SURFRONT_CLI="$<TARGET_FILE:surfront_cli>")
 target_include_directories(surfront_test_utils PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_compile_options(surfront_test_utils PRIVATE -Wall -Wextra)
+
+# One precompiled header for every test program: GoogleTest, Eigen and test_utils.h (OctoMap, the voxel
+# store) are otherwise parsed again for each of the 28 test sources. Measured here (gcc, Release), a
+# small test source compiles in half the time (test_path_cost 5.2 -> 2.7 s, test_edges 9.6 -> 5.6 s).
+# Kept to these headers: every header in it is compiled in every test, used or not. OFF to check that
+# each test source includes what it uses.
+option(SURFRONT_TEST_PCH "Compile the tests with one shared precompiled header" ON)
+if(SURFRONT_TEST_PCH)
+  target_precompile_headers(surfront_test_utils PRIVATE
+    <cmath> <random> <string> <vector> <gtest/gtest.h> <Eigen/Core>
+    "${CMAKE_CURRENT_SOURCE_DIR}/test_utils.h")
+endif()
 
 # One tests/test_<module>.cpp per module.
 function(surfront_add_test name)
   add_executable(${name} ${name}.cpp)
   target_link_libraries(${name} PRIVATE surfront_test_utils GTest::gtest_main ${ARGN})
   target_compile_options(${name} PRIVATE -Wall -Wextra)
+  if(SURFRONT_TEST_PCH)
+    target_precompile_headers(${name} REUSE_FROM surfront_test_utils)
+  endif()
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 900)
 endfunction()
 
