@@ -5,8 +5,8 @@
 #include <numbers>
 #include <numeric>
 #include <optional>
-#include <random>
 
+#include "mt19937_64.h"
 #include "parallel.h"
 
 namespace surfront {
@@ -23,7 +23,7 @@ constexpr std::size_t kBatch = 32;
 
 // 53 random bits to [0, 1): written out, not std::uniform_real_distribution, whose algorithm the
 // standard leaves to the library, so the views are the same with any standard library.
-[[nodiscard]] double unitDraw(std::mt19937_64& rng) { return static_cast<double>(rng() >> 11) * 0x1.0p-53; }
+[[nodiscard]] double unitDraw(Mt19937_64& rng) { return static_cast<double>(rng() >> 11) * 0x1.0p-53; }
 
 struct Draw {
   double l = 0, theta = 0;
@@ -32,6 +32,41 @@ struct Draw {
 struct TargetOutcome {
   std::optional<SampledView> view;
   std::vector<ViewSample> samples;
+};
+
+// Counts over rectangles of the ground grid (a summed-area table) of the cells where a sample can be
+// accepted: clearance >= the robot radius, in C_free and reachable, the sampler's own checks. A
+// target with no such cell within reach of its samples gets no view whatever its draws, so it need
+// not be evaluated: on geb079.bt from the benchmark's pose, 3,784 of 4,611 targets.
+class AcceptableCells {
+ public:
+  AcceptableCells(const GroundMap& ground, const PathCostField& paths, double radius_m)
+      : width_(ground.width()),
+        height_(ground.height()),
+        sum_(static_cast<std::size_t>(width_ + 1) * static_cast<std::size_t>(height_ + 1), 0) {
+    for (int cy = 0; cy < height_; ++cy) {
+      std::int32_t row = 0;
+      for (int cx = 0; cx < width_; ++cx) {
+        row += paths.reachable(cx, cy) && ground.clearance(cx, cy) >= radius_m && ground.inCFree(cx, cy, radius_m);
+        at(cx + 1, cy + 1) = at(cx + 1, cy) + row;
+      }
+    }
+  }
+
+  // Whether any such cell has cx in [x0, x1] and cy in [y0, y1] (clipped to the grid).
+  [[nodiscard]] bool any(int x0, int y0, int x1, int y1) const {
+    x0 = std::max(x0, 0), y0 = std::max(y0, 0);
+    x1 = std::min(x1, width_ - 1), y1 = std::min(y1, height_ - 1);
+    if (x0 > x1 || y0 > y1) return false;
+    return at(x1 + 1, y1 + 1) - at(x0, y1 + 1) - at(x1 + 1, y0) + at(x0, y0) > 0;
+  }
+
+ private:
+  [[nodiscard]] std::int32_t& at(int x, int y) { return sum_[static_cast<std::size_t>(y) * (width_ + 1) + x]; }
+  [[nodiscard]] std::int32_t at(int x, int y) const { return sum_[static_cast<std::size_t>(y) * (width_ + 1) + x]; }
+
+  int width_, height_;
+  std::vector<std::int32_t> sum_;  // (width + 1) x (height + 1), zero first row and column
 };
 
 }  // namespace
@@ -216,24 +251,43 @@ std::vector<SampledView> GroundViewSampler::sample(const std::vector<ViewTarget>
     return out;
   };
 
-  std::mt19937_64 rng(seed);
+  // Without diagnostics, targets none of whose samples can land on an acceptable cell are skipped:
+  // a sample lies within r_max of f in x and y (plus one cell for rounding).
+  std::optional<AcceptableCells> acceptable;
+  if (!diagnostics) acceptable.emplace(*ground_, *paths_, P.robot_radius_m);
+  auto canGetView = [&](const ViewTarget& f) {
+    const Eigen::Vector2i lo = ground_->cellOf(f.p.x() - P.r_max_m, f.p.y() - P.r_max_m);
+    const Eigen::Vector2i hi = ground_->cellOf(f.p.x() + P.r_max_m, f.p.y() + P.r_max_m);
+    return acceptable->any(lo.x() - 1, lo.y() - 1, hi.x() + 1, hi.y() + 1);
+  };
+
+  Mt19937_64 rng(seed);
   std::vector<SampledView> views;
   std::vector<Draw> draws;
+  std::vector<std::uint32_t> batch;  // the targets evaluated together
   std::vector<TargetOutcome> outcomes;
-  for (std::size_t begin = 0; begin < sorted.size() && views.size() < static_cast<std::size_t>(P.n_q);
-       begin += kBatch) {
-    const std::size_t end = std::min(sorted.size(), begin + kBatch);
-    draws.resize((end - begin) * n_w);
-    for (auto& d : draws) {
-      d.l = P.r_min_m + (P.r_max_m - P.r_min_m) * unitDraw(rng);
-      d.theta = P.theta_b_rad * (2.0 * unitDraw(rng) - 1.0);
+  for (std::size_t next = 0; next < sorted.size() && views.size() < static_cast<std::size_t>(P.n_q);) {
+    batch.clear();
+    draws.clear();
+    for (; next < sorted.size() && batch.size() < kBatch; ++next) {
+      if (acceptable && !canGetView(targets[sorted[next]])) {
+        rng.discard(2 * n_w);  // its draws, unused, so the next target's are the same
+        continue;
+      }
+      batch.push_back(sorted[next]);
+      for (std::size_t k = 0; k < n_w; ++k) {
+        Draw d;
+        d.l = P.r_min_m + (P.r_max_m - P.r_min_m) * unitDraw(rng);
+        d.theta = P.theta_b_rad * (2.0 * unitDraw(rng) - 1.0);
+        draws.push_back(d);
+      }
     }
-    outcomes.assign(end - begin, {});
-    auto run = [&](std::size_t i) { outcomes[i] = evaluate(sorted[begin + i], draws.data() + i * n_w); };
+    outcomes.assign(batch.size(), {});
+    auto run = [&](std::size_t i) { outcomes[i] = evaluate(batch[i], draws.data() + i * n_w); };
     if (threaded_) {
-      parallelFor(std::size_t{0}, end - begin, run);
+      parallelFor(std::size_t{0}, batch.size(), run);
     } else {
-      for (std::size_t i = 0; i < end - begin; ++i) run(i);
+      for (std::size_t i = 0; i < batch.size(); ++i) run(i);
     }
     for (auto& o : outcomes) {
       if (views.size() >= static_cast<std::size_t>(P.n_q)) break;

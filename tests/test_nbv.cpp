@@ -1,5 +1,6 @@
 #include "surfront/engine/planner.h"
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <limits>
@@ -441,6 +442,54 @@ TEST(Nbv, TargetOffsetBoundsHoldOnARealMapAndTheDecisionMatches) {
   const NbvDecision fd = decideNextBestView(map.store, pose, NbvMethod::kFreeSpace);
   ASSERT_FALSE(fd.plan.views.empty()) << fd.plan.reason;
   expectSameViews(planNextBestView(map.store, ff.patches, pose), fd.plan);
+}
+
+// Without recorded samples the sampler skips the targets that have no acceptable cell (clearance,
+// C_free, reachable) within r_max of them in x and y; a plan that records samples evaluates every
+// target. On geb079 from bench_nbv's pose most targets have no such cell: the views are the same, and
+// no recorded sample of such a target was accepted or even landed on an acceptable cell.
+TEST(Nbv, SkippedTargetsCouldNotGetAViewOnARealMap) {
+  SURFRONT_DATA_OR_SKIP(path, "maps/geb079.bt");
+  const LoadedMap map = loadMap(path);
+  const RobotPose pose{Eigen::Vector3d(12.36, -0.36, 0.5), 0.0};  // bench_nbv's
+  const FrontierResult fr = Pipeline().run(map.store);
+  const NbvParams params;
+  const GroundSamplerParams sp = params.sampler();
+  const NbvResult fast = planNextBestView(map.store, fr, pose, params, 3);
+  std::vector<ViewSample> samples;
+  const NbvResult full = planNextBestView(map.store, fr, pose, params, 3, &samples);
+  ASSERT_FALSE(full.views.empty()) << full.reason;
+  expectSameViews(full, fast);
+
+  // The rule, by a scan over the cells of each target's box.
+  const GroundMap& g = full.ground;
+  const PathCostField paths(g, g.cellOf(pose.position_m.x(), pose.position_m.y()), sp.robot_radius_m);
+  auto acceptable = [&](int cx, int cy) {
+    return g.inside(cx, cy) && paths.reachable(cx, cy) && g.clearance(cx, cy) >= sp.robot_radius_m &&
+           g.inCFree(cx, cy, sp.robot_radius_m);
+  };
+  const std::vector<ViewTarget> targets = representativeTargets(map.store, fr.representatives);
+  std::vector<char> hopeless(targets.size(), 1);
+  for (std::size_t i = 0; i < targets.size(); ++i) {
+    const Eigen::Vector3d& p = targets[i].p;
+    const Eigen::Vector2i lo = g.cellOf(p.x() - sp.r_max_m, p.y() - sp.r_max_m);
+    const Eigen::Vector2i hi = g.cellOf(p.x() + sp.r_max_m, p.y() + sp.r_max_m);
+    for (int cy = lo.y() - 1; cy <= hi.y() + 1 && hopeless[i]; ++cy)
+      for (int cx = lo.x() - 1; cx <= hi.x() + 1 && hopeless[i]; ++cx)
+        if (acceptable(cx, cy)) hopeless[i] = 0;
+  }
+  const auto n_hopeless = std::count(hopeless.begin(), hopeless.end(), 1);
+  EXPECT_GT(n_hopeless, static_cast<std::ptrdiff_t>(targets.size() / 2));
+  EXPECT_LT(n_hopeless, static_cast<std::ptrdiff_t>(targets.size()));
+  std::size_t hopeless_samples = 0;
+  for (const ViewSample& s : samples) {
+    if (!hopeless[s.target]) continue;
+    ++hopeless_samples;
+    const Eigen::Vector2i c = g.cellOf(s.w.x(), s.w.y());
+    EXPECT_FALSE(acceptable(c.x(), c.y())) << "target " << s.target;
+    EXPECT_NE(s.outcome, ViewSample::Outcome::kAccepted) << "target " << s.target;
+  }
+  EXPECT_GT(hopeless_samples, 10'000U);  // the recorded run did evaluate them
 }
 
 // A setup whose bound the targets break, and a plan that records samples, build their own scene:
