@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <numeric>
 #include <optional>
@@ -167,6 +168,15 @@ std::vector<SampledView> GroundViewSampler::sample(const std::vector<ViewTarget>
   const std::size_t n_w = static_cast<std::size_t>(P.n_w);
 
   const double two_sigma2 = 2.0 * P.sigma_m * P.sigma_m;
+  // The direction the samples of f spread around (+-theta_b): its view direction on the floor, else
+  // the direction from f to the sensor.
+  auto baseAngle = [&](const ViewTarget& f) {
+    Eigen::Vector2d dir = f.view_dir.head<2>();
+    if (dir.norm() < kMinDirXy) dir = (sensor_xy0 - Eigen::Vector3d(f.p.x(), f.p.y(), 0)).head<2>();
+    if (dir.norm() < kMinDirXy) dir = Eigen::Vector2d(1, 0);  // the sensor stands on f: any side
+    dir.normalize();
+    return std::atan2(dir.y(), dir.x());
+  };
   // Neighbours of f for the yaw: within 3 sigma of f (f excluded), ascending index, so the weighted
   // sum below adds them in the same order as a scan over every target would.
   const TargetGrid grid(targets, 3.0 * P.sigma_m);
@@ -183,11 +193,7 @@ std::vector<SampledView> GroundViewSampler::sample(const std::vector<ViewTarget>
   auto evaluate = [&](std::uint32_t ti, const Draw* draws) {
     TargetOutcome out;
     const ViewTarget& f = targets[ti];
-    Eigen::Vector2d dir = f.view_dir.head<2>();
-    if (dir.norm() < kMinDirXy) dir = (sensor_xy0 - Eigen::Vector3d(f.p.x(), f.p.y(), 0)).head<2>();
-    if (dir.norm() < kMinDirXy) dir = Eigen::Vector2d(1, 0);  // the sensor stands on f: any side
-    dir.normalize();
-    const double base = std::atan2(dir.y(), dir.x());
+    const double base = baseAngle(f);
     std::vector<std::uint32_t> near;
     std::vector<double> omega;
     bool have_near = false;
@@ -251,14 +257,31 @@ std::vector<SampledView> GroundViewSampler::sample(const std::vector<ViewTarget>
     return out;
   };
 
-  // Without diagnostics, targets none of whose samples can land on an acceptable cell are skipped:
-  // a sample lies within r_max of f in x and y (plus one cell for rounding).
+  // Without diagnostics, targets none of whose samples can land on an acceptable cell are skipped. A
+  // sample lies in the annular sector l in [r_min, r_max], angle base + [-theta_b, theta_b] around f;
+  // its bounding box is taken at the sector's corners and at the axis directions inside its angles,
+  // plus one cell for rounding.
   std::optional<AcceptableCells> acceptable;
   if (!diagnostics) acceptable.emplace(*ground_, *paths_, P.robot_radius_m);
   auto canGetView = [&](const ViewTarget& f) {
-    const Eigen::Vector2i lo = ground_->cellOf(f.p.x() - P.r_max_m, f.p.y() - P.r_max_m);
-    const Eigen::Vector2i hi = ground_->cellOf(f.p.x() + P.r_max_m, f.p.y() + P.r_max_m);
-    return acceptable->any(lo.x() - 1, lo.y() - 1, hi.x() + 1, hi.y() + 1);
+    const double base = baseAngle(f);
+    Eigen::Vector2d lo = Eigen::Vector2d::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
+    auto include = [&](double a) {
+      for (const double l : {P.r_min_m, P.r_max_m}) {
+        const Eigen::Vector2d q(l * std::cos(a), l * std::sin(a));
+        lo = lo.cwiseMin(q), hi = hi.cwiseMax(q);
+      }
+    };
+    include(base - P.theta_b_rad);
+    include(base + P.theta_b_rad);
+    // The axis directions k pi/2 within the sector's angles.
+    const double half_pi = 0.5 * std::numbers::pi;
+    for (double a = std::ceil((base - P.theta_b_rad) / half_pi) * half_pi; a <= base + P.theta_b_rad; a += half_pi) {
+      include(a);
+    }
+    const Eigen::Vector2i c0 = ground_->cellOf(f.p.x() + lo.x(), f.p.y() + lo.y());
+    const Eigen::Vector2i c1 = ground_->cellOf(f.p.x() + hi.x(), f.p.y() + hi.y());
+    return acceptable->any(c0.x() - 1, c0.y() - 1, c1.x() + 1, c1.y() + 1);
   };
 
   Mt19937_64 rng(seed);
