@@ -168,14 +168,14 @@ std::vector<SampledView> GroundViewSampler::sample(const std::vector<ViewTarget>
   const std::size_t n_w = static_cast<std::size_t>(P.n_w);
 
   const double two_sigma2 = 2.0 * P.sigma_m * P.sigma_m;
-  // The direction the samples of f spread around (+-theta_b): its view direction on the floor, else
+  // The unit floor direction the samples of f spread around (+-theta_b): its view direction, else
   // the direction from f to the sensor.
-  auto baseAngle = [&](const ViewTarget& f) {
+  auto baseDirection = [&](const ViewTarget& f) {
     Eigen::Vector2d dir = f.view_dir.head<2>();
     if (dir.norm() < kMinDirXy) dir = (sensor_xy0 - Eigen::Vector3d(f.p.x(), f.p.y(), 0)).head<2>();
     if (dir.norm() < kMinDirXy) dir = Eigen::Vector2d(1, 0);  // the sensor stands on f: any side
     dir.normalize();
-    return std::atan2(dir.y(), dir.x());
+    return dir;
   };
   // Neighbours of f for the yaw: within 3 sigma of f (f excluded), ascending index, so the weighted
   // sum below adds them in the same order as a scan over every target would.
@@ -193,7 +193,8 @@ std::vector<SampledView> GroundViewSampler::sample(const std::vector<ViewTarget>
   auto evaluate = [&](std::uint32_t ti, const Draw* draws) {
     TargetOutcome out;
     const ViewTarget& f = targets[ti];
-    const double base = baseAngle(f);
+    const Eigen::Vector2d dir = baseDirection(f);
+    const double base = std::atan2(dir.y(), dir.x());
     std::vector<std::uint32_t> near;
     std::vector<double> omega;
     bool have_near = false;
@@ -258,26 +259,24 @@ std::vector<SampledView> GroundViewSampler::sample(const std::vector<ViewTarget>
   };
 
   // Without diagnostics, targets none of whose samples can land on an acceptable cell are skipped. A
-  // sample lies in the annular sector l in [r_min, r_max], angle base + [-theta_b, theta_b] around f;
-  // its bounding box is taken at the sector's corners and at the axis directions inside its angles,
-  // plus one cell for rounding.
+  // sample lies in the annular sector l in [r_min, r_max], directions within theta_b of the base
+  // direction; its bounding box is that of the sector's four corners and of its points along the axis
+  // directions it contains, plus one cell for rounding.
   std::optional<AcceptableCells> acceptable;
   if (!diagnostics) acceptable.emplace(*ground_, *paths_, P.robot_radius_m);
+  const double cos_b = std::cos(P.theta_b_rad), sin_b = std::sin(P.theta_b_rad);
   auto canGetView = [&](const ViewTarget& f) {
-    const double base = baseAngle(f);
+    const Eigen::Vector2d d = baseDirection(f);
     Eigen::Vector2d lo = Eigen::Vector2d::Constant(std::numeric_limits<double>::infinity()), hi = -lo;
-    auto include = [&](double a) {
-      for (const double l : {P.r_min_m, P.r_max_m}) {
-        const Eigen::Vector2d q(l * std::cos(a), l * std::sin(a));
-        lo = lo.cwiseMin(q), hi = hi.cwiseMax(q);
-      }
+    auto include = [&](const Eigen::Vector2d& u) {  // a unit direction of the sector
+      lo = lo.cwiseMin(P.r_min_m * u).cwiseMin(P.r_max_m * u);
+      hi = hi.cwiseMax(P.r_min_m * u).cwiseMax(P.r_max_m * u);
     };
-    include(base - P.theta_b_rad);
-    include(base + P.theta_b_rad);
-    // The axis directions k pi/2 within the sector's angles.
-    const double half_pi = 0.5 * std::numbers::pi;
-    for (double a = std::ceil((base - P.theta_b_rad) / half_pi) * half_pi; a <= base + P.theta_b_rad; a += half_pi) {
-      include(a);
+    include(Eigen::Vector2d(d.x() * cos_b - d.y() * sin_b, d.x() * sin_b + d.y() * cos_b));
+    include(Eigen::Vector2d(d.x() * cos_b + d.y() * sin_b, d.y() * cos_b - d.x() * sin_b));
+    for (const Eigen::Vector2d& axis : {Eigen::Vector2d(1, 0), Eigen::Vector2d(0, 1), Eigen::Vector2d(-1, 0),
+                                        Eigen::Vector2d(0, -1)}) {
+      if (axis.dot(d) >= cos_b) include(axis);
     }
     const Eigen::Vector2i c0 = ground_->cellOf(f.p.x() + lo.x(), f.p.y() + lo.y());
     const Eigen::Vector2i c1 = ground_->cellOf(f.p.x() + hi.x(), f.p.y() + hi.y());

@@ -445,9 +445,11 @@ TEST(Nbv, TargetOffsetBoundsHoldOnARealMapAndTheDecisionMatches) {
 }
 
 // Without recorded samples the sampler skips the targets that have no acceptable cell (clearance,
-// C_free, reachable) within r_max of them in x and y; a plan that records samples evaluates every
-// target. On geb079 from bench_nbv's pose most targets have no such cell: the views are the same, and
-// no recorded sample of such a target was accepted or even landed on an acceptable cell.
+// C_free, reachable) in the bounding box of the annular sector their samples are drawn from; a plan
+// that records samples evaluates every target. On geb079 from bench_nbv's pose: the views are the
+// same; every recorded sample lies in its target's sector; and most targets have no acceptable cell
+// even within r_max in x and y (a looser box than the sampler's), and no recorded sample of those was
+// accepted or landed on an acceptable cell.
 TEST(Nbv, SkippedTargetsCouldNotGetAViewOnARealMap) {
   SURFRONT_DATA_OR_SKIP(path, "maps/geb079.bt");
   const LoadedMap map = loadMap(path);
@@ -490,6 +492,21 @@ TEST(Nbv, SkippedTargetsCouldNotGetAViewOnARealMap) {
     EXPECT_NE(s.outcome, ViewSample::Outcome::kAccepted) << "target " << s.target;
   }
   EXPECT_GT(hopeless_samples, 10'000U);  // the recorded run did evaluate them
+
+  // The sector: distance in [r_min, r_max] and direction within theta_b of the target's view
+  // direction on the floor (for the targets that have one; the others use the sensor's direction).
+  std::size_t in_sector = 0;
+  for (const ViewSample& s : samples) {
+    const ViewTarget& t = targets[s.target];
+    const Eigen::Vector2d dir = t.view_dir.head<2>();
+    if (dir.norm() < 1e-3) continue;
+    const Eigen::Vector2d off = s.w.head<2>() - t.p.head<2>();
+    EXPECT_GE(off.norm(), sp.r_min_m - 1e-9);
+    EXPECT_LE(off.norm(), sp.r_max_m + 1e-9);
+    EXPECT_GE(off.normalized().dot(dir.normalized()), std::cos(sp.theta_b_rad) - 1e-9);
+    ++in_sector;
+  }
+  EXPECT_GT(in_sector, samples.size() / 2);
 }
 
 // A setup whose bound the targets break, and a plan that records samples, build their own scene:
