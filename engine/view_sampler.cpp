@@ -276,7 +276,7 @@ std::vector<SampledView> GroundViewSampler::sample(const std::vector<ViewTarget>
     include(Eigen::Vector2d(d.x() * cos_b + d.y() * sin_b, d.y() * cos_b - d.x() * sin_b));
     for (const Eigen::Vector2d& axis : {Eigen::Vector2d(1, 0), Eigen::Vector2d(0, 1), Eigen::Vector2d(-1, 0),
                                         Eigen::Vector2d(0, -1)}) {
-      if (axis.dot(d) >= cos_b) include(axis);
+      if (axis.dot(d) >= cos_b || P.theta_b_rad >= std::numbers::pi) include(axis);
     }
     const Eigen::Vector2i c0 = ground_->cellOf(f.p.x() + lo.x(), f.p.y() + lo.y());
     const Eigen::Vector2i c1 = ground_->cellOf(f.p.x() + hi.x(), f.p.y() + hi.y());
