@@ -38,7 +38,7 @@ struct TargetOutcome {
 // Counts over rectangles of the ground grid (a summed-area table) of the cells where a sample can be
 // accepted: clearance >= the robot radius, in C_free and reachable, the sampler's own checks. A
 // target with no such cell within reach of its samples gets no view whatever its draws, so it need
-// not be evaluated: on geb079.bt from the benchmark's pose, 3,784 of 4,611 targets.
+// not be evaluated: on geb079.bt from the benchmark's pose, 3,299 of 4,611 targets are skipped.
 class AcceptableCells {
  public:
   AcceptableCells(const GroundMap& ground, const PathCostField& paths, double radius_m)
