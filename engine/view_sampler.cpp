@@ -35,20 +35,21 @@ struct TargetOutcome {
   std::vector<ViewSample> samples;
 };
 
-// Counts over rectangles of the ground grid (a summed-area table) of the cells where a sample can be
-// accepted: clearance >= the robot radius, in C_free and reachable, the sampler's own checks. A
-// target with no such cell within reach of its samples gets no view whatever its draws, so it need
-// not be evaluated: on geb079.bt from the benchmark's pose, 3,299 of 4,611 targets are skipped.
+// Counts over rectangles of a width x height grid (a summed-area table) of the cells where
+// acceptable(cx, cy) holds: for the sampler, the cells where a sample can be accepted. A target with
+// no such cell within reach of its samples gets no view whatever its draws, so it need not be
+// evaluated: on geb079.bt from the benchmark's pose, 3,299 of 4,611 targets are skipped.
 class AcceptableCells {
  public:
-  AcceptableCells(const GroundMap& ground, const PathCostField& paths, double radius_m)
-      : width_(ground.width()),
-        height_(ground.height()),
+  template <class Acceptable>
+  AcceptableCells(int width, int height, Acceptable&& acceptable)
+      : width_(width),
+        height_(height),
         sum_(static_cast<std::size_t>(width_ + 1) * static_cast<std::size_t>(height_ + 1), 0) {
     for (int cy = 0; cy < height_; ++cy) {
       std::int32_t row = 0;
       for (int cx = 0; cx < width_; ++cx) {
-        row += paths.reachable(cx, cy) && ground.clearance(cx, cy) >= radius_m && ground.inCFree(cx, cy, radius_m);
+        row += acceptable(cx, cy) ? 1 : 0;
         at(cx + 1, cy + 1) = at(cx + 1, cy) + row;
       }
     }
@@ -181,6 +182,14 @@ std::vector<SampledView> GroundViewSampler::sample(const std::vector<ViewTarget>
   // sum below adds them in the same order as a scan over every target would.
   const TargetGrid grid(targets, 3.0 * P.sigma_m);
   const bool diagnostics = samples != nullptr;
+  // The checks of a sample's cell: room for the robot (only then is one of the n_w_test visibility
+  // tests spent on it), and a view there in C_free and reachable.
+  auto roomy = [&](int cx, int cy) {
+    return ground_->inside(cx, cy) && ground_->clearance(cx, cy) >= P.robot_radius_m;
+  };
+  auto freeAndReachable = [&](int cx, int cy) {
+    return ground_->inCFree(cx, cy, P.robot_radius_m) && paths_->reachable(cx, cy);
+  };
 
   // Everything that depends on the target and its pre-drawn numbers only.
   //
@@ -229,13 +238,13 @@ std::vector<SampledView> GroundViewSampler::sample(const std::vector<ViewTarget>
       s.target = ti;
       s.w = Eigen::Vector3d(f.p.x() + draws[k].l * std::cos(a), f.p.y() + draws[k].l * std::sin(a), z);
       const Eigen::Vector2i c = ground_->cellOf(s.w.x(), s.w.y());
-      if (!ground_->inside(c.x(), c.y()) || ground_->clearance(c.x(), c.y()) < P.robot_radius_m) {
+      if (!roomy(c.x(), c.y())) {
         s.outcome = ViewSample::Outcome::kTooClose;
         if (diagnostics) out.samples.push_back(s);
         continue;
       }
       ++tests;
-      const bool free = ground_->inCFree(c.x(), c.y(), P.robot_radius_m) && paths_->reachable(c.x(), c.y());
+      const bool free = freeAndReachable(c.x(), c.y());
       if (!diagnostics && !free) continue;  // rejected whether visible or not
       if (!inRange(s.w, f.p, P.sensor) || !inVerticalFov(s.w, f.p, P.sensor) ||
           !visibility_->visible(s.w.cast<float>(), f.voxel)) {
@@ -263,7 +272,10 @@ std::vector<SampledView> GroundViewSampler::sample(const std::vector<ViewTarget>
   // direction; its bounding box is that of the sector's four corners and of its points along the axis
   // directions it contains, plus one cell for rounding.
   std::optional<AcceptableCells> acceptable;
-  if (!diagnostics) acceptable.emplace(*ground_, *paths_, P.robot_radius_m);
+  if (!diagnostics) {
+    acceptable.emplace(ground_->width(), ground_->height(),
+                       [&](int cx, int cy) { return roomy(cx, cy) && freeAndReachable(cx, cy); });
+  }
   const double cos_b = std::cos(P.theta_b_rad), sin_b = std::sin(P.theta_b_rad);
   auto canGetView = [&](const ViewTarget& f) {
     const Eigen::Vector2d d = baseDirection(f);
