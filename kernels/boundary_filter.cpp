@@ -5,10 +5,10 @@
 #include <cmath>
 #include <string>
 
-#include <Eigen/Eigenvalues>
 
 #include "../engine/error.h"
 #include "surface_index.h"
+#include "sym_eigen3.h"
 
 namespace surfront {
 
@@ -184,16 +184,9 @@ class BoundaryOp {
     }
     if (n < 2) return false;
     // n^2 times the covariance, exact in integers.
-    Eigen::Matrix3f m;
-    m(0, 0) = static_cast<float>(n * sxx - sx * sx);
-    m(1, 1) = static_cast<float>(n * syy - sy * sy);
-    m(2, 2) = static_cast<float>(n * szz - sz * sz);
-    m(0, 1) = m(1, 0) = static_cast<float>(n * sxy - sx * sy);
-    m(0, 2) = m(2, 0) = static_cast<float>(n * sxz - sx * sz);
-    m(1, 2) = m(2, 1) = static_cast<float>(n * syz - sy * sz);
-    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3f> es;
-    es.computeDirect(m, Eigen::ComputeEigenvectors);
-    *e = es.eigenvectors().col(2);
+    const SymMatrix3 m{n * sxx - sx * sx, n * syy - sy * sy, n * szz - sz * sz,
+                       n * sxy - sx * sy, n * sxz - sx * sz, n * syz - sy * sz};
+    *e = symmetricEigenvector(m, symmetricEigenvalues(m)[2]).cast<float>();
     return true;
   }
 

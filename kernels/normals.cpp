@@ -5,11 +5,11 @@
 #include <cmath>
 #include <string>
 
-#include <Eigen/Eigenvalues>
 #include <tbb/parallel_invoke.h>
 
 #include "../engine/error.h"
 #include "surface_index.h"
+#include "sym_eigen3.h"
 
 namespace surfront {
 
@@ -43,22 +43,16 @@ struct RowTables {
 // float noise of order 1e-6 decides the sign.
 constexpr float kTie = 1e-3f;
 // Two smallest eigenvalues closer than this fraction of the largest are one plane of fit.
-constexpr float kDegenerate = 1e-2f;
+constexpr double kDegenerate = 1e-2;
 
-// The covariance is formed exactly in integers (n^2 times the covariance), so any summation order,
-// serial or parallel, gives the same float matrix and the same eigenvector.
+// The covariance is formed exactly in integers (n^2 times the covariance) and decomposed in closed
+// form from its integer invariants (sym_eigen3.h), so any summation order, serial or parallel, gives
+// the same eigenvector.
 Eigen::Vector3f fitNormal(int n, int sx, int sy, int sz, int sxx, int syy, int szz, int sxy, int sxz,
                           int syz) {
-  Eigen::Matrix3f c;
-  c(0, 0) = static_cast<float>(n * sxx - sx * sx);
-  c(1, 1) = static_cast<float>(n * syy - sy * sy);
-  c(2, 2) = static_cast<float>(n * szz - sz * sz);
-  c(0, 1) = c(1, 0) = static_cast<float>(n * sxy - sx * sy);
-  c(0, 2) = c(2, 0) = static_cast<float>(n * sxz - sx * sz);
-  c(1, 2) = c(2, 1) = static_cast<float>(n * syz - sy * sz);
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3f> es;
-  es.computeDirect(c, Eigen::ComputeEigenvectors);
-  const Eigen::Vector3f& lambda = es.eigenvalues();
+  const SymMatrix3 c{n * sxx - sx * sx, n * syy - sy * sy, n * szz - sz * sz,
+                     n * sxy - sx * sy, n * sxz - sx * sz, n * syz - sy * sz};
+  const Eigen::Vector3d lambda = symmetricEigenvalues(c);
   if (lambda[1] - lambda[0] <= kDegenerate * lambda[2]) {
     // Any direction of the plane of the two smallest axes fits equally (a thick slab's square rim, a
     // thick crease), or any direction at all (a box corner); the solver's pick is arbitrary and may lie
@@ -67,12 +61,12 @@ Eigen::Vector3f fitNormal(int n, int sx, int sy, int sz, int sxx, int syy, int s
     const Eigen::Vector3f s(static_cast<float>(sx), static_cast<float>(sy), static_cast<float>(sz));
     Eigen::Vector3f away = -s;
     if (lambda[2] - lambda[0] > kDegenerate * lambda[2]) {
-      const Eigen::Vector3f major = es.eigenvectors().col(2);
+      const Eigen::Vector3f major = symmetricEigenvector(c, lambda[2]).cast<float>();
       away += major * major.dot(s);
     }
     if (away.norm() > kTie) return away.normalized();
   }
-  return es.eigenvectors().col(0).normalized();
+  return symmetricEigenvector(c, lambda[0]).cast<float>();
 }
 
 float orientationDot(const Eigen::Vector3f& v, const Eigen::Vector3i& s) {

@@ -4,7 +4,6 @@
 #include <cmath>
 #include <numbers>
 
-#include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 #include <gtest/gtest.h>
 #include <tbb/task_arena.h>
@@ -14,6 +13,7 @@
 #include "surfront/io/octomap_io.h"
 #include "surfront/kernels/edges.h"
 #include "surfront/kernels/normals.h"
+#include "surfront/kernels/sym_eigen3.h"
 #include "test_utils.h"
 
 namespace surfront {
@@ -58,9 +58,10 @@ bool referenceKeep(const VoxelStore& store, const SurfaceNormals& normals, const
         sq += d * d.transpose();
       }
   if (count >= 2) {
-    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3f> es;
-    es.computeDirect((count * sq - sum * sum.transpose()).cast<float>(), Eigen::ComputeEigenvectors);
-    const Eigen::Vector3f w = Eigen::Vector3f(es.eigenvectors().col(2)).cross(n);
+    const Eigen::Matrix3i c = count * sq - sum * sum.transpose();
+    const SymMatrix3 m{c(0, 0), c(1, 1), c(2, 2), c(0, 1), c(0, 2), c(1, 2)};
+    const Eigen::Vector3f axis_e = symmetricEigenvector(m, symmetricEigenvalues(m)[2]).cast<float>();
+    const Eigen::Vector3f w = axis_e.cross(n);
     if (w.norm() > 1e-3f) u = w.normalized();
   }
 

@@ -3,13 +3,13 @@
 #include <cmath>
 #include <stdexcept>
 
-#include <Eigen/Eigenvalues>
 #include <gtest/gtest.h>
 #include <tbb/task_arena.h>
 
 #include "surface_scenes.h"
 #include "surfront/engine/error.h"
 #include "surfront/io/octomap_io.h"
+#include "surfront/kernels/sym_eigen3.h"
 #include "test_utils.h"
 
 namespace surfront {
@@ -53,18 +53,18 @@ RefNormal referenceNormal(const VoxelStore& store, const Index3& v, int r) {
   RefNormal out;
   if (n - 1 < 3) return out;
   const Eigen::Matrix3i c = static_cast<int>(n) * sq - sum * sum.transpose();
-  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3f> es;
-  es.computeDirect(c.cast<float>(), Eigen::ComputeEigenvectors);
-  Eigen::Vector3f e = es.eigenvectors().col(0).normalized();
+  // The eigen-decomposition is sym_eigen3.h's, tested on its own (test_sym_eigen3.cpp).
+  const SymMatrix3 m{c(0, 0), c(1, 1), c(2, 2), c(0, 1), c(0, 2), c(1, 2)};
+  const Eigen::Vector3d lambda = symmetricEigenvalues(m);
+  Eigen::Vector3f e = symmetricEigenvector(m, lambda[0]).cast<float>();
   constexpr float kTie = 1e-3f;
   // Two equal smallest eigenvalues (a square corner of a thick surface): the direction of their plane
   // pointing away from the occupied centroid.
-  const Eigen::Vector3f lambda = es.eigenvalues();
-  if (lambda[1] - lambda[0] <= 1e-2f * lambda[2]) {
+  if (lambda[1] - lambda[0] <= 1e-2 * lambda[2]) {
     const Eigen::Vector3f s = sum.cast<float>();
     Eigen::Vector3f away = -s;
-    if (lambda[2] - lambda[0] > 1e-2f * lambda[2]) {  // a plane of fit, not all of space
-      const Eigen::Vector3f major = es.eigenvectors().col(2);
+    if (lambda[2] - lambda[0] > 1e-2 * lambda[2]) {  // a plane of fit, not all of space
+      const Eigen::Vector3f major = symmetricEigenvector(m, lambda[2]).cast<float>();
       away += major * major.dot(s);
     }
     if (away.norm() > kTie) e = away.normalized();

@@ -1,0 +1,127 @@
+// Eigenvalues and eigenvectors of symmetric 3 x 3 matrices with integer entries: the kernels' scaled
+// covariances (n^2 times the covariance of the voxel centres of a neighbourhood, which the normals
+// and the boundary filter's edge axis form exactly in integers).
+//
+// Closed form, from the characteristic cubic. With t the trace, B = 3 A - t I is traceless with integer
+// entries, and its eigenvalues mu = 3 lambda - t solve mu^3 - P mu - R = 0, where P = tr(B^2) / 2 and
+// R = det(B) are exact integers. Writing mu = 2 sqrt(P / 3) y turns it into 4 y^3 - 3 y = C with
+// C = 3 sqrt(3) R / (2 P^(3/2)) in [-1, 1]: the largest root is cos(acos(C) / 3). For C >= 0 that root
+// lies in [cos(pi/6), 1], where the cubic is steep, and gives mu_max; for C < 0 the same equation for
+// -C gives -mu_min. A polynomial in C and one Halley step find it to double precision without any
+// trigonometric call; the other two roots follow from the quadratic left over, their separation from
+// the cubic's exact integer discriminant. Exact double roots come out exactly equal.
+//
+// Why not Eigen's SelfAdjointEigenSolver::computeDirect, which the kernels used before: on the 57,074
+// distinct 3^3 covariances of geb079.bt (and the 147,534 of fr_078_tidyup.bt) its float version has
+// eigenvalue errors up to 9.5e-5 of the largest and eigenvector errors up to 4.3e-4, and costs 141 ns
+// per matrix here; this one is within 2.2e-15 and 5.6e-14 of Eigen's iterative double-precision solver
+// and costs about a third of the time (tests/test_sym_eigen3.cpp checks it against that solver).
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <stdexcept>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+namespace surfront {
+
+struct SymMatrix3 {
+  std::int64_t xx = 0, yy = 0, zz = 0, xy = 0, xz = 0, yz = 0;
+};
+
+// Entries must lie within +-kSymMatrix3Limit, so that det(3 A - t I) fits in 64 bits. The kernels'
+// largest (n^2 times a 5^3 covariance) reach 62,500.
+inline constexpr std::int64_t kSymMatrix3Limit = std::int64_t{1} << 17;
+
+namespace detail {
+
+// cos(acos(c) / 3) for c in [0, 1], to 5e-6: the cubic that interpolates it at the four Chebyshev
+// nodes of [0, 1] is 4e-5 off; this quartic, through the five, leaves 5e-6, which one Halley step of
+// 4 y^3 - 3 y = c takes to the last bit (its error cubes, times about 2).
+inline double trisectedCosine(double c) {
+  double y = (((-0.004035398716655251 * c + 0.01751218857521032) * c - 0.045921933130763676) * c +
+              0.16641172178759583) * c + 0.866030432022691;
+  const double f = (4.0 * y * y - 3.0) * y - c;
+  const double df = 12.0 * y * y - 3.0;
+  const double ddf = 24.0 * y;
+  y -= 2.0 * f * df / (2.0 * df * df - f * ddf);
+  return y;
+}
+
+}  // namespace detail
+
+// The eigenvalues of m, ascending. Throws std::invalid_argument for an entry beyond kSymMatrix3Limit.
+inline Eigen::Vector3d symmetricEigenvalues(const SymMatrix3& m) {
+  const std::int64_t e[6] = {m.xx, m.yy, m.zz, m.xy, m.xz, m.yz};
+  for (const std::int64_t v : e) {
+    if (v > kSymMatrix3Limit || v < -kSymMatrix3Limit) {
+      throw std::invalid_argument("symmetricEigenvalues: an entry lies beyond +-2^17");
+    }
+  }
+  const std::int64_t t = m.xx + m.yy + m.zz;
+  const std::int64_t b00 = 3 * m.xx - t, b11 = 3 * m.yy - t, b22 = 3 * m.zz - t;
+  const std::int64_t b01 = 3 * m.xy, b02 = 3 * m.xz, b12 = 3 * m.yz;
+  // b00^2 + b11^2 + b22^2 is even: b22 = -(b00 + b11).
+  const std::int64_t p = (b00 * b00 + b11 * b11 + b22 * b22) / 2 + b01 * b01 + b02 * b02 + b12 * b12;
+  const double third_t = static_cast<double>(t) / 3.0;
+  if (p == 0) return Eigen::Vector3d::Constant(third_t);  // B = 0: m is t/3 times the identity
+  const std::int64_t r = b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02) +
+                         b02 * (b01 * b12 - b11 * b02);
+  const double pd = static_cast<double>(p);
+  const double sqrt_p = std::sqrt(pd);
+  const double c = std::clamp(3.0 * std::sqrt(3.0) * static_cast<double>(r) / (2.0 * pd * sqrt_p), -1.0, 1.0);
+  // The root of the steep branch: mu_max for c >= 0, mu_min for c < 0.
+  const double scale = 2.0 * sqrt_p / std::sqrt(3.0);  // 2 sqrt(P / 3)
+  const double y = detail::trisectedCosine(std::abs(c));
+  const double mu = c >= 0.0 ? scale * y : -scale * y;
+  // The other two: they sum to -mu and their product is mu^2 - P, so they are (-mu +- sqrt(D)) / 2
+  // with D their squared difference. D = 4 P - 3 mu^2 loses all precision where they nearly coincide;
+  // instead D is the cubic's discriminant 4 P^3 - 27 R^2 (the product of the three squared
+  // differences, exact in integers) divided by the squared derivative at mu, (mu - lo)^2 (mu - hi)^2,
+  // which on the steep branch is at least (2 P)^2. So D is as accurate as mu, and exactly 0 for an
+  // exact double root.
+  const __int128 disc = __int128{4} * p * p * p - __int128{27} * r * r;
+  const double slope = 3.0 * mu * mu - pd;
+  const double d = disc <= 0 ? 0.0 : static_cast<double>(disc) / (slope * slope);
+  const double half_root = 0.5 * std::sqrt(d);
+  const double lo = -0.5 * mu - half_root, hi = -0.5 * mu + half_root;
+  Eigen::Vector3d mus = c >= 0.0 ? Eigen::Vector3d(lo, hi, mu) : Eigen::Vector3d(mu, lo, hi);
+  return (mus.array() / 3.0 + third_t).matrix();
+}
+
+// A unit vector v with m v = lambda v, for an eigenvalue lambda of m (as symmetricEigenvalues gives
+// it): the kernel of m - lambda I, as the largest cross product of two of its rows. Where that kernel
+// is a plane (a double eigenvalue) the vector is one of the plane's, orthogonal to the largest row;
+// where it is all of space (m = lambda I), the x axis. The sign is arbitrary but fixed: the same matrix
+// and eigenvalue always give the same vector.
+inline Eigen::Vector3d symmetricEigenvector(const SymMatrix3& m, double lambda) {
+  const Eigen::Vector3d r0(static_cast<double>(m.xx) - lambda, static_cast<double>(m.xy), static_cast<double>(m.xz));
+  const Eigen::Vector3d r1(static_cast<double>(m.xy), static_cast<double>(m.yy) - lambda, static_cast<double>(m.yz));
+  const Eigen::Vector3d r2(static_cast<double>(m.xz), static_cast<double>(m.yz), static_cast<double>(m.zz) - lambda);
+  const Eigen::Vector3d c01 = r0.cross(r1), c02 = r0.cross(r2), c12 = r1.cross(r2);
+  const double n01 = c01.squaredNorm(), n02 = c02.squaredNorm(), n12 = c12.squaredNorm();
+  const double s0 = r0.squaredNorm(), s1 = r1.squaredNorm(), s2 = r2.squaredNorm();
+  const double s = std::max({s0, s1, s2});
+  // Rank 2: the cross products of the rows span the kernel; the largest (the first of equals) is
+  // taken, by selects rather than branches (which one wins is data-dependent and unpredictable).
+  // Rounding of lambda leaves products of order 1e-16 s where the rank is 1, far below the bound.
+  double best = n01;
+  Eigen::Vector3d v = c01;
+  if (n02 > best) best = n02, v = c02;
+  if (n12 > best) best = n12, v = c12;
+  if (best > 1e-24 * s * s) return v * (1.0 / std::sqrt(best));
+  if (s == 0.0) return Eigen::Vector3d::UnitX();
+  // Rank 1: every vector orthogonal to the rows is in the kernel. The largest row crossed with the
+  // axis it has the smallest component along (so never parallel to it) is one.
+  const Eigen::Vector3d& row = s0 == s ? r0 : (s1 == s ? r1 : r2);
+  int axis = 0;
+  for (int a = 1; a < 3; ++a)
+    if (std::abs(row[a]) < std::abs(row[axis])) axis = a;
+  const Eigen::Vector3d w = row.cross(Eigen::Vector3d::Unit(axis));
+  return w / w.norm();
+}
+
+}  // namespace surfront
