@@ -63,6 +63,35 @@ class Cursor {
     base_ = b * kBlockSide;
     setBlocks(neighborhoodOf(*store_, b));
   }
+  // The exposed 26-neighbours of voxel v (covered), as bits by kNeighborOffsets position: nine rows of
+  // three bits, each from one block's mask word or, where the row crosses into the next block along
+  // x, from two.
+  [[nodiscard]] std::uint32_t exposedAround(const Index3& v) const {
+    const Index3 r = v - base_;
+    const int x0 = r.x() - 1;  // the rows' first x, in [-8, 14)
+    const int column = (x0 >> kBlockBits) + 1;
+    const int sx = x0 & 7;
+    const unsigned keep = sx <= 5 ? 3U : static_cast<unsigned>(8 - sx);  // bits from the first block
+    const std::uint64_t keep_mask = (std::uint64_t{1} << keep) - 1;
+    std::uint32_t cube = 0;
+    for (int dz = 0; dz < 3; ++dz) {
+      const int z = r.z() - 1 + dz;
+      for (int dy = 0; dy < 3; ++dy) {
+        const int y = r.y() - 1 + dy;
+        const int slot = column + 3 * ((y >> kBlockBits) + 1) + 9 * ((z >> kBlockBits) + 1);
+        const unsigned row = static_cast<unsigned>((y & 7) * 8);
+        const int w = z & 7;
+        const BlockMask* a = views_[slot].mask;
+        std::uint64_t bits = a != nullptr ? (a->words[w] >> (row + static_cast<unsigned>(sx))) & keep_mask : 0;
+        if (keep < 3) {
+          const BlockMask* b = views_[slot + 1].mask;
+          if (b != nullptr) bits |= ((b->words[w] >> row) << keep) & 7U;
+        }
+        cube |= static_cast<std::uint32_t>(bits) << (3 * dy + 9 * dz);
+      }
+    }
+    return offsetMaskOfCube(cube);
+  }
   // The exposed voxels of the block holding voxel v (covered), and v's local index in it.
   [[nodiscard]] const SlotIndex::BlockView& exposedIn(const Index3& v, int* local) const {
     const Index3 r = v - base_;
@@ -224,28 +253,28 @@ class BoundaryOp {
   // ties), never straight back; false when none lies within max_step_angle.
   bool step(Trace* t, Cursor* cursor) const {
     cursor->cover(t->p);
-    // All 26 scores at once; only the neighbours within max_step_angle are then visited, in order.
+    // All 26 scores at once.
     const OffsetCosines scores(t->u);
     const std::array<float, OffsetCosines::kLanes>& score = scores.cos;
-    std::uint32_t candidates = scores.above(cos_step_);
+    // Only exposed neighbours can be stepped on: the candidates are those within max_step_angle,
+    // and the best of them (the first in kNeighborOffsets order on ties) the one looked up.
+    std::uint32_t candidates = scores.above(cos_step_) & cursor->exposedAround(t->p);
     if (t->back >= 0) candidates &= ~(1U << t->back);
     int best = -1;
     float best_score = cos_step_;
-    std::int64_t best_j = -1;
     for (; candidates != 0; candidates &= candidates - 1) {
       const int k = std::countr_zero(candidates);
-      if (score[k] <= best_score) continue;
-      const auto& o = kNeighborOffsets[k];
-      int local;
-      const std::int64_t j = cursor->exposedIn(t->p + Index3(o[0], o[1], o[2]), &local).find(local);
-      if (j < 0) continue;
-      best = k;
-      best_score = score[k];
-      best_j = j;
+      if (score[k] > best_score) {
+        best = k;
+        best_score = score[k];
+      }
     }
     if (best < 0) return false;
     const auto& o = kNeighborOffsets[best];
-    t->p += Index3(o[0], o[1], o[2]);
+    const Index3 next = t->p + Index3(o[0], o[1], o[2]);
+    int local;
+    const std::int64_t best_j = cursor->exposedIn(next, &local).find(local);
+    t->p = next;
     t->back = kNeighborColumns.opposite[best];
     t->run_vox += kNeighborTables.len[best];
     if (valid_[best_j] != 0) {

@@ -14,27 +14,29 @@ NeighborIndex::NeighborIndex(const std::vector<Index3>& voxels, bool threaded)
   std::vector<Index3> block_index;
   block_ids_.reserve(voxels.size() / 4 + 1);
   // Block ids in order of first appearance, so the index is a function of the list alone.
-  // Lists grouped by block (the exposed order) mostly repeat the previous voxel's block.
+  // Lists grouped by block (the exposed order) mostly repeat the previous voxel's block. The blocks
+  // themselves (400 bytes each) are made once their number is known: growing the vector with them
+  // copied each one about twice, most of this loop's time.
   std::uint64_t last_key = ~std::uint64_t{0};
   std::uint32_t last_id = 0;
   for (std::size_t i = 0; i < voxels.size(); ++i) {
     const Index3 b = blockIndexOf(voxels[i]);
     const std::uint64_t key = packBlockIndex(b);
     if (key != last_key) {
-      const auto [it, inserted] = block_ids_.try_emplace(key, static_cast<std::uint32_t>(blocks_.size()));
-      if (inserted) {
-        blocks_.emplace_back();
-        block_index.push_back(b);
-      }
+      const auto [it, inserted] = block_ids_.try_emplace(key, static_cast<std::uint32_t>(block_index.size()));
+      if (inserted) block_index.push_back(b);
       last_key = key;
       last_id = it->second;
     }
-    const int local = localIndexOf(voxels[i]);
-    Block& blk = blocks_[last_id];
+    block_of_[i] = last_id;
+    local_of_[i] = static_cast<std::uint16_t>(localIndexOf(voxels[i]));
+  }
+  blocks_.resize(block_index.size());
+  for (std::size_t i = 0; i < voxels.size(); ++i) {
+    Block& blk = blocks_[block_of_[i]];
+    const int local = local_of_[i];
     if (blk.mask.test(local)) throw std::invalid_argument("NeighborIndex: the voxel list has duplicates");
     blk.mask.set(local);
-    block_of_[i] = last_id;
-    local_of_[i] = static_cast<std::uint16_t>(local);
   }
   std::uint32_t rank = 0;
   for (Block& b : blocks_) {

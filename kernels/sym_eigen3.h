@@ -39,6 +39,9 @@ inline constexpr std::int64_t kSymMatrix3Limit = std::int64_t{1} << 17;
 
 namespace detail {
 
+// 128-bit integers (a GCC and Clang extension) for the cubic's discriminant, of order P^3.
+__extension__ typedef __int128 Int128;
+
 // cos(acos(c) / 3) for c in [0, 1], to 5e-6: the cubic that interpolates it at the four Chebyshev
 // nodes of [0, 1] is 4e-5 off; this quartic, through the five, leaves 5e-6, which one Halley step of
 // 4 y^3 - 3 y = c takes to the last bit (its error cubes, times about 2).
@@ -84,7 +87,7 @@ inline Eigen::Vector3d symmetricEigenvalues(const SymMatrix3& m) {
   // differences, exact in integers) divided by the squared derivative at mu, (mu - lo)^2 (mu - hi)^2,
   // which on the steep branch is at least (2 P)^2. So D is as accurate as mu, and exactly 0 for an
   // exact double root.
-  const __int128 disc = __int128{4} * p * p * p - __int128{27} * r * r;
+  const detail::Int128 disc = detail::Int128{4} * p * p * p - detail::Int128{27} * r * r;
   const double slope = 3.0 * mu * mu - pd;
   const double d = disc <= 0 ? 0.0 : static_cast<double>(disc) / (slope * slope);
   const double half_root = 0.5 * std::sqrt(d);

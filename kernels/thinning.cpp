@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -88,8 +89,11 @@ struct Hoods {
   }
 };
 
-// Below this many voxels a loop runs on the calling thread: the later sub-passes judge a few dozen
-// voxels each, and waking the pool for them cost more than the judging (most of the stage's time).
+// Components per task when components are thinned in parallel: most are a few voxels.
+constexpr std::size_t kComponentGrain = 16;
+
+// Below this many voxels a loop over the voxels runs on the calling thread: waking the pool would cost
+// more than the loop.
 constexpr std::size_t kThinningSerialBelow = 4 * kThinningGrain;
 
 template <class Body>
@@ -202,99 +206,144 @@ VoxelSet thinFrontier(const VoxelSet& frontier, const ThinningParams& params, bo
       }
     }
   };
-  // A sub-pass judges each voxel on the liveness of its neighbours only, so a voxel whose neighbours
-  // are unchanged since the last sub-pass of the same kind (one pass earlier), which kept it, keeps it
-  // again and is not judged: after the first pass, only the neighbours of the voxels removed in the
-  // last `kinds` sub-passes are.
-  const std::size_t kinds = thinningElements().size() + (params.remove_stacked ? 1 : 0);
-  std::vector<std::vector<std::uint32_t>> removed_in(kinds);  // by sub-pass modulo kinds
-  std::vector<std::uint32_t> with_normal, candidates, stamp(n, 0);
-  for (std::size_t i = 0; i < n; ++i)
-    if (has_normal[i]) with_normal.push_back(static_cast<std::uint32_t>(i));
-  std::vector<std::uint8_t> verdict;
-  std::size_t sub_pass = 0;
-  // The voxels the current sub-pass judges: in the first pass every voxel with a normal, later the
-  // live neighbours of the voxels removed since the last sub-pass of the same kind.
-  const auto judged = [&]() -> const std::vector<std::uint32_t>& {
-    if (sub_pass < kinds) return with_normal;
-    // A removed voxel has a normal, so its hood holds all its neighbours, and every voxel whose
-    // hood holds it is among them. Stamps are sub-pass numbers plus one, to drop repeats.
-    candidates.clear();
-    const auto mark = static_cast<std::uint32_t>(sub_pass + 1);
-    for (const auto& removed : removed_in)
-      for (std::uint32_t r : removed) {
-        const Hoods::View h = hoods.of(r);
+  // A voxel's verdicts depend only on voxels with a normal in its hood, and a voxel without one never
+  // changes, so the connected components of the voxels with a normal (joined through their hoods) thin
+  // independently: each runs the passes below on its own, and together they give exactly what one
+  // run over all voxels gives (a component whose pass removes nothing is done; the others' passes
+  // would leave it as it is). Components are small (geb079.bt: 2,389, the largest 127 voxels), so they
+  // are thinned in parallel and each on one thread.
+  // One spare entry: the search writes every neighbour at the end and counts it only when it is new.
+  std::vector<std::uint32_t> component_begin{0}, component_voxels(n + 1);
+  {
+    // Breadth first through the hoods, without a branch on whether a neighbour is new: which it is
+    // does not follow any pattern, and mispredicting it was most of the search's time.
+    std::vector<std::uint8_t> seen(n, 0);
+    std::size_t size = 0;
+    for (std::size_t s = 0; s < n; ++s) {
+      if (!has_normal[s] || seen[s]) continue;
+      seen[s] = 1;
+      std::size_t head = size;
+      component_voxels[size++] = static_cast<std::uint32_t>(s);
+      for (; head < size; ++head) {
+        const Hoods::View h = hoods.of(component_voxels[head]);
         for (int k = 0; k < h.count; ++k) {
           const auto j = static_cast<std::uint32_t>(h.index[k]);
-          if (stamp[j] == mark || !alive[j] || !has_normal[j]) continue;
-          stamp[j] = mark;
-          candidates.push_back(j);
+          const std::uint8_t take = has_normal[j] & static_cast<std::uint8_t>(seen[j] ^ 1U);
+          seen[j] = 1;  // harmless for a voxel without a normal: it is never a seed
+          component_voxels[size] = j;
+          size += take;
         }
       }
-    return candidates;
-  };
-  // Ends a sub-pass whose verdicts are in removed_in[sub_pass % kinds]: they all go at once.
-  const auto finishSubPass = [&]() {
-    const std::vector<std::uint32_t>& removed = removed_in[sub_pass % kinds];
-    for (std::uint32_t r : removed) {
-      alive[r] = 0;
-      removeFromGrids(r);
+      component_begin.push_back(static_cast<std::uint32_t>(size));
     }
-    ++sub_pass;
-    return !removed.empty();
-  };
-  // A sub-pass of a hit-or-miss element: a test of two masks per voxel, cheaper on the calling
-  // thread than any split of the loop.
-  const auto elementSubPass = [&](const ThinningElement& e) {
-    const std::vector<std::uint32_t>& list = judged();
-    std::vector<std::uint32_t>& removed = removed_in[sub_pass % kinds];
-    removed.clear();
-    for (const std::uint32_t i : list) {
-      const ThinningGrid g = grids[i];
-      if (alive[i] && (g & e.hit) == e.hit && (g & e.miss) == 0) removed.push_back(i);
-    }
-    return finishSubPass();
-  };
-  // The stacked sub-pass: removes the voxels `remove` selects, judged (in parallel) on the liveness
-  // before it.
-  const auto stackedSubPass = [&](const auto& remove) {
-    const std::vector<std::uint32_t>& list = judged();
-    verdict.assign(list.size(), 0);
-    forEachVoxel(list.size(), threaded, [&](std::size_t c) {
-      const std::size_t i = list[c];
-      verdict[c] = alive[i] && remove(i);
-    });
-    std::vector<std::uint32_t>& removed = removed_in[sub_pass % kinds];
-    removed.clear();
-    for (std::size_t c = 0; c < list.size(); ++c)
-      if (verdict[c]) removed.push_back(list[c]);
-    return finishSubPass();
-  };
-
-  for (int pass = 0; pass < params.max_passes; ++pass) {
-    bool changed = false;
-    if (params.remove_stacked) {
-      // Stacks are resolved from the open side inward: the outermost voxel of a stack is never
-      // covered, so every stack keeps at least one voxel.
-      changed |= stackedSubPass([&](std::size_t i) {
-        if (!covered[i]) return false;
-        const Hoods::View h = hoods.of(i);
-        for (int k = 0; k < h.count; ++k) {
-          const std::size_t j = static_cast<std::size_t>(h.index[k]);
-          if (h.cell[k] != 4 || !alive[j]) continue;
-          const Eigen::Vector3f d = (frontier.voxels[j] - frontier.voxels[i]).cast<float>();
-          if (d.dot(frontier.normals[i]) <= 0.0f) continue;
-          // Two voxels whose normals point at each other cover each other; only one may go.
-          const bool mutual = has_normal[j] != 0 && d.dot(frontier.normals[j]) < 0.0f &&
-                              thinningCell(-d, frame_u[j], frame_w[j]) == 4;
-          if (!mutual || indexLess(frontier.voxels[j], frontier.voxels[i])) return true;
-        }
-        return false;
-      });
-    }
-    for (const ThinningElement& e : thinningElements()) changed |= elementSubPass(e);
-    if (!changed) break;
   }
+  const std::size_t kinds = thinningElements().size() + (params.remove_stacked ? 1 : 0);
+  std::vector<std::uint32_t> stamp(n, 0);
+  // Per task: the lists of one component's run, reused from component to component.
+  struct Scratch {
+    std::vector<std::vector<std::uint32_t>> removed_in;  // by sub-pass modulo kinds
+    std::vector<std::uint32_t> candidates;
+    std::vector<std::uint8_t> verdict;
+  };
+  const auto thinComponent = [&](std::span<const std::uint32_t> members, Scratch& scratch) {
+    // A sub-pass judges each voxel on the liveness of its neighbours only, so a voxel whose neighbours
+    // are unchanged since the last sub-pass of the same kind (one pass earlier), which kept it, keeps
+    // it again and is not judged: after the first pass, only the neighbours of the voxels removed in
+    // the last `kinds` sub-passes are.
+    std::vector<std::vector<std::uint32_t>>& removed_in = scratch.removed_in;
+    removed_in.resize(kinds);
+    for (auto& r : removed_in) r.clear();
+    std::vector<std::uint32_t>& candidates = scratch.candidates;
+    std::vector<std::uint8_t>& verdict = scratch.verdict;
+    std::size_t sub_pass = 0;
+    // The voxels the current sub-pass judges: in the first pass every voxel of the component, later
+    // the live neighbours of the voxels removed since the last sub-pass of the same kind.
+    const auto judged = [&]() -> std::span<const std::uint32_t> {
+      if (sub_pass < kinds) return members;
+      // A removed voxel has a normal, so its hood holds all its neighbours, and every voxel whose
+      // hood holds it is among them. Stamps are sub-pass numbers plus one, to drop repeats.
+      candidates.clear();
+      const auto mark = static_cast<std::uint32_t>(sub_pass + 1);
+      for (const auto& removed : removed_in)
+        for (std::uint32_t r : removed) {
+          const Hoods::View h = hoods.of(r);
+          for (int k = 0; k < h.count; ++k) {
+            const auto j = static_cast<std::uint32_t>(h.index[k]);
+            if (stamp[j] == mark || !alive[j] || !has_normal[j]) continue;
+            stamp[j] = mark;
+            candidates.push_back(j);
+          }
+        }
+      return candidates;
+    };
+    // Ends a sub-pass whose verdicts are in removed_in[sub_pass % kinds]: they all go at once.
+    const auto finishSubPass = [&]() {
+      const std::vector<std::uint32_t>& removed = removed_in[sub_pass % kinds];
+      for (std::uint32_t r : removed) {
+        alive[r] = 0;
+        removeFromGrids(r);
+      }
+      ++sub_pass;
+      return !removed.empty();
+    };
+    // A sub-pass of a hit-or-miss element: a test of two masks per voxel.
+    const auto elementSubPass = [&](const ThinningElement& e) {
+      const std::span<const std::uint32_t> list = judged();
+      std::vector<std::uint32_t>& removed = removed_in[sub_pass % kinds];
+      removed.clear();
+      for (const std::uint32_t i : list) {
+        const ThinningGrid g = grids[i];
+        if (alive[i] && (g & e.hit) == e.hit && (g & e.miss) == 0) removed.push_back(i);
+      }
+      return finishSubPass();
+    };
+    // The stacked sub-pass: removes the voxels `remove` selects, judged on the liveness before it.
+    const auto stackedSubPass = [&](const auto& remove) {
+      const std::span<const std::uint32_t> list = judged();
+      verdict.assign(list.size(), 0);
+      for (std::size_t c = 0; c < list.size(); ++c) verdict[c] = alive[list[c]] && remove(list[c]);
+      std::vector<std::uint32_t>& removed = removed_in[sub_pass % kinds];
+      removed.clear();
+      for (std::size_t c = 0; c < list.size(); ++c)
+        if (verdict[c]) removed.push_back(list[c]);
+      return finishSubPass();
+    };
+
+    for (int pass = 0; pass < params.max_passes; ++pass) {
+      bool changed = false;
+      if (params.remove_stacked) {
+        // Stacks are resolved from the open side inward: the outermost voxel of a stack is never
+        // covered, so every stack keeps at least one voxel.
+        changed |= stackedSubPass([&](std::size_t i) {
+          if (!covered[i]) return false;
+          const Hoods::View h = hoods.of(i);
+          for (int k = 0; k < h.count; ++k) {
+            const std::size_t j = static_cast<std::size_t>(h.index[k]);
+            if (h.cell[k] != 4 || !alive[j]) continue;
+            const Eigen::Vector3f d = (frontier.voxels[j] - frontier.voxels[i]).cast<float>();
+            if (d.dot(frontier.normals[i]) <= 0.0f) continue;
+            // Two voxels whose normals point at each other cover each other; only one may go.
+            const bool mutual = has_normal[j] != 0 && d.dot(frontier.normals[j]) < 0.0f &&
+                                thinningCell(-d, frame_u[j], frame_w[j]) == 4;
+            if (!mutual || indexLess(frontier.voxels[j], frontier.voxels[i])) return true;
+          }
+          return false;
+        });
+      }
+      for (const ThinningElement& e : thinningElements()) changed |= elementSubPass(e);
+      if (!changed) break;
+    }
+  };
+  const std::size_t components = component_begin.size() - 1;
+  const auto thinComponents = [&](std::size_t begin, std::size_t end) {
+    Scratch scratch;
+    for (std::size_t c = begin; c < end; ++c) {
+      thinComponent(std::span<const std::uint32_t>(component_voxels.data() + component_begin[c],
+                                                   component_begin[c + 1] - component_begin[c]),
+                    scratch);
+    }
+  };
+  forRanges(components, kComponentGrain, threaded, thinComponents);
 
   VoxelSet out;
   for (std::size_t i = 0; i < n; ++i) {
