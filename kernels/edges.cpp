@@ -225,9 +225,13 @@ class EdgeOp {
   }
 
  private:
+  // The normal-deviation test first: it is cheaper than the gap test (which projects and sorts the
+  // neighbours) and decides most voxels of noisy maps (fr_078_tidyup: 170k of its 232k voxels with a
+  // normal deviate, 65k have a gap); the gap test runs only where it does not.
   bool isEdge(const Index3& c, std::uint32_t pos) const {
     const Eigen::Vector3f n = normals_[pos];
     const std::uint32_t present = occ_.neighborMask(c.x(), c.y(), c.z());
+    if (deviates(n, c, present)) return true;
     const std::uint32_t tag = GapCache::kFilled | present;
     const std::array<std::uint32_t, 3> nbits = {std::bit_cast<std::uint32_t>(n.x()),
                                                  std::bit_cast<std::uint32_t>(n.y()),
@@ -238,7 +242,7 @@ class EdgeOp {
       e.n = nbits;
       e.result = largestGapExceeds(n, present);
     }
-    return e.result || deviates(n, c, present);
+    return e.result;
   }
 
   // `present`: the occupied neighbours, bits by kNeighborOffsets position.
