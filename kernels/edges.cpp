@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <bit>
 #include <cmath>
 #include <string>
@@ -140,7 +141,9 @@ inline int longestCircularRun(std::uint32_t m) {
 // given angles. Surfaces repeat few neighbourhoods and a pattern's normal is nearly always the same,
 // so most voxels skip the projection and sorting. Direct-mapped; an entry is only used when its key
 // matches exactly, so the cache changes no result. Per thread, so tasks share it without locks or
-// per-task copies; reset when the angles change.
+// per-task copies. Emptied at the start of each detectEdges call (a thread's first block of the call),
+// so that a call's time does not depend on what earlier calls left behind, and its entries never
+// outlive the angles they were computed with.
 struct GapCache {
   struct Entry {
     std::uint32_t tag = 0;  // neighbour mask | kFilled; 0: empty
@@ -149,16 +152,14 @@ struct GapCache {
   };
   static constexpr std::uint32_t kFilled = 1U << 26;
   static constexpr int kBits = 15;
-  bool configured = false;
-  float cos_gap = 0.0f, gap_limit = 0.0f;
+  std::uint64_t call = 0;  // the detectEdges call it holds results of
   std::array<Entry, 1 << kBits> entries{};
 
-  void configure(float c, float g) {
-    if (configured && c == cos_gap && g == gap_limit) return;
+  // Empties the cache unless it already holds this call's results.
+  void startCall(std::uint64_t c) {
+    if (call == c) return;
     entries.fill(Entry{});
-    configured = true;
-    cos_gap = c;
-    gap_limit = g;
+    call = c;
   }
   Entry& slot(std::uint32_t tag, const std::array<std::uint32_t, 3>& n) {
     std::uint32_t h = tag * 0x9E3779B1U;
@@ -174,6 +175,9 @@ GapCache& gapCache() {
   static thread_local GapCache cache;
   return cache;
 }
+
+// Numbers detectEdges calls (from 1) for GapCache::startCall.
+std::atomic<std::uint64_t> g_edge_calls{0};
 
 // Cells of a block and a one-voxel margin, numbered (x + 1) + 10 (y + 1) + 100 (z + 1): per cell the
 // slot of its block in a BlockNeighborhood and its local index there (slot << 9 | local), and per
@@ -198,7 +202,7 @@ constexpr PadCells kPadCells;
 class EdgeOp {
  public:
   EdgeOp(const VoxelStore& store, const SlotIndex& exposed, const SurfaceNormals& normals,
-         const EdgeParams& p, std::uint8_t* flags)
+         const EdgeParams& p, std::uint8_t* flags, std::uint64_t call)
       : store_(&store),
         exposed_(&exposed),
         normals_(normals.normals.data()),
@@ -208,7 +212,8 @@ class EdgeOp {
         cos_gap_(static_cast<float>(std::cos(p.theta_gap_rad + kAngleSlackRad))),
         gap_limit_(static_cast<float>(p.theta_gap_rad + kAngleSlackRad)),
         sin_t_(static_cast<float>(std::sin(p.theta_t_rad))),
-        kappa_(static_cast<float>(p.kappa)) {}
+        kappa_(static_cast<float>(p.kappa)),
+        call_(call) {}
 
   void operator()(const VoxelBlock&, std::size_t slot) {
     if (exposed_->empty(slot)) return;
@@ -216,7 +221,7 @@ class EdgeOp {
     occ_.build(nb, [](const VoxelBlock& b) { return &b.occupied; }, 1);
     for (int i = 0; i < 27; ++i) views_[i] = exposed_->view(nb.blocks[i]);
     cache_ = &gapCache();
-    cache_->configure(cos_gap_, gap_limit_);
+    cache_->startCall(call_);
     std::uint32_t pos = exposed_->begin(slot);
     exposed_->mask(slot).forEachSet([&](int l) {
       flags_[pos] = valid_[pos] != 0 && isEdge(localCoords(l), pos);
@@ -333,6 +338,7 @@ class EdgeOp {
   std::array<SlotIndex::BlockView, 27> views_;  // the exposed voxels of the block's neighbourhood
   PaddedRows occ_;
   GapCache* cache_ = nullptr;
+  std::uint64_t call_;
 };
 
 }  // namespace
@@ -344,7 +350,8 @@ VoxelSet detectEdges(const VoxelStore& store, const SurfaceNormals& normals, con
   SlotIndex own;
   const SlotIndex& exposed = exposedSlots(store, normals, &own, threaded);
   std::vector<std::uint8_t> flags(normals.voxels.size(), 0);
-  store.forEachBlock(EdgeOp(store, exposed, normals, params, flags.data()), threaded, 4);
+  const std::uint64_t call = g_edge_calls.fetch_add(1, std::memory_order_relaxed) + 1;
+  store.forEachBlock(EdgeOp(store, exposed, normals, params, flags.data(), call), threaded, 4);
   return selectVoxels(normals.voxels, normals.normals, flags, threaded);
 }
 

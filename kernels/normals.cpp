@@ -1,6 +1,7 @@
 #include "normals.h"
 
 #include <array>
+#include <atomic>
 #include <bit>
 #include <cmath>
 #include <string>
@@ -112,19 +113,30 @@ constexpr std::array<PlaneMoments, 512> kPlaneMoments = [] {
 }();
 
 // Fitted (unoriented) normals by 3^3 occupancy pattern. The fit is a pure function of the pattern and
-// surfaces repeat few patterns, so most voxels skip the eigen solve (about half the stage's
-// instructions). Direct-mapped; an entry is only used when its full pattern matches, so the cache
-// changes no result. Per thread, so tasks share it without locks or per-task copies.
+// surfaces repeat patterns, so many voxels skip the eigen solve. Direct-mapped; an entry is only used
+// when its full pattern matches, so the cache changes no result. Per thread, so tasks share it
+// without locks or per-task copies. Emptied at the start of each computeNormals call (by a thread's
+// first block of the call), so that a call's time does not depend on what earlier calls left behind:
+// a benchmark repeating one map would otherwise time a cache already holding that map's patterns
+// (geb079.bt: 6.6 ms then, against 7.9 ms for a call that starts empty, 2 threads). Larger caches
+// (2^16, 2^17 entries) were no faster for a call that starts empty.
 struct FitCache {
   struct Entry {
     std::uint32_t pattern = 0;  // 0: empty (a real pattern has the centre bit)
     Eigen::Vector3f fit = Eigen::Vector3f::Zero();
   };
   static constexpr int kBits = 15;
+  std::uint64_t call = 0;  // the computeNormals call it holds fits of
   std::array<Entry, 1 << kBits> entries{};
 
   Entry& slot(std::uint32_t pattern) {
     return entries[(pattern * 0x9E3779B1U) >> (32 - kBits)];
+  }
+  // Empties the cache unless it already holds this call's fits.
+  void startCall(std::uint64_t c) {
+    if (call == c) return;
+    entries.fill(Entry{});
+    call = c;
   }
 };
 
@@ -133,17 +145,22 @@ FitCache& fitCache() {
   return cache;
 }
 
+// Numbers computeNormals calls (from 1) for FitCache::startCall.
+std::atomic<std::uint64_t> g_normals_calls{0};
+
 template <int R>
 class NormalOp {
  public:
-  NormalOp(const VoxelStore& store, const SlotIndex& exposed, Eigen::Vector3f* normals, std::uint8_t* valid)
-      : store_(&store), exposed_(&exposed), normals_(normals), valid_(valid) {}
+  NormalOp(const VoxelStore& store, const SlotIndex& exposed, Eigen::Vector3f* normals, std::uint8_t* valid,
+           std::uint64_t call)
+      : store_(&store), exposed_(&exposed), normals_(normals), valid_(valid), call_(call) {}
 
   void operator()(const VoxelBlock&, std::size_t slot) {
     if (exposed_->empty(slot)) return;
     nb_ = store_->neighborhood(slot);
     pad_.occupied.build(nb_, [](const VoxelBlock& b) { return &b.occupied; }, R);
     known_built_ = false;  // only ties of the orientation read Free and Unknown cells
+    if constexpr (R == 1) fitCache().startCall(call_);
     std::uint32_t pos = exposed_->begin(slot);
     exposed_->mask(slot).forEachSet([&](int l) {
       const Index3 p = localCoords(l);
@@ -266,6 +283,7 @@ class NormalOp {
   BlockNeighborhood nb_;
   PaddedBlock pad_;
   bool known_built_ = false;
+  std::uint64_t call_;
 };
 
 }  // namespace
@@ -278,11 +296,12 @@ SurfaceNormals computeNormals(const VoxelStore& store, const NormalParams& param
   out.valid.resize(out.voxels.size());
   out.index = ExposedIndex(store, out.voxels, threaded);
   const SlotIndex& exposed = out.index.slots();
+  const std::uint64_t call = g_normals_calls.fetch_add(1, std::memory_order_relaxed) + 1;
   auto fit = [&] {
     if (params.radius_vox == 1) {
-      store.forEachBlock(NormalOp<1>(store, exposed, out.normals.data(), out.valid.data()), threaded, 4);
+      store.forEachBlock(NormalOp<1>(store, exposed, out.normals.data(), out.valid.data(), call), threaded, 4);
     } else {
-      store.forEachBlock(NormalOp<2>(store, exposed, out.normals.data(), out.valid.data()), threaded, 4);
+      store.forEachBlock(NormalOp<2>(store, exposed, out.normals.data(), out.valid.data(), call), threaded, 4);
     }
   };
   fit();
