@@ -213,9 +213,10 @@ class BoundaryOp {
     }
     if (n < 2) return false;
     // n^2 times the covariance, exact in integers.
-    const SymMatrix3 m{n * sxx - sx * sx, n * syy - sy * sy, n * szz - sz * sz,
-                       n * sxy - sx * sy, n * sxz - sx * sz, n * syz - sy * sz};
-    *e = symmetricEigenvector(m, symmetricEigenvalues(m)[2]).cast<float>();
+    *e = symmetricEigenvector(symmetricEigen({n * sxx - sx * sx, n * syy - sy * sy, n * szz - sz * sz,
+                                              n * sxy - sx * sy, n * sxz - sx * sz, n * syz - sy * sz}),
+                              2)
+             .cast<float>();
     return true;
   }
 

@@ -51,23 +51,26 @@ constexpr double kDegenerate = 1e-2;
 // the same eigenvector.
 Eigen::Vector3f fitNormal(int n, int sx, int sy, int sz, int sxx, int syy, int szz, int sxy, int sxz,
                           int syz) {
-  const SymMatrix3 c{n * sxx - sx * sx, n * syy - sy * sy, n * szz - sz * sz,
-                     n * sxy - sx * sy, n * sxz - sx * sz, n * syz - sy * sz};
-  const Eigen::Vector3d lambda = symmetricEigenvalues(c);
-  if (lambda[1] - lambda[0] <= kDegenerate * lambda[2]) {
+  const SymEigen3 e = symmetricEigen({n * sxx - sx * sx, n * syy - sy * sy, n * szz - sz * sz,
+                                      n * sxy - sx * sy, n * sxz - sx * sz, n * syz - sy * sz});
+  // In the solver's frame (mu = 3 lambda - t): lambda_1 - lambda_0 <= kDegenerate lambda_2 reads
+  // mu_1 - mu_0 <= kDegenerate (mu_2 + t).
+  const Eigen::Vector3d& mu = e.mu;
+  const double top = kDegenerate * (mu[2] + static_cast<double>(e.trace));
+  if (mu[1] - mu[0] <= top) {
     // Any direction of the plane of the two smallest axes fits equally (a thick slab's square rim, a
     // thick crease), or any direction at all (a box corner); the solver's pick is arbitrary and may lie
     // along one face, so take the direction of that plane (or space) pointing away from the occupied
     // centroid: the diagonal of the rim or corner.
     const Eigen::Vector3f s(static_cast<float>(sx), static_cast<float>(sy), static_cast<float>(sz));
     Eigen::Vector3f away = -s;
-    if (lambda[2] - lambda[0] > kDegenerate * lambda[2]) {
-      const Eigen::Vector3f major = symmetricEigenvector(c, lambda[2]).cast<float>();
+    if (mu[2] - mu[0] > top) {
+      const Eigen::Vector3f major = symmetricEigenvector(e, 2).cast<float>();
       away += major * major.dot(s);
     }
     if (away.norm() > kTie) return away.normalized();
   }
-  return symmetricEigenvector(c, lambda[0]).cast<float>();
+  return symmetricEigenvector(e, 0).cast<float>();
 }
 
 float orientationDot(const Eigen::Vector3f& v, const Eigen::Vector3i& s) {

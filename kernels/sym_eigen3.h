@@ -57,21 +57,71 @@ inline double trisectedCosine(double c) {
 
 }  // namespace detail
 
-// The eigenvalues of m, ascending. Throws std::invalid_argument for an entry beyond kSymMatrix3Limit.
-inline Eigen::Vector3d symmetricEigenvalues(const SymMatrix3& m) {
+// The decomposition in the solver's own frame: B = 3 m - t I (t the trace of m), traceless with
+// integer entries, the same eigenvectors as m and the eigenvalues mu = 3 lambda - t. The kernels use
+// it directly: their tests and vectors need no division by 3.
+struct SymEigen3 {
+  SymMatrix3 b;             // B
+  std::int64_t trace = 0;   // t
+  Eigen::Vector3d mu;       // B's eigenvalues, ascending
+  // m's eigenvalues, ascending.
+  [[nodiscard]] Eigen::Vector3d lambda() const {
+    return (mu.array() / 3.0 + static_cast<double>(trace) / 3.0).matrix();
+  }
+};
+
+namespace detail {
+
+// A unit vector orthogonal to the rows r0, r1, r2 of a singular symmetric matrix: their largest cross
+// product, normalised. Where the rows span a line (a double eigenvalue) one orthogonal to the largest
+// row; where they are all zero, the x axis.
+inline Eigen::Vector3d unitKernel(const Eigen::Vector3d& r0, const Eigen::Vector3d& r1, const Eigen::Vector3d& r2) {
+  const Eigen::Vector3d c01 = r0.cross(r1), c02 = r0.cross(r2), c12 = r1.cross(r2);
+  const double n01 = c01.squaredNorm(), n02 = c02.squaredNorm(), n12 = c12.squaredNorm();
+  const double s0 = r0.squaredNorm(), s1 = r1.squaredNorm(), s2 = r2.squaredNorm();
+  const double s = std::max({s0, s1, s2});
+  // Rank 2: the cross products of the rows span the kernel; the largest (the first of equals) is
+  // taken, by selects rather than branches (which one wins is data-dependent and unpredictable).
+  // Rounding of the eigenvalue leaves products of order 1e-16 s where the rank is 1, far below the
+  // bound.
+  double best = n01;
+  Eigen::Vector3d v = c01;
+  if (n02 > best) best = n02, v = c02;
+  if (n12 > best) best = n12, v = c12;
+  if (best > 1e-24 * s * s) return v * (1.0 / std::sqrt(best));
+  if (s == 0.0) return Eigen::Vector3d::UnitX();
+  // Rank 1: every vector orthogonal to the rows is in the kernel. The largest row crossed with the
+  // axis it has the smallest component along (so never parallel to it) is one.
+  const Eigen::Vector3d& row = s0 == s ? r0 : (s1 == s ? r1 : r2);
+  int axis = 0;
+  for (int a = 1; a < 3; ++a)
+    if (std::abs(row[a]) < std::abs(row[axis])) axis = a;
+  const Eigen::Vector3d w = row.cross(Eigen::Vector3d::Unit(axis));
+  return w / w.norm();
+}
+
+}  // namespace detail
+
+// The decomposition of m. Throws std::invalid_argument for an entry beyond kSymMatrix3Limit.
+inline SymEigen3 symmetricEigen(const SymMatrix3& m) {
   const std::int64_t e[6] = {m.xx, m.yy, m.zz, m.xy, m.xz, m.yz};
   for (const std::int64_t v : e) {
     if (v > kSymMatrix3Limit || v < -kSymMatrix3Limit) {
-      throw std::invalid_argument("symmetricEigenvalues: an entry lies beyond +-2^17");
+      throw std::invalid_argument("symmetricEigen: an entry lies beyond +-2^17");
     }
   }
+  SymEigen3 out;
   const std::int64_t t = m.xx + m.yy + m.zz;
+  out.trace = t;
   const std::int64_t b00 = 3 * m.xx - t, b11 = 3 * m.yy - t, b22 = 3 * m.zz - t;
   const std::int64_t b01 = 3 * m.xy, b02 = 3 * m.xz, b12 = 3 * m.yz;
+  out.b = {b00, b11, b22, b01, b02, b12};
   // b00^2 + b11^2 + b22^2 is even: b22 = -(b00 + b11).
   const std::int64_t p = (b00 * b00 + b11 * b11 + b22 * b22) / 2 + b01 * b01 + b02 * b02 + b12 * b12;
-  const double third_t = static_cast<double>(t) / 3.0;
-  if (p == 0) return Eigen::Vector3d::Constant(third_t);  // B = 0: m is t/3 times the identity
+  if (p == 0) {  // B = 0: m is t/3 times the identity
+    out.mu = Eigen::Vector3d::Zero();
+    return out;
+  }
   const std::int64_t r = b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02) +
                          b02 * (b01 * b12 - b11 * b02);
   const double pd = static_cast<double>(p);
@@ -92,40 +142,32 @@ inline Eigen::Vector3d symmetricEigenvalues(const SymMatrix3& m) {
   const double d = disc <= 0 ? 0.0 : static_cast<double>(disc) / (slope * slope);
   const double half_root = 0.5 * std::sqrt(d);
   const double lo = -0.5 * mu - half_root, hi = -0.5 * mu + half_root;
-  Eigen::Vector3d mus = c >= 0.0 ? Eigen::Vector3d(lo, hi, mu) : Eigen::Vector3d(mu, lo, hi);
-  return (mus.array() / 3.0 + third_t).matrix();
+  out.mu = c >= 0.0 ? Eigen::Vector3d(lo, hi, mu) : Eigen::Vector3d(mu, lo, hi);
+  return out;
 }
 
+// A unit eigenvector of eigenvalue k (ascending) of the decomposed matrix: the kernel of B - mu_k I
+// (see detail::unitKernel; the sign is arbitrary but fixed).
+inline Eigen::Vector3d symmetricEigenvector(const SymEigen3& e, int k) {
+  const double mu = e.mu[k];
+  const SymMatrix3& b = e.b;
+  return detail::unitKernel(
+      Eigen::Vector3d(static_cast<double>(b.xx) - mu, static_cast<double>(b.xy), static_cast<double>(b.xz)),
+      Eigen::Vector3d(static_cast<double>(b.xy), static_cast<double>(b.yy) - mu, static_cast<double>(b.yz)),
+      Eigen::Vector3d(static_cast<double>(b.xz), static_cast<double>(b.yz), static_cast<double>(b.zz) - mu));
+}
+
+// The eigenvalues of m, ascending. Throws std::invalid_argument for an entry beyond kSymMatrix3Limit.
+inline Eigen::Vector3d symmetricEigenvalues(const SymMatrix3& m) { return symmetricEigen(m).lambda(); }
+
 // A unit vector v with m v = lambda v, for an eigenvalue lambda of m (as symmetricEigenvalues gives
-// it): the kernel of m - lambda I, as the largest cross product of two of its rows. Where that kernel
-// is a plane (a double eigenvalue) the vector is one of the plane's, orthogonal to the largest row;
-// where it is all of space (m = lambda I), the x axis. The sign is arbitrary but fixed: the same matrix
-// and eigenvalue always give the same vector.
+// it): the kernel of m - lambda I (see detail::unitKernel). The same matrix and eigenvalue always give
+// the same vector.
 inline Eigen::Vector3d symmetricEigenvector(const SymMatrix3& m, double lambda) {
-  const Eigen::Vector3d r0(static_cast<double>(m.xx) - lambda, static_cast<double>(m.xy), static_cast<double>(m.xz));
-  const Eigen::Vector3d r1(static_cast<double>(m.xy), static_cast<double>(m.yy) - lambda, static_cast<double>(m.yz));
-  const Eigen::Vector3d r2(static_cast<double>(m.xz), static_cast<double>(m.yz), static_cast<double>(m.zz) - lambda);
-  const Eigen::Vector3d c01 = r0.cross(r1), c02 = r0.cross(r2), c12 = r1.cross(r2);
-  const double n01 = c01.squaredNorm(), n02 = c02.squaredNorm(), n12 = c12.squaredNorm();
-  const double s0 = r0.squaredNorm(), s1 = r1.squaredNorm(), s2 = r2.squaredNorm();
-  const double s = std::max({s0, s1, s2});
-  // Rank 2: the cross products of the rows span the kernel; the largest (the first of equals) is
-  // taken, by selects rather than branches (which one wins is data-dependent and unpredictable).
-  // Rounding of lambda leaves products of order 1e-16 s where the rank is 1, far below the bound.
-  double best = n01;
-  Eigen::Vector3d v = c01;
-  if (n02 > best) best = n02, v = c02;
-  if (n12 > best) best = n12, v = c12;
-  if (best > 1e-24 * s * s) return v * (1.0 / std::sqrt(best));
-  if (s == 0.0) return Eigen::Vector3d::UnitX();
-  // Rank 1: every vector orthogonal to the rows is in the kernel. The largest row crossed with the
-  // axis it has the smallest component along (so never parallel to it) is one.
-  const Eigen::Vector3d& row = s0 == s ? r0 : (s1 == s ? r1 : r2);
-  int axis = 0;
-  for (int a = 1; a < 3; ++a)
-    if (std::abs(row[a]) < std::abs(row[axis])) axis = a;
-  const Eigen::Vector3d w = row.cross(Eigen::Vector3d::Unit(axis));
-  return w / w.norm();
+  return detail::unitKernel(
+      Eigen::Vector3d(static_cast<double>(m.xx) - lambda, static_cast<double>(m.xy), static_cast<double>(m.xz)),
+      Eigen::Vector3d(static_cast<double>(m.xy), static_cast<double>(m.yy) - lambda, static_cast<double>(m.yz)),
+      Eigen::Vector3d(static_cast<double>(m.xz), static_cast<double>(m.yz), static_cast<double>(m.zz) - lambda));
 }
 
 }  // namespace surfront

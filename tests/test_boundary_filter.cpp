@@ -59,8 +59,8 @@ bool referenceKeep(const VoxelStore& store, const SurfaceNormals& normals, const
       }
   if (count >= 2) {
     const Eigen::Matrix3i c = count * sq - sum * sum.transpose();
-    const SymMatrix3 m{c(0, 0), c(1, 1), c(2, 2), c(0, 1), c(0, 2), c(1, 2)};
-    const Eigen::Vector3f axis_e = symmetricEigenvector(m, symmetricEigenvalues(m)[2]).cast<float>();
+    const Eigen::Vector3f axis_e =
+        symmetricEigenvector(symmetricEigen({c(0, 0), c(1, 1), c(2, 2), c(0, 1), c(0, 2), c(1, 2)}), 2).cast<float>();
     const Eigen::Vector3f w = axis_e.cross(n);
     if (w.norm() > 1e-3f) u = w.normalized();
   }

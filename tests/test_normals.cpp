@@ -54,17 +54,19 @@ RefNormal referenceNormal(const VoxelStore& store, const Index3& v, int r) {
   if (n - 1 < 3) return out;
   const Eigen::Matrix3i c = static_cast<int>(n) * sq - sum * sum.transpose();
   // The eigen-decomposition is sym_eigen3.h's, tested on its own (test_sym_eigen3.cpp).
-  const SymMatrix3 m{c(0, 0), c(1, 1), c(2, 2), c(0, 1), c(0, 2), c(1, 2)};
-  const Eigen::Vector3d lambda = symmetricEigenvalues(m);
-  Eigen::Vector3f e = symmetricEigenvector(m, lambda[0]).cast<float>();
+  const SymEigen3 eig = symmetricEigen({c(0, 0), c(1, 1), c(2, 2), c(0, 1), c(0, 2), c(1, 2)});
+  Eigen::Vector3f e = symmetricEigenvector(eig, 0).cast<float>();
   constexpr float kTie = 1e-3f;
   // Two equal smallest eigenvalues (a square corner of a thick surface): the direction of their plane
-  // pointing away from the occupied centroid.
-  if (lambda[1] - lambda[0] <= 1e-2 * lambda[2]) {
+  // pointing away from the occupied centroid. The kernel tests lambda_1 - lambda_0 <= 1e-2 lambda_2 as
+  // mu_1 - mu_0 <= 1e-2 (mu_2 + t), mu = 3 lambda - t.
+  const double t = static_cast<double>(eig.trace);
+  const double top = 1e-2 * (eig.mu[2] + t);
+  if (eig.mu[1] - eig.mu[0] <= top) {
     const Eigen::Vector3f s = sum.cast<float>();
     Eigen::Vector3f away = -s;
-    if (lambda[2] - lambda[0] > 1e-2 * lambda[2]) {  // a plane of fit, not all of space
-      const Eigen::Vector3f major = symmetricEigenvector(m, lambda[2]).cast<float>();
+    if (eig.mu[2] - eig.mu[0] > top) {  // a plane of fit, not all of space
+      const Eigen::Vector3f major = symmetricEigenvector(eig, 2).cast<float>();
       away += major * major.dot(s);
     }
     if (away.norm() > kTie) e = away.normalized();

@@ -63,10 +63,19 @@ void accumulate(const SymMatrix3& m, Agreement* a) {
   ASSERT_LE(got[0], got[1]);
   ASSERT_LE(got[1], got[2]);
   a->value_error = std::max(a->value_error, (got - want).cwiseAbs().maxCoeff() / scale);
+  // The solver's frame: B = 3 m - t I, mu = 3 lambda - t, the same eigenvalues once mapped back.
+  const SymEigen3 e = symmetricEigen(m);
+  ASSERT_EQ(e.lambda(), got);
+  ASSERT_EQ(e.trace, m.xx + m.yy + m.zz);
+  ASSERT_EQ(e.b.xx, 3 * m.xx - e.trace);
+  ASSERT_EQ(e.b.xy, 3 * m.xy);
   for (int k = 0; k < 3; ++k) {
-    const Eigen::Vector3d v = symmetricEigenvector(m, got[k]);
-    a->residual = std::max(a->residual, (d * v - got[k] * v).norm() / scale);
-    a->unit_error = std::max(a->unit_error, std::abs(v.norm() - 1.0));
+    // Both ways to a vector: from m and lambda, and from the frame.
+    for (const Eigen::Vector3d& v : {symmetricEigenvector(m, got[k]), symmetricEigenvector(e, k)}) {
+      a->residual = std::max(a->residual, (d * v - got[k] * v).norm() / scale);
+      a->unit_error = std::max(a->unit_error, std::abs(v.norm() - 1.0));
+    }
+    const Eigen::Vector3d v = symmetricEigenvector(e, k);
     const double gap = std::min(k > 0 ? want[k] - want[k - 1] : 1e300, k < 2 ? want[k + 1] - want[k] : 1e300);
     if (gap > 1e-6 * scale) {
       a->direction_error = std::max(a->direction_error, 1.0 - std::abs(v.dot(ref.eigenvectors().col(k))));
