@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <bit>
 #include <cmath>
 #include <cstdint>
@@ -672,13 +673,11 @@ void mergeEnds(std::vector<Contour>* contours, double resolution_m, double d_mer
   // Walks a joined contour from end `start` of its first piece: through each piece to its other
   // end, then on to that end's partner. The two tips of a join are one element when they are the
   // same voxel (two contours that met at a junction).
-  std::vector<std::uint8_t> walked(n, 0);
   const auto walk = [&](std::uint32_t start, bool closed) {
     Contour m;
     m.closed = closed;
     for (std::uint32_t entry = start;;) {
       const std::uint32_t c = entry / 2;
-      walked[c] = 1;
       const Contour& piece = cs[c];
       const std::size_t k = piece.voxels.size();
       const bool forward = entry % 2 == 0;
@@ -702,25 +701,41 @@ void mergeEnds(std::vector<Contour>* contours, double resolution_m, double d_mer
     m.length_m = contourLength(m, resolution_m);  // summed in canonical order, whatever the walk's
     return m;
   };
+  // Pieces joined to nothing stay as they are. Each group of joined pieces is walked once: a closed
+  // one from its closing pair (the last link), an open one from the free end of its end piece of
+  // smallest index. The walks are independent and run in parallel; the contours are sorted at the end,
+  // so the order they are listed in changes nothing.
   std::vector<Contour> out;
   out.reserve(n);
+  struct Walk {
+    std::uint32_t start;
+    bool closed;
+  };
+  std::vector<Walk> walks;
+  std::vector<std::uint8_t> started(n, 0);  // per group
   for (std::size_t c = 0; c < n; ++c) {
-    if (walked[c]) continue;
     const auto front = static_cast<std::uint32_t>(2 * c), back = front + 1;
     if (cs[c].closed || cs[c].voxels.empty() || (partner[front] == kNone && partner[back] == kNone)) {
       out.push_back(std::move(cs[c]));
       continue;
     }
     const std::uint32_t g = group[c];
+    if (started[g]) continue;
     if (closed_at[g] != kNone) {
-      out.push_back(walk(partner[closed_at[g]], true));  // the closing pair is the last link
+      walks.push_back({partner[closed_at[g]], true});
     } else if (partner[front] == kNone) {
-      out.push_back(walk(front, false));
+      walks.push_back({front, false});
     } else if (partner[back] == kNone) {
-      out.push_back(walk(back, false));
+      walks.push_back({back, false});
+    } else {
+      continue;  // inside an open joined contour, walked from one of its two end pieces
     }
-    // else: inside an open joined contour, walked from one of its two end pieces.
+    started[g] = 1;
   }
+  const std::size_t kept = out.size();
+  out.resize(kept + walks.size());
+  forEachIndex(
+      walks.size(), [&](std::size_t k) { out[kept + k] = walk(walks[k].start, walks[k].closed); }, kChainGrain);
   cs.swap(out);
   sortContours(&cs);
 }
@@ -818,38 +833,46 @@ std::vector<std::uint8_t> findSpurs(const Graph& g, const std::vector<Index3>& v
                                     double max_spur_length_m) {
   const std::size_t n = g.degree.size();
   const double limit = max_spur_length_m * (1.0 - 1e-9);
-  std::vector<std::uint8_t> drop;
-  std::vector<std::uint32_t> path;
-  for (std::size_t s = 0; s < n; ++s) {
-    if (g.degree[s] != 1) continue;
-    path.assign(1, static_cast<std::uint32_t>(s));
-    std::size_t prev = s, cur = g.at(s, 0);
-    // Every step is at least one voxel long: a chain of `steps` steps is at least that long.
-    bool too_long = false;
-    while (g.degree[cur] == 2) {
-      path.push_back(static_cast<std::uint32_t>(cur));
-      if (static_cast<double>(path.size() - 1) * resolution_m >= limit) {
-        too_long = true;
-        break;
+  // The end points are walked in parallel: a spur's voxels (all but its junction) have degree 1 or 2,
+  // so they lie on the chain of its end point alone, and no two walks write the same entry.
+  std::vector<std::uint8_t> drop(n, 0);
+  std::atomic<bool> any{false};
+  parallelFor(tbb::blocked_range<std::size_t>(0, n, kGrain), [&](const tbb::blocked_range<std::size_t>& range) {
+    std::vector<std::uint32_t> path;
+    bool found = false;
+    for (std::size_t s = range.begin(); s != range.end(); ++s) {
+      if (g.degree[s] != 1) continue;
+      path.assign(1, static_cast<std::uint32_t>(s));
+      std::size_t prev = s, cur = g.at(s, 0);
+      // Every step is at least one voxel long: a chain of `steps` steps is at least that long.
+      bool too_long = false;
+      while (g.degree[cur] == 2) {
+        path.push_back(static_cast<std::uint32_t>(cur));
+        if (static_cast<double>(path.size() - 1) * resolution_m >= limit) {
+          too_long = true;
+          break;
+        }
+        const std::size_t next = g.at(cur, 0) == prev ? g.at(cur, 1) : g.at(cur, 0);
+        prev = cur;
+        cur = next;
       }
-      const std::size_t next = g.at(cur, 0) == prev ? g.at(cur, 1) : g.at(cur, 0);
-      prev = cur;
-      cur = next;
+      if (too_long || g.degree[cur] < 3) continue;
+      path.push_back(static_cast<std::uint32_t>(cur));
+      double len = 0.0;
+      const std::size_t m = path.size();
+      const bool from_junction = cur < s;
+      for (std::size_t k = 1; k < m; ++k) {
+        const std::uint32_t a = from_junction ? path[m - k] : path[k - 1];
+        const std::uint32_t b = from_junction ? path[m - 1 - k] : path[k];
+        len += (voxels[b] - voxels[a]).cast<double>().norm();
+      }
+      if (len * resolution_m >= limit) continue;
+      for (std::size_t k = 0; k + 1 < m; ++k) drop[path[k]] = 1;
+      found = true;
     }
-    if (too_long || g.degree[cur] < 3) continue;
-    path.push_back(static_cast<std::uint32_t>(cur));
-    double len = 0.0;
-    const std::size_t m = path.size();
-    const bool from_junction = cur < s;
-    for (std::size_t k = 1; k < m; ++k) {
-      const std::uint32_t a = from_junction ? path[m - k] : path[k - 1];
-      const std::uint32_t b = from_junction ? path[m - 1 - k] : path[k];
-      len += (voxels[b] - voxels[a]).cast<double>().norm();
-    }
-    if (len * resolution_m >= limit) continue;
-    if (drop.empty()) drop.assign(n, 0);
-    for (std::size_t k = 0; k + 1 < m; ++k) drop[path[k]] = 1;
-  }
+    if (found) any.store(true, std::memory_order_relaxed);
+  });
+  if (!any.load()) drop.clear();
   return drop;
 }
 
