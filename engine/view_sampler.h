@@ -124,8 +124,8 @@ struct GroundSamplerParams {
 // std::mt19937_64), n_w pairs per target in processing order whether or not they are used; targets
 // are then evaluated in parallel in batches of fixed size and their results taken in order, so the
 // views do not depend on the thread count. Without `samples`, a target with no cell in C_free,
-// reachable and with clearance within r_max of it (in x and y) is not evaluated: its draws are
-// skipped, and it could not have given a view.
+// reachable and with clearance in the bounding box of its samples' annular sector is not evaluated:
+// its draws are skipped, and it could not have given a view.
 // Without `samples`, a tested sample's C_free and reachability lookups come before its rays (the
 // visibility test, the yaw's neighbour rays), which are then cast only where the view can still be
 // accepted: the same views, far fewer rays (the ray budget n_w_test is spent by clearance alone).

@@ -5,7 +5,6 @@
 #include <cmath>
 #include <string>
 
-
 #include "../engine/error.h"
 #include "surface_index.h"
 #include "sym_eigen3.h"

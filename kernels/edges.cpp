@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <array>
-#include <atomic>
 #include <bit>
 #include <cmath>
 #include <string>
@@ -141,26 +140,16 @@ inline int longestCircularRun(std::uint32_t m) {
 // given angles. Surfaces repeat few neighbourhoods and a pattern's normal is nearly always the same,
 // so most voxels skip the projection and sorting. Direct-mapped; an entry is only used when its key
 // matches exactly, so the cache changes no result. Per thread, so tasks share it without locks or
-// per-task copies. Emptied at the start of each detectEdges call (a thread's first block of the call),
-// so that a call's time does not depend on what earlier calls left behind, and its entries never
-// outlive the angles they were computed with.
-struct GapCache {
-  struct Entry {
-    std::uint32_t tag = 0;  // neighbour mask | kFilled; 0: empty
-    std::array<std::uint32_t, 3> n{};
-    bool result = false;
-  };
+// per-task copies; it lasts one detectEdges call (CallCache), so its entries never outlive the angles
+// they were computed with.
+struct GapEntry {
+  std::uint32_t tag = 0;  // neighbour mask | kFilled; 0: empty
+  std::array<std::uint32_t, 3> n{};
+  bool result = false;
+};
+struct GapCache : CallCache<GapEntry, 15> {
+  using Entry = GapEntry;
   static constexpr std::uint32_t kFilled = 1U << 26;
-  static constexpr int kBits = 15;
-  std::uint64_t call = 0;  // the detectEdges call it holds results of
-  std::array<Entry, 1 << kBits> entries{};
-
-  // Empties the cache unless it already holds this call's results.
-  void startCall(std::uint64_t c) {
-    if (call == c) return;
-    entries.fill(Entry{});
-    call = c;
-  }
   Entry& slot(std::uint32_t tag, const std::array<std::uint32_t, 3>& n) {
     std::uint32_t h = tag * 0x9E3779B1U;
     h ^= n[0] * 0x85EBCA77U;
@@ -176,8 +165,6 @@ GapCache& gapCache() {
   return cache;
 }
 
-// Numbers detectEdges calls (from 1) for GapCache::startCall.
-std::atomic<std::uint64_t> g_edge_calls{0};
 
 // Cells of a block and a one-voxel margin, numbered (x + 1) + 10 (y + 1) + 100 (z + 1): per cell the
 // slot of its block in a BlockNeighborhood and its local index there (slot << 9 | local), and per
@@ -350,7 +337,7 @@ VoxelSet detectEdges(const VoxelStore& store, const SurfaceNormals& normals, con
   SlotIndex own;
   const SlotIndex& exposed = exposedSlots(store, normals, &own, threaded);
   std::vector<std::uint8_t> flags(normals.voxels.size(), 0);
-  const std::uint64_t call = g_edge_calls.fetch_add(1, std::memory_order_relaxed) + 1;
+  const std::uint64_t call = newKernelCall();
   store.forEachBlock(EdgeOp(store, exposed, normals, params, flags.data(), call), threaded, 4);
   return selectVoxels(normals.voxels, normals.normals, flags, threaded);
 }

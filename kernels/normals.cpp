@@ -1,7 +1,6 @@
 #include "normals.h"
 
 #include <array>
-#include <atomic>
 #include <bit>
 #include <cmath>
 #include <string>
@@ -117,39 +116,23 @@ constexpr std::array<PlaneMoments, 512> kPlaneMoments = [] {
 
 // Fitted (unoriented) normals by 3^3 occupancy pattern. The fit is a pure function of the pattern and
 // surfaces repeat patterns, so many voxels skip the eigen solve. Direct-mapped; an entry is only used
-// when its full pattern matches, so the cache changes no result. Per thread, so tasks share it
-// without locks or per-task copies. Emptied at the start of each computeNormals call (by a thread's
-// first block of the call), so that a call's time does not depend on what earlier calls left behind:
-// a benchmark repeating one map would otherwise time a cache already holding that map's patterns
-// (geb079.bt: 6.6 ms then, against 7.9 ms for a call that starts empty, 2 threads). Larger caches
-// (2^16, 2^17 entries) were no faster for a call that starts empty.
-struct FitCache {
-  struct Entry {
-    std::uint32_t pattern = 0;  // 0: empty (a real pattern has the centre bit)
-    Eigen::Vector3f fit = Eigen::Vector3f::Zero();
-  };
-  static constexpr int kBits = 15;
-  std::uint64_t call = 0;  // the computeNormals call it holds fits of
-  std::array<Entry, 1 << kBits> entries{};
-
-  Entry& slot(std::uint32_t pattern) {
-    return entries[(pattern * 0x9E3779B1U) >> (32 - kBits)];
-  }
-  // Empties the cache unless it already holds this call's fits.
-  void startCall(std::uint64_t c) {
-    if (call == c) return;
-    entries.fill(Entry{});
-    call = c;
-  }
+// when its full pattern matches. Per thread, so tasks share it without locks or per-task copies; it
+// lasts one computeNormals call (CallCache): kept between calls, geb079.bt's normals took 6.6 ms
+// against 7.9 ms for a call that starts empty (2 threads), which is what a single call costs. Larger
+// caches (2^16, 2^17 entries) were no faster for a call that starts empty.
+struct FitEntry {
+  std::uint32_t pattern = 0;  // 0: empty (a real pattern has the centre bit)
+  Eigen::Vector3f fit = Eigen::Vector3f::Zero();
+};
+struct FitCache : CallCache<FitEntry, 15> {
+  using Entry = FitEntry;
+  Entry& slot(std::uint32_t pattern) { return entries[(pattern * 0x9E3779B1U) >> (32 - kBits)]; }
 };
 
 FitCache& fitCache() {
   static thread_local FitCache cache;
   return cache;
 }
-
-// Numbers computeNormals calls (from 1) for FitCache::startCall.
-std::atomic<std::uint64_t> g_normals_calls{0};
 
 template <int R>
 class NormalOp {
@@ -299,7 +282,7 @@ SurfaceNormals computeNormals(const VoxelStore& store, const NormalParams& param
   out.valid.resize(out.voxels.size());
   out.index = ExposedIndex(store, out.voxels, threaded);
   const SlotIndex& exposed = out.index.slots();
-  const std::uint64_t call = g_normals_calls.fetch_add(1, std::memory_order_relaxed) + 1;
+  const std::uint64_t call = newKernelCall();
   auto fit = [&] {
     if (params.radius_vox == 1) {
       store.forEachBlock(NormalOp<1>(store, exposed, out.normals.data(), out.valid.data(), call), threaded, 4);

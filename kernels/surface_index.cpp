@@ -1,6 +1,7 @@
 #include "surface_index.h"
 
 #include <algorithm>
+#include <atomic>
 #include <stdexcept>
 #include <string>
 
@@ -73,6 +74,11 @@ BlockNeighborhood neighborhoodOf(const VoxelStore& store, const Index3& block_in
       for (int dx = -1; dx <= 1; ++dx)
         n.blocks[(dx + 1) + 3 * (dy + 1) + 9 * (dz + 1)] = store.findBlock(block_index + Index3(dx, dy, dz));
   return n;
+}
+
+std::uint64_t newKernelCall() {
+  static std::atomic<std::uint64_t> calls{0};
+  return calls.fetch_add(1, std::memory_order_relaxed) + 1;
 }
 
 }  // namespace surfront

@@ -247,4 +247,27 @@ void checkNormalsMatch(const VoxelStore& store, const SurfaceNormals& normals, c
 // The 27-block neighbourhood of any block index, including absent centres.
 [[nodiscard]] BlockNeighborhood neighborhoodOf(const VoxelStore& store, const Index3& block_index);
 
+// Per-thread, direct-mapped caches of the kernels (the normals' fits, the edge stage's gap tests) last
+// one kernel call: a task starts a call with startCall(number), which empties what an earlier call
+// left, so that a call's time does not depend on earlier calls (a benchmark repeating one map would
+// otherwise time a cache already holding that map's entries). The entries never change a result.
+template <class Entry, int Bits>
+struct CallCache {
+  static constexpr int kBits = Bits;
+  std::array<Entry, 1 << Bits> entries{};
+
+  // Empties the cache unless it already holds the entries of call c.
+  void startCall(std::uint64_t c) {
+    if (call_ == c) return;
+    entries.fill(Entry{});
+    call_ = c;
+  }
+
+ private:
+  std::uint64_t call_ = 0;  // 0: none yet
+};
+
+// A number for a new kernel call, for CallCache::startCall: from 1, never the same twice.
+[[nodiscard]] std::uint64_t newKernelCall();
+
 }  // namespace surfront

@@ -160,14 +160,4 @@ inline Eigen::Vector3d symmetricEigenvector(const SymEigen3& e, int k) {
 // The eigenvalues of m, ascending. Throws std::invalid_argument for an entry beyond kSymMatrix3Limit.
 inline Eigen::Vector3d symmetricEigenvalues(const SymMatrix3& m) { return symmetricEigen(m).lambda(); }
 
-// A unit vector v with m v = lambda v, for an eigenvalue lambda of m (as symmetricEigenvalues gives
-// it): the kernel of m - lambda I (see detail::unitKernel). The same matrix and eigenvalue always give
-// the same vector.
-inline Eigen::Vector3d symmetricEigenvector(const SymMatrix3& m, double lambda) {
-  return detail::unitKernel(
-      Eigen::Vector3d(static_cast<double>(m.xx) - lambda, static_cast<double>(m.xy), static_cast<double>(m.xz)),
-      Eigen::Vector3d(static_cast<double>(m.xy), static_cast<double>(m.yy) - lambda, static_cast<double>(m.yz)),
-      Eigen::Vector3d(static_cast<double>(m.xz), static_cast<double>(m.yz), static_cast<double>(m.zz) - lambda));
-}
-
 }  // namespace surfront

@@ -243,7 +243,6 @@ VoxelSet thinFrontier(const VoxelSet& frontier, const ThinningParams& params, bo
   struct Scratch {
     std::vector<std::vector<std::uint32_t>> removed_in;  // by sub-pass modulo kinds
     std::vector<std::uint32_t> candidates;
-    std::vector<std::uint8_t> verdict;
   };
   const auto thinComponent = [&](std::span<const std::uint32_t> members, Scratch& scratch) {
     // A sub-pass judges each voxel on the liveness of its neighbours only, so a voxel whose neighbours
@@ -254,7 +253,6 @@ VoxelSet thinFrontier(const VoxelSet& frontier, const ThinningParams& params, bo
     removed_in.resize(kinds);
     for (auto& r : removed_in) r.clear();
     std::vector<std::uint32_t>& candidates = scratch.candidates;
-    std::vector<std::uint8_t>& verdict = scratch.verdict;
     std::size_t sub_pass = 0;
     // The voxels the current sub-pass judges: in the first pass every voxel of the component, later
     // the live neighbours of the voxels removed since the last sub-pass of the same kind.
@@ -286,26 +284,15 @@ VoxelSet thinFrontier(const VoxelSet& frontier, const ThinningParams& params, bo
       ++sub_pass;
       return !removed.empty();
     };
-    // A sub-pass of a hit-or-miss element: a test of two masks per voxel.
-    const auto elementSubPass = [&](const ThinningElement& e) {
+    // A sub-pass removes the live judged voxels that `remove` selects, all at once at its end, so each
+    // is judged on the liveness before it. The judged list is gathered before this sub-pass's slot of
+    // removed_in is reused: it still holds the voxels removed `kinds` sub-passes ago.
+    const auto subPass = [&](const auto& remove) {
       const std::span<const std::uint32_t> list = judged();
       std::vector<std::uint32_t>& removed = removed_in[sub_pass % kinds];
       removed.clear();
-      for (const std::uint32_t i : list) {
-        const ThinningGrid g = grids[i];
-        if (alive[i] && (g & e.hit) == e.hit && (g & e.miss) == 0) removed.push_back(i);
-      }
-      return finishSubPass();
-    };
-    // The stacked sub-pass: removes the voxels `remove` selects, judged on the liveness before it.
-    const auto stackedSubPass = [&](const auto& remove) {
-      const std::span<const std::uint32_t> list = judged();
-      verdict.assign(list.size(), 0);
-      for (std::size_t c = 0; c < list.size(); ++c) verdict[c] = alive[list[c]] && remove(list[c]);
-      std::vector<std::uint32_t>& removed = removed_in[sub_pass % kinds];
-      removed.clear();
-      for (std::size_t c = 0; c < list.size(); ++c)
-        if (verdict[c]) removed.push_back(list[c]);
+      for (const std::uint32_t i : list)
+        if (alive[i] && remove(i)) removed.push_back(i);
       return finishSubPass();
     };
 
@@ -314,7 +301,7 @@ VoxelSet thinFrontier(const VoxelSet& frontier, const ThinningParams& params, bo
       if (params.remove_stacked) {
         // Stacks are resolved from the open side inward: the outermost voxel of a stack is never
         // covered, so every stack keeps at least one voxel.
-        changed |= stackedSubPass([&](std::size_t i) {
+        changed |= subPass([&](std::size_t i) {
           if (!covered[i]) return false;
           const Hoods::View h = hoods.of(i);
           for (int k = 0; k < h.count; ++k) {
@@ -330,7 +317,10 @@ VoxelSet thinFrontier(const VoxelSet& frontier, const ThinningParams& params, bo
           return false;
         });
       }
-      for (const ThinningElement& e : thinningElements()) changed |= elementSubPass(e);
+      // The hit-or-miss elements: a test of two masks per voxel.
+      for (const ThinningElement& e : thinningElements()) {
+        changed |= subPass([&](std::uint32_t i) { return (grids[i] & e.hit) == e.hit && (grids[i] & e.miss) == 0; });
+      }
       if (!changed) break;
     }
   };

@@ -70,12 +70,9 @@ void accumulate(const SymMatrix3& m, Agreement* a) {
   ASSERT_EQ(e.b.xx, 3 * m.xx - e.trace);
   ASSERT_EQ(e.b.xy, 3 * m.xy);
   for (int k = 0; k < 3; ++k) {
-    // Both ways to a vector: from m and lambda, and from the frame.
-    for (const Eigen::Vector3d& v : {symmetricEigenvector(m, got[k]), symmetricEigenvector(e, k)}) {
-      a->residual = std::max(a->residual, (d * v - got[k] * v).norm() / scale);
-      a->unit_error = std::max(a->unit_error, std::abs(v.norm() - 1.0));
-    }
     const Eigen::Vector3d v = symmetricEigenvector(e, k);
+    a->residual = std::max(a->residual, (d * v - got[k] * v).norm() / scale);
+    a->unit_error = std::max(a->unit_error, std::abs(v.norm() - 1.0));
     const double gap = std::min(k > 0 ? want[k] - want[k - 1] : 1e300, k < 2 ? want[k + 1] - want[k] : 1e300);
     if (gap > 1e-6 * scale) {
       a->direction_error = std::max(a->direction_error, 1.0 - std::abs(v.dot(ref.eigenvectors().col(k))));
@@ -92,13 +89,14 @@ void expectAgreement(const Agreement& a) {
 
 TEST(SymEigen3, DiagonalMatrices) {
   const SymMatrix3 m{3, -1, 2, 0, 0, 0};
-  const Eigen::Vector3d l = symmetricEigenvalues(m);
+  const SymEigen3 e = symmetricEigen(m);
+  const Eigen::Vector3d l = e.lambda();
   EXPECT_NEAR(l[0], -1.0, 1e-14);
   EXPECT_NEAR(l[1], 2.0, 1e-14);
   EXPECT_NEAR(l[2], 3.0, 1e-14);
-  EXPECT_NEAR(std::abs(symmetricEigenvector(m, l[0]).y()), 1.0, 1e-15);
-  EXPECT_NEAR(std::abs(symmetricEigenvector(m, l[1]).z()), 1.0, 1e-15);
-  EXPECT_NEAR(std::abs(symmetricEigenvector(m, l[2]).x()), 1.0, 1e-15);
+  EXPECT_NEAR(std::abs(symmetricEigenvector(e, 0).y()), 1.0, 1e-15);
+  EXPECT_NEAR(std::abs(symmetricEigenvector(e, 1).z()), 1.0, 1e-15);
+  EXPECT_NEAR(std::abs(symmetricEigenvector(e, 2).x()), 1.0, 1e-15);
 }
 
 TEST(SymEigen3, RotatedKnownSystem) {
@@ -107,47 +105,48 @@ TEST(SymEigen3, RotatedKnownSystem) {
   Eigen::Matrix3d q;
   q << 3, 4, 0, -4, 3, 0, 0, 0, 5;
   const Eigen::Vector3d d(1, 7, 4);
-  const SymMatrix3 m = fromDense(q * d.asDiagonal() * q.transpose());
-  const Eigen::Vector3d l = symmetricEigenvalues(m);
+  const SymEigen3 e = symmetricEigen(fromDense(q * d.asDiagonal() * q.transpose()));
+  const Eigen::Vector3d l = e.lambda();
   EXPECT_NEAR(l[0], 25.0, 1e-12);
   EXPECT_NEAR(l[1], 100.0, 1e-12);
   EXPECT_NEAR(l[2], 175.0, 1e-12);
   const int column_of[3] = {0, 2, 1};  // eigenvalue k belongs to column column_of[k] of Q
   for (int k = 0; k < 3; ++k) {
-    const Eigen::Vector3d v = symmetricEigenvector(m, l[k]);
+    const Eigen::Vector3d v = symmetricEigenvector(e, k);
     EXPECT_NEAR(std::abs(v.dot(q.col(column_of[k]) / 5.0)), 1.0, 1e-14) << k;
   }
 }
 
 TEST(SymEigen3, ExactDoubleAndTripleRootsComeOutEqual) {
   // A full 3 x 3 plane of voxels: covariance diag(54, 54, 0), a double largest eigenvalue.
-  const SymMatrix3 plane = patternCovariance(0x1ffULL << 9, 0, 1);
-  Eigen::Vector3d l = symmetricEigenvalues(plane);
+  const SymEigen3 plane = symmetricEigen(patternCovariance(0x1ffULL << 9, 0, 1));
+  Eigen::Vector3d l = plane.lambda();
   EXPECT_EQ(l[1], l[2]);
   EXPECT_NEAR(l[0], 0.0, 1e-12);
-  EXPECT_NEAR(std::abs(symmetricEigenvector(plane, l[0]).z()), 1.0, 1e-14);
-  for (const double lambda : {l[1], l[2]}) {
-    const Eigen::Vector3d v = symmetricEigenvector(plane, lambda);
+  EXPECT_NEAR(std::abs(symmetricEigenvector(plane, 0).z()), 1.0, 1e-14);
+  for (const int k : {1, 2}) {
+    const Eigen::Vector3d v = symmetricEigenvector(plane, k);
     EXPECT_NEAR(v.z(), 0.0, 1e-14);  // in the plane's eigenspace
     EXPECT_NEAR(v.norm(), 1.0, 1e-15);
   }
   // Three voxels along the diagonal (1, 1, 1): a double smallest eigenvalue (0), the line's direction
   // for the largest.
-  const SymMatrix3 line = patternCovariance((1ULL << 0) | (1ULL << 13) | (1ULL << 26), 0, 1);
-  l = symmetricEigenvalues(line);
+  const SymEigen3 line = symmetricEigen(patternCovariance((1ULL << 0) | (1ULL << 13) | (1ULL << 26), 0, 1));
+  l = line.lambda();
   EXPECT_EQ(l[0], l[1]);
   EXPECT_NEAR(l[0], 0.0, 1e-12);
-  const Eigen::Vector3d axis = symmetricEigenvector(line, l[2]);
+  const Eigen::Vector3d axis = symmetricEigenvector(line, 2);
   EXPECT_NEAR(std::abs(axis.dot(Eigen::Vector3d::Ones().normalized())), 1.0, 1e-14);
-  const Eigen::Vector3d across = symmetricEigenvector(line, l[0]);
+  const Eigen::Vector3d across = symmetricEigenvector(line, 0);
   EXPECT_NEAR(across.dot(axis), 0.0, 1e-14);
   EXPECT_NEAR(across.norm(), 1.0, 1e-15);
   // The full cube and multiples of the identity: one triple root; the vector is the x axis.
   for (const SymMatrix3& m : {patternCovariance(~0ULL, 0, 1), SymMatrix3{7, 7, 7, 0, 0, 0}, SymMatrix3{}}) {
-    l = symmetricEigenvalues(m);
+    const SymEigen3 e = symmetricEigen(m);
+    l = e.lambda();
     EXPECT_EQ(l[0], l[1]);
     EXPECT_EQ(l[1], l[2]);
-    EXPECT_EQ(symmetricEigenvector(m, l[0]), Eigen::Vector3d::UnitX());
+    EXPECT_EQ(symmetricEigenvector(e, 0), Eigen::Vector3d::UnitX());
   }
 }
 
