@@ -159,11 +159,6 @@ void sortContours(std::vector<Contour>* contours) {
 }
 
 int squaredNorm(const Index3& d) { return d.squaredNorm(); }
-// The same without overflow, for voxels any distance apart.
-std::int64_t squaredNorm64(const Index3& d) {
-  const Eigen::Matrix<std::int64_t, 3, 1> w = d.cast<std::int64_t>();
-  return w.squaredNorm();
-}
 
 // A contour's length in voxels: its steps, and the closing step of a closed one.
 double latticeLength(const Contour& c) {
@@ -375,6 +370,22 @@ PairKey pairKey(const End& e, std::uint32_t name_e, const End& f, std::uint32_t 
   return k;
 }
 
+// The straightness of PairKey as the exact fraction it is rounded from: the signed num^2 over den
+// (0 / 1 for the cosine 0), so that a search compares ties without a division.
+struct Straightness {
+  std::int64_t num2 = 0, den = 1;
+  // Straighter: a larger signed square of the cosine, which PairKey puts first.
+  [[nodiscard]] bool straighterThan(const Straightness& o) const { return num2 * o.den > o.num2 * den; }
+  [[nodiscard]] bool operator==(const Straightness& o) const { return num2 * o.den == o.num2 * den; }
+};
+
+Straightness straightness(const End& e, const End& f) {
+  const std::int64_t le = e.outward.squaredNorm(), lf = f.outward.squaredNorm();
+  if (le == 0 || lf == 0) return {};
+  const std::int64_t num = -static_cast<std::int64_t>(e.outward.dot(f.outward));
+  return {num < 0 ? -num * num : num * num, le * lf};
+}
+
 // EndGrid lists the neighbours of this many cells or more in parallel, in ranges of kCellGrain:
 // below, waking the pool costs more than the lists.
 constexpr std::size_t kParallelCellsFrom = 1024;
@@ -405,17 +416,19 @@ class EndGrid {
     radixSort(&by_cell);
     std::vector<std::uint64_t> keys;  // per cell, in increasing order
     order_.resize(by_cell.size());
-    tips_.resize(by_cell.size());
+    small_cells_ = cell_ <= (1 << 13);
+    for (auto& t : tips_) t.resize(by_cell.size());
     for (std::uint32_t k = 0; k < by_cell.size(); ++k) {
       order_[k] = by_cell[k].index;
-      tips_[k] = ends[order_[k]].voxel;
+      for (int a = 0; a < 3; ++a) tips_[a][k] = ends[order_[k]].voxel[a];
       if (k == 0 || by_cell[k].key != by_cell[k - 1].key) {
         keys.push_back(by_cell[k].key);
-        cells_.push_back({cellOf(ends[order_[k]].voxel) * cell_, k});
+        cell_lo_.push_back(cellOf(ends[order_[k]].voxel) * cell_);
+        cell_begin_.push_back(k);
       }
-      cell_of_end_[order_[k]] = static_cast<std::uint32_t>(cells_.size() - 1);
+      cell_of_end_[order_[k]] = static_cast<std::uint32_t>(cell_lo_.size() - 1);
     }
-    cells_.push_back({Index3::Zero(), static_cast<std::uint32_t>(by_cell.size())});  // the end
+    cell_begin_.push_back(static_cast<std::uint32_t>(by_cell.size()));  // the end
 
     // Packed keys put x in the lowest bits, so the three cells x - 1, x, x + 1 of a row are
     // consecutive keys, and row (dy, dz) of cell c starts at key(c) + row_offset (which includes the
@@ -437,7 +450,7 @@ class EndGrid {
       }
       for (std::size_t c = begin; c < end; ++c) {
         std::array<std::uint32_t, 27> found;
-        std::array<std::uint8_t, 27> lower2;
+        std::array<std::uint8_t, 27> offset;
         int count = 0;
         for (int i = 0; i < 9; ++i) {
           const std::uint64_t first = keys[c] + static_cast<std::uint64_t>(row_offset[i]);
@@ -446,7 +459,7 @@ class EndGrid {
           for (std::size_t q = at[i]; q < n_cells && keys[q] <= first + 2; ++q) {
             const int dx = static_cast<int>(keys[q] - first) - 1;
             found[count] = static_cast<std::uint32_t>(q);
-            lower2[count] = static_cast<std::uint8_t>((dx != 0) + (dy != 0) + (dz != 0));
+            offset[count] = static_cast<std::uint8_t>((dx + 1) + 3 * (dy + 1) + 9 * (dz + 1));
             ++count;
           }
         }
@@ -454,9 +467,9 @@ class EndGrid {
         Near& near = near_[c];
         for (std::uint8_t l = 0; l <= 3; ++l)
           for (int k = 0; k < count; ++k)
-            if (lower2[k] == l) {
+            if (kCubeLower2[offset[k]] == l) {
               near.cell[near.count] = found[k];
-              near.lower2[near.count] = l;
+              near.offset[near.count] = offset[k];
               ++near.count;
             }
       }
@@ -477,59 +490,99 @@ class EndGrid {
   std::uint32_t best(std::uint32_t e, const Usable& usable, PairKey* key) const {
     const std::vector<End>& ends = *ends_;
     const Index3& p = ends[e].voxel;
-    const Near& near = near_[cell_of_end_[e]];
+    const std::uint32_t home = cell_of_end_[e];
+    const Near& near = near_[home];
+    // The squared gap from p to the cells beside its own along each axis, by offset -1, 0, +1: p
+    // lies in [lo, lo + cell_), so the cell below is p - lo + 1 away and the one above lo + cell_ - p.
+    std::array<std::array<std::int64_t, 3>, 3> gap2;
+    for (int a = 0; a < 3; ++a) {
+      const std::int64_t below = p[a] - cell_lo_[home][a] + 1, above = cell_lo_[home][a] + cell_ - p[a];
+      gap2[a] = {below * below, 0, above * above};
+    }
     std::int64_t best_d2 = std::numeric_limits<std::int64_t>::max();
     std::uint32_t best = kNone;
-    bool keyed = false;  // *key is best's
+    bool keyed = false;  // best_s is best's
+    Straightness best_s;
     std::int64_t limit = reach2_;  // min(reach2_, best_d2): a nearer-or-tied candidate is at most this
     for (int i = 0; i < near.count; ++i) {
-      if (near.lower2[i] > best_d2) break;
-      const Cell& c = cells_[near.cell[i]];
-      std::int64_t l2 = 0;  // the exact smallest squared distance from p to the cell's voxels
-      for (int a = 0; a < 3; ++a) {
-        const std::int64_t lo = c.lo[a], hi = lo + cell_ - 1;
-        const std::int64_t g = p[a] < lo ? lo - p[a] : (p[a] > hi ? p[a] - hi : 0);
-        l2 += g * g;
-      }
+      const int o = near.offset[i];
+      if (kCubeLower2[o] > best_d2) break;
+      // The exact smallest squared distance from p to the cell's voxels.
+      const std::int64_t l2 = gap2[0][o % 3] + gap2[1][o / 3 % 3] + gap2[2][o / 9];
       if (l2 > limit) continue;
-      // The tips lie in cell order beside the names: the scan reads them in sequence and looks up
-      // the name, and asks `usable`, only for tips within the limit.
-      const std::uint32_t end = cells_[near.cell[i] + 1].begin;
-      for (std::uint32_t q = c.begin; q < end; ++q) {
-        const std::int64_t d2 = squaredNorm64(tips_[q] - p);
-        if (d2 > limit) continue;
-        const std::uint32_t f = order_[q];
-        if (f == e || !usable(f)) continue;
-        if (d2 < best_d2) {  // nearer: better whatever the rest of the key
-          best_d2 = d2;
-          limit = d2;
-          best = f;
-          keyed = false;
-          continue;
+      // The tips lie in cell order beside the names: the scan reads them in sequence, 32 at a time
+      // into a mask of those within the limit without a branch per tip, and looks up the name, and
+      // asks `usable`, only for those.
+      const std::uint32_t begin = cell_begin_[near.cell[i]], end = cell_begin_[near.cell[i] + 1];
+      for (std::uint32_t q0 = begin; q0 < end; q0 += 32) {
+        const std::uint32_t m = std::min<std::uint32_t>(32, end - q0);
+        std::array<std::int64_t, 32> dist2;
+        std::uint32_t within = 0;
+        if (small_cells_) {
+          // Tips in the 27 cells lie within 2 cell_ <= 2^14 of p per axis: int32 squares and sums.
+          alignas(16) std::array<std::int32_t, 32> d2s;
+          const std::int32_t lim = static_cast<std::int32_t>(std::min<std::int64_t>(limit, INT32_MAX));
+          const std::int32_t* tx = &tips_[0][q0];
+          const std::int32_t* ty = &tips_[1][q0];
+          const std::int32_t* tz = &tips_[2][q0];
+          for (std::uint32_t k = 0; k < m; ++k) {
+            const std::int32_t dx = tx[k] - p.x(), dy = ty[k] - p.y(), dz = tz[k] - p.z();
+            d2s[k] = dx * dx + dy * dy + dz * dz;
+          }
+          for (std::uint32_t k = 0; k < m; ++k) {
+            within |= static_cast<std::uint32_t>(d2s[k] <= lim) << k;
+            dist2[k] = d2s[k];
+          }
+        } else {
+          for (std::uint32_t k = 0; k < m; ++k) {
+            const std::int64_t dx = tips_[0][q0 + k] - p.x(), dy = tips_[1][q0 + k] - p.y(),
+                               dz = tips_[2][q0 + k] - p.z();
+            dist2[k] = dx * dx + dy * dy + dz * dz;
+            within |= static_cast<std::uint32_t>(dist2[k] <= limit) << k;
+          }
         }
-        // A tie of distance: the rest of the key decides (keys are made only here, and at the end).
-        if (!keyed) *key = pairKey(ends[e], e, ends[best], best, best_d2);
-        keyed = true;
-        const PairKey k = pairKey(ends[e], e, ends[f], f, d2);
-        if (k < *key) {
-          best = f;
-          *key = k;
+        for (; within != 0; within &= within - 1) {
+          const std::uint32_t q = q0 + static_cast<std::uint32_t>(std::countr_zero(within));
+          const std::int64_t d2 = dist2[q - q0];
+          if (d2 > limit) continue;  // the limit fell since the mask was made
+          const std::uint32_t f = order_[q];
+          if (f == e || !usable(f)) continue;
+          if (d2 < best_d2) {  // nearer: better whatever the rest of the key
+            best_d2 = d2;
+            limit = d2;
+            best = f;
+            keyed = false;
+            continue;
+          }
+          // A tie of distance: the rest of the key decides, straightness as its exact fraction (which
+          // orders as the key's float does), then the names (those of e's pairs order as the other
+          // end's name).
+          if (!keyed) best_s = straightness(ends[e], ends[best]);
+          keyed = true;
+          const Straightness fs = straightness(ends[e], ends[f]);
+          if (fs.straighterThan(best_s) || (fs == best_s && f < best)) {
+            best = f;
+            best_s = fs;
+          }
         }
       }
     }
-    if (best != kNone && !keyed) *key = pairKey(ends[e], e, ends[best], best, best_d2);
+    if (best != kNone) *key = pairKey(ends[e], e, ends[best], best, best_d2);
     return best;
   }
 
  private:
-  struct Cell {
-    Index3 lo;            // its lowest voxel
-    std::uint32_t begin;  // its ends are order_[begin, next cell's begin)
-  };
-  // A cell's occupied neighbours (itself included), nearest first.
+  // For a neighbour cell at offset (dx+1) + 3 (dy+1) + 9 (dz+1), the smallest squared distance
+  // between voxels of the two cells: the number of axes it is offset along.
+  static constexpr std::array<std::uint8_t, 27> kCubeLower2 = [] {
+    std::array<std::uint8_t, 27> t{};
+    for (int o = 0; o < 27; ++o) t[o] = static_cast<std::uint8_t>((o % 3 != 1) + (o / 3 % 3 != 1) + (o / 9 != 1));
+    return t;
+  }();
+  // A cell's occupied neighbours (itself included), nearest first: their offsets and ids.
   struct Near {
     std::uint8_t count = 0;
-    std::array<std::uint8_t, 27> lower2{};  // smallest squared distance between voxels of the two
+    std::array<std::uint8_t, 27> offset{};
     std::array<std::uint32_t, 27> cell{};
   };
 
@@ -542,9 +595,11 @@ class EndGrid {
   std::int64_t reach2_;  // the squared reach, rounded down
   int cell_;
   std::vector<std::uint32_t> order_;        // the ends by cell
-  std::vector<Index3> tips_;                // their tips, in the same order
+  bool small_cells_ = false;  // cell_ <= 2^13 (see best)
+  std::array<std::vector<std::int32_t>, 3> tips_;  // their tips' coordinates, in the same order
   std::vector<std::uint32_t> cell_of_end_;  // by end name
-  std::vector<Cell> cells_;                 // and one past the last
+  std::vector<Index3> cell_lo_;             // per cell, its lowest voxel
+  std::vector<std::uint32_t> cell_begin_;   // its ends are order_[begin, next cell's begin), and the end
   std::vector<Near> near_;
 };
 
@@ -581,11 +636,14 @@ void mergeEnds(std::vector<Contour>* contours, double resolution_m, double d_mer
   const EndGrid grid(ends, pool, reach_vox, reach2);
   pool = grid.order();  // by cell: neighbouring searches read the same cells
 
-  // The joined contours so far: per contour its group, per group its members, length in voxels and
-  // voxel count. A join relabels the smaller group.
+  // The joined contours so far: per contour its group and the next member of its group (a list from
+  // the group's id, which is its first member), per group its last member, size, length in voxels
+  // and voxel count. A join relabels the smaller group and appends its list to the other's.
   std::vector<std::uint32_t> group(n);
   std::iota(group.begin(), group.end(), 0u);
-  std::vector<std::vector<std::uint32_t>> members(n);
+  std::vector<std::uint32_t> next_member(n, kNone);
+  std::vector<std::uint32_t> last_member(group);
+  std::vector<std::uint32_t> size(n, 1);
   std::vector<double> length_vox(n, 0.0);
   std::vector<std::size_t> count(n, 0);
   for (std::size_t c = 0; c < n; ++c) {
@@ -647,15 +705,11 @@ void mergeEnds(std::vector<Contour>* contours, double resolution_m, double d_mer
       if (a == b) {
         closed_at[a] = t.e;
       } else {
-        // An empty member list is a group of one: the contour with the group's id.
-        if (members[a].size() < members[b].size()) std::swap(a, b);
-        if (members[a].empty()) members[a].push_back(a);
-        if (members[b].empty()) members[b].push_back(b);
-        for (const std::uint32_t c : members[b]) {
-          group[c] = a;
-          members[a].push_back(c);
-        }
-        members[b].clear();
+        if (size[a] < size[b]) std::swap(a, b);
+        for (std::uint32_t c = b; c != kNone; c = next_member[c]) group[c] = a;
+        next_member[last_member[a]] = b;
+        last_member[a] = last_member[b];
+        size[a] += size[b];
         length_vox[a] += length_vox[b] + std::sqrt(static_cast<double>(d2));
         count[a] += count[b] - (d2 == 0 ? 1 : 0);
       }
