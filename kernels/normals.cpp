@@ -1,5 +1,6 @@
 #include "normals.h"
 
+#include <algorithm>
 #include <array>
 #include <bit>
 #include <cmath>
@@ -8,6 +9,7 @@
 #include <tbb/parallel_invoke.h>
 
 #include "../engine/error.h"
+#include "../engine/parallel.h"
 #include "surface_index.h"
 #include "sym_eigen3.h"
 
@@ -42,6 +44,8 @@ struct RowTables {
 // |n . s| below this (voxel units) is a tie: it only arises from symmetric neighbourhoods, where
 // float noise of order 1e-6 decides the sign.
 constexpr float kTie = 1e-3f;
+// Voxels per range of the exposed list's copy.
+constexpr std::size_t kCopyRange = 1 << 15;
 // Two smallest eigenvalues closer than this fraction of the largest are one plane of fit.
 constexpr double kDegenerate = 1e-2;
 
@@ -277,7 +281,14 @@ class NormalOp {
 SurfaceNormals computeNormals(const VoxelStore& store, const NormalParams& params, bool threaded) {
   params.validate();
   SurfaceNormals out;
-  out.voxels = store.exposedVoxels();
+  // A copy of the exposed list (a few MB on large maps), in parallel ranges.
+  const std::vector<Index3>& exposed_list = store.exposedVoxels();
+  out.voxels.resize(exposed_list.size());
+  forRanges(exposed_list.size(), kCopyRange, threaded, [&](std::size_t first, std::size_t last) {
+    std::copy(exposed_list.begin() + static_cast<std::ptrdiff_t>(first),
+              exposed_list.begin() + static_cast<std::ptrdiff_t>(last),
+              out.voxels.begin() + static_cast<std::ptrdiff_t>(first));
+  });
   out.normals.resize(out.voxels.size());
   out.valid.resize(out.voxels.size());
   out.index = ExposedIndex(store, out.voxels, threaded);
