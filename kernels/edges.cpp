@@ -186,6 +186,34 @@ struct PadCells {
 };
 constexpr PadCells kPadCells;
 
+// For neighbour block bx + 3 by + 9 bz of a BlockNeighborhood, its voxels within one voxel of the
+// centre block (the margin a 3^3 stencil reads): local mask words are z slices of eight rows y of
+// eight bits x, so each axis picks its slice 7, all, or 0.
+constexpr std::array<BlockMask, 27> kMarginMasks = [] {
+  std::array<BlockMask, 27> t{};
+  for (int i = 0; i < 27; ++i) {
+    const int bx = i % 3, by = i / 3 % 3, bz = i / 9;
+    const std::uint64_t row = bx == 0 ? 0x80U : (bx == 1 ? 0xffU : 0x01U);
+    std::uint64_t word = 0;
+    for (int y = 0; y < 8; ++y)
+      if (by == 1 || (by == 0 && y == 7) || (by == 2 && y == 0)) word |= row << (8 * y);
+    for (int z = 0; z < 8; ++z)
+      if (bz == 1 || (bz == 0 && z == 7) || (bz == 2 && z == 0)) t[i].words[z] = word;
+  }
+  return t;
+}();
+
+// The normals of the exposed voxels with one, in a block and its one-voxel margin, by padIndex: the
+// deviation test reads its patch from here. Per thread (12 KB), filled per block.
+struct PatchNormals {
+  std::array<Eigen::Vector3f, kPadSide * kPadSide * kPadSide> normal;
+};
+
+PatchNormals& patchNormals() {
+  static thread_local PatchNormals scratch;
+  return scratch;
+}
+
 class EdgeOp {
  public:
   EdgeOp(const VoxelStore& store, const SlotIndex& exposed, const SurfaceNormals& normals,
@@ -207,6 +235,7 @@ class EdgeOp {
     const BlockNeighborhood nb = store_->neighborhood(slot);
     occ_.build(nb, [](const VoxelBlock& b) { return &b.occupied; }, 1);
     for (int i = 0; i < 27; ++i) views_[i] = exposed_->view(nb.blocks[i]);
+    fillPatchNormals();
     cache_ = &gapCache();
     cache_->startCall(call_);
     std::uint32_t pos = exposed_->begin(slot);
@@ -223,7 +252,7 @@ class EdgeOp {
   bool isEdge(const Index3& c, std::uint32_t pos) const {
     const Eigen::Vector3f n = normals_[pos];
     const std::uint32_t present = occ_.neighborMask(c.x(), c.y(), c.z());
-    if (deviates(n, c, present)) return true;
+    if (deviates(n, c)) return true;
     const std::uint32_t tag = GapCache::kFilled | present;
     const std::array<std::uint32_t, 3> nbits = {std::bit_cast<std::uint32_t>(n.x()),
                                                  std::bit_cast<std::uint32_t>(n.y()),
@@ -235,6 +264,30 @@ class EdgeOp {
       e.result = largestGapExceeds(n, present);
     }
     return e.result;
+  }
+
+  // The normals of the block's and its margin's exposed voxels that have one into patch_, and their
+  // cells into with_normal_: one rank per such voxel, where a lookup per patch neighbour would rank
+  // each voxel once for every neighbour that reads it.
+  void fillPatchNormals() {
+    patch_ = &patchNormals();
+    with_normal_.rows.fill(0);
+    for (int i = 0; i < 27; ++i) {
+      const SlotIndex::BlockView& v = views_[i];
+      if (v.mask == nullptr) continue;
+      const int ox = (i % 3 - 1) * kBlockSide, oy = (i / 3 % 3 - 1) * kBlockSide, oz = (i / 9 - 1) * kBlockSide;
+      for (int w = 0; w < kMaskWords; ++w) {
+        const std::uint64_t word = v.mask->words[w];
+        for (std::uint64_t bits = word & kMarginMasks[i].words[w]; bits != 0; bits &= bits - 1) {
+          const int bit = std::countr_zero(bits);
+          const std::uint32_t j = v.word_begin[w] + static_cast<std::uint32_t>(bitCount(word & ((std::uint64_t{1} << bit) - 1)));
+          if (valid_[j] == 0) continue;
+          const int x = ox + (bit & 7), y = oy + (bit >> 3), z = oz + w;
+          with_normal_.rows[(y + kRowPad) + kRowSide * (z + kRowPad)] |= static_cast<std::uint16_t>(1U << (x + kRowPad));
+          patch_->normal[padIndex(x, y, z)] = normals_[j];
+        }
+      }
+    }
   }
 
   // `present`: the occupied neighbours, bits by kNeighborOffsets position.
@@ -276,19 +329,17 @@ class EdgeOp {
     return false;
   }
 
-  bool deviates(const Eigen::Vector3f& n, const Index3& c, std::uint32_t present) const {
+  bool deviates(const Eigen::Vector3f& n, const Index3& c) const {
     // The patch's normals gathered first, then |n_j x n| four at a time, then summed in patch order:
     // the same operations per term and the same order of additions as a plain loop.
     alignas(16) std::array<float, 28> ax, ay, az, term;
     int count = 0;
     const int home = padIndex(c.x(), c.y(), c.z());
-    // The patch: neighbours within theta_t of the tangent plane (|n . o| / |o| <= sin theta_t).
-    for (std::uint32_t b = present & OffsetCosines(n).absAtMost(sin_t_); b != 0; b &= b - 1) {
-      const int k = std::countr_zero(b);
-      const std::uint16_t where = kPadCells.cell[home + kPadCells.delta[k]];
-      const std::int64_t j = views_[where >> 9].find(where & 511);
-      if (j < 0 || valid_[j] == 0) continue;
-      const Eigen::Vector3f& a = normals_[j];
+    // The patch: neighbours within theta_t of the tangent plane (|n . o| / |o| <= sin theta_t) that
+    // have a normal (exposed, hence occupied).
+    const std::uint32_t patch = with_normal_.neighborMask(c.x(), c.y(), c.z()) & OffsetCosines(n).absAtMost(sin_t_);
+    for (std::uint32_t b = patch; b != 0; b &= b - 1) {
+      const Eigen::Vector3f& a = patch_->normal[home + kPadCells.delta[std::countr_zero(b)]];
       ax[count] = a.x(), ay[count] = a.y(), az[count] = a.z();
       ++count;
     }
@@ -324,6 +375,8 @@ class EdgeOp {
   float cos_gap_, gap_limit_, sin_t_, kappa_;
   std::array<SlotIndex::BlockView, 27> views_;  // the exposed voxels of the block's neighbourhood
   PaddedRows occ_;
+  PaddedRows with_normal_;  // the cells of patch_ that hold a normal
+  PatchNormals* patch_ = nullptr;
   GapCache* cache_ = nullptr;
   std::uint64_t call_;
 };
