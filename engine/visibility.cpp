@@ -102,72 +102,72 @@ float rectDistanceSq(const Eigen::Vector3f& p, const Index3& base, const FaceRec
 
 constexpr int kChunkSide = 1 << Visibility::kChunkVoxelBits;
 
-// The rectangles of a chunk's exposed faces (appendBlockFaces' codes, chunk-local voxel << 3 | face),
-// appended to `rects` packed. Without merging one per face, in the faces' order. With merging, the
-// faces of each face plane are a 32 x 32 bitmap (rows w, bits u), covered greedily: the lowest row's
-// first run of faces, grown over the following rows while they hold the whole run. Deterministic:
-// the result depends on the set of faces only.
-void appendFaceRects(std::span<const std::uint32_t> faces, bool merge,
-                     std::vector<std::uint32_t>* rects) {
+// The rectangles of a chunk's exposed faces without merging (appendBlockFaces' codes, chunk-local
+// voxel << 3 | face): one per face, in the faces' order, appended to `rects` packed.
+void appendFaceRects(std::span<const std::uint32_t> faces, std::vector<std::uint32_t>* rects) {
   constexpr int s = Visibility::kChunkVoxelBits;
-  auto coords = [](std::uint32_t code, int c[3]) {
-    const std::uint32_t local = code >> 3;
-    c[0] = static_cast<int>(local & kChunkMask);
-    c[1] = static_cast<int>((local >> s) & kChunkMask);
-    c[2] = static_cast<int>((local >> (2 * s)) & kChunkMask);
-  };
-  if (!merge) {
-    for (const std::uint32_t code : faces) {
-      int c[3];
-      coords(code, c);
-      FaceRect r;
-      r.face = static_cast<int>(code & 7);
-      r.plane = c[r.axis()];
-      r.u0 = c[r.uAxis()];
-      r.w0 = c[r.wAxis()];
-      rects->push_back(r.pack());
-    }
-    return;
-  }
-  using Plane = std::array<std::uint32_t, kChunkSide>;
-  // Face planes in use, by face and plane coordinate, kept sparse: most chunks touch few planes.
-  std::array<std::uint32_t, 6> used{};
-  std::vector<Plane> planes(6 * kChunkSide);
   for (const std::uint32_t code : faces) {
-    int c[3];
-    coords(code, c);
+    const std::uint32_t local = code >> 3;
+    const int c[3] = {static_cast<int>(local & kChunkMask), static_cast<int>((local >> s) & kChunkMask),
+                      static_cast<int>((local >> (2 * s)) & kChunkMask)};
     FaceRect r;
     r.face = static_cast<int>(code & 7);
-    Plane& p = planes[static_cast<std::size_t>(r.face * kChunkSide + c[r.axis()])];
-    if (((used[static_cast<std::size_t>(r.face)] >> c[r.axis()]) & 1U) == 0) {
-      p.fill(0);
-      used[static_cast<std::size_t>(r.face)] |= std::uint32_t{1} << c[r.axis()];
-    }
-    p[static_cast<std::size_t>(c[r.wAxis()])] |= std::uint32_t{1} << c[r.uAxis()];
-  }
-  for (int f = 0; f < 6; ++f) {
-    for (std::uint32_t m = used[static_cast<std::size_t>(f)]; m != 0; m &= m - 1) {
-      const int plane = std::countr_zero(m);
-      Plane& rows = planes[static_cast<std::size_t>(f * kChunkSide + plane)];
-      for (int w = 0; w < kChunkSide; ++w) {
-        while (rows[static_cast<std::size_t>(w)] != 0) {
-          const std::uint32_t row = rows[static_cast<std::size_t>(w)];
-          const int u0 = std::countr_zero(row);
-          const int nu = std::countr_one(row >> u0);
-          const std::uint32_t run =
-              static_cast<std::uint32_t>(((std::uint64_t{1} << nu) - 1) << u0);
-          int w1 = w + 1;
-          while (w1 < kChunkSide && (rows[static_cast<std::size_t>(w1)] & run) == run) {
-            rows[static_cast<std::size_t>(w1)] &= ~run;
-            ++w1;
-          }
-          rows[static_cast<std::size_t>(w)] &= ~run;
-          rects->push_back(FaceRect{f, plane, u0, w, nu, w1 - w}.pack());
-        }
-      }
-    }
+    r.plane = c[r.axis()];
+    r.u0 = c[r.uAxis()];
+    r.w0 = c[r.wAxis()];
+    rects->push_back(r.pack());
   }
 }
+
+// A chunk's exposed faces as bitmaps, one per face and plane coordinate: rows w, bits u (the in-plane
+// axes of FaceRect). Planes are cleared when first used: most chunks touch few of their 192.
+class FacePlanes {
+ public:
+  using Plane = std::array<std::uint32_t, kChunkSide>;
+
+  Plane& plane(int face, int coordinate) {
+    Plane& p = planes_[static_cast<std::size_t>(face * kChunkSide + coordinate)];
+    const std::uint32_t bit = std::uint32_t{1} << coordinate;
+    if ((used_[static_cast<std::size_t>(face)] & bit) == 0) {
+      p.fill(0);
+      used_[static_cast<std::size_t>(face)] |= bit;
+    }
+    return p;
+  }
+
+  // Covers each plane greedily, appending the rectangles to `rects` packed: the lowest row's first
+  // run of faces, grown over the following rows while they hold the whole run. Deterministic: the
+  // result depends on the set of faces only. Empties the planes.
+  void cover(std::vector<std::uint32_t>* rects) {
+    for (int f = 0; f < 6; ++f) {
+      for (std::uint32_t m = used_[static_cast<std::size_t>(f)]; m != 0; m &= m - 1) {
+        const int plane = std::countr_zero(m);
+        Plane& rows = planes_[static_cast<std::size_t>(f * kChunkSide + plane)];
+        for (int w = 0; w < kChunkSide; ++w) {
+          while (rows[static_cast<std::size_t>(w)] != 0) {
+            const std::uint32_t row = rows[static_cast<std::size_t>(w)];
+            const int u0 = std::countr_zero(row);
+            const int nu = std::countr_one(row >> u0);
+            const std::uint32_t run =
+                static_cast<std::uint32_t>(((std::uint64_t{1} << nu) - 1) << u0);
+            int w1 = w + 1;
+            while (w1 < kChunkSide && (rows[static_cast<std::size_t>(w1)] & run) == run) {
+              rows[static_cast<std::size_t>(w1)] &= ~run;
+              ++w1;
+            }
+            rows[static_cast<std::size_t>(w)] &= ~run;
+            rects->push_back(FaceRect{f, plane, u0, w, nu, w1 - w}.pack());
+          }
+        }
+      }
+      used_[static_cast<std::size_t>(f)] = 0;
+    }
+  }
+
+ private:
+  std::array<std::uint32_t, 6> used_{};
+  std::array<Plane, 6 * kChunkSide> planes_;
+};
 
 RTCRay makeRay(const Eigen::Vector3f& o, const Eigen::Vector3f& d, float tfar) {
   RTCRay ray;
@@ -281,8 +281,10 @@ constexpr std::uint64_t kMaskColumnX7 = 0x8080808080808080ULL;
 // (increasing local index), faces in VoxelFace order within a voxel. Word-level: mask word z is the
 // 8 x 8 slice at local z (bit x + 8 y), so the occupancy of each voxel's neighbour across face f is the
 // block's words shifted by one voxel, with the edge row or slice taken from the neighbour block.
-void appendBlockFaces(const VoxelBlock& block, const BlockNeighborhood& nb,
-                      std::vector<std::uint32_t>* prims) {
+// Per mask word z of the block (the 8 x 8 slice at local z, bit x + 8 y) and face f, its occupied
+// voxels whose neighbour across f is not occupied; returns their number.
+using ExposedFaces = std::array<std::array<std::uint64_t, 6>, kMaskWords>;
+std::size_t exposedFaces(const VoxelBlock& block, const BlockNeighborhood& nb, ExposedFaces* exposed) {
   const auto& w = block.occupied.words;
   std::array<const std::uint64_t*, 6> side{};
   static constexpr std::array<std::uint64_t, kMaskWords> kEmpty{};
@@ -290,11 +292,10 @@ void appendBlockFaces(const VoxelBlock& block, const BlockNeighborhood& nb,
     const VoxelBlock* b = nb.blocks[static_cast<std::size_t>(kFaceNeighborSlot[f])];
     side[f] = b != nullptr ? b->occupied.words.data() : kEmpty.data();
   }
-  std::array<std::array<std::uint64_t, 6>, kMaskWords> exposed;
   std::size_t total = 0;
   for (int z = 0; z < kMaskWords; ++z) {
     const std::uint64_t o = w[z];
-    std::array<std::uint64_t, 6>& e = exposed[z];
+    std::array<std::uint64_t, 6>& e = (*exposed)[z];
     e[0] = o & ~(((o << 1) & ~kMaskColumnX0) | ((side[0][z] >> 7) & kMaskColumnX0));
     e[1] = o & ~(((o >> 1) & ~kMaskColumnX7) | ((side[1][z] << 7) & kMaskColumnX7));
     e[2] = o & ~((o << 8) | (side[2][z] >> 56));
@@ -303,6 +304,69 @@ void appendBlockFaces(const VoxelBlock& block, const BlockNeighborhood& nb,
     e[5] = o & ~(z < kMaskWords - 1 ? w[z + 1] : side[5][0]);
     for (std::uint64_t x : e) total += static_cast<std::size_t>(std::popcount(x));
   }
+  return total;
+}
+
+// The 8 x 8 bit matrix of a word (row r = byte r, column c = bit c of it) transposed.
+std::uint64_t transpose8x8(std::uint64_t x) {
+  std::uint64_t t = (x ^ (x >> 7)) & 0x00AA00AA00AA00AAULL;
+  x ^= t ^ (t << 7);
+  t = (x ^ (x >> 14)) & 0x0000CCCC0000CCCCULL;
+  x ^= t ^ (t << 14);
+  t = (x ^ (x >> 28)) & 0x00000000F0F0F0F0ULL;
+  x ^= t ^ (t << 28);
+  return x;
+}
+
+// Sets the exposed faces of the block's occupied voxels in the chunk's face planes; returns their
+// number. A word's bytes are rows y of bits x: z faces take the bytes as they are (rows y, bits x),
+// x faces the word transposed (rows z, bits y from the bytes x), y faces the transpose of the bytes y
+// of the eight words (rows x, bits z).
+std::size_t setBlockFaces(const VoxelBlock& block, const BlockNeighborhood& nb, FacePlanes* planes) {
+  ExposedFaces e;
+  const std::size_t total = exposedFaces(block, nb, &e);
+  if (total == 0) return 0;
+  constexpr int kChunkBlockMask = (1 << Visibility::kChunkBlockBits) - 1;
+  const int ox = (block.index.x() & kChunkBlockMask) * kBlockSide;
+  const int oy = (block.index.y() & kChunkBlockMask) * kBlockSide;
+  const int oz = (block.index.z() & kChunkBlockMask) * kBlockSide;
+  const auto byteOf = [](std::uint64_t word, int i) { return static_cast<std::uint32_t>((word >> (8 * i)) & 0xffU); };
+  for (int f = 0; f < 6; ++f) {
+    const auto fi = static_cast<std::size_t>(f);
+    if (f >= 4) {  // z: plane z, rows y, bits x
+      for (int z = 0; z < kMaskWords; ++z) {
+        if (e[z][fi] == 0) continue;
+        FacePlanes::Plane& p = planes->plane(f, oz + z);
+        for (int y = 0; y < kBlockSide; ++y) p[static_cast<std::size_t>(oy + y)] |= byteOf(e[z][fi], y) << ox;
+      }
+    } else if (f < 2) {  // x: plane x, rows z, bits y
+      for (int z = 0; z < kMaskWords; ++z) {
+        if (e[z][fi] == 0) continue;
+        const std::uint64_t t = transpose8x8(e[z][fi]);  // byte x: bits y
+        for (int x = 0; x < kBlockSide; ++x) {
+          const std::uint32_t bits = byteOf(t, x);
+          if (bits != 0) planes->plane(f, ox + x)[static_cast<std::size_t>(oz + z)] |= bits << oy;
+        }
+      }
+    } else {  // y: plane y, rows x, bits z
+      for (int y = 0; y < kBlockSide; ++y) {
+        std::uint64_t m = 0;  // byte z: bits x
+        for (int z = 0; z < kMaskWords; ++z) m |= static_cast<std::uint64_t>(byteOf(e[z][fi], y)) << (8 * z);
+        if (m == 0) continue;
+        const std::uint64_t t = transpose8x8(m);  // byte x: bits z
+        FacePlanes::Plane& p = planes->plane(f, oy + y);
+        for (int x = 0; x < kBlockSide; ++x) p[static_cast<std::size_t>(ox + x)] |= byteOf(t, x) << oz;
+      }
+    }
+  }
+  return total;
+}
+
+// Appends the exposed faces of the block's occupied voxels to `prims` (see above).
+void appendBlockFaces(const VoxelBlock& block, const BlockNeighborhood& nb,
+                      std::vector<std::uint32_t>* prims) {
+  ExposedFaces exposed;
+  const std::size_t total = exposedFaces(block, nb, &exposed);
   if (total == 0) return;
   // The block's voxel offset inside its chunk, already shifted into Chunk::prims' layout.
   constexpr int s = Visibility::kChunkVoxelBits;
@@ -422,13 +486,23 @@ void Visibility::rebuild(const VoxelStore& store, std::vector<std::uint32_t> dir
         return;
       }
     }
-    std::vector<std::uint32_t> faces;
-    for (std::size_t slot : chunk.blocks) {
-      const VoxelBlock& block = store.block(slot);
-      if (block.occupied.any()) appendBlockFaces(block, store.neighborhood(slot), &faces);
+    if (options_.merge_faces) {
+      // The faces straight into their planes' bitmaps, which the cover merges into rectangles.
+      FacePlanes planes;
+      for (std::size_t slot : chunk.blocks) {
+        const VoxelBlock& block = store.block(slot);
+        if (block.occupied.any()) chunk.faces += setBlockFaces(block, store.neighborhood(slot), &planes);
+      }
+      planes.cover(&chunk.prims);
+    } else {
+      std::vector<std::uint32_t> faces;
+      for (std::size_t slot : chunk.blocks) {
+        const VoxelBlock& block = store.block(slot);
+        if (block.occupied.any()) appendBlockFaces(block, store.neighborhood(slot), &faces);
+      }
+      chunk.faces = faces.size();
+      appendFaceRects(faces, &chunk.prims);
     }
-    chunk.faces = faces.size();
-    appendFaceRects(faces, options_.merge_faces, &chunk.prims);
     if (chunk.prims.empty()) return;
     const std::size_t n = chunk.prims.size();
     RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_QUAD);
