@@ -121,7 +121,13 @@ bool ExactRayCaster::cast(const Eigen::Vector3f& origin, const Eigen::Vector3f& 
   const double res = store_->resolution();
   Index3 start;
   if (!octomapIndexChecked(origin, res, &start)) return false;  // OctoMap leaves `end` alone
-  BlockStops stops(blockAt(blockIndexOf(start)), ignore_unknown);
+  // With the store's neighbour table, a crossing from a block reads the next block's slot from it;
+  // from no block (Unknown space) it is looked up. slot: the current block's, -1 for none.
+  const bool table = store_->neighborTableReady();
+  const VoxelBlock* const blocks = store_->blocks().data();
+  const VoxelBlock* first = blockAt(blockIndexOf(start));
+  std::int64_t slot = table && first != nullptr ? first - blocks : -1;
+  BlockStops stops(first, ignore_unknown);
   int local = localIndexOf(start);
   if (!stops.open) {
     const int s = stops.at(local);
@@ -141,6 +147,8 @@ bool ExactRayCaster::cast(const Eigen::Vector3f& origin, const Eigen::Vector3f& 
   int exit_local[3];   // the local coordinate from which the next step leaves the block
   int key_limit[3];    // the cell from which the next step leaves the key range
   int local_step[3];   // change of the local index per step
+  int next_block[3];   // the neighbour table's index of the block the next step along an axis enters
+  constexpr int kNeighborStride[3] = {1, 3, 9};
   for (int a = 0; a < 3; ++a) {
     t_max[a] = dda.tMax()[a];
     t_delta[a] = dda.tDelta()[a];
@@ -149,6 +157,7 @@ bool ExactRayCaster::cast(const Eigen::Vector3f& origin, const Eigen::Vector3f& 
     exit_local[a] = step[a] < 0 ? 0 : kBlockSide - 1;
     key_limit[a] = step[a] < 0 ? kMinVoxelIndex : kMaxVoxelIndex;
     local_step[a] = step[a] << (kBlockBits * a);
+    next_block[a] = 13 + step[a] * kNeighborStride[a];
   }
   const bool range_set = max_range > 0.0;
   const double max_range_sq = max_range * max_range;
@@ -179,7 +188,15 @@ bool ExactRayCaster::cast(const Eigen::Vector3f& origin, const Eigen::Vector3f& 
     }
     if (crosses) {
       const Index3 c(cell[0], cell[1], cell[2]);
-      stops = BlockStops(blockAt(blockIndexOf(c)), ignore_unknown);
+      const VoxelBlock* b = nullptr;
+      if (slot >= 0) {
+        slot = store_->neighborSlot(static_cast<std::size_t>(slot), next_block[axis]);
+        if (slot >= 0) b = blocks + slot;
+      } else {
+        b = blockAt(blockIndexOf(c));
+        if (table && b != nullptr) slot = b - blocks;
+      }
+      stops = BlockStops(b, ignore_unknown);
       local = localIndexOf(c);
     } else {
       local += local_step[axis];

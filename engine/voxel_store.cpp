@@ -116,7 +116,7 @@ std::vector<std::size_t> VoxelStore::changedSince(std::uint64_t version) const {
 
 BlockNeighborhood VoxelStore::neighborhood(std::size_t slot) const {
   BlockNeighborhood n;
-  if (exposed_version_ == version_ && neighbor_slots_.size() == blocks_.size()) return fromTable(slot);
+  if (neighborTableReady()) return fromTable(slot);
   const Index3 c = blocks_[slot].index;
   for (int dz = -1; dz <= 1; ++dz)
     for (int dy = -1; dy <= 1; ++dy)

@@ -211,6 +211,16 @@ class VoxelStore {
     return b == nullptr ? VoxelState::kUnknown : b->state(localIndexOf(voxel));
   }
   [[nodiscard]] BlockNeighborhood neighborhood(std::size_t slot) const;
+  // True while the table of each block's 26 neighbours' slots is up to date (refreshExposed builds it;
+  // any edit makes it stale): then neighborSlot() may be called.
+  [[nodiscard]] bool neighborTableReady() const {
+    return exposed_version_ == version_ && neighbor_slots_.size() == blocks_.size();
+  }
+  // The slot of the block at offset (dx, dy, dz) from block `slot`, i = (dx+1) + 3 (dy+1) + 9 (dz+1),
+  // or -1 when there is none. Requires neighborTableReady().
+  [[nodiscard]] std::int32_t neighborSlot(std::size_t slot, int i) const {
+    return neighbor_slots_[slot][static_cast<std::size_t>(i)];
+  }
 
   // Edits. Each bumps the store version and stamps the touched blocks with it. Blocks are appended,
   // so references to blocks and accessors made before an edit must not be used after it.
