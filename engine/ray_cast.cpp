@@ -165,29 +165,39 @@ bool ExactRayCaster::cast(const Eigen::Vector3f& origin, const Eigen::Vector3f& 
       range_set ? max_range - kHalfDiagonal * res -
                       1e-5 * (res + max_range + origin.cwiseAbs().maxCoeff())
                 : std::numeric_limits<double>::infinity();
+  // The DDA's state in registers (an array indexed by the axis would go through memory at every
+  // step); the per-axis constants stay in arrays.
+  double tx = t_max[0], ty = t_max[1], tz = t_max[2];
+  int cx = cell[0], cy = cell[1], cz = cell[2];
   auto stopAt = [&](bool hit) {
-    *end = octomapCentre(Index3(cell[0], cell[1], cell[2]), res);
+    *end = octomapCentre(Index3(cx, cy, cz), res);
     return hit;
   };
   for (;;) {
     // OctoMap's comparisons (ties to the higher axis), without branches.
-    const bool x_before_y = t_max[0] < t_max[1];
-    const bool x_before_z = t_max[0] < t_max[2];
-    const bool y_before_z = t_max[1] < t_max[2];
-    const int axis = 2 - 2 * static_cast<int>(x_before_y && x_before_z) -
-                     static_cast<int>(!x_before_y && y_before_z);
-    const double t_enter = t_max[axis];
-    const bool crosses = (cell[axis] & (kBlockSide - 1)) == exit_local[axis];
-    if (crosses && cell[axis] == key_limit[axis]) return stopAt(false);
-    cell[axis] += step[axis];
-    t_max[axis] += t_delta[axis];
+    const bool x_before_y = tx < ty;
+    const bool x_before_z = tx < tz;
+    const bool y_before_z = ty < tz;
+    const bool on_x = x_before_y && x_before_z;
+    const bool on_y = !x_before_y && y_before_z;
+    const bool on_z = !on_x && !on_y;
+    const int axis = on_x ? 0 : (on_y ? 1 : 2);
+    const double t_enter = on_x ? tx : (on_y ? ty : tz);
+    const int c_axis = on_x ? cx : (on_y ? cy : cz);
+    const bool crosses = (c_axis & (kBlockSide - 1)) == exit_local[axis];
+    if (crosses && c_axis == key_limit[axis]) return stopAt(false);
+    cx += on_x ? step[0] : 0;
+    cy += on_y ? step[1] : 0;
+    cz += on_z ? step[2] : 0;
+    tx = on_x ? tx + t_delta[0] : tx;
+    ty = on_y ? ty + t_delta[1] : ty;
+    tz = on_z ? tz + t_delta[2] : tz;
     if (t_enter >= exact_range_from &&
-        octomapBeyondRange(octomapCentre(Index3(cell[0], cell[1], cell[2]), res), origin,
-                           max_range_sq)) {
+        octomapBeyondRange(octomapCentre(Index3(cx, cy, cz), res), origin, max_range_sq)) {
       return stopAt(false);
     }
     if (crosses) {
-      const Index3 c(cell[0], cell[1], cell[2]);
+      const Index3 c(cx, cy, cz);
       const VoxelBlock* b = nullptr;
       if (slot >= 0) {
         slot = store_->neighborSlot(static_cast<std::size_t>(slot), next_block[axis]);
