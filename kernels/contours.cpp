@@ -997,11 +997,14 @@ std::vector<Contour> extractContours(const VoxelSet& thinned, double resolution_
   const std::vector<std::uint32_t> order = lexicographicOrder(thinned.voxels);
   std::vector<Index3> voxels(n);
   std::vector<Eigen::Vector3f> normals(n);
+  std::vector<std::uint32_t> sorted_at(n);  // position of thinned.voxels[i] in `voxels`
   for (std::size_t i = 0; i < n; ++i) {
     voxels[i] = thinned.voxels[order[i]];
     normals[i] = thinned.normals[order[i]];
+    sorted_at[order[i]] = static_cast<std::uint32_t>(i);
   }
-  const NeighborIndex index(voxels);
+  // Over the sorted voxels, built in the input's order: the thinned voxels come grouped by block.
+  const NeighborIndex index(thinned.voxels, sorted_at);
   Graph graph = buildGraph(index);
   // The hit-or-miss thinning leaves short bars and forks at the ends of bands and at corners; as
   // branches they would split the rim at a false junction. They are removed (the junction voxel

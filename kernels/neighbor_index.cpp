@@ -10,7 +10,15 @@
 namespace surfront {
 
 NeighborIndex::NeighborIndex(const std::vector<Index3>& voxels, bool threaded)
+    : NeighborIndex(voxels, {}, threaded) {}
+
+NeighborIndex::NeighborIndex(const std::vector<Index3>& voxels, std::span<const std::uint32_t> at, bool threaded)
     : block_of_(voxels.size()), local_of_(voxels.size()), position_(voxels.size()) {
+  if (!at.empty() && at.size() != voxels.size()) {
+    throw std::invalid_argument("NeighborIndex: the positions and the voxel list differ in length");
+  }
+  // The position of voxels[i] in the caller's list.
+  const auto pos = [&](std::size_t i) { return at.empty() ? static_cast<std::uint32_t>(i) : at[i]; };
   std::vector<Index3> block_index;
   block_ids_.reserve(voxels.size() / 4 + 1);
   // Block ids in order of first appearance, so the index is a function of the list alone.
@@ -28,14 +36,20 @@ NeighborIndex::NeighborIndex(const std::vector<Index3>& voxels, bool threaded)
       last_key = key;
       last_id = it->second;
     }
-    block_of_[i] = last_id;
-    local_of_[i] = static_cast<std::uint16_t>(localIndexOf(voxels[i]));
+    const std::uint32_t p = pos(i);
+    if (p >= voxels.size()) throw std::invalid_argument("NeighborIndex: a position lies beyond the list");
+    block_of_[p] = last_id;
+    local_of_[p] = static_cast<std::uint16_t>(localIndexOf(voxels[i]));
   }
   blocks_.resize(block_index.size());
+  // A repeated position leaves another unwritten and puts one voxel in twice: both are duplicates.
   for (std::size_t i = 0; i < voxels.size(); ++i) {
-    Block& blk = blocks_[block_of_[i]];
-    const int local = local_of_[i];
-    if (blk.mask.test(local)) throw std::invalid_argument("NeighborIndex: the voxel list has duplicates");
+    const std::uint32_t p = pos(i);
+    Block& blk = blocks_[block_of_[p]];
+    const int local = localIndexOf(voxels[i]);
+    if (blk.mask.test(local) || local_of_[p] != local) {
+      throw std::invalid_argument("NeighborIndex: the voxel list or its positions have duplicates");
+    }
     blk.mask.set(local);
   }
   std::uint32_t rank = 0;
@@ -46,7 +60,7 @@ NeighborIndex::NeighborIndex(const std::vector<Index3>& voxels, bool threaded)
     }
   }
   for (std::size_t i = 0; i < voxels.size(); ++i) {
-    const Block& b = blocks_[block_of_[i]];
+    const Block& b = blocks_[block_of_[i]];  // i: a position in the caller's list
     const int local = local_of_[i];
     const int w = local >> 6;
     const std::uint64_t bit = std::uint64_t{1} << (local & 63);
@@ -74,7 +88,8 @@ NeighborIndex::NeighborIndex(const std::vector<Index3>& voxels, bool threaded)
           if (it != block_ids_.end()) b.neighbors[(dx + 1) + 3 * (dy + 1) + 9 * (dz + 1)] = static_cast<std::int32_t>(it->second);
         }
     // All rows of the block and its margin: each is three byte extracts from the plane's mask words,
-    // cheaper than finding out which rows the block's voxels read.
+    // cheaper than finding out which rows the block's voxels read (measured: skipping the rows no
+    // voxel reads was slower).
     for (int pz = 0; pz < kRows; ++pz) {
       const int lz = pz - 1, bz = (lz >> kBlockBits) + 1;
       std::uint64_t w[3][3];

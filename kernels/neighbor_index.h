@@ -6,6 +6,7 @@
 #include <array>
 #include <bit>
 #include <cstdint>
+#include <span>
 #include <vector>
 
 #include "../engine/voxel_store.h"
@@ -19,6 +20,11 @@ class NeighborIndex {
   // `voxels` must be distinct; any order. Parallel over blocks when `threaded`; the result does not
   // depend on it.
   explicit NeighborIndex(const std::vector<Index3>& voxels, bool threaded = true);
+  // The index of a list that holds `voxels` in another order: voxels[i] at position at[i] of it (a
+  // permutation of 0 .. n - 1). Built in the order of `voxels`, which costs one hash lookup per run
+  // of one block's voxels: pass the list grouped by block (as the store's exposed order is) and the
+  // positions of the order the caller works in.
+  NeighborIndex(const std::vector<Index3>& voxels, std::span<const std::uint32_t> at, bool threaded = true);
 
   [[nodiscard]] std::size_t size() const { return block_of_.size(); }
 

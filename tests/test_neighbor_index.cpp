@@ -1,3 +1,4 @@
+#include <algorithm>
 #include <map>
 #include <random>
 #include <stdexcept>
@@ -91,6 +92,42 @@ TEST(NeighborIndex, AbsentVoxelsAreNotFound) {
 TEST(NeighborIndex, DuplicatesAreRejected) {
   const std::vector<Index3> voxels = {Index3(1, 2, 3), Index3(4, 5, 6), Index3(1, 2, 3)};
   EXPECT_THROW(NeighborIndex{voxels}, std::invalid_argument);
+}
+
+TEST(NeighborIndex, BuiltInAnotherOrderAnswersForTheCallersOrder) {
+  // The index of a shuffled list, built from the list in its original order with each voxel's
+  // position in the shuffled one: the same answers as the index built from the shuffled list.
+  const std::vector<Index3> original = randomVoxels(2500, 20, 3);
+  std::vector<std::uint32_t> at(original.size());
+  for (std::uint32_t i = 0; i < at.size(); ++i) at[i] = i;
+  std::shuffle(at.begin(), at.end(), std::mt19937(4));
+  std::vector<Index3> shuffled(original.size());
+  for (std::size_t i = 0; i < original.size(); ++i) shuffled[at[i]] = original[i];
+  expectMatchesReference(shuffled);
+  const NeighborIndex direct(shuffled), built(original, at), serial(original, at, false);
+  ASSERT_EQ(built.size(), shuffled.size());
+  for (std::size_t i = 0; i < shuffled.size(); ++i) {
+    std::vector<std::pair<int, std::size_t>> want, got, got_serial;
+    direct.forEachNeighbor(i, [&](int k, std::size_t j) { want.emplace_back(k, j); });
+    built.forEachNeighbor(i, [&](int k, std::size_t j) { got.emplace_back(k, j); });
+    serial.forEachNeighbor(i, [&](int k, std::size_t j) { got_serial.emplace_back(k, j); });
+    ASSERT_EQ(got, want) << i;
+    ASSERT_EQ(got_serial, want) << i;
+    EXPECT_EQ(built.neighborMask(i), direct.neighborMask(i));
+    EXPECT_EQ(built.find(shuffled[i]), static_cast<std::int64_t>(i));
+  }
+}
+
+TEST(NeighborIndex, BadPositionsAreRejected) {
+  const std::vector<Index3> voxels = {Index3(1, 2, 3), Index3(4, 5, 6), Index3(9, 2, 3)};
+  const std::vector<std::uint32_t> repeated = {0, 2, 0}, beyond = {0, 1, 3}, short_list = {0, 1};
+  EXPECT_THROW(NeighborIndex(voxels, repeated), std::invalid_argument);
+  EXPECT_THROW(NeighborIndex(voxels, beyond), std::invalid_argument);
+  EXPECT_THROW(NeighborIndex(voxels, short_list), std::invalid_argument);
+  // Same local index in two blocks, one position given twice.
+  const std::vector<Index3> same_local = {Index3(1, 2, 3), Index3(9, 2, 3)};
+  const std::vector<std::uint32_t> twice = {1, 1};
+  EXPECT_THROW(NeighborIndex(same_local, twice), std::invalid_argument);
 }
 
 TEST(NeighborIndex, EmptyList) {
