@@ -650,7 +650,13 @@ TEST(ExactRayCast, BlockTraversalEqualsCellByCellReference) {
                            point3d(-1, 1, 1), point3d(0.3f, -0.2f, 1)}) {
     rays.push_back({point3d(0.05f, 0.05f, 0.05f), d, -1.0, true, false});
   }
+  // The edits left the store's neighbour table stale: every crossing is a hash lookup. Refreshed,
+  // crossings from a block read the table.
+  ASSERT_FALSE(s.store.neighborTableReady());
   expectSameAsReference(s.store, rays, "hand-made scene");
+  s.store.refreshExposed();
+  ASSERT_TRUE(s.store.neighborTableReady());
+  expectSameAsReference(s.store, rays, "hand-made scene, neighbour table");
 }
 
 TEST(ExactRayCast, BlockTraversalEqualsReferenceOnRealMap) {
