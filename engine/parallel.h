@@ -39,12 +39,18 @@ struct TsanLoopTokens {
   char join = 0;
 };
 
+// Releases the join token when it goes out of scope, so a body that throws releases it too.
+struct TsanJoinRelease {
+  TsanLoopTokens& tokens;
+  ~TsanJoinRelease() { __tsan_release(&tokens.join); }
+};
+
 template <class Body>
 auto tsanBody(TsanLoopTokens& tokens, const Body& body) {
   return [&tokens, &body](const auto& arg) {
     __tsan_acquire(&tokens.fork);
+    const TsanJoinRelease release{tokens};
     body(arg);
-    __tsan_release(&tokens.join);
   };
 }
 
@@ -57,7 +63,14 @@ void parallelFor(const Range& range, const Body& body) {
 #ifdef SURFRONT_TSAN_ANNOTATIONS
   detail::TsanLoopTokens tokens;
   __tsan_release(&tokens.fork);
-  tbb::parallel_for(range, detail::tsanBody(tokens, body));
+  // A body's exception reaches the caller after every task of the loop has finished (TBB cancels the
+  // loop and waits for the running bodies), so the join holds on that path too.
+  try {
+    tbb::parallel_for(range, detail::tsanBody(tokens, body));
+  } catch (...) {
+    __tsan_acquire(&tokens.join);
+    throw;
+  }
   __tsan_acquire(&tokens.join);
 #else
   tbb::parallel_for(range, body);
