@@ -7,6 +7,9 @@
 #include <string>
 
 #include <tbb/parallel_invoke.h>
+#if defined(__SSE2__)
+#include <immintrin.h>
+#endif
 
 #include "../engine/error.h"
 #include "../engine/parallel.h"
@@ -150,12 +153,33 @@ class NormalOp {
     nb_ = store_->neighborhood(slot);
     pad_.occupied.build(nb_, [](const VoxelBlock& b) { return &b.occupied; }, R);
     known_built_ = false;  // only ties of the orientation read Free and Unknown cells
-    if constexpr (R == 1) fitCache().startCall(call_);
     std::uint32_t pos = exposed_->begin(slot);
-    exposed_->mask(slot).forEachSet([&](int l) {
-      const Index3 p = localCoords(l);
-      compute(p.x(), p.y(), p.z(), pos++);
-    });
+    if constexpr (R == 1) {
+      // The block's patterns first, each one's cache slot prefetched, so that the lookups below do
+      // not wait on the cache's memory one at a time.
+      FitCache& cache = fitCache();
+      cache.startCall(call_);
+      int count = 0;
+      exposed_->mask(slot).forEachSet([&](int l) {
+        const Index3 p = localCoords(l);
+        const std::uint32_t pattern = pad_.occupied.cube(p.x(), p.y(), p.z());
+        patterns_[count] = pattern;
+        locals_[count] = static_cast<std::uint16_t>(l);
+        ++count;
+#if defined(__SSE2__)
+        _mm_prefetch(reinterpret_cast<const char*>(&cache.slot(pattern)), _MM_HINT_T0);
+#endif
+      });
+      for (int i = 0; i < count; ++i) {
+        const Index3 p = localCoords(locals_[i]);
+        computeFromPattern(patterns_[i], p.x(), p.y(), p.z(), pos++);
+      }
+    } else {
+      exposed_->mask(slot).forEachSet([&](int l) {
+        const Index3 p = localCoords(l);
+        computeFromRows(p.x(), p.y(), p.z(), pos++);
+      });
+    }
   }
 
  private:
@@ -182,13 +206,6 @@ class NormalOp {
     return s;
   }
 
-  void compute(int x, int y, int z, std::uint32_t pos) {
-    if constexpr (R == 1) {
-      computeFromPattern(x, y, z, pos);
-    } else {
-      computeFromRows(x, y, z, pos);
-    }
-  }
 
   // R = 2: the 5^3 moments row by row, and a fit per voxel (5^3 patterns do not repeat enough for a
   // cache).
@@ -226,8 +243,7 @@ class NormalOp {
   // R = 1: the 3^3 occupancy pattern decides everything but the orientation ties, so it is read
   // once (nine row reads) and the counts the orientation needs come from popcounts; the full moments
   // are only formed when the fit cache misses.
-  void computeFromPattern(int x, int y, int z, std::uint32_t pos) {
-    const std::uint32_t pattern = pad_.occupied.cube(x, y, z);
+  void computeFromPattern(std::uint32_t pattern, int x, int y, int z, std::uint32_t pos) {
     const int n = bitCount(pattern);  // counts the voxel itself
     if (n - 1 < 3) {
       normals_[pos] = Eigen::Vector3f::Zero();
@@ -272,6 +288,8 @@ class NormalOp {
   std::uint8_t* valid_;
   BlockNeighborhood nb_;
   PaddedBlock pad_;
+  std::array<std::uint32_t, kBlockVoxels> patterns_;  // R = 1: the block's exposed voxels' patterns
+  std::array<std::uint16_t, kBlockVoxels> locals_;    // and their local indices
   bool known_built_ = false;
   std::uint64_t call_;
 };
