@@ -159,20 +159,22 @@ class NormalOp {
       // not wait on the cache's memory one at a time.
       FitCache& cache = fitCache();
       cache.startCall(call_);
+      std::array<std::uint32_t, kBlockVoxels> patterns;  // on the stack: the op is copied per task
+      std::array<std::uint16_t, kBlockVoxels> locals;
       int count = 0;
       exposed_->mask(slot).forEachSet([&](int l) {
         const Index3 p = localCoords(l);
         const std::uint32_t pattern = pad_.occupied.cube(p.x(), p.y(), p.z());
-        patterns_[count] = pattern;
-        locals_[count] = static_cast<std::uint16_t>(l);
+        patterns[count] = pattern;
+        locals[count] = static_cast<std::uint16_t>(l);
         ++count;
 #if defined(__SSE2__)
         _mm_prefetch(reinterpret_cast<const char*>(&cache.slot(pattern)), _MM_HINT_T0);
 #endif
       });
       for (int i = 0; i < count; ++i) {
-        const Index3 p = localCoords(locals_[i]);
-        computeFromPattern(patterns_[i], p.x(), p.y(), p.z(), pos++);
+        const Index3 p = localCoords(locals[i]);
+        computeFromPattern(patterns[i], p.x(), p.y(), p.z(), pos++);
       }
     } else {
       exposed_->mask(slot).forEachSet([&](int l) {
@@ -288,8 +290,6 @@ class NormalOp {
   std::uint8_t* valid_;
   BlockNeighborhood nb_;
   PaddedBlock pad_;
-  std::array<std::uint32_t, kBlockVoxels> patterns_;  // R = 1: the block's exposed voxels' patterns
-  std::array<std::uint16_t, kBlockVoxels> locals_;    // and their local indices
   bool known_built_ = false;
   std::uint64_t call_;
 };
