@@ -277,12 +277,10 @@ constexpr std::array<int, 6> kFaceNeighborSlot = {12, 14, 10, 16, 4, 22};
 constexpr std::uint64_t kMaskColumnX0 = 0x0101010101010101ULL;  // x = 0 of every row of a mask word
 constexpr std::uint64_t kMaskColumnX7 = 0x8080808080808080ULL;
 
-// Appends the exposed faces of the block's occupied voxels to `prims`, in the order voxel by voxel
-// (increasing local index), faces in VoxelFace order within a voxel. Word-level: mask word z is the
-// 8 x 8 slice at local z (bit x + 8 y), so the occupancy of each voxel's neighbour across face f is the
-// block's words shifted by one voxel, with the edge row or slice taken from the neighbour block.
 // Per mask word z of the block (the 8 x 8 slice at local z, bit x + 8 y) and face f, its occupied
-// voxels whose neighbour across f is not occupied; returns their number.
+// voxels whose neighbour across f is not occupied; returns their number. Word-level: the occupancy of
+// each voxel's neighbour across face f is the block's words shifted by one voxel, with the edge row or
+// slice taken from the neighbour block.
 using ExposedFaces = std::array<std::array<std::uint64_t, 6>, kMaskWords>;
 std::size_t exposedFaces(const VoxelBlock& block, const BlockNeighborhood& nb, ExposedFaces* exposed) {
   const auto& w = block.occupied.words;
@@ -362,7 +360,8 @@ std::size_t setBlockFaces(const VoxelBlock& block, const BlockNeighborhood& nb, 
   return total;
 }
 
-// Appends the exposed faces of the block's occupied voxels to `prims` (see above).
+// Appends the exposed faces of the block's occupied voxels to `prims`, in the order voxel by voxel
+// (increasing local index), faces in VoxelFace order within a voxel.
 void appendBlockFaces(const VoxelBlock& block, const BlockNeighborhood& nb,
                       std::vector<std::uint32_t>* prims) {
   ExposedFaces exposed;
@@ -486,20 +485,22 @@ void Visibility::rebuild(const VoxelStore& store, std::vector<std::uint32_t> dir
         return;
       }
     }
-    if (options_.merge_faces) {
-      // The faces straight into their planes' bitmaps, which the cover merges into rectangles.
-      FacePlanes planes;
-      for (std::size_t slot : chunk.blocks) {
-        const VoxelBlock& block = store.block(slot);
-        if (block.occupied.any()) chunk.faces += setBlockFaces(block, store.neighborhood(slot), &planes);
+    // Merged, the faces go straight into their planes' bitmaps, which the cover merges into
+    // rectangles; unmerged, into a list of codes, one quad each.
+    FacePlanes planes;
+    std::vector<std::uint32_t> faces;
+    for (std::size_t slot : chunk.blocks) {
+      const VoxelBlock& block = store.block(slot);
+      if (!block.occupied.any()) continue;
+      if (options_.merge_faces) {
+        chunk.faces += setBlockFaces(block, store.neighborhood(slot), &planes);
+      } else {
+        appendBlockFaces(block, store.neighborhood(slot), &faces);
       }
+    }
+    if (options_.merge_faces) {
       planes.cover(&chunk.prims);
     } else {
-      std::vector<std::uint32_t> faces;
-      for (std::size_t slot : chunk.blocks) {
-        const VoxelBlock& block = store.block(slot);
-        if (block.occupied.any()) appendBlockFaces(block, store.neighborhood(slot), &faces);
-      }
       chunk.faces = faces.size();
       appendFaceRects(faces, &chunk.prims);
     }

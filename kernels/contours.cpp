@@ -517,30 +517,8 @@ class EndGrid {
       for (std::uint32_t q0 = begin; q0 < end; q0 += 32) {
         const std::uint32_t m = std::min<std::uint32_t>(32, end - q0);
         std::array<std::int64_t, 32> dist2;
-        std::uint32_t within = 0;
-        if (small_cells_) {
-          // Tips in the 27 cells lie within 2 cell_ <= 2^14 of p per axis: int32 squares and sums.
-          alignas(16) std::array<std::int32_t, 32> d2s;
-          const std::int32_t lim = static_cast<std::int32_t>(std::min<std::int64_t>(limit, INT32_MAX));
-          const std::int32_t* tx = &tips_[0][q0];
-          const std::int32_t* ty = &tips_[1][q0];
-          const std::int32_t* tz = &tips_[2][q0];
-          for (std::uint32_t k = 0; k < m; ++k) {
-            const std::int32_t dx = tx[k] - p.x(), dy = ty[k] - p.y(), dz = tz[k] - p.z();
-            d2s[k] = dx * dx + dy * dy + dz * dz;
-          }
-          for (std::uint32_t k = 0; k < m; ++k) {
-            within |= static_cast<std::uint32_t>(d2s[k] <= lim) << k;
-            dist2[k] = d2s[k];
-          }
-        } else {
-          for (std::uint32_t k = 0; k < m; ++k) {
-            const std::int64_t dx = tips_[0][q0 + k] - p.x(), dy = tips_[1][q0 + k] - p.y(),
-                               dz = tips_[2][q0 + k] - p.z();
-            dist2[k] = dx * dx + dy * dy + dz * dz;
-            within |= static_cast<std::uint32_t>(dist2[k] <= limit) << k;
-          }
-        }
+        std::uint32_t within = small_cells_ ? scanTips<std::int32_t>(q0, m, p, limit, &dist2)
+                                            : scanTips<std::int64_t>(q0, m, p, limit, &dist2);
         for (; within != 0; within &= within - 1) {
           const std::uint32_t q = q0 + static_cast<std::uint32_t>(std::countr_zero(within));
           const std::int64_t d2 = dist2[q - q0];
@@ -579,6 +557,29 @@ class EndGrid {
     for (int o = 0; o < 27; ++o) t[o] = static_cast<std::uint8_t>((o % 3 != 1) + (o / 3 % 3 != 1) + (o / 9 != 1));
     return t;
   }();
+  // The squared distances from p of tips [q0, q0 + m) (m <= 32) into *dist2, and the mask of those
+  // at most `limit`, in Int arithmetic: int32 where the cells are small enough (small_cells_), which
+  // the compiler vectorises.
+  template <class Int>
+  std::uint32_t scanTips(std::uint32_t q0, std::uint32_t m, const Index3& p, std::int64_t limit,
+                         std::array<std::int64_t, 32>* dist2) const {
+    alignas(16) std::array<Int, 32> d2;
+    const auto lim = static_cast<Int>(std::min<std::int64_t>(limit, std::numeric_limits<Int>::max()));
+    const std::int32_t* tx = &tips_[0][q0];
+    const std::int32_t* ty = &tips_[1][q0];
+    const std::int32_t* tz = &tips_[2][q0];
+    for (std::uint32_t k = 0; k < m; ++k) {
+      const Int dx = Int{tx[k]} - p.x(), dy = Int{ty[k]} - p.y(), dz = Int{tz[k]} - p.z();
+      d2[k] = dx * dx + dy * dy + dz * dz;
+    }
+    std::uint32_t within = 0;
+    for (std::uint32_t k = 0; k < m; ++k) {
+      within |= static_cast<std::uint32_t>(d2[k] <= lim) << k;
+      (*dist2)[k] = d2[k];
+    }
+    return within;
+  }
+
   // A cell's occupied neighbours (itself included), nearest first: their offsets and ids.
   struct Near {
     std::uint8_t count = 0;
@@ -595,7 +596,9 @@ class EndGrid {
   std::int64_t reach2_;  // the squared reach, rounded down
   int cell_;
   std::vector<std::uint32_t> order_;        // the ends by cell
-  bool small_cells_ = false;  // cell_ <= 2^13 (see best)
+  // cell_ <= 2^13: tips in the 27 cells lie within 2 cell_ <= 2^14 of a search's p per axis, so
+  // squared distances and their sums fit int32 (scanTips).
+  bool small_cells_ = false;
   std::array<std::vector<std::int32_t>, 3> tips_;  // their tips' coordinates, in the same order
   std::vector<std::uint32_t> cell_of_end_;  // by end name
   std::vector<Index3> cell_lo_;             // per cell, its lowest voxel

@@ -166,25 +166,16 @@ GapCache& gapCache() {
 }
 
 
-// Cells of a block and a one-voxel margin, numbered (x + 1) + 10 (y + 1) + 100 (z + 1): per cell the
-// slot of its block in a BlockNeighborhood and its local index there (slot << 9 | local), and per
-// neighbour offset the step in that numbering, so a neighbour is found with two table reads.
+// Cells of a block and a one-voxel margin, numbered (x + 1) + 10 (y + 1) + 100 (z + 1), and per
+// neighbour offset the step in that numbering.
 constexpr int kPadSide = kBlockSide + 2;
 constexpr int padIndex(int x, int y, int z) { return (x + 1) + kPadSide * ((y + 1) + kPadSide * (z + 1)); }
-struct PadCells {
-  std::array<std::uint16_t, kPadSide * kPadSide * kPadSide> cell{};
-  std::array<int, 26> delta{};
-  constexpr PadCells() {
-    for (int z = -1; z <= kBlockSide; ++z)
-      for (int y = -1; y <= kBlockSide; ++y)
-        for (int x = -1; x <= kBlockSide; ++x)
-          cell[padIndex(x, y, z)] =
-              static_cast<std::uint16_t>((neighborBlockSlot(x, y, z) << 9) | localIndex(x & 7, y & 7, z & 7));
-    for (int k = 0; k < 26; ++k)
-      delta[k] = kNeighborOffsets[k][0] + kPadSide * (kNeighborOffsets[k][1] + kPadSide * kNeighborOffsets[k][2]);
-  }
-};
-constexpr PadCells kPadCells;
+constexpr std::array<int, 26> kPadDelta = [] {
+  std::array<int, 26> t{};
+  for (int k = 0; k < 26; ++k)
+    t[k] = kNeighborOffsets[k][0] + kPadSide * (kNeighborOffsets[k][1] + kPadSide * kNeighborOffsets[k][2]);
+  return t;
+}();
 
 // For neighbour block bx + 3 by + 9 bz of a BlockNeighborhood, its voxels within one voxel of the
 // centre block (the margin a 3^3 stencil reads): local mask words are z slices of eight rows y of
@@ -280,10 +271,10 @@ class EdgeOp {
         const std::uint64_t word = v.mask->words[w];
         for (std::uint64_t bits = word & kMarginMasks[i].words[w]; bits != 0; bits &= bits - 1) {
           const int bit = std::countr_zero(bits);
-          const std::uint32_t j = v.word_begin[w] + static_cast<std::uint32_t>(bitCount(word & ((std::uint64_t{1} << bit) - 1)));
+          const std::uint32_t j = v.position((w << 6) | bit);
           if (valid_[j] == 0) continue;
           const int x = ox + (bit & 7), y = oy + (bit >> 3), z = oz + w;
-          with_normal_.rows[(y + kRowPad) + kRowSide * (z + kRowPad)] |= static_cast<std::uint16_t>(1U << (x + kRowPad));
+          with_normal_.set(x, y, z);
           patch_->normal[padIndex(x, y, z)] = normals_[j];
         }
       }
@@ -339,7 +330,7 @@ class EdgeOp {
     // have a normal (exposed, hence occupied).
     const std::uint32_t patch = with_normal_.neighborMask(c.x(), c.y(), c.z()) & OffsetCosines(n).absAtMost(sin_t_);
     for (std::uint32_t b = patch; b != 0; b &= b - 1) {
-      const Eigen::Vector3f& a = patch_->normal[home + kPadCells.delta[std::countr_zero(b)]];
+      const Eigen::Vector3f& a = patch_->normal[home + kPadDelta[std::countr_zero(b)]];
       ax[count] = a.x(), ay[count] = a.y(), az[count] = a.z();
       ++count;
     }

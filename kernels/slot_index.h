@@ -62,11 +62,14 @@ class SlotIndex {
 
     // Position of voxel `local` of the block in the list, or -1.
     [[nodiscard]] std::int64_t find(int local) const {
-      if (mask == nullptr) return -1;
+      if (mask == nullptr || !mask->test(local)) return -1;
+      return position(local);
+    }
+    // Position of voxel `local`, which must be listed (its bit set).
+    [[nodiscard]] std::uint32_t position(int local) const {
       const int w = local >> 6;
-      const std::uint64_t bit = std::uint64_t{1} << (local & 63);
-      if ((mask->words[w] & bit) == 0) return -1;
-      return static_cast<std::int64_t>(word_begin[w]) + bitCount(mask->words[w] & (bit - 1));
+      const std::uint64_t below = (std::uint64_t{1} << (local & 63)) - 1;
+      return word_begin[w] + static_cast<std::uint32_t>(bitCount(mask->words[w] & below));
     }
   };
   // b may be nullptr.
