@@ -51,26 +51,42 @@ constexpr float kTie = 1e-3f;
 constexpr std::size_t kCopyRange = 1 << 15;
 // Two smallest eigenvalues closer than this fraction of the largest are one plane of fit.
 constexpr double kDegenerate = 1e-2;
+// Cache misses fitted per call of the eigen solver's lanes (a multiple of their four).
+constexpr int kFitGroup = 64;
 
-// The covariance is formed exactly in integers (n^2 times the covariance) and decomposed in closed
-// form from its integer invariants (sym_eigen3.h), so any summation order, serial or parallel, gives
-// the same eigenvector.
-Eigen::Vector3f fitNormal(int n, int sx, int sy, int sz, int sxx, int syy, int szz, int sxy, int sxz,
-                          int syz) {
-  const SymEigen3 e = symmetricEigen({n * sxx - sx * sx, n * syy - sy * sy, n * szz - sz * sz,
-                                      n * sxy - sx * sy, n * sxz - sx * sz, n * syz - sy * sz});
-  // In the solver's frame (mu = 3 lambda - t): lambda_1 - lambda_0 <= kDegenerate lambda_2 reads
-  // mu_1 - mu_0 <= kDegenerate (mu_2 + t).
-  const Eigen::Vector3d& mu = e.mu;
-  const double top = kDegenerate * (mu[2] + static_cast<double>(e.trace));
-  if (mu[1] - mu[0] <= top) {
+// The PCA sums of a neighbourhood, in voxel offsets from its centre; n counts the centre.
+struct Moments {
+  int n = 0, sx = 0, sy = 0, sz = 0, sxx = 0, syy = 0, szz = 0, sxy = 0, sxz = 0, syz = 0;
+};
+
+// n^2 times the covariance, exactly in integers, so any summation order, serial or parallel, gives the
+// same eigenvector: sym_eigen3.h decomposes it in closed form from its integer invariants.
+SymMatrix3 covariance(const Moments& m) {
+  return {m.n * m.sxx - m.sx * m.sx, m.n * m.syy - m.sy * m.sy, m.n * m.szz - m.sz * m.sz,
+          m.n * m.sxy - m.sx * m.sy, m.n * m.sxz - m.sx * m.sz, m.n * m.syz - m.sy * m.sz};
+}
+
+// Whether the two smallest eigenvalues are one plane of fit: lambda_1 - lambda_0 <= kDegenerate
+// lambda_2, which in the solver's frame (mu = 3 lambda - t) reads mu_1 - mu_0 <= kDegenerate (mu_2 + t).
+bool degenerate(const Eigen::Vector3d& mu, std::int64_t trace) {
+  return mu[1] - mu[0] <= kDegenerate * (mu[2] + static_cast<double>(trace));
+}
+
+// The fitted (unoriented) normal: the smallest eigenvector, or for a degenerate fit the direction
+// away from the occupied centroid. The normals of 3^3 patterns are fitted four at a time instead
+// (fitMisses), with the same result bit for bit.
+Eigen::Vector3f fitNormal(const Moments& m) {
+  const SymMatrix3 c = covariance(m);
+  const SymEigen3 e = symmetricEigen(c);
+  if (degenerate(e.mu, e.trace)) {
     // Any direction of the plane of the two smallest axes fits equally (a thick slab's square rim, a
     // thick crease), or any direction at all (a box corner); the solver's pick is arbitrary and may lie
     // along one face, so take the direction of that plane (or space) pointing away from the occupied
     // centroid: the diagonal of the rim or corner.
-    const Eigen::Vector3f s(static_cast<float>(sx), static_cast<float>(sy), static_cast<float>(sz));
+    const double top = kDegenerate * (e.mu[2] + static_cast<double>(e.trace));
+    const Eigen::Vector3f s(static_cast<float>(m.sx), static_cast<float>(m.sy), static_cast<float>(m.sz));
     Eigen::Vector3f away = -s;
-    if (mu[2] - mu[0] > top) {
+    if (e.mu[2] - e.mu[0] > top) {
       const Eigen::Vector3f major = symmetricEigenvector(e, 2).cast<float>();
       away += major * major.dot(s);
     }
@@ -159,7 +175,8 @@ class NormalOp {
       // not wait on the cache's memory one at a time.
       FitCache& cache = fitCache();
       cache.startCall(call_);
-      std::array<std::uint32_t, kBlockVoxels> patterns;  // on the stack: the op is copied per task
+      // On the stack: the op is copied per task.
+      std::array<std::uint32_t, kBlockVoxels> patterns;
       std::array<std::uint16_t, kBlockVoxels> locals;
       int count = 0;
       exposed_->mask(slot).forEachSet([&](int l) {
@@ -172,9 +189,26 @@ class NormalOp {
         _mm_prefetch(reinterpret_cast<const char*>(&cache.slot(pattern)), _MM_HINT_T0);
 #endif
       });
+      // The lookups; the patterns they miss are fitted together, in the eigen solver's SIMD lanes.
+      std::array<Eigen::Vector3f, kBlockVoxels> fits;
+      std::array<std::uint16_t, kBlockVoxels> missed;
+      int misses = 0;
+      for (int i = 0; i < count; ++i) {
+        const std::uint32_t pattern = patterns[i];
+        if (bitCount(pattern) - 1 < 3) continue;  // too few neighbours: no fit (n counts the voxel)
+        const FitEntry& e = cache.slot(pattern);
+        if (e.pattern == pattern) {
+          fits[i] = e.fit;
+        } else {
+          missed[misses++] = static_cast<std::uint16_t>(i);
+        }
+      }
+      for (int first = 0; first < misses; first += kFitGroup) {
+        fitMisses(cache, patterns.data(), missed.data() + first, std::min(kFitGroup, misses - first), fits.data());
+      }
       for (int i = 0; i < count; ++i) {
         const Index3 p = localCoords(locals[i]);
-        computeFromPattern(patterns[i], p.x(), p.y(), p.z(), pos++);
+        orientPattern(patterns[i], fits[i], p.x(), p.y(), p.z(), pos++);
       }
     } else {
       exposed_->mask(slot).forEachSet([&](int l) {
@@ -213,61 +247,89 @@ class NormalOp {
   // cache).
   void computeFromRows(int x, int y, int z, std::uint32_t pos) {
     const unsigned shift = static_cast<unsigned>(x + kRowPad - R);
-    int n = 0, sx = 0, sy = 0, sz = 0, sxx = 0, syy = 0, szz = 0, sxy = 0, sxz = 0, syz = 0;
+    Moments m;
     for (int dz = -R; dz <= R; ++dz) {
       for (int dy = -R; dy <= R; ++dy) {
         const unsigned bits = (static_cast<unsigned>(pad_.occupied.row(y + dy, z + dz)) >> shift) & kRowMask;
         if (bits == 0) continue;
         const int c = kTables.count[bits], t1 = kTables.sum[bits], t2 = kTables.sq[bits];
-        n += c;
-        sx += t1;
-        sy += dy * c;
-        sz += dz * c;
-        sxx += t2;
-        syy += dy * dy * c;
-        szz += dz * dz * c;
-        sxy += dy * t1;
-        sxz += dz * t1;
-        syz += dy * dz * c;
+        m.n += c;
+        m.sx += t1;
+        m.sy += dy * c;
+        m.sz += dz * c;
+        m.sxx += t2;
+        m.syy += dy * dy * c;
+        m.szz += dz * dz * c;
+        m.sxy += dy * t1;
+        m.sxz += dz * t1;
+        m.syz += dy * dz * c;
       }
     }
     // n counts the voxel itself.
-    if (n - 1 < 3) {
+    if (m.n - 1 < 3) {
       normals_[pos] = Eigen::Vector3f::Zero();
       valid_[pos] = 0;
       return;
     }
-    const Eigen::Vector3f fit = fitNormal(n, sx, sy, sz, sxx, syy, szz, sxy, sxz, syz);
-    normals_[pos] = orient(fit, Eigen::Vector3i(sx, sy, sz), x, y, z);
+    normals_[pos] = orient(fitNormal(m), Eigen::Vector3i(m.sx, m.sy, m.sz), x, y, z);
     valid_[pos] = 1;
   }
 
-  // R = 1: the 3^3 occupancy pattern decides everything but the orientation ties, so it is read
-  // once (nine row reads) and the counts the orientation needs come from popcounts; the full moments
-  // are only formed when the fit cache misses.
-  void computeFromPattern(std::uint32_t pattern, int x, int y, int z, std::uint32_t pos) {
-    const int n = bitCount(pattern);  // counts the voxel itself
-    if (n - 1 < 3) {
+  // R = 1: the moments of a 3^3 occupancy pattern, from popcounts and per-plane tables.
+  static Moments patternMoments(std::uint32_t pattern) {
+    Moments m;
+    m.n = bitCount(pattern);
+    const Eigen::Vector3i s = occupiedSum(pattern);
+    m.sx = s.x(), m.sy = s.y(), m.sz = s.z();
+    for (int dz = -1; dz <= 1; ++dz) {
+      const PlaneMoments& q = kPlaneMoments[(pattern >> (9 * (dz + 1))) & 511U];
+      m.sxx += q.sxx, m.syy += q.syy, m.szz += dz * dz * q.n;
+      m.sxy += q.sxy, m.sxz += dz * q.sx, m.syz += dz * q.sy;
+    }
+    return m;
+  }
+
+  // The sum of the occupied offsets of a 3^3 pattern.
+  static Eigen::Vector3i occupiedSum(std::uint32_t pattern) {
+    const auto count = [pattern](std::uint32_t mask) { return bitCount(pattern & mask); };
+    return {count(kCubeSide[0][1]) - count(kCubeSide[0][0]), count(kCubeSide[1][1]) - count(kCubeSide[1][0]),
+            count(kCubeSide[2][1]) - count(kCubeSide[2][0])};
+  }
+
+  // Fits the patterns of the `n` (at most kFitGroup) voxels `which` into `fits` and the cache: the
+  // eigen solver's lanes where they cover the covariance and the fit is not degenerate, else
+  // fitNormal, which gives the same bits where both apply.
+  static void fitMisses(FitCache& cache, const std::uint32_t* patterns, const std::uint16_t* which, int n,
+                        Eigen::Vector3f* fits) {
+    std::array<Moments, kFitGroup> moments;
+    std::array<SymMatrix3, kFitGroup> covs;
+    for (int j = 0; j < n; ++j) {
+      moments[j] = patternMoments(patterns[which[j]]);
+      covs[j] = covariance(moments[j]);
+    }
+    std::array<Eigen::Vector3d, kFitGroup> mu, v;
+    std::array<std::uint8_t, kFitGroup> ok;
+    smallestEigenvectors(covs.data(), static_cast<std::size_t>(n), mu.data(), v.data(), ok.data());
+    for (int j = 0; j < n; ++j) {
+      const SymMatrix3& c = covs[j];
+      const bool lanes = ok[j] != 0 && !degenerate(mu[j], c.xx + c.yy + c.zz);
+      const Eigen::Vector3f fit = lanes ? v[j].cast<float>() : fitNormal(moments[j]);
+      fits[which[j]] = fit;
+      FitEntry& e = cache.slot(patterns[which[j]]);
+      e.pattern = patterns[which[j]];
+      e.fit = fit;
+    }
+  }
+
+  // R = 1: the 3^3 occupancy pattern decides everything but the orientation ties, so it is read once
+  // (nine row reads) and the counts the orientation needs come from popcounts.
+  void orientPattern(std::uint32_t pattern, const Eigen::Vector3f& fit, int x, int y, int z, std::uint32_t pos) {
+    if (bitCount(pattern) - 1 < 3) {  // n counts the voxel itself
       normals_[pos] = Eigen::Vector3f::Zero();
       valid_[pos] = 0;
       return;
     }
-    const auto count = [pattern](std::uint32_t mask) { return bitCount(pattern & mask); };
-    const Eigen::Vector3i occ_sum(count(kCubeSide[0][1]) - count(kCubeSide[0][0]),
-                                  count(kCubeSide[1][1]) - count(kCubeSide[1][0]),
-                                  count(kCubeSide[2][1]) - count(kCubeSide[2][0]));
-    FitCache::Entry& e = fitCache().slot(pattern);
-    if (e.pattern != pattern) {
-      int sxx = 0, syy = 0, szz = 0, sxy = 0, sxz = 0, syz = 0;
-      for (int dz = -1; dz <= 1; ++dz) {
-        const PlaneMoments& m = kPlaneMoments[(pattern >> (9 * (dz + 1))) & 511U];
-        sxx += m.sxx, syy += m.syy, szz += dz * dz * m.n;
-        sxy += m.sxy, sxz += dz * m.sx, syz += dz * m.sy;
-      }
-      e.pattern = pattern;
-      e.fit = fitNormal(n, occ_sum.x(), occ_sum.y(), occ_sum.z(), sxx, syy, szz, sxy, sxz, syz);
-    }
-    normals_[pos] = orient(e.fit, occ_sum, x, y, z);
+    normals_[pos] = orient(fit, occupiedSum(pattern), x, y, z);
     valid_[pos] = 1;
   }
 

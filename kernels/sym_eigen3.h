@@ -21,6 +21,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstddef>
 #include <cstdint>
 #include <stdexcept>
 
@@ -159,5 +160,22 @@ inline Eigen::Vector3d symmetricEigenvector(const SymEigen3& e, int k) {
 
 // The eigenvalues of m, ascending. Throws std::invalid_argument for an entry beyond kSymMatrix3Limit.
 inline Eigen::Vector3d symmetricEigenvalues(const SymMatrix3& m) { return symmetricEigen(m).lambda(); }
+
+// The instruction sets of smallestEigenvectors' lanes: `baseline` is the target's own (SSE2 on
+// x86-64), `avx` needs a CPU with AVX, `automatic` takes the best this CPU has. All give the same bits.
+enum class EigenLanes { automatic, baseline, avx };
+
+// Whether this CPU runs `lanes`.
+[[nodiscard]] bool eigenLanesAvailable(EigenLanes lanes);
+
+// Many matrices at once, four to a group of SIMD lanes (sym_eigen3.cpp), for kernels whose matrices
+// are small: for each i < count, ok[i] = 1 and mu[i], v[i] equal symmetricEigen(m[i]).mu and
+// symmetricEigenvector(of it, 0) bit for bit; or ok[i] = 0, mu[i] and v[i] unspecified, for a matrix
+// the lanes do not cover, which the caller gives to the scalar functions: P = tr(B^2) / 2 of 0 or at
+// least 200,000 (every covariance of a 3^3 pattern lies below: at most 155,952), an entry beyond
+// kSymMatrix3Limit, or a smallest eigenvalue whose kernel needs unitKernel's rank-1 rule (a double
+// root there). Throws std::invalid_argument where !eigenLanesAvailable(lanes).
+void smallestEigenvectors(const SymMatrix3* m, std::size_t count, Eigen::Vector3d* mu, Eigen::Vector3d* v,
+                          std::uint8_t* ok, EigenLanes lanes = EigenLanes::automatic);
 
 }  // namespace surfront

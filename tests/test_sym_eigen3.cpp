@@ -6,8 +6,10 @@
 
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <random>
 #include <stdexcept>
+#include <vector>
 
 #include <Eigen/Eigenvalues>
 #include <gtest/gtest.h>
@@ -184,6 +186,104 @@ TEST(SymEigen3, TrisectedCosineIsExactToTheLastBits) {
   for (int i = 0; i <= 100000; ++i) {
     const double c = i / 100000.0;
     ASSERT_NEAR(detail::trisectedCosine(c), std::cos(std::acos(c) / 3.0), 4e-16) << c;
+  }
+}
+
+// The lane sets this CPU runs, each once: automatic is one of the others.
+std::vector<EigenLanes> runnableLanes() {
+  std::vector<EigenLanes> out{EigenLanes::baseline};
+  if (eigenLanesAvailable(EigenLanes::avx)) out.push_back(EigenLanes::avx);
+  return out;
+}
+
+bool sameBits(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  return std::memcmp(a.data(), b.data(), sizeof(double) * 3) == 0;
+}
+
+// smallestEigenvectors on `ms` with `lanes`: every matrix it takes gets the scalar path's bits.
+// Returns how many it took.
+std::size_t expectLanesMatchScalarWith(const std::vector<SymMatrix3>& ms, EigenLanes lanes) {
+  std::vector<Eigen::Vector3d> mu(ms.size()), v(ms.size());
+  std::vector<std::uint8_t> ok(ms.size(), 7);
+  smallestEigenvectors(ms.data(), ms.size(), mu.data(), v.data(), ok.data(), lanes);
+  std::size_t taken = 0;
+  for (std::size_t i = 0; i < ms.size(); ++i) {
+    EXPECT_LE(ok[i], 1);
+    if (ok[i] == 0) continue;
+    ++taken;
+    const SymEigen3 e = symmetricEigen(ms[i]);
+    EXPECT_TRUE(sameBits(mu[i], e.mu)) << i << ": " << mu[i].transpose() << " vs " << e.mu.transpose();
+    EXPECT_TRUE(sameBits(v[i], symmetricEigenvector(e, 0))) << i;
+  }
+  return taken;
+}
+
+// The same on every lane set this CPU runs; they all take the same number.
+std::size_t expectLanesMatchScalar(const std::vector<SymMatrix3>& ms) {
+  const std::vector<EigenLanes> sets = runnableLanes();
+  const std::size_t taken = expectLanesMatchScalarWith(ms, sets[0]);
+  for (std::size_t i = 1; i < sets.size(); ++i) EXPECT_EQ(expectLanesMatchScalarWith(ms, sets[i]), taken);
+  return taken;
+}
+
+TEST(SymEigen3, LanesGiveTheScalarBitsOnPatternCovariances) {
+  std::mt19937_64 rng(20261215);
+  for (const double density : {0.15, 0.4, 0.7, 0.9}) {
+    std::vector<SymMatrix3> ms;
+    std::bernoulli_distribution on(density);
+    for (int i = 0; i < 40000; ++i) {
+      std::uint64_t bits = 1ULL << 13;  // the centre, as the normals' patterns have it
+      for (int b = 0; b < 27; ++b)
+        if (on(rng)) bits |= 1ULL << b;
+      ms.push_back(patternCovariance(bits, 0, 1));
+    }
+    // The rest go back to the scalar path: P = 0 (a full cube) and a double smallest root (sparse
+    // and nearly full cubes have many symmetric ones). 36,350, 39,970, 39,969 and 37,298 of 40,000.
+    const double taken = static_cast<double>(expectLanesMatchScalar(ms)) / static_cast<double>(ms.size());
+    EXPECT_GE(taken, density == 0.4 || density == 0.7 ? 0.995 : 0.85) << density;
+  }
+}
+
+TEST(SymEigen3, LanesGiveTheScalarBitsOnGeneralSmallMatrices) {
+  std::mt19937_64 rng(11);
+  for (const std::int64_t range : {std::int64_t{2}, std::int64_t{40}, std::int64_t{200}}) {
+    std::uniform_int_distribution<std::int64_t> entry(-range, range);
+    std::vector<SymMatrix3> ms;
+    for (int i = 0; i < 30001; ++i) ms.push_back({entry(rng), entry(rng), entry(rng), entry(rng), entry(rng), entry(rng)});
+    // Entries of +-200 mostly give P beyond the lanes' 200,000 (2,472 of 30,001 taken).
+    const std::size_t taken = expectLanesMatchScalar(ms);
+    EXPECT_GE(taken, range == 200 ? ms.size() / 20 : ms.size() * 95 / 100) << range;
+  }
+}
+
+TEST(SymEigen3, LanesLeaveWhatTheyDoNotCoverToTheScalarPath) {
+  const SymMatrix3 plane = patternCovariance(0x1ffULL << 9, 0, 1);            // double largest root: taken
+  const SymMatrix3 line = patternCovariance((1ULL << 0) | (1ULL << 13) | (1ULL << 26), 0, 1);  // rank 1
+  const std::vector<SymMatrix3> ms = {
+      plane, line, SymMatrix3{}, SymMatrix3{7, 7, 7, 0, 0, 0},  // P = 0
+      SymMatrix3{300, -300, 0, 0, 0, 0},                        // P = 810,000: beyond the lanes' range
+      SymMatrix3{kSymMatrix3Limit + 1, 0, 0, 0, 0, 0},          // beyond the solver's limit
+      SymMatrix3{3, -1, 2, 0, 0, 0}};
+  const std::uint8_t want[] = {1, 0, 0, 0, 0, 0, 1};
+  for (const EigenLanes lanes : runnableLanes()) {
+    for (std::size_t count = 0; count <= ms.size(); ++count) {  // every tail length of the last group
+      std::vector<Eigen::Vector3d> mu(count), v(count);
+      std::vector<std::uint8_t> ok(count, 7);
+      smallestEigenvectors(ms.data(), count, mu.data(), v.data(), ok.data(), lanes);
+      for (std::size_t i = 0; i < count; ++i) {
+        EXPECT_EQ(ok[i], want[i]) << i;
+        if (ok[i] == 1) {
+          const SymEigen3 e = symmetricEigen(ms[i]);
+          EXPECT_TRUE(sameBits(mu[i], e.mu)) << i;
+          EXPECT_TRUE(sameBits(v[i], symmetricEigenvector(e, 0))) << i;
+        }
+      }
+    }
+  }
+  if (!eigenLanesAvailable(EigenLanes::avx)) {
+    Eigen::Vector3d mu, v;
+    std::uint8_t ok = 0;
+    EXPECT_THROW(smallestEigenvectors(ms.data(), 1, &mu, &v, &ok, EigenLanes::avx), std::invalid_argument);
   }
 }
 
