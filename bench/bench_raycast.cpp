@@ -11,6 +11,15 @@
 // workload); `long`, rays from free space in random directions with a 20 m range. All rays ignore
 // unknown cells so that the three casters answer the same occupancy question. t<n>: a task_arena of
 // n threads.
+//   Visible/<impl>/<map>_t<n>:     the information-gain question itself, as the planner asks it: is
+//                                   this exposed voxel visible from this sensor position? Fans of 64
+//                                   targets within 3.5 m of a pose in free space. baseline_octomap:
+//                                   castRay towards the target's centre, visible when the first
+//                                   occupied cell is the target's (how an OctoMap planner asks it);
+//                                   exact: the same through ExactRayCaster; embree: Visibility::visible
+//                                   (one rtcOccluded1, the target's own faces excluded), which the
+//                                   planner's gain and view tests call. Counters: the visible fraction
+//                                   and the agreement with the baseline's answers.
 //   SceneBuild/<scene>/<map>_t<n>:  a full Visibility build on an existing device (items: quads;
 //                                   faces: the exposed voxel faces they cover;
 //                                   faces_ms: the part spent on faces and per-chunk geometries).
@@ -70,6 +79,9 @@ struct Loaded {
   std::unique_ptr<VoxelStore> store;
   std::map<std::string, std::unique_ptr<Visibility>> scenes;  // by variant, made on first use
   std::map<std::string, std::vector<RayQuery>> rays;
+  // The Visible/ workload: sensor positions and their target voxels.
+  std::vector<Eigen::Vector3f> points;
+  std::vector<Index3> targets;
 
   const Visibility& scene(const std::string& variant) {
     std::unique_ptr<Visibility>& v = scenes[variant];
@@ -134,6 +146,29 @@ std::vector<RayQuery> makeRays(const VoxelStore& store, bool gain, std::size_t n
   return rays;
 }
 
+// Fans of 64 exposed voxels whose centres lie 0.2 to 3.5 m from a random free point, by rejection.
+void makeTargets(const VoxelStore& store, std::size_t n, std::uint64_t seed, std::vector<Eigen::Vector3f>* points,
+                 std::vector<Index3>* targets) {
+  std::mt19937_64 rng(seed);
+  const FreeSampler free(store);
+  const std::vector<Index3>& exposed = store.exposedVoxels();
+  std::uniform_int_distribution<std::size_t> pick(0, exposed.size() - 1);
+  const double r = store.resolution();
+  while (points->size() < n) {
+    const Eigen::Vector3f pose = free.point(rng);
+    std::size_t found = 0;
+    for (int tries = 0; tries < 100000 && found < 64 && points->size() < n; ++tries) {
+      const Index3& v = exposed[pick(rng)];
+      const Eigen::Vector3f c = ((v.cast<double>().array() + 0.5) * r).matrix().cast<float>();
+      const float d = (c - pose).norm();
+      if (d < 0.2f || d > 3.5f) continue;
+      points->push_back(pose);
+      targets->push_back(v);
+      ++found;
+    }
+  }
+}
+
 std::size_t rayCount(bool gain) {
   const std::size_t n = gain ? 200'000 : 20'000;
   return shortMode() ? n / 10 : n;
@@ -148,6 +183,7 @@ Loaded& loaded(const std::string& name) {
     l.store = std::make_unique<VoxelStore>(fromOctree(*l.tree));
     l.rays["gain"] = makeRays(*l.store, true, rayCount(true), 42);
     l.rays["long"] = makeRays(*l.store, false, rayCount(false), 43);
+    makeTargets(*l.store, rayCount(true), 44, &l.points, &l.targets);
     it = cache.emplace(name, std::move(l)).first;
   }
   return it->second;
@@ -191,6 +227,56 @@ void raycast(benchmark::State& state, const std::string& map, const std::string&
   }
   state.SetItemsProcessed(static_cast<std::int64_t>(rays.size() * state.iterations()));
   state.counters["hit_fraction"] = static_cast<double>(hits) / static_cast<double>(rays.size());
+}
+
+// castRay towards the target's centre (range: its distance plus a voxel): visible when the first
+// occupied cell is the target's.
+template <class Caster>
+bool firstHitIsTarget(const Caster& caster, const Eigen::Vector3f& point, const Index3& target, double res) {
+  const Eigen::Vector3f c = ((target.cast<double>().array() + 0.5) * res).matrix().cast<float>();
+  octomap::point3d end;
+  const octomap::point3d o = toPoint3d(point);
+  const octomap::point3d d = toPoint3d(c - point);
+  if (!caster.castRay(o, d, end, true, static_cast<double>((c - point).norm()) + res)) return false;
+  return (toEigen(end) - c).cwiseAbs().maxCoeff() < 0.25 * res;
+}
+
+void visibleQueries(benchmark::State& state, const std::string& map, Impl impl, int threads) {
+  Loaded& l = loaded(map);
+  const auto& tree = dynamic_cast<const octomap::OcTree&>(*l.tree);
+  const double res = l.store->resolution();
+  const ExactRayCaster exact(*l.store);
+  const Visibility* scene = impl == Impl::kEmbree ? &l.scene("embree") : nullptr;
+  tbb::task_arena arena(threads);
+  const std::size_t n = l.points.size();
+  std::vector<std::uint8_t> visible(n);
+  const auto viaCastRay = [&](const auto& caster) {
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 64), [&](const tbb::blocked_range<std::size_t>& r) {
+      for (std::size_t i = r.begin(); i != r.end(); ++i) {
+        visible[i] = firstHitIsTarget(caster, l.points[i], l.targets[i], res) ? 1 : 0;
+      }
+    });
+  };
+  for (auto _ : state) {
+    arena.execute([&] {
+      if (impl == Impl::kOctomap) {
+        viaCastRay(tree);
+      } else if (impl == Impl::kExact) {
+        viaCastRay(exact);
+      } else {
+        visible = scene->visible(l.points, l.targets);
+      }
+    });
+    benchmark::DoNotOptimize(visible.data());
+  }
+  // Untimed: the baseline's answers, for the agreement.
+  std::vector<std::uint8_t> want(n);
+  for (std::size_t i = 0; i < n; ++i) want[i] = firstHitIsTarget(tree, l.points[i], l.targets[i], res) ? 1 : 0;
+  std::size_t seen = 0, agree = 0;
+  for (std::size_t i = 0; i < n; ++i) seen += visible[i], agree += visible[i] == want[i];
+  state.SetItemsProcessed(static_cast<std::int64_t>(n * state.iterations()));
+  state.counters["visible_fraction"] = static_cast<double>(seen) / static_cast<double>(n);
+  state.counters["agreement"] = static_cast<double>(agree) / static_cast<double>(n);
 }
 
 void sceneBuild(benchmark::State& state, const std::string& map, const std::string& variant,
@@ -289,6 +375,13 @@ int main(int argc, char** argv) {
           x->UseRealTime()->Unit(benchmark::kMillisecond);
           if (quick) x->Iterations(2);
         }
+      }
+      for (const auto& [name, impl] : {std::pair{"baseline_octomap", Impl::kOctomap}, std::pair{"exact", Impl::kExact},
+                                       std::pair{"embree", Impl::kEmbree}}) {
+        auto* v = benchmark::RegisterBenchmark(("Visible/" + std::string(name) + "/" + tag + ts).c_str(), visibleQueries,
+                                               map, impl, t);
+        v->UseRealTime()->Unit(benchmark::kMillisecond);
+        if (quick) v->Iterations(2);
       }
       for (const auto& [variant, options] : sceneVariants()) {
         auto* sb = benchmark::RegisterBenchmark(
