@@ -126,6 +126,9 @@ std::unique_ptr<Visibility> plannerScene(const NbvSetup::State& s, double offset
   const GroundMap& g = s.ground;
   VisibilityOptions vo;
   vo.threaded = s.threaded;
+  // Every ray starts at a view, at the sensor's height.
+  const double view_z = g.floorZ() + s.params.sensor_height_m;
+  vo.rays_from_z_m = view_z;
   if (all_chunks) return std::make_unique<Visibility>(store, vo);
   // Per column of chunks (32 x 32 cells), the bounding box of its reachable cells, in cells.
   constexpr int kChunkBits = Visibility::kChunkVoxelBits;
@@ -133,7 +136,6 @@ std::unique_ptr<Visibility> plannerScene(const NbvSetup::State& s, double offset
     int x0 = INT_MAX, y0 = INT_MAX, x1 = INT_MIN, y1 = INT_MIN;
   };
   std::vector<Column> columns;
-  const double view_z = g.floorZ() + s.params.sensor_height_m;
   const int kx0 = g.origin().x() >> kChunkBits, ky0 = g.origin().y() >> kChunkBits;
   const int nkx = ((g.origin().x() + g.width() - 1) >> kChunkBits) - kx0 + 1;
   const int nky = ((g.origin().y() + g.height() - 1) >> kChunkBits) - ky0 + 1;

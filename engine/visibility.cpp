@@ -13,6 +13,7 @@
 #include <tbb/blocked_range.h>
 
 #include "parallel.h"
+#include "voxel_traversal.h"
 
 namespace surfront {
 namespace {
@@ -282,7 +283,14 @@ constexpr std::uint64_t kMaskColumnX7 = 0x8080808080808080ULL;
 // each voxel's neighbour across face f is the block's words shifted by one voxel, with the edge row or
 // slice taken from the neighbour block.
 using ExposedFaces = std::array<std::array<std::uint64_t, 6>, kMaskWords>;
-std::size_t exposedFaces(const VoxelBlock& block, const BlockNeighborhood& nb, ExposedFaces* exposed) {
+// Voxel layers whose downward faces (z <= down_below) or upward faces (z >= up_above) are left out:
+// see VisibilityOptions::rays_from_z_m.
+struct ZFaceCut {
+  int down_below = std::numeric_limits<int>::min();
+  int up_above = std::numeric_limits<int>::max();
+};
+std::size_t exposedFaces(const VoxelBlock& block, const BlockNeighborhood& nb, const ZFaceCut& cut,
+                         ExposedFaces* exposed) {
   const auto& w = block.occupied.words;
   std::array<const std::uint64_t*, 6> side{};
   static constexpr std::array<std::uint64_t, kMaskWords> kEmpty{};
@@ -298,8 +306,9 @@ std::size_t exposedFaces(const VoxelBlock& block, const BlockNeighborhood& nb, E
     e[1] = o & ~(((o >> 1) & ~kMaskColumnX7) | ((side[1][z] << 7) & kMaskColumnX7));
     e[2] = o & ~((o << 8) | (side[2][z] >> 56));
     e[3] = o & ~((o >> 8) | (side[3][z] << 56));
-    e[4] = o & ~(z > 0 ? w[z - 1] : side[4][kMaskWords - 1]);
-    e[5] = o & ~(z < kMaskWords - 1 ? w[z + 1] : side[5][0]);
+    const int gz = block.index.z() * kBlockSide + z;
+    e[4] = gz <= cut.down_below ? 0 : o & ~(z > 0 ? w[z - 1] : side[4][kMaskWords - 1]);
+    e[5] = gz >= cut.up_above ? 0 : o & ~(z < kMaskWords - 1 ? w[z + 1] : side[5][0]);
     for (std::uint64_t x : e) total += static_cast<std::size_t>(std::popcount(x));
   }
   return total;
@@ -320,9 +329,10 @@ std::uint64_t transpose8x8(std::uint64_t x) {
 // number. A word's bytes are rows y of bits x: z faces take the bytes as they are (rows y, bits x),
 // x faces the word transposed (rows z, bits y from the bytes x), y faces the transpose of the bytes y
 // of the eight words (rows x, bits z).
-std::size_t setBlockFaces(const VoxelBlock& block, const BlockNeighborhood& nb, FacePlanes* planes) {
+std::size_t setBlockFaces(const VoxelBlock& block, const BlockNeighborhood& nb, const ZFaceCut& cut,
+                          FacePlanes* planes) {
   ExposedFaces e;
-  const std::size_t total = exposedFaces(block, nb, &e);
+  const std::size_t total = exposedFaces(block, nb, cut, &e);
   if (total == 0) return 0;
   constexpr int kChunkBlockMask = (1 << Visibility::kChunkBlockBits) - 1;
   const int ox = (block.index.x() & kChunkBlockMask) * kBlockSide;
@@ -362,10 +372,10 @@ std::size_t setBlockFaces(const VoxelBlock& block, const BlockNeighborhood& nb, 
 
 // Appends the exposed faces of the block's occupied voxels to `prims`, in the order voxel by voxel
 // (increasing local index), faces in VoxelFace order within a voxel.
-void appendBlockFaces(const VoxelBlock& block, const BlockNeighborhood& nb,
+void appendBlockFaces(const VoxelBlock& block, const BlockNeighborhood& nb, const ZFaceCut& cut,
                       std::vector<std::uint32_t>* prims) {
   ExposedFaces exposed;
-  const std::size_t total = exposedFaces(block, nb, &exposed);
+  const std::size_t total = exposedFaces(block, nb, cut, &exposed);
   if (total == 0) return;
   // The block's voxel offset inside its chunk, already shifted into Chunk::prims' layout.
   constexpr int s = Visibility::kChunkVoxelBits;
@@ -406,6 +416,17 @@ Visibility::Visibility(std::shared_ptr<const EmbreeDevice> device, const VoxelSt
       options_(options),
       device_(std::move(device)),
       scene_(*device_, sceneFlags(options, false), options.build_quality) {
+  if (options.rays_from_z_m) {
+    const double h = *options.rays_from_z_m;
+    if (!std::isfinite(h)) throw ParameterError("VisibilityOptions.rays_from_z_m must be finite, got " + std::to_string(h));
+    // A face on the height's own plane (within a thousandth of a voxel) stays: a ray starting on it
+    // may run either way.
+    const double eps = 1e-3 * resolution_m_;
+    const double lo = std::ceil((h - eps) / resolution_m_) - 1.0;  // the last layer whose bottom is below
+    const double hi = std::floor((h + eps) / resolution_m_);       // the first layer whose top is above
+    down_faces_below_ = static_cast<int>(std::clamp<double>(lo, kMinVoxelIndex - 1, kMaxVoxelIndex + 1));
+    up_faces_above_ = static_cast<int>(std::clamp<double>(hi, kMinVoxelIndex - 1, kMaxVoxelIndex + 1));
+  }
   built_version_ = store.version();
   assignNewBlocks(store);
   std::vector<std::uint32_t> all(chunks_.size());
@@ -488,14 +509,15 @@ void Visibility::rebuild(const VoxelStore& store, std::vector<std::uint32_t> dir
     // Merged, the faces go straight into their planes' bitmaps, which the cover merges into
     // rectangles; unmerged, into a list of codes, one quad each.
     FacePlanes planes;
+    const ZFaceCut cut{down_faces_below_, up_faces_above_};
     std::vector<std::uint32_t> faces;
     for (std::size_t slot : chunk.blocks) {
       const VoxelBlock& block = store.block(slot);
       if (!block.occupied.any()) continue;
       if (options_.merge_faces) {
-        chunk.faces += setBlockFaces(block, store.neighborhood(slot), &planes);
+        chunk.faces += setBlockFaces(block, store.neighborhood(slot), cut, &planes);
       } else {
-        appendBlockFaces(block, store.neighborhood(slot), &faces);
+        appendBlockFaces(block, store.neighborhood(slot), cut, &faces);
       }
     }
     if (options_.merge_faces) {

@@ -102,6 +102,14 @@ struct VisibilityOptions {
   // there). Called with the chunk's voxel index box [lo, hi] on every build and update of the chunk,
   // possibly from several threads at once.
   std::function<bool(const Index3& lo, const Index3& hi)> include_chunk;
+  // When set, every ray asked of the scene starts at this height (z, metres), as a ground robot's
+  // views do, and the faces no such ray can reach before it has crossed another face are left out:
+  // those facing up that lie above the height and those facing down that lie below it (a ray rising
+  // from the height enters a voxel above it through its bottom or a side, never its top; a falling
+  // ray, through its top or a side). Occlusion answers (occluded, visible) are unchanged for rays
+  // from that height that start outside occupied voxels, up to ties on the left-out faces' edges;
+  // rays from other heights may slip through the missing faces.
+  std::optional<double> rays_from_z_m;
 };
 
 // Face of a voxel: 2 * axis + (1 for the + side).
@@ -204,6 +212,10 @@ class Visibility {
   tsl::robin_map<std::uint64_t, std::uint32_t, BlockKeyHash> chunk_of_key_;
   std::size_t assigned_blocks_ = 0;  // store slots [0, assigned_blocks_) are in chunks
   std::uint64_t built_version_ = 0;
+  // From VisibilityOptions::rays_from_z_m: voxel layers z <= down_faces_below_ have no downward face
+  // in the scene, layers z >= up_faces_above_ no upward one.
+  int down_faces_below_ = std::numeric_limits<int>::min();
+  int up_faces_above_ = std::numeric_limits<int>::max();
   bool two_level_ = false;  // the scene has RTC_SCENE_FLAG_DYNAMIC (see VisibilityOptions)
   VisibilityStats stats_;
 };

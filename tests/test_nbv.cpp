@@ -372,8 +372,10 @@ TEST(Nbv, SceneLeavesOutChunksBeyondReachOfTheReachableCells) {
   std::vector<ViewSample> samples;
   const NbvResult full = planNextBestView(store, f, poseAt(0.05, 0.05), NbvParams{}, 3, &samples);
   const NbvResult fast = planNextBestView(store, f, poseAt(0.05, 0.05), NbvParams{}, 3);
-  const Visibility all(store);
+  // Every chunk, less the faces no ray from the views' height enters first.
+  const Visibility all(store, VisibilityOptions{.rays_from_z_m = full.ground.floorZ() + NbvParams{}.sensor_height_m});
   EXPECT_EQ(full.scene_quads, all.stats().quads);
+  EXPECT_LT(all.stats().quads, Visibility(store).stats().quads);
   EXPECT_LT(fast.scene_quads, full.scene_quads);
   EXPECT_LT(fast.scene_chunks, all.stats().chunks);
   expectSameViews(full, fast);
@@ -528,7 +530,8 @@ TEST(Nbv, SetupWithATooSmallBoundOrWithSamplesStillGivesTheSameViews) {
       NbvSetup(corner.store, pose, NbvParams{}, representativeTargetOffset(kRes)), corner.frontiers, 2, &samples);
   expectSameViews(seq, b);
   EXPECT_FALSE(samples.empty());
-  const Visibility all(corner.store);
+  const Visibility all(corner.store,
+                       VisibilityOptions{.rays_from_z_m = b.ground.floorZ() + NbvParams{}.sensor_height_m});
   EXPECT_EQ(b.scene_quads, all.stats().quads);
 }
 

@@ -274,6 +274,73 @@ TEST(Visibility, MergedFacesAnswerLikeOneQuadPerFace) {
   expectMergedLikeUnmerged(map.store, randomQueries(map.store, 100000, 23), "geb079");
 }
 
+TEST(Visibility, RaysFromOneHeightLeaveOutTheFacesTheyCannotEnter) {
+  // One voxel above the height (its top face goes), one below (its bottom face goes), one straddling
+  // it (both go: its top lies above, its bottom below), and one whose bottom face lies on the plane of
+  // the second height tried (there it stays).
+  VoxelStore s(0.1);
+  s.setState(Index3(0, 0, 8), VoxelState::kOccupied);   // z in [0.8, 0.9]
+  s.setState(Index3(5, 0, 1), VoxelState::kOccupied);   // z in [0.1, 0.2]
+  s.setState(Index3(10, 0, 4), VoxelState::kOccupied);  // z in [0.4, 0.5], the height inside
+  s.setState(Index3(15, 0, 5), VoxelState::kOccupied);  // z in [0.5, 0.6], its bottom on the plane
+  s.refreshExposed();
+  const VisibilityOptions cut{.rays_from_z_m = 0.45};
+  EXPECT_EQ(Visibility(s).stats().faces, 24u);
+  EXPECT_EQ(Visibility(s, cut).stats().faces, 19u);
+  // At 0.5 the straddling voxel's top and the last voxel's bottom lie on the plane and stay.
+  EXPECT_EQ(Visibility(s, VisibilityOptions{.rays_from_z_m = 0.5}).stats().faces, 20u);
+  EXPECT_EQ(Visibility(s, VisibilityOptions{.merge_faces = false, .rays_from_z_m = 0.45}).stats().quads, 19u);
+  const Visibility v(s, cut);
+  // Rays from the height (outside the voxels) into each voxel still stop at it.
+  for (const Index3& c : {Index3(0, 0, 8), Index3(5, 0, 1), Index3(10, 0, 4), Index3(15, 0, 5)}) {
+    const Vec centre = s.centre(c).cast<float>();
+    for (const Vec& from : {Vec(centre.x() - 0.33f, 0.41f, 0.45f), Vec(centre.x() + 0.21f, -0.37f, 0.45f),
+                            Vec(centre.x() + 0.01f, -0.28f, 0.45f)}) {
+      EXPECT_TRUE(v.occluded(from, centre)) << c.transpose() << " from " << from.transpose();
+    }
+  }
+  // The missing faces are missing: a ray falling onto the high voxel's top passes through it.
+  EXPECT_TRUE(v.occluded(Vec(0.05f, 0.05f, 0.45f), Vec(0.05f, 0.05f, 1.5f)));
+  EXPECT_FALSE(v.occluded(Vec(0.05f, 0.05f, 1.5f), Vec(0.05f, 0.05f, 0.85f)));
+  EXPECT_THROW(Visibility(s, VisibilityOptions{.rays_from_z_m = std::nan("")}), ParameterError);
+}
+
+TEST(Visibility, RaysFromOneHeightGetTheFullScenesAnswers) {
+  // Segments and visibility tests from points at one height in the map's free space, on the full scene
+  // and on the cut one: the same answers, up to rays that touch a left-out face's edge exactly.
+  SURFRONT_DATA_OR_SKIP(path, "maps/fr_078_tidyup.bt");
+  const LoadedMap map = loadMap(path);
+  const VoxelStore& store = map.store;
+  const double height = 0.3;  // a sensor 0.5 m above the map's floor at -0.2 m
+  const Visibility full(store);
+  const Visibility cut(store, VisibilityOptions{.rays_from_z_m = height});
+  EXPECT_LT(cut.stats().quads, full.stats().quads * 9 / 10);
+  RandomQueries q = randomQueries(store, 60000, 31);
+  RandomQueries from_height;
+  for (std::size_t i = 0; i < q.points.size(); ++i) {
+    Vec a = q.segments[i].a, p = q.points[i];
+    a.z() = static_cast<float>(height), p.z() = static_cast<float>(height);
+    if (store.state(store.indexOf(a.cast<double>())) == VoxelState::kOccupied) continue;
+    if (store.state(store.indexOf(p.cast<double>())) == VoxelState::kOccupied) continue;
+    from_height.segments.push_back({a, q.segments[i].b});
+    from_height.points.push_back(p);
+    from_height.targets.push_back(q.targets[i]);
+  }
+  const std::vector<std::uint8_t> o_full = full.occluded(from_height.segments), o_cut = cut.occluded(from_height.segments);
+  const std::vector<std::uint8_t> v_full = full.visible(from_height.points, from_height.targets);
+  const std::vector<std::uint8_t> v_cut = cut.visible(from_height.points, from_height.targets);
+  std::size_t differ = 0, occluded = 0, visible = 0;
+  for (std::size_t i = 0; i < o_full.size(); ++i) differ += o_full[i] != o_cut[i], occluded += o_full[i];
+  for (std::size_t i = 0; i < v_full.size(); ++i) differ += v_full[i] != v_cut[i], visible += v_full[i];
+  std::printf("fr_078_tidyup from z = %.2f: %zu of %zu quads kept, %zu of %zu answers differ\n", height,
+              cut.stats().quads, full.stats().quads, differ, o_full.size() + v_full.size());
+  // Both answers occur, so the comparison means something.
+  EXPECT_GT(occluded, o_full.size() / 20);
+  EXPECT_LT(occluded, o_full.size());
+  EXPECT_GT(visible, v_full.size() / 50);
+  EXPECT_LE(differ, (o_full.size() + v_full.size()) / 10000);
+}
+
 // Edits that reach into neighbouring blocks and chunks: the updated scene must answer exactly as a
 // scene built from scratch over the edited store.
 void editAndCompare(VoxelStore& store, const std::vector<std::pair<Index3, VoxelState>>& edits,
