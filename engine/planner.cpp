@@ -126,9 +126,14 @@ std::unique_ptr<Visibility> plannerScene(const NbvSetup::State& s, double offset
   const GroundMap& g = s.ground;
   VisibilityOptions vo;
   vo.threaded = s.threaded;
-  // Every ray starts at a view, at the sensor's height.
+  // Every ray starts at a view, at the sensor's height, and ends on the way to a target voxel's
+  // centre, within `offset_m` of the target's p, which the sampler and the utility test only within
+  // the sensor's range and vertical field of view: no point of a ray lies farther from that height
+  // than range sin(fov_v / 2) + offset_m.
   const double view_z = g.floorZ() + s.params.sensor_height_m;
   vo.rays_from_z_m = view_z;
+  vo.rays_z_reach_m = s.params.range_m * std::sin(std::min(0.5 * s.params.fov_v_rad, std::numbers::pi / 2)) +
+                      offset_m + store.resolution();
   if (all_chunks) return std::make_unique<Visibility>(store, vo);
   // Per column of chunks (32 x 32 cells), the bounding box of its reachable cells, in cells.
   constexpr int kChunkBits = Visibility::kChunkVoxelBits;

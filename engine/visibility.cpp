@@ -288,6 +288,9 @@ using ExposedFaces = std::array<std::array<std::uint64_t, 6>, kMaskWords>;
 struct ZFaceCut {
   int down_below = std::numeric_limits<int>::min();
   int up_above = std::numeric_limits<int>::max();
+  // Layers outside [lowest, highest] keep no face.
+  int lowest = std::numeric_limits<int>::min();
+  int highest = std::numeric_limits<int>::max();
 };
 std::size_t exposedFaces(const VoxelBlock& block, const BlockNeighborhood& nb, const ZFaceCut& cut,
                          ExposedFaces* exposed) {
@@ -309,6 +312,7 @@ std::size_t exposedFaces(const VoxelBlock& block, const BlockNeighborhood& nb, c
     const int gz = block.index.z() * kBlockSide + z;
     e[4] = gz <= cut.down_below ? 0 : o & ~(z > 0 ? w[z - 1] : side[4][kMaskWords - 1]);
     e[5] = gz >= cut.up_above ? 0 : o & ~(z < kMaskWords - 1 ? w[z + 1] : side[5][0]);
+    if (gz < cut.lowest || gz > cut.highest) e.fill(0);
     for (std::uint64_t x : e) total += static_cast<std::size_t>(std::popcount(x));
   }
   return total;
@@ -426,6 +430,13 @@ Visibility::Visibility(std::shared_ptr<const EmbreeDevice> device, const VoxelSt
     const double hi = std::floor((h + eps) / resolution_m_);       // the first layer whose top is above
     down_faces_below_ = static_cast<int>(std::clamp<double>(lo, kMinVoxelIndex - 1, kMaxVoxelIndex + 1));
     up_faces_above_ = static_cast<int>(std::clamp<double>(hi, kMinVoxelIndex - 1, kMaxVoxelIndex + 1));
+    const double reach = options.rays_z_reach_m;
+    if (!(reach >= 0.0)) throw ParameterError("VisibilityOptions.rays_z_reach_m must be >= 0, got " + std::to_string(reach));
+    if (std::isfinite(reach)) {
+      const double bottom = std::floor((h - reach - eps) / resolution_m_), top = std::floor((h + reach + eps) / resolution_m_);
+      lowest_layer_ = static_cast<int>(std::clamp<double>(bottom, kMinVoxelIndex - 1, kMaxVoxelIndex + 1));
+      highest_layer_ = static_cast<int>(std::clamp<double>(top, kMinVoxelIndex - 1, kMaxVoxelIndex + 1));
+    }
   }
   built_version_ = store.version();
   assignNewBlocks(store);
@@ -509,11 +520,13 @@ void Visibility::rebuild(const VoxelStore& store, std::vector<std::uint32_t> dir
     // Merged, the faces go straight into their planes' bitmaps, which the cover merges into
     // rectangles; unmerged, into a list of codes, one quad each.
     FacePlanes planes;
-    const ZFaceCut cut{down_faces_below_, up_faces_above_};
+    const ZFaceCut cut{down_faces_below_, up_faces_above_, lowest_layer_, highest_layer_};
     std::vector<std::uint32_t> faces;
     for (std::size_t slot : chunk.blocks) {
       const VoxelBlock& block = store.block(slot);
       if (!block.occupied.any()) continue;
+      const int block_z = block.index.z() * kBlockSide;
+      if (block_z + kBlockSide - 1 < cut.lowest || block_z > cut.highest) continue;  // no face kept
       if (options_.merge_faces) {
         chunk.faces += setBlockFaces(block, store.neighborhood(slot), cut, &planes);
       } else {

@@ -110,6 +110,10 @@ struct VisibilityOptions {
   // from that height that start outside occupied voxels, up to ties on the left-out faces' edges;
   // rays from other heights may slip through the missing faces.
   std::optional<double> rays_from_z_m;
+  // With rays_from_z_m: how far above or below that height any point of a ray lies at most (a
+  // sensor's range times the sine of half its vertical field of view, plus the targets' offset).
+  // The faces of voxel layers entirely beyond that band are left out too.
+  double rays_z_reach_m = std::numeric_limits<double>::infinity();
 };
 
 // Face of a voxel: 2 * axis + (1 for the + side).
@@ -216,6 +220,9 @@ class Visibility {
   // in the scene, layers z >= up_faces_above_ no upward one.
   int down_faces_below_ = std::numeric_limits<int>::min();
   int up_faces_above_ = std::numeric_limits<int>::max();
+  // From rays_z_reach_m: the voxel layers [lowest_layer_, highest_layer_] keep their faces.
+  int lowest_layer_ = std::numeric_limits<int>::min();
+  int highest_layer_ = std::numeric_limits<int>::max();
   bool two_level_ = false;  // the scene has RTC_SCENE_FLAG_DYNAMIC (see VisibilityOptions)
   VisibilityStats stats_;
 };

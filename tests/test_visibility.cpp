@@ -303,6 +303,11 @@ TEST(Visibility, RaysFromOneHeightLeaveOutTheFacesTheyCannotEnter) {
   EXPECT_TRUE(v.occluded(Vec(0.05f, 0.05f, 0.45f), Vec(0.05f, 0.05f, 1.5f)));
   EXPECT_FALSE(v.occluded(Vec(0.05f, 0.05f, 1.5f), Vec(0.05f, 0.05f, 0.85f)));
   EXPECT_THROW(Visibility(s, VisibilityOptions{.rays_from_z_m = std::nan("")}), ParameterError);
+  // Rays reaching at most 0.3 m from the height: the voxel at [0.8, 0.9] keeps no face, the one at
+  // [0.1, 0.2] (0.25 below at its top) keeps its own.
+  EXPECT_EQ(Visibility(s, VisibilityOptions{.rays_from_z_m = 0.45, .rays_z_reach_m = 0.3}).stats().faces, 14u);
+  EXPECT_EQ(Visibility(s, VisibilityOptions{.rays_from_z_m = 0.45, .rays_z_reach_m = 0.2}).stats().faces, 9u);
+  EXPECT_THROW(Visibility(s, VisibilityOptions{.rays_from_z_m = 0.45, .rays_z_reach_m = -1.0}), ParameterError);
 }
 
 TEST(Visibility, RaysFromOneHeightGetTheFullScenesAnswers) {
@@ -312,9 +317,12 @@ TEST(Visibility, RaysFromOneHeightGetTheFullScenesAnswers) {
   const LoadedMap map = loadMap(path);
   const VoxelStore& store = map.store;
   const double height = 0.3;  // a sensor 0.5 m above the map's floor at -0.2 m
+  const double reach = 1.0;   // the rays stay within 1 m of it
   const Visibility full(store);
   const Visibility cut(store, VisibilityOptions{.rays_from_z_m = height});
+  const Visibility band(store, VisibilityOptions{.rays_from_z_m = height, .rays_z_reach_m = reach});
   EXPECT_LT(cut.stats().quads, full.stats().quads * 9 / 10);
+  EXPECT_LT(band.stats().quads, cut.stats().quads * 9 / 10);
   RandomQueries q = randomQueries(store, 60000, 31);
   RandomQueries from_height;
   for (std::size_t i = 0; i < q.points.size(); ++i) {
@@ -322,23 +330,32 @@ TEST(Visibility, RaysFromOneHeightGetTheFullScenesAnswers) {
     a.z() = static_cast<float>(height), p.z() = static_cast<float>(height);
     if (store.state(store.indexOf(a.cast<double>())) == VoxelState::kOccupied) continue;
     if (store.state(store.indexOf(p.cast<double>())) == VoxelState::kOccupied) continue;
+    // Within the band: segments ending in it, targets whose voxel lies in it.
+    if (std::abs(q.segments[i].b.z() - height) > reach) continue;
+    if (std::abs((q.targets[i].z() + 0.5) * store.resolution() - height) > reach - store.resolution()) continue;
     from_height.segments.push_back({a, q.segments[i].b});
     from_height.points.push_back(p);
     from_height.targets.push_back(q.targets[i]);
   }
-  const std::vector<std::uint8_t> o_full = full.occluded(from_height.segments), o_cut = cut.occluded(from_height.segments);
+  const std::vector<std::uint8_t> o_full = full.occluded(from_height.segments);
   const std::vector<std::uint8_t> v_full = full.visible(from_height.points, from_height.targets);
-  const std::vector<std::uint8_t> v_cut = cut.visible(from_height.points, from_height.targets);
   std::size_t differ = 0, occluded = 0, visible = 0;
-  for (std::size_t i = 0; i < o_full.size(); ++i) differ += o_full[i] != o_cut[i], occluded += o_full[i];
-  for (std::size_t i = 0; i < v_full.size(); ++i) differ += v_full[i] != v_cut[i], visible += v_full[i];
-  std::printf("fr_078_tidyup from z = %.2f: %zu of %zu quads kept, %zu of %zu answers differ\n", height,
-              cut.stats().quads, full.stats().quads, differ, o_full.size() + v_full.size());
+  for (const Visibility* v : {&cut, &band}) {
+    const std::vector<std::uint8_t> o = v->occluded(from_height.segments);
+    const std::vector<std::uint8_t> w = v->visible(from_height.points, from_height.targets);
+    for (std::size_t i = 0; i < o_full.size(); ++i) differ += o_full[i] != o[i];
+    for (std::size_t i = 0; i < v_full.size(); ++i) differ += v_full[i] != w[i];
+  }
+  for (const std::uint8_t o : o_full) occluded += o;
+  for (const std::uint8_t w : v_full) visible += w;
+  std::printf("fr_078_tidyup from z = %.2f: %zu (within %.1f m: %zu) of %zu quads kept, %zu of %zu answers differ\n",
+              height, cut.stats().quads, reach, band.stats().quads, full.stats().quads, differ,
+              2 * (o_full.size() + v_full.size()));
   // Both answers occur, so the comparison means something.
   EXPECT_GT(occluded, o_full.size() / 20);
   EXPECT_LT(occluded, o_full.size());
   EXPECT_GT(visible, v_full.size() / 50);
-  EXPECT_LE(differ, (o_full.size() + v_full.size()) / 10000);
+  EXPECT_LE(differ, 2 * (o_full.size() + v_full.size()) / 10000);
 }
 
 // Edits that reach into neighbouring blocks and chunks: the updated scene must answer exactly as a
