@@ -420,6 +420,10 @@ Visibility::Visibility(std::shared_ptr<const EmbreeDevice> device, const VoxelSt
       options_(options),
       device_(std::move(device)),
       scene_(*device_, sceneFlags(options, false), options.build_quality) {
+  if (!options.rays_from_z_m && options.rays_z_reach_m != std::numeric_limits<double>::infinity()) {
+    throw ParameterError("VisibilityOptions.rays_z_reach_m bounds rays from VisibilityOptions.rays_from_z_m, "
+                         "which is not set");
+  }
   if (options.rays_from_z_m) {
     const double h = *options.rays_from_z_m;
     if (!std::isfinite(h)) throw ParameterError("VisibilityOptions.rays_from_z_m must be finite, got " + std::to_string(h));

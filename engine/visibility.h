@@ -112,7 +112,8 @@ struct VisibilityOptions {
   std::optional<double> rays_from_z_m;
   // With rays_from_z_m: how far above or below that height any point of a ray lies at most (a
   // sensor's range times the sine of half its vertical field of view, plus the targets' offset).
-  // The faces of voxel layers entirely beyond that band are left out too.
+  // The faces of voxel layers entirely beyond that band are left out too. Set without rays_from_z_m:
+  // ParameterError.
   double rays_z_reach_m = std::numeric_limits<double>::infinity();
 };
 

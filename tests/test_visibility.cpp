@@ -308,6 +308,7 @@ TEST(Visibility, RaysFromOneHeightLeaveOutTheFacesTheyCannotEnter) {
   EXPECT_EQ(Visibility(s, VisibilityOptions{.rays_from_z_m = 0.45, .rays_z_reach_m = 0.3}).stats().faces, 14u);
   EXPECT_EQ(Visibility(s, VisibilityOptions{.rays_from_z_m = 0.45, .rays_z_reach_m = 0.2}).stats().faces, 9u);
   EXPECT_THROW(Visibility(s, VisibilityOptions{.rays_from_z_m = 0.45, .rays_z_reach_m = -1.0}), ParameterError);
+  EXPECT_THROW(Visibility(s, VisibilityOptions{.rays_z_reach_m = 1.0}), ParameterError);  // a reach from no height
 }
 
 TEST(Visibility, RaysFromOneHeightGetTheFullScenesAnswers) {
