@@ -79,9 +79,11 @@ struct Loaded {
   std::unique_ptr<VoxelStore> store;
   std::map<std::string, std::unique_ptr<Visibility>> scenes;  // by variant, made on first use
   std::map<std::string, std::vector<RayQuery>> rays;
-  // The Visible/ workload: sensor positions and their target voxels.
+  // The Visible/ workload: sensor positions, their target voxels, and OctoMap's answers (made on
+  // first use, for the agreement counter).
   std::vector<Eigen::Vector3f> points;
   std::vector<Index3> targets;
+  std::vector<std::uint8_t> visible_baseline;
 
   const Visibility& scene(const std::string& variant) {
     std::unique_ptr<Visibility>& v = scenes[variant];
@@ -153,13 +155,12 @@ void makeTargets(const VoxelStore& store, std::size_t n, std::uint64_t seed, std
   const FreeSampler free(store);
   const std::vector<Index3>& exposed = store.exposedVoxels();
   std::uniform_int_distribution<std::size_t> pick(0, exposed.size() - 1);
-  const double r = store.resolution();
   while (points->size() < n) {
     const Eigen::Vector3f pose = free.point(rng);
     std::size_t found = 0;
     for (int tries = 0; tries < 100000 && found < 64 && points->size() < n; ++tries) {
       const Index3& v = exposed[pick(rng)];
-      const Eigen::Vector3f c = ((v.cast<double>().array() + 0.5) * r).matrix().cast<float>();
+      const Eigen::Vector3f c = store.centre(v).cast<float>();
       const float d = (c - pose).norm();
       if (d < 0.2f || d > 3.5f) continue;
       points->push_back(pose);
@@ -232,8 +233,10 @@ void raycast(benchmark::State& state, const std::string& map, const std::string&
 // castRay towards the target's centre (range: its distance plus a voxel): visible when the first
 // occupied cell is the target's.
 template <class Caster>
-bool firstHitIsTarget(const Caster& caster, const Eigen::Vector3f& point, const Index3& target, double res) {
-  const Eigen::Vector3f c = ((target.cast<double>().array() + 0.5) * res).matrix().cast<float>();
+bool firstHitIsTarget(const Caster& caster, const VoxelStore& store, const Eigen::Vector3f& point,
+                      const Index3& target) {
+  const double res = store.resolution();
+  const Eigen::Vector3f c = store.centre(target).cast<float>();
   octomap::point3d end;
   const octomap::point3d o = toPoint3d(point);
   const octomap::point3d d = toPoint3d(c - point);
@@ -244,7 +247,6 @@ bool firstHitIsTarget(const Caster& caster, const Eigen::Vector3f& point, const 
 void visibleQueries(benchmark::State& state, const std::string& map, Impl impl, int threads) {
   Loaded& l = loaded(map);
   const auto& tree = dynamic_cast<const octomap::OcTree&>(*l.tree);
-  const double res = l.store->resolution();
   const ExactRayCaster exact(*l.store);
   const Visibility* scene = impl == Impl::kEmbree ? &l.scene("embree") : nullptr;
   tbb::task_arena arena(threads);
@@ -253,7 +255,7 @@ void visibleQueries(benchmark::State& state, const std::string& map, Impl impl, 
   const auto viaCastRay = [&](const auto& caster) {
     tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 64), [&](const tbb::blocked_range<std::size_t>& r) {
       for (std::size_t i = r.begin(); i != r.end(); ++i) {
-        visible[i] = firstHitIsTarget(caster, l.points[i], l.targets[i], res) ? 1 : 0;
+        visible[i] = firstHitIsTarget(caster, *l.store, l.points[i], l.targets[i]) ? 1 : 0;
       }
     });
   };
@@ -270,8 +272,11 @@ void visibleQueries(benchmark::State& state, const std::string& map, Impl impl, 
     benchmark::DoNotOptimize(visible.data());
   }
   // Untimed: the baseline's answers, for the agreement.
-  std::vector<std::uint8_t> want(n);
-  for (std::size_t i = 0; i < n; ++i) want[i] = firstHitIsTarget(tree, l.points[i], l.targets[i], res) ? 1 : 0;
+  std::vector<std::uint8_t>& want = l.visible_baseline;
+  if (want.empty()) {
+    want.resize(n);
+    for (std::size_t i = 0; i < n; ++i) want[i] = firstHitIsTarget(tree, *l.store, l.points[i], l.targets[i]) ? 1 : 0;
+  }
   std::size_t seen = 0, agree = 0;
   for (std::size_t i = 0; i < n; ++i) seen += visible[i], agree += visible[i] == want[i];
   state.SetItemsProcessed(static_cast<std::int64_t>(n * state.iterations()));

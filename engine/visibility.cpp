@@ -283,15 +283,44 @@ constexpr std::uint64_t kMaskColumnX7 = 0x8080808080808080ULL;
 // each voxel's neighbour across face f is the block's words shifted by one voxel, with the edge row or
 // slice taken from the neighbour block.
 using ExposedFaces = std::array<std::array<std::uint64_t, 6>, kMaskWords>;
-// Voxel layers whose downward faces (z <= down_below) or upward faces (z >= up_above) are left out:
-// see VisibilityOptions::rays_from_z_m.
+// Voxel layers whose downward faces (z <= down_below) or upward faces (z >= up_above) are left out,
+// and layers outside [lowest, highest] keep no face: see VisibilityOptions::rays_from_z_m and
+// rays_z_reach_m.
 struct ZFaceCut {
   int down_below = std::numeric_limits<int>::min();
   int up_above = std::numeric_limits<int>::max();
-  // Layers outside [lowest, highest] keep no face.
   int lowest = std::numeric_limits<int>::min();
   int highest = std::numeric_limits<int>::max();
 };
+
+// The cut of `options` at resolution `res`; ParameterError for a bad height or reach.
+ZFaceCut faceCut(const VisibilityOptions& options, double res) {
+  ZFaceCut cut;
+  if (!options.rays_from_z_m) {
+    if (options.rays_z_reach_m != std::numeric_limits<double>::infinity()) {
+      throw ParameterError("VisibilityOptions.rays_z_reach_m bounds rays from VisibilityOptions.rays_from_z_m, "
+                           "which is not set");
+    }
+    return cut;
+  }
+  const double h = *options.rays_from_z_m;
+  if (!std::isfinite(h)) throw ParameterError("VisibilityOptions.rays_from_z_m must be finite, got " + std::to_string(h));
+  const double reach = options.rays_z_reach_m;
+  if (!(reach >= 0.0)) throw ParameterError("VisibilityOptions.rays_z_reach_m must be >= 0, got " + std::to_string(reach));
+  const auto layer = [](double z) {
+    return static_cast<int>(std::clamp<double>(z, kMinVoxelIndex - 1, kMaxVoxelIndex + 1));
+  };
+  // A face on the height's own plane (within a thousandth of a voxel) stays: a ray starting on it
+  // may run either way.
+  const double eps = 1e-3 * res;
+  cut.down_below = layer(std::ceil((h - eps) / res) - 1.0);  // the last layer whose bottom is below
+  cut.up_above = layer(std::floor((h + eps) / res));         // the first layer whose top is above
+  if (std::isfinite(reach)) {
+    cut.lowest = layer(std::floor((h - reach - eps) / res));
+    cut.highest = layer(std::floor((h + reach + eps) / res));
+  }
+  return cut;
+}
 std::size_t exposedFaces(const VoxelBlock& block, const BlockNeighborhood& nb, const ZFaceCut& cut,
                          ExposedFaces* exposed) {
   const auto& w = block.occupied.words;
@@ -420,28 +449,7 @@ Visibility::Visibility(std::shared_ptr<const EmbreeDevice> device, const VoxelSt
       options_(options),
       device_(std::move(device)),
       scene_(*device_, sceneFlags(options, false), options.build_quality) {
-  if (!options.rays_from_z_m && options.rays_z_reach_m != std::numeric_limits<double>::infinity()) {
-    throw ParameterError("VisibilityOptions.rays_z_reach_m bounds rays from VisibilityOptions.rays_from_z_m, "
-                         "which is not set");
-  }
-  if (options.rays_from_z_m) {
-    const double h = *options.rays_from_z_m;
-    if (!std::isfinite(h)) throw ParameterError("VisibilityOptions.rays_from_z_m must be finite, got " + std::to_string(h));
-    // A face on the height's own plane (within a thousandth of a voxel) stays: a ray starting on it
-    // may run either way.
-    const double eps = 1e-3 * resolution_m_;
-    const double lo = std::ceil((h - eps) / resolution_m_) - 1.0;  // the last layer whose bottom is below
-    const double hi = std::floor((h + eps) / resolution_m_);       // the first layer whose top is above
-    down_faces_below_ = static_cast<int>(std::clamp<double>(lo, kMinVoxelIndex - 1, kMaxVoxelIndex + 1));
-    up_faces_above_ = static_cast<int>(std::clamp<double>(hi, kMinVoxelIndex - 1, kMaxVoxelIndex + 1));
-    const double reach = options.rays_z_reach_m;
-    if (!(reach >= 0.0)) throw ParameterError("VisibilityOptions.rays_z_reach_m must be >= 0, got " + std::to_string(reach));
-    if (std::isfinite(reach)) {
-      const double bottom = std::floor((h - reach - eps) / resolution_m_), top = std::floor((h + reach + eps) / resolution_m_);
-      lowest_layer_ = static_cast<int>(std::clamp<double>(bottom, kMinVoxelIndex - 1, kMaxVoxelIndex + 1));
-      highest_layer_ = static_cast<int>(std::clamp<double>(top, kMinVoxelIndex - 1, kMaxVoxelIndex + 1));
-    }
-  }
+  (void)faceCut(options, resolution_m_);  // checks the options before anything is built
   built_version_ = store.version();
   assignNewBlocks(store);
   std::vector<std::uint32_t> all(chunks_.size());
@@ -507,6 +515,7 @@ void Visibility::rebuild(const VoxelStore& store, std::vector<std::uint32_t> dir
   const RTCDevice device = device_->get();
   std::vector<RTCGeometry> geometries(dirty.size(), nullptr);
   std::atomic<bool> failed{false};
+  const ZFaceCut cut = faceCut(options_, resolution_m_);
   // One task per chunk: its blocks' faces, then its geometry. Chunks are independent, so the
   // result does not depend on the thread count.
   auto chunkJob = [&](std::size_t i) {
@@ -524,7 +533,6 @@ void Visibility::rebuild(const VoxelStore& store, std::vector<std::uint32_t> dir
     // Merged, the faces go straight into their planes' bitmaps, which the cover merges into
     // rectangles; unmerged, into a list of codes, one quad each.
     FacePlanes planes;
-    const ZFaceCut cut{down_faces_below_, up_faces_above_, lowest_layer_, highest_layer_};
     std::vector<std::uint32_t> faces;
     for (std::size_t slot : chunk.blocks) {
       const VoxelBlock& block = store.block(slot);

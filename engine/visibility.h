@@ -217,13 +217,6 @@ class Visibility {
   tsl::robin_map<std::uint64_t, std::uint32_t, BlockKeyHash> chunk_of_key_;
   std::size_t assigned_blocks_ = 0;  // store slots [0, assigned_blocks_) are in chunks
   std::uint64_t built_version_ = 0;
-  // From VisibilityOptions::rays_from_z_m: voxel layers z <= down_faces_below_ have no downward face
-  // in the scene, layers z >= up_faces_above_ no upward one.
-  int down_faces_below_ = std::numeric_limits<int>::min();
-  int up_faces_above_ = std::numeric_limits<int>::max();
-  // From rays_z_reach_m: the voxel layers [lowest_layer_, highest_layer_] keep their faces.
-  int lowest_layer_ = std::numeric_limits<int>::min();
-  int highest_layer_ = std::numeric_limits<int>::max();
   bool two_level_ = false;  // the scene has RTC_SCENE_FLAG_DYNAMIC (see VisibilityOptions)
   VisibilityStats stats_;
 };

@@ -66,11 +66,13 @@ SymMatrix3 covariance(const Moments& m) {
           m.n * m.sxy - m.sx * m.sy, m.n * m.sxz - m.sx * m.sz, m.n * m.syz - m.sy * m.sz};
 }
 
-// Whether the two smallest eigenvalues are one plane of fit: lambda_1 - lambda_0 <= kDegenerate
-// lambda_2, which in the solver's frame (mu = 3 lambda - t) reads mu_1 - mu_0 <= kDegenerate (mu_2 + t).
-bool degenerate(const Eigen::Vector3d& mu, std::int64_t trace) {
-  return mu[1] - mu[0] <= kDegenerate * (mu[2] + static_cast<double>(trace));
+// kDegenerate times the largest eigenvalue, in the solver's frame (mu = 3 lambda - t): the two
+// smallest are one plane of fit when lambda_1 - lambda_0 <= kDegenerate lambda_2, that is when
+// mu_1 - mu_0 <= kDegenerate (mu_2 + t).
+double degenerateBound(const Eigen::Vector3d& mu, std::int64_t trace) {
+  return kDegenerate * (mu[2] + static_cast<double>(trace));
 }
+bool degenerate(const Eigen::Vector3d& mu, std::int64_t trace) { return mu[1] - mu[0] <= degenerateBound(mu, trace); }
 
 // The fitted (unoriented) normal: the smallest eigenvector, or for a degenerate fit the direction
 // away from the occupied centroid. The normals of 3^3 patterns are fitted four at a time instead
@@ -83,7 +85,7 @@ Eigen::Vector3f fitNormal(const Moments& m) {
     // thick crease), or any direction at all (a box corner); the solver's pick is arbitrary and may lie
     // along one face, so take the direction of that plane (or space) pointing away from the occupied
     // centroid: the diagonal of the rim or corner.
-    const double top = kDegenerate * (e.mu[2] + static_cast<double>(e.trace));
+    const double top = degenerateBound(e.mu, e.trace);
     const Eigen::Vector3f s(static_cast<float>(m.sx), static_cast<float>(m.sy), static_cast<float>(m.sz));
     Eigen::Vector3f away = -s;
     if (e.mu[2] - e.mu[0] > top) {

@@ -61,14 +61,13 @@ inline constexpr int kRowSide = kBlockSide + 2 * kRowPad;  // 12
 struct PaddedRows {
   std::array<std::uint16_t, kRowSide * kRowSide> rows{};
 
-  [[nodiscard]] std::uint16_t row(int y, int z) const {
-    return rows[(y + kRowPad) + kRowSide * (z + kRowPad)];
+  [[nodiscard]] static constexpr std::size_t rowIndex(int y, int z) {
+    return static_cast<std::size_t>((y + kRowPad) + kRowSide * (z + kRowPad));
   }
+  [[nodiscard]] std::uint16_t row(int y, int z) const { return rows[rowIndex(y, z)]; }
   [[nodiscard]] bool test(int x, int y, int z) const { return (row(y, z) >> (x + kRowPad)) & 1U; }
   // Sets the bit of (x, y, z), each in [-kRowPad, 8 + kRowPad).
-  void set(int x, int y, int z) {
-    rows[(y + kRowPad) + kRowSide * (z + kRowPad)] |= static_cast<std::uint16_t>(1U << (x + kRowPad));
-  }
+  void set(int x, int y, int z) { rows[rowIndex(y, z)] |= static_cast<std::uint16_t>(1U << (x + kRowPad)); }
   // The 3 x 3 x 3 cube around (x, y, z) (each in [1 - kRowPad, 6 + kRowPad]) as 27 bits, bit
   // (dx+1) + 3 (dy+1) + 9 (dz+1).
   [[nodiscard]] std::uint32_t cube(int x, int y, int z) const {

@@ -46,7 +46,7 @@ inline void sqrtInPlace(D& x) {
   b = reinterpret_cast<Half>(_mm_sqrt_pd(reinterpret_cast<__m128d>(b)));
   x = D{a[0], a[1], b[0], b[1]};
 #else
-  for (int k = 0; k < 4; ++k) x[k] = std::sqrt(x[k]);
+  for (int k = 0; k < kLanes; ++k) x[k] = std::sqrt(x[k]);
 #endif
 }
 #include "sym_eigen3_lanes.inc"
@@ -80,13 +80,6 @@ bool cpuHasAvx() {
 #endif
 }
 
-bool inLimit(const SymMatrix3& m) {
-  const std::int64_t e[6] = {m.xx, m.yy, m.zz, m.xy, m.xz, m.yz};
-  bool in = true;
-  for (const std::int64_t v : e) in &= v >= -kSymMatrix3Limit && v <= kSymMatrix3Limit;
-  return in;
-}
-
 }  // namespace eigen_lanes
 }  // namespace
 
@@ -108,30 +101,28 @@ void smallestEigenvectors(const SymMatrix3* m, std::size_t count, Eigen::Vector3
   if (!eigenLanesAvailable(lanes)) {
     throw std::invalid_argument("smallestEigenvectors: this CPU lacks the requested instruction set");
   }
+#if defined(SURFRONT_EIGEN_LANES_X86)
   const bool use_avx = lanes == EigenLanes::avx || (lanes == EigenLanes::automatic && cpuHasAvx());
+#endif
   for (std::size_t first = 0; first < count; first += kLanes) {
     const int n = static_cast<int>(std::min<std::size_t>(kLanes, count - first));
     alignas(32) double in[6][kLanes] = {};  // lanes past the end: the zero matrix, never taken
     bool in_limit[kLanes] = {};
     for (int k = 0; k < n; ++k) {
       const SymMatrix3& a = m[first + static_cast<std::size_t>(k)];
-      in_limit[k] = inLimit(a);
+      in_limit[k] = withinSymMatrix3Limit(a);
       if (!in_limit[k]) continue;  // stays zero: P = 0, not taken
       in[0][k] = static_cast<double>(a.xx), in[1][k] = static_cast<double>(a.yy);
       in[2][k] = static_cast<double>(a.zz), in[3][k] = static_cast<double>(a.xy);
       in[4][k] = static_cast<double>(a.xz), in[5][k] = static_cast<double>(a.yz);
     }
     alignas(32) double mu_lanes[3][kLanes], v_lanes[3][kLanes];
-    unsigned done;
 #if defined(SURFRONT_EIGEN_LANES_X86)
-    if (use_avx) {
-      done = avx::solveLanes(&in[0][0], &mu_lanes[0][0], &v_lanes[0][0]);
-    } else
+    const unsigned done = use_avx ? avx::solveLanes(&in[0][0], &mu_lanes[0][0], &v_lanes[0][0])
+                                  : baseline::solveLanes(&in[0][0], &mu_lanes[0][0], &v_lanes[0][0]);
+#else
+    const unsigned done = baseline::solveLanes(&in[0][0], &mu_lanes[0][0], &v_lanes[0][0]);
 #endif
-    {
-      (void)use_avx;
-      done = baseline::solveLanes(&in[0][0], &mu_lanes[0][0], &v_lanes[0][0]);
-    }
     for (int k = 0; k < n; ++k) {
       const std::size_t i = first + static_cast<std::size_t>(k);
       ok[i] = in_limit[k] && ((done >> k) & 1U) != 0 ? 1 : 0;

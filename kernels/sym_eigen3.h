@@ -103,14 +103,17 @@ inline Eigen::Vector3d unitKernel(const Eigen::Vector3d& r0, const Eigen::Vector
 
 }  // namespace detail
 
+// Whether every entry of m lies within +-kSymMatrix3Limit.
+[[nodiscard]] inline bool withinSymMatrix3Limit(const SymMatrix3& m) {
+  const std::int64_t e[6] = {m.xx, m.yy, m.zz, m.xy, m.xz, m.yz};
+  bool in = true;
+  for (const std::int64_t v : e) in &= v >= -kSymMatrix3Limit && v <= kSymMatrix3Limit;
+  return in;
+}
+
 // The decomposition of m. Throws std::invalid_argument for an entry beyond kSymMatrix3Limit.
 inline SymEigen3 symmetricEigen(const SymMatrix3& m) {
-  const std::int64_t e[6] = {m.xx, m.yy, m.zz, m.xy, m.xz, m.yz};
-  for (const std::int64_t v : e) {
-    if (v > kSymMatrix3Limit || v < -kSymMatrix3Limit) {
-      throw std::invalid_argument("symmetricEigen: an entry lies beyond +-2^17");
-    }
-  }
+  if (!withinSymMatrix3Limit(m)) throw std::invalid_argument("symmetricEigen: an entry lies beyond +-2^17");
   SymEigen3 out;
   const std::int64_t t = m.xx + m.yy + m.zz;
   out.trace = t;
