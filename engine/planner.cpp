@@ -120,7 +120,8 @@ namespace {
 // every sample with clearance). Otherwise every ray starts at a view sample in a reachable cell (the
 // sampler casts none elsewhere, see GroundViewSampler) and ends at a target voxel's centre, within
 // `offset_m` of the target's p, and p within the range of the view: the scene needs only the chunks
-// within that reach of the reachable cells.
+// within that reach of the reachable cells, and of their faces only those that face the views within
+// that reach.
 std::unique_ptr<Visibility> plannerScene(const NbvSetup::State& s, double offset_m, bool all_chunks) {
   const VoxelStore& store = *s.store;
   const GroundMap& g = s.ground;
@@ -162,24 +163,36 @@ std::unique_ptr<Visibility> plannerScene(const NbvSetup::State& s, double offset
   const double reach_m = s.params.range_m + offset_m + res;  // one voxel more than the bound: rounding
   // By value: the scene keeps the function, and calls it again on an update.
   const int ox = g.origin().x(), oy = g.origin().y();
-  vo.include_chunk = [columns = std::move(columns), view_z, reach_m, res, ox, oy](const Index3& lo,
-                                                                                   const Index3& hi) {
+  // The views that can meet a chunk: every reachable cell of the columns within reach of it, as far as
+  // it lies within reach of the chunk along x and y. Their box faces the chunk's faces that those
+  // views can enter; the others are left out (VisibilityOptions::ray_origins), and so is a chunk no
+  // view can reach (an empty box).
+  vo.ray_origins = [columns = std::move(columns), view_z, reach_m, res, ox, oy](const Index3& lo, const Index3& hi) {
+    Eigen::AlignedBox3d box;  // empty
     // Vertical gap between the views' height and the chunk.
     const double z0 = lo.z() * res, z1 = (hi.z() + 1) * res;
     const double dz = view_z < z0 ? z0 - view_z : (view_z > z1 ? view_z - z1 : 0.0);
-    if (!(dz <= reach_m)) return false;
+    if (!(dz <= reach_m)) return box;
     // In cells between centres: a view lies within res / sqrt(2) of its reachable cell's centre,
     // a point of the chunk within res / sqrt(2) of its own cell's centre.
     const double xy = std::sqrt(reach_m * reach_m - dz * dz) / res + std::sqrt(2.0) + 1.0;
     const double xy2 = xy * xy;
     const int x0 = lo.x() - ox, x1 = hi.x() - ox;
     const int y0 = lo.y() - oy, y1 = hi.y() - oy;
+    const auto reach_cells = static_cast<int>(std::ceil(xy));
+    Eigen::AlignedBox2i cells;  // empty
     for (const Column& c : columns) {
       // The boxes' gap is at most the gap between any reachable cell of c and any cell of the chunk.
       const double dx = std::max({0, c.x0 - x1, x0 - c.x1}), dy = std::max({0, c.y0 - y1, y0 - c.y1});
-      if (dx * dx + dy * dy <= xy2) return true;
+      if (dx * dx + dy * dy > xy2) continue;
+      cells.extend(Eigen::Vector2i(std::max(c.x0, x0 - reach_cells), std::max(c.y0, y0 - reach_cells)));
+      cells.extend(Eigen::Vector2i(std::min(c.x1, x1 + reach_cells), std::min(c.y1, y1 + reach_cells)));
     }
-    return false;
+    if (cells.isEmpty()) return box;
+    // The views: within a voxel of their cells' centres, at the sensor's height.
+    box.extend(Eigen::Vector3d((cells.min().x() + ox - 0.5) * res, (cells.min().y() + oy - 0.5) * res, view_z));
+    box.extend(Eigen::Vector3d((cells.max().x() + ox + 1.5) * res, (cells.max().y() + oy + 1.5) * res, view_z));
+    return box;
   };
   return std::make_unique<Visibility>(store, vo);
 }

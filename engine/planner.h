@@ -109,7 +109,8 @@ struct NbvResult {
 // voxel (ParameterError otherwise). Deterministic for a seed at any thread count. When `samples` is
 // given it receives every workspace sample Alg. 1 drew (the views are the same either way; without it
 // the rays are cast only where a view can still be accepted, and the visibility scene holds only the
-// chunks within sensor range of the cells reachable from the pose).
+// chunks within sensor range of the cells reachable from the pose, and of their faces only those that
+// a ray from a view at the sensor's height can meet first).
 //
 // `scene`: a visibility scene over `store` that the caller keeps (built from it without
 // VisibilityOptions::include_chunk and brought up to date with Visibility::update after each change

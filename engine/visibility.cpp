@@ -5,6 +5,7 @@
 #include <atomic>
 #include <bit>
 #include <chrono>
+#include <climits>
 #include <cmath>
 #include <cstring>
 #include <span>
@@ -283,19 +284,34 @@ constexpr std::uint64_t kMaskColumnX7 = 0x8080808080808080ULL;
 // each voxel's neighbour across face f is the block's words shifted by one voxel, with the edge row or
 // slice taken from the neighbour block.
 using ExposedFaces = std::array<std::array<std::uint64_t, 6>, kMaskWords>;
-// Voxel layers whose downward faces (z <= down_below) or upward faces (z >= up_above) are left out,
-// and layers outside [lowest, highest] keep no face: see VisibilityOptions::rays_from_z_m and
-// rays_z_reach_m.
-struct ZFaceCut {
-  int down_below = std::numeric_limits<int>::min();
-  int up_above = std::numeric_limits<int>::max();
-  int lowest = std::numeric_limits<int>::min();
-  int highest = std::numeric_limits<int>::max();
+// The faces left out of a chunk by VisibilityOptions' cuts, in global voxel indices: per axis a, the
+// faces facing -a of the voxels with index a <= minus_upto[a] and those facing +a of the voxels with
+// index a >= plus_from[a]; and every face of the z layers outside [lowest, highest]. See
+// VisibilityOptions::rays_from_z_m, rays_z_reach_m and ray_origins.
+struct FaceCut {
+  std::array<int, 3> minus_upto = {INT_MIN, INT_MIN, INT_MIN};
+  std::array<int, 3> plus_from = {INT_MAX, INT_MAX, INT_MAX};
+  int lowest = INT_MIN;
+  int highest = INT_MAX;
 };
 
-// The cut of `options` at resolution `res`; ParameterError for a bad height or reach.
-ZFaceCut faceCut(const VisibilityOptions& options, double res) {
-  ZFaceCut cut;
+// A coordinate in voxels as a voxel index, clamped to just outside the key range.
+int layer(double v) { return static_cast<int>(std::clamp<double>(v, kMinVoxelIndex - 1, kMaxVoxelIndex + 1)); }
+
+// Narrows `cut` along axis a for ray origins whose coordinate a lies in [lo, hi] (metres): a face
+// facing -a enters its voxel only for origins below its plane, one facing +a only for origins above.
+// A face on the plane of lo or hi (within a thousandth of a voxel) stays: a ray starting on it may run
+// either way.
+void narrowCut(int a, double lo, double hi, double res, FaceCut* cut) {
+  const double eps = 1e-3 * res;
+  cut->minus_upto[a] = std::max(cut->minus_upto[a], layer(std::ceil((lo - eps) / res) - 1.0));  // plane < lo
+  cut->plus_from[a] = std::min(cut->plus_from[a], layer(std::floor((hi + eps) / res)));           // plane > hi
+}
+
+// The cut of `options` shared by every chunk, at resolution `res`; ParameterError for a bad height or
+// reach.
+FaceCut faceCut(const VisibilityOptions& options, double res) {
+  FaceCut cut;
   if (!options.rays_from_z_m) {
     if (options.rays_z_reach_m != std::numeric_limits<double>::infinity()) {
       throw ParameterError("VisibilityOptions.rays_z_reach_m bounds rays from VisibilityOptions.rays_from_z_m, "
@@ -307,21 +323,27 @@ ZFaceCut faceCut(const VisibilityOptions& options, double res) {
   if (!std::isfinite(h)) throw ParameterError("VisibilityOptions.rays_from_z_m must be finite, got " + std::to_string(h));
   const double reach = options.rays_z_reach_m;
   if (!(reach >= 0.0)) throw ParameterError("VisibilityOptions.rays_z_reach_m must be >= 0, got " + std::to_string(reach));
-  const auto layer = [](double z) {
-    return static_cast<int>(std::clamp<double>(z, kMinVoxelIndex - 1, kMaxVoxelIndex + 1));
-  };
-  // A face on the height's own plane (within a thousandth of a voxel) stays: a ray starting on it
-  // may run either way.
-  const double eps = 1e-3 * res;
-  cut.down_below = layer(std::ceil((h - eps) / res) - 1.0);  // the last layer whose bottom is below
-  cut.up_above = layer(std::floor((h + eps) / res));         // the first layer whose top is above
+  narrowCut(2, h, h, res, &cut);
   if (std::isfinite(reach)) {
+    const double eps = 1e-3 * res;
     cut.lowest = layer(std::floor((h - reach - eps) / res));
     cut.highest = layer(std::floor((h + reach + eps) / res));
   }
   return cut;
 }
-std::size_t exposedFaces(const VoxelBlock& block, const BlockNeighborhood& nb, const ZFaceCut& cut,
+
+// Of the eight columns (x) or rows (y) of a block starting at index `first`, the mask of those whose
+// faces a cut keeps: index > minus_upto, or index < plus_from; bit k for k = 0..7.
+std::uint32_t keptAbove(int first, int minus_upto) {
+  const std::int64_t cut = std::clamp<std::int64_t>(std::int64_t{minus_upto} - first + 1, 0, 8);  // 0..cut-1 go
+  return (0xffU << cut) & 0xffU;
+}
+std::uint32_t keptBelow(int first, int plus_from) {
+  const std::int64_t kept = std::clamp<std::int64_t>(std::int64_t{plus_from} - first, 0, 8);  // 0..kept-1 stay
+  return (1U << kept) - 1U;
+}
+
+std::size_t exposedFaces(const VoxelBlock& block, const BlockNeighborhood& nb, const FaceCut& cut,
                          ExposedFaces* exposed) {
   const auto& w = block.occupied.words;
   std::array<const std::uint64_t*, 6> side{};
@@ -330,17 +352,28 @@ std::size_t exposedFaces(const VoxelBlock& block, const BlockNeighborhood& nb, c
     const VoxelBlock* b = nb.blocks[static_cast<std::size_t>(kFaceNeighborSlot[f])];
     side[f] = b != nullptr ? b->occupied.words.data() : kEmpty.data();
   }
+  // The x and y cuts as masks of a word (bits x of every row; rows y).
+  const int bx = block.index.x() * kBlockSide, by = block.index.y() * kBlockSide;
+  const auto rowsOf = [](std::uint32_t rows) {
+    std::uint64_t m = 0;
+    for (int y = 0; y < kBlockSide; ++y)
+      if ((rows >> y) & 1U) m |= std::uint64_t{0xff} << (8 * y);
+    return m;
+  };
+  const std::array<std::uint64_t, 4> keep = {
+      keptAbove(bx, cut.minus_upto[0]) * kMaskColumnX0, keptBelow(bx, cut.plus_from[0]) * kMaskColumnX0,
+      rowsOf(keptAbove(by, cut.minus_upto[1])), rowsOf(keptBelow(by, cut.plus_from[1]))};
   std::size_t total = 0;
   for (int z = 0; z < kMaskWords; ++z) {
     const std::uint64_t o = w[z];
     std::array<std::uint64_t, 6>& e = (*exposed)[z];
-    e[0] = o & ~(((o << 1) & ~kMaskColumnX0) | ((side[0][z] >> 7) & kMaskColumnX0));
-    e[1] = o & ~(((o >> 1) & ~kMaskColumnX7) | ((side[1][z] << 7) & kMaskColumnX7));
-    e[2] = o & ~((o << 8) | (side[2][z] >> 56));
-    e[3] = o & ~((o >> 8) | (side[3][z] << 56));
+    e[0] = o & ~(((o << 1) & ~kMaskColumnX0) | ((side[0][z] >> 7) & kMaskColumnX0)) & keep[0];
+    e[1] = o & ~(((o >> 1) & ~kMaskColumnX7) | ((side[1][z] << 7) & kMaskColumnX7)) & keep[1];
+    e[2] = o & ~((o << 8) | (side[2][z] >> 56)) & keep[2];
+    e[3] = o & ~((o >> 8) | (side[3][z] << 56)) & keep[3];
     const int gz = block.index.z() * kBlockSide + z;
-    e[4] = gz <= cut.down_below ? 0 : o & ~(z > 0 ? w[z - 1] : side[4][kMaskWords - 1]);
-    e[5] = gz >= cut.up_above ? 0 : o & ~(z < kMaskWords - 1 ? w[z + 1] : side[5][0]);
+    e[4] = gz <= cut.minus_upto[2] ? 0 : o & ~(z > 0 ? w[z - 1] : side[4][kMaskWords - 1]);
+    e[5] = gz >= cut.plus_from[2] ? 0 : o & ~(z < kMaskWords - 1 ? w[z + 1] : side[5][0]);
     if (gz < cut.lowest || gz > cut.highest) e.fill(0);
     for (std::uint64_t x : e) total += static_cast<std::size_t>(std::popcount(x));
   }
@@ -362,7 +395,7 @@ std::uint64_t transpose8x8(std::uint64_t x) {
 // number. A word's bytes are rows y of bits x: z faces take the bytes as they are (rows y, bits x),
 // x faces the word transposed (rows z, bits y from the bytes x), y faces the transpose of the bytes y
 // of the eight words (rows x, bits z).
-std::size_t setBlockFaces(const VoxelBlock& block, const BlockNeighborhood& nb, const ZFaceCut& cut,
+std::size_t setBlockFaces(const VoxelBlock& block, const BlockNeighborhood& nb, const FaceCut& cut,
                           FacePlanes* planes) {
   ExposedFaces e;
   const std::size_t total = exposedFaces(block, nb, cut, &e);
@@ -405,7 +438,7 @@ std::size_t setBlockFaces(const VoxelBlock& block, const BlockNeighborhood& nb, 
 
 // Appends the exposed faces of the block's occupied voxels to `prims`, in the order voxel by voxel
 // (increasing local index), faces in VoxelFace order within a voxel.
-void appendBlockFaces(const VoxelBlock& block, const BlockNeighborhood& nb, const ZFaceCut& cut,
+void appendBlockFaces(const VoxelBlock& block, const BlockNeighborhood& nb, const FaceCut& cut,
                       std::vector<std::uint32_t>* prims) {
   ExposedFaces exposed;
   const std::size_t total = exposedFaces(block, nb, cut, &exposed);
@@ -515,7 +548,8 @@ void Visibility::rebuild(const VoxelStore& store, std::vector<std::uint32_t> dir
   const RTCDevice device = device_->get();
   std::vector<RTCGeometry> geometries(dirty.size(), nullptr);
   std::atomic<bool> failed{false};
-  const ZFaceCut cut = faceCut(options_, resolution_m_);
+  std::atomic<bool> bad_origins{false};
+  const FaceCut shared_cut = faceCut(options_, resolution_m_);
   // One task per chunk: its blocks' faces, then its geometry. Chunks are independent, so the
   // result does not depend on the thread count.
   auto chunkJob = [&](std::size_t i) {
@@ -523,12 +557,23 @@ void Visibility::rebuild(const VoxelStore& store, std::vector<std::uint32_t> dir
     chunk.prims.clear();
     chunk.faces = 0;
     chunk.excluded = false;
-    if (options_.include_chunk) {
-      const Index3 lo = chunk.key * (1 << kChunkVoxelBits);
-      if (!options_.include_chunk(lo, lo + Index3::Constant((1 << kChunkVoxelBits) - 1))) {
+    const Index3 lo = chunk.key * kChunkSide, hi = lo + Index3::Constant(kChunkSide - 1);
+    if (options_.include_chunk && !options_.include_chunk(lo, hi)) {
+      chunk.excluded = true;
+      return;
+    }
+    FaceCut cut = shared_cut;
+    if (options_.ray_origins) {
+      const Eigen::AlignedBox3d box = options_.ray_origins(lo, hi);
+      if (box.min().hasNaN() || box.max().hasNaN()) {
+        bad_origins = true;
+        return;
+      }
+      if (box.isEmpty()) {
         chunk.excluded = true;
         return;
       }
+      for (int a = 0; a < 3; ++a) narrowCut(a, box.min()[a], box.max()[a], resolution_m_, &cut);
     }
     // Merged, the faces go straight into their planes' bitmaps, which the cover merges into
     // rectangles; unmerged, into a list of codes, one quad each.
@@ -630,6 +675,7 @@ void Visibility::rebuild(const VoxelStore& store, std::vector<std::uint32_t> dir
   }
   device_->check("building the visibility scene");
   if (failed) throw EmbreeError("building the visibility scene: Embree returned no geometry");
+  if (bad_origins) throw ParameterError("VisibilityOptions.ray_origins returned a box with a NaN coordinate");
   scene_.commit();
 
   stats_.rebuilt_chunks = dirty.size();

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <embree3/rtcore.h>
 #include <tsl/robin_map.h>
 
@@ -115,6 +116,16 @@ struct VisibilityOptions {
   // The faces of voxel layers entirely beyond that band are left out too. Set without rays_from_z_m:
   // ParameterError.
   double rays_z_reach_m = std::numeric_limits<double>::infinity();
+  // When set, every ray asked of the scene that meets the chunk [lo, hi] (its voxel index box) starts
+  // inside the box this returns (metres), and the chunk's faces that face away from all of that box
+  // are left out: a ray enters an occupied voxel through a face with the ray's origin on its outer
+  // side, so a ray from the box meets one of them only after another face. A face whose plane the
+  // box touches (within a thousandth of a voxel) stays. An empty box: no ray meets the chunk, which
+  // is left out as by include_chunk. Occlusion answers are unchanged for rays from inside the boxes
+  // that start outside occupied voxels, up to ties on the left-out faces' edges. Combines with the
+  // other cuts (a face goes when any of them leaves it out). Called like include_chunk; a box with a
+  // NaN coordinate is a ParameterError.
+  std::function<Eigen::AlignedBox3d(const Index3& lo, const Index3& hi)> ray_origins;
 };
 
 // Face of a voxel: 2 * axis + (1 for the + side).
@@ -135,7 +146,7 @@ struct VisibilityStats {
   std::size_t faces = 0;           // exposed faces in the scene
   std::size_t quads = 0;           // quads they make (faces when not merged)
   std::size_t chunks = 0;          // chunks with at least one block
-  std::size_t excluded_chunks = 0; // of which left out by VisibilityOptions::include_chunk
+  std::size_t excluded_chunks = 0; // of which left out by VisibilityOptions::include_chunk or ray_origins
   std::size_t rebuilt_chunks = 0;  // by the last build or update
   double build_ms = 0.0;           // wall time of the last build or update
   double faces_ms = 0.0;           // of which face extraction and per-chunk geometries
@@ -198,7 +209,7 @@ class Visibility {
     std::vector<std::uint32_t> prims;  // per quad: the rectangle of faces it covers (visibility.cpp)
     std::size_t faces = 0;             // exposed faces of its voxels
     bool attached = false;
-    bool excluded = false;             // left out by VisibilityOptions::include_chunk
+    bool excluded = false;             // left out by VisibilityOptions::include_chunk or ray_origins
   };
 
   void assignNewBlocks(const VoxelStore& store);

@@ -441,6 +441,13 @@ TEST(Nbv, TargetOffsetBoundsHoldOnARealMapAndTheDecisionMatches) {
   expectSameViews(sf_seq, sf.plan);
   // The setup's scene has the chunks of the looser bound: at least those of the plan's own.
   EXPECT_GE(sf.plan.scene_quads, sf_seq.scene_quads);
+  // The planner's own scene leaves out the chunks, layers and faces its rays cannot meet first; the
+  // full scene, kept, gives the same views for both methods.
+  const Visibility full_scene(map.store);
+  EXPECT_LT(sf_seq.scene_quads, full_scene.stats().quads / 2);
+  expectSameViews(sf_seq, planNextBestView(map.store, fr, pose, NbvParams{}, 1, nullptr, true, &full_scene));
+  expectSameViews(planNextBestView(map.store, ff.patches, pose),
+                  planNextBestView(map.store, ff.patches, pose, NbvParams{}, 1, nullptr, true, &full_scene));
   const NbvDecision fd = decideNextBestView(map.store, pose, NbvMethod::kFreeSpace);
   ASSERT_FALSE(fd.plan.views.empty()) << fd.plan.reason;
   expectSameViews(planNextBestView(map.store, ff.patches, pose), fd.plan);

@@ -359,6 +359,123 @@ TEST(Visibility, RaysFromOneHeightGetTheFullScenesAnswers) {
   EXPECT_LE(differ, 2 * (o_full.size() + v_full.size()) / 10000);
 }
 
+TEST(Visibility, RayOriginsLeaveOutTheFacesThatFaceAwayFromThem) {
+  // One voxel, [0, 0.1]^3, and boxes of ray origins around it.
+  VoxelStore s(0.1);
+  s.setState(Index3(0, 0, 0), VoxelState::kOccupied);
+  s.refreshExposed();
+  const auto from = [](const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
+    return VisibilityOptions{.ray_origins = [lo, hi](const Index3&, const Index3&) { return Eigen::AlignedBox3d(lo, hi); }};
+  };
+  const auto faces = [&](const VisibilityOptions& o) { return Visibility(s, o).stats().faces; };
+  EXPECT_EQ(faces({}), 6u);
+  // Origins all beyond x = 0.5: the face at x = 0 faces away from every one.
+  EXPECT_EQ(faces(from({0.5, -1, -1}, {1, 1, 1})), 5u);
+  // Beyond x and y, and inside the voxel's own z slab: the two faces toward the box stay.
+  EXPECT_EQ(faces(from({0.5, 0.5, 0.05}, {1, 1, 0.05})), 2u);
+  VisibilityOptions unmerged = from({0.5, 0.5, 0.05}, {1, 1, 0.05});
+  unmerged.merge_faces = false;
+  EXPECT_EQ(Visibility(s, unmerged).stats().quads, 2u);
+  // Below x = 0: only the face at x = 0 faces the box.
+  EXPECT_EQ(faces(from({-1, 0.02, 0.02}, {-0.5, 0.08, 0.08})), 1u);
+  // A box touching a face's plane keeps that face: origins on it may run either way.
+  EXPECT_EQ(faces(from({0.1, 0.02, 0.02}, {1, 0.08, 0.08})), 1u);
+  EXPECT_EQ(faces(from({0.0, 0.02, 0.02}, {0.0, 0.08, 0.08})), 1u);
+  // An empty box: no ray meets the chunk, which is left out.
+  const Visibility none(s, VisibilityOptions{.ray_origins = [](const Index3&, const Index3&) { return Eigen::AlignedBox3d(); }});
+  EXPECT_EQ(none.stats().quads, 0u);
+  EXPECT_EQ(none.stats().excluded_chunks, 1u);
+  const double nan = std::nan("");
+  EXPECT_THROW(Visibility(s, from({nan, 0, 0}, {1, 1, 1})), ParameterError);
+
+  // Rays from the box into the voxel still stop at it; a ray from the other side passes through the
+  // face left out.
+  const Visibility v(s, from({0.5, 0.5, 0.05}, {1, 1, 0.05}));
+  for (const Vec& o : {Vec(0.5f, 0.5f, 0.05f), Vec(0.7f, 0.9f, 0.05f), Vec(1.0f, 0.55f, 0.05f)}) {
+    EXPECT_TRUE(v.occluded(o, Vec(0.05f, 0.05f, 0.05f))) << o.transpose();
+    EXPECT_TRUE(v.occluded(o, 2.0f * Vec(0.05f, 0.05f, 0.05f) - o)) << o.transpose();  // through it
+  }
+  EXPECT_FALSE(v.occluded(Vec(-0.5f, 0.05f, 0.05f), Vec(0.05f, 0.05f, 0.05f)));
+
+  // The box is asked per chunk: one voxel in each of two chunks, origins on the +x side of the first
+  // and the -x side of the second.
+  VoxelStore two(0.1);
+  two.setState(Index3(0, 0, 0), VoxelState::kOccupied);
+  two.setState(Index3(100, 0, 0), VoxelState::kOccupied);
+  two.refreshExposed();
+  const Visibility per_chunk(two, VisibilityOptions{.ray_origins = [](const Index3& lo, const Index3& hi) {
+    EXPECT_EQ(hi - lo, Index3::Constant((1 << Visibility::kChunkVoxelBits) - 1));
+    return lo.x() == 0 ? Eigen::AlignedBox3d(Eigen::Vector3d(0.5, 0.02, 0.02), Eigen::Vector3d(1, 0.08, 0.08))
+                       : Eigen::AlignedBox3d(Eigen::Vector3d(9, 0.02, 0.02), Eigen::Vector3d(9.5, 0.08, 0.08));
+  }});
+  EXPECT_EQ(per_chunk.stats().faces, 2u);
+  EXPECT_TRUE(per_chunk.occluded(Vec(0.7f, 0.05f, 0.05f), Vec(-0.5f, 0.05f, 0.05f)));
+  EXPECT_TRUE(per_chunk.occluded(Vec(9.2f, 0.05f, 0.05f), Vec(10.5f, 0.05f, 0.05f)));
+  EXPECT_FALSE(per_chunk.occluded(Vec(-0.5f, 0.05f, 0.05f), Vec(0.05f, 0.05f, 0.05f)));
+  EXPECT_FALSE(per_chunk.occluded(Vec(10.5f, 0.05f, 0.05f), Vec(10.05f, 0.05f, 0.05f)));
+}
+
+TEST(Visibility, RayOriginsGetTheFullScenesAnswers) {
+  // Rays of at most 3 m from a 2 m box of fr_078_tidyup's free space: each chunk is told the part of
+  // the box within 3 m of it (empty for the chunks beyond). The cut scene must answer as the full one,
+  // up to rays that touch a left-out face's edge exactly.
+  SURFRONT_DATA_OR_SKIP(path, "maps/fr_078_tidyup.bt");
+  const LoadedMap map = loadMap(path);
+  const VoxelStore& store = map.store;
+  const double res = store.resolution();
+  const Eigen::AlignedBox3d box(Eigen::Vector3d(-7.7, -4.9, -0.2), Eigen::Vector3d(-5.7, -2.9, 0.8));
+  constexpr double kReach = 3.0;
+  VisibilityOptions cut_options;
+  cut_options.ray_origins = [&](const Index3& lo, const Index3& hi) {
+    const Eigen::AlignedBox3d chunk(lo.cast<double>() * res - Eigen::Vector3d::Constant(kReach),
+                                    (hi.cast<double>().array() + 1.0).matrix() * res + Eigen::Vector3d::Constant(kReach));
+    return box.intersection(chunk);
+  };
+  const Visibility full(store);
+  const Visibility cut(store, cut_options);
+  EXPECT_LT(cut.stats().quads, full.stats().quads * 4 / 5);
+  EXPECT_GT(cut.stats().excluded_chunks, 0u);
+  std::mt19937 rng(41);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  const auto origin = [&] {
+    for (;;) {
+      Vec p;
+      for (int a = 0; a < 3; ++a) p[a] = static_cast<float>(box.min()[a] + u(rng) * box.sizes()[a]);
+      if (store.state(store.indexOf(p.cast<double>())) != VoxelState::kOccupied) return p;
+    }
+  };
+  // Targets: the exposed voxels whose centre lies within the reach of the box.
+  std::vector<Index3> near;
+  for (const Index3& e : store.exposedVoxels())
+    if (box.exteriorDistance(store.centre(e)) < kReach - res) near.push_back(e);
+  ASSERT_GT(near.size(), 1000u);
+  std::uniform_int_distribution<std::size_t> pick(0, near.size() - 1);
+  RandomQueries q;
+  while (q.segments.size() < 60000) {
+    const Vec a = origin();
+    const Vec dir(static_cast<float>(u(rng) - 0.5), static_cast<float>(u(rng) - 0.5), static_cast<float>(u(rng) - 0.5));
+    q.segments.push_back({a, a + dir.normalized() * static_cast<float>(0.2 + 2.7 * u(rng))});
+    const Vec p = origin();
+    Index3 t = near[pick(rng)];
+    while ((store.centre(t).cast<float>() - p).norm() > kReach - res) t = near[pick(rng)];
+    q.points.push_back(p);
+    q.targets.push_back(t);
+  }
+  const std::vector<std::uint8_t> o_full = full.occluded(q.segments), o_cut = cut.occluded(q.segments);
+  const std::vector<std::uint8_t> v_full = full.visible(q.points, q.targets), v_cut = cut.visible(q.points, q.targets);
+  std::size_t differ = 0, occluded = 0, visible = 0;
+  for (std::size_t i = 0; i < o_full.size(); ++i) differ += o_full[i] != o_cut[i];
+  for (std::size_t i = 0; i < v_full.size(); ++i) differ += v_full[i] != v_cut[i];
+  for (const std::uint8_t o : o_full) occluded += o;
+  for (const std::uint8_t w : v_full) visible += w;
+  std::printf("fr_078_tidyup, origins in a 2 m box: %zu of %zu quads kept, %zu of %zu answers differ (%zu occluded, %zu visible)\n",
+              cut.stats().quads, full.stats().quads, differ, o_full.size() + v_full.size(), occluded, visible);
+  EXPECT_GT(occluded, o_full.size() / 20);
+  EXPECT_LT(occluded, o_full.size());
+  EXPECT_GT(visible, v_full.size() / 50);
+  EXPECT_LE(differ, (o_full.size() + v_full.size()) / 10000);
+}
+
 // Edits that reach into neighbouring blocks and chunks: the updated scene must answer exactly as a
 // scene built from scratch over the edited store.
 void editAndCompare(VoxelStore& store, const std::vector<std::pair<Index3, VoxelState>>& edits,
