@@ -113,8 +113,9 @@ struct NbvResult {
 // a ray from a view at the sensor's height can meet first).
 //
 // `scene`: a visibility scene over `store` that the caller keeps (built from it without
-// VisibilityOptions::include_chunk and brought up to date with Visibility::update after each change
-// of the store, as a mission loop can), used instead of building one; the same views.
+// VisibilityOptions::include_chunk, ray_origins or the rays_from_z_m cut, and brought up to date with
+// Visibility::update after each change of the store, as a mission loop can), used instead of building
+// one; the same views.
 [[nodiscard]] NbvResult planNextBestView(const VoxelStore& store, const FrontierResult& frontiers,
                                          const RobotPose& pose, const NbvParams& params = {},
                                          std::uint64_t seed = 1, std::vector<ViewSample>* samples = nullptr,
