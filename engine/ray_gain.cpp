@@ -1,5 +1,6 @@
 #include "ray_gain.h"
 
+#include <climits>
 #include <cmath>
 #include <string>
 
@@ -148,14 +149,36 @@ void castGainRay(BlockCache& blocks, const Eigen::Vector3f& origin, const Index3
   if (!dda.moving()) return;
   const double max_range_sq = range_m * range_m;
   const VoxelBlock* block = start_block;
+  // The DDA's position in registers (OctomapDda keeps it in arrays indexed by the axis, which go
+  // through memory at every step), stepped with OctomapDda::advance's additions in the same order.
+  const int* step = dda.step();
+  const double dx = dda.tDelta()[0], dy = dda.tDelta()[1], dz = dda.tDelta()[2];
+  int key_limit[3];    // the cell from which a step leaves the key range
+  int entry_local[3];  // the local coordinate a step into another block arrives at
+  for (int a = 0; a < 3; ++a) {
+    key_limit[a] = step[a] < 0 ? kMinVoxelIndex : (step[a] > 0 ? kMaxVoxelIndex : INT_MIN);
+    entry_local[a] = dir[a] > 0.0f ? 0 : kBlockSide - 1;
+  }
+  double tx = dda.tMax()[0], ty = dda.tMax()[1], tz = dda.tMax()[2];
+  int cx = start.x(), cy = start.y(), cz = start.z();
   for (;;) {
-    const int axis = dda.nextAxis();
-    if (dda.stepLeavesKeyRange(axis)) return;
-    const double t_enter = dda.tMax()[axis];
-    dda.advance(axis);
-    const Index3& cell = dda.cell();
+    // OctomapDda::nextAxis's comparisons (ties to the higher axis).
+    const bool x_before_y = tx < ty, x_before_z = tx < tz, y_before_z = ty < tz;
+    const bool on_x = x_before_y && x_before_z;
+    const bool on_y = !x_before_y && y_before_z;
+    const bool on_z = !on_x && !on_y;
+    const int axis = on_x ? 0 : (on_y ? 1 : 2);
+    if ((on_x ? cx : (on_y ? cy : cz)) == key_limit[axis]) return;  // the step would leave the key range
+    const double t_enter = on_x ? tx : (on_y ? ty : tz);
+    cx += on_x ? step[0] : 0;
+    cy += on_y ? step[1] : 0;
+    cz += on_z ? step[2] : 0;
+    tx = on_x ? tx + dx : tx;
+    ty = on_y ? ty + dy : ty;
+    tz = on_z ? tz + dz : tz;
+    const Index3 cell(cx, cy, cz);
     if (!(t_enter < safe_t) && octomapBeyondRange(octomapCentre(cell, resolution), origin, max_range_sq)) return;
-    if ((cell[axis] & (kBlockSide - 1)) == (dir[axis] > 0.0f ? 0 : kBlockSide - 1)) {
+    if (((on_x ? cx : (on_y ? cy : cz)) & (kBlockSide - 1)) == entry_local[axis]) {  // into another block
       block = blocks.find(blockIndexOf(cell));
     }
     if (block == nullptr) {

@@ -750,6 +750,38 @@ TEST(RayGainTraversal, EqualsTheGainOnTraverseCastRay) {
       }
     }
   }
+  // Ties: a 3 x 3 grid of rays 45 degrees apart (fields of view of 90 degrees) from voxel centres
+  // holds rays along the diagonals of the x-y, x-z and y-z planes (yaws 0 and pi/2), whose
+  // components are equal in float: they cross two axes' borders at the same t at every step, so the
+  // tie rule decides every other cell. Unknown speckle makes the two cells beside a tie see
+  // differently.
+  {
+    const double res = 0.1;
+    VoxelStore store(res);
+    store.fillBox(Index3(-45, -45, -45), Index3(45, 45, 45), VoxelState::kFree);
+    for (int x = -45; x <= 45; ++x)
+      for (int y = -45; y <= 45; ++y)
+        for (int z = -45; z <= 45; ++z) {
+          const double u = next();
+          if (u < 0.3) store.setState(Index3(x, y, z), VoxelState::kUnknown);
+          else if (u < 0.31) store.setState(Index3(x, y, z), VoxelState::kOccupied);
+        }
+    RayGainParams params;
+    params.fov_h_rad = std::numbers::pi / 2;
+    params.fov_v_rad = std::numbers::pi / 2;
+    params.ray_spacing_rad = std::numbers::pi / 4;
+    std::vector<SensorPose> poses;
+    for (int k = 0; k < 24; ++k) {
+      const Eigen::Vector3d p((static_cast<int>(next() * 10) - 5 + 0.5) * res,
+                              (static_cast<int>(next() * 10) - 5 + 0.5) * res,
+                              (static_cast<int>(next() * 10) - 5 + 0.5) * res);
+      poses.push_back(SensorPose{p, (k % 4) * std::numbers::pi / 2});
+    }
+    const std::vector<std::uint64_t> gains = rayCastGains(store, poses, params);
+    for (std::size_t i = 0; i < poses.size(); ++i) {
+      EXPECT_EQ(gains[i], gainOnCastRay(store, poses[i], params)) << "tie pose " << i;
+    }
+  }
   for (const char* name : {"geb079.bt", "fr_078_tidyup.bt"}) {
     SURFRONT_DATA_OR_SKIP(path, std::string("maps/") + name);
     const LoadedMap map = loadMap(path);
