@@ -487,7 +487,7 @@ Visibility::Visibility(std::shared_ptr<const EmbreeDevice> device, const VoxelSt
   assignNewBlocks(store);
   std::vector<std::uint32_t> all(chunks_.size());
   for (std::uint32_t i = 0; i < all.size(); ++i) all[i] = i;
-  rebuild(store, std::move(all));
+  rebuild(store, std::move(all), false);
 }
 
 Visibility::~Visibility() = default;
@@ -513,7 +513,6 @@ void Visibility::update(const VoxelStore& store) {
                          std::to_string(resolution_m_) + " m");
   }
   const std::vector<std::size_t> changed = store.changedSince(built_version_);
-  built_version_ = store.version();
   assignNewBlocks(store);
   std::vector<std::uint32_t> dirty;
   auto mark = [&](const Index3& block) {
@@ -529,52 +528,66 @@ void Visibility::update(const VoxelStore& store) {
       mark(b + Index3(o[0], o[1], o[2]));
     }
   }
-  if (options_.incremental && !two_level_) {
-    // A fresh scene rather than new flags on the old one: Embree documents no change of layout
-    // after a commit. Every chunk is rebuilt into it once.
-    scene_ = EmbreeScene(*device_, sceneFlags(options_, true), options_.build_quality);
-    two_level_ = true;
-    for (Chunk& c : chunks_) c.attached = false;
+  // The first update moves the scene to the two-level layout: every chunk is rebuilt into a fresh
+  // scene (see rebuild).
+  const bool to_two_level = options_.incremental && !two_level_;
+  if (to_two_level) {
     dirty.resize(chunks_.size());
     for (std::uint32_t i = 0; i < dirty.size(); ++i) dirty[i] = i;
   }
   std::sort(dirty.begin(), dirty.end());
   dirty.erase(std::unique(dirty.begin(), dirty.end()), dirty.end());
-  rebuild(store, std::move(dirty));
+  rebuild(store, std::move(dirty), to_two_level);
+  // Only now: an update that threw leaves the changes to be picked up by the next one.
+  built_version_ = store.version();
 }
 
-void Visibility::rebuild(const VoxelStore& store, std::vector<std::uint32_t> dirty) {
+void Visibility::rebuild(const VoxelStore& store, std::vector<std::uint32_t> dirty, bool to_two_level) {
   const auto t0 = std::chrono::steady_clock::now();
+  const FaceCut shared_cut = faceCut(options_, resolution_m_);
+  // Each dirty chunk's cut, from the options' callbacks, before anything is changed: a callback that
+  // throws, or a bad box, leaves the scene as it was. nullopt: the chunk is left out.
+  std::vector<std::optional<FaceCut>> cuts(dirty.size(), shared_cut);
+  if (options_.include_chunk || options_.ray_origins) {
+    for (std::size_t i = 0; i < dirty.size(); ++i) {
+      const Index3 lo = chunks_[dirty[i]].key * kChunkSide, hi = lo + Index3::Constant(kChunkSide - 1);
+      if (options_.include_chunk && !options_.include_chunk(lo, hi)) {
+        cuts[i].reset();
+        continue;
+      }
+      if (!options_.ray_origins) continue;
+      const Eigen::AlignedBox3d box = options_.ray_origins(lo, hi);
+      if (box.min().hasNaN() || box.max().hasNaN()) {
+        throw ParameterError("VisibilityOptions.ray_origins returned a box with a NaN coordinate for the chunk at (" +
+                             std::to_string(lo.x()) + ", " + std::to_string(lo.y()) + ", " + std::to_string(lo.z()) +
+                             ")");
+      }
+      if (box.isEmpty()) {
+        cuts[i].reset();
+        continue;
+      }
+      for (int a = 0; a < 3; ++a) narrowCut(a, box.min()[a], box.max()[a], resolution_m_, &*cuts[i]);
+    }
+  }
+  if (to_two_level) {
+    // A fresh scene rather than new flags on the old one: Embree documents no change of layout
+    // after a commit.
+    scene_ = EmbreeScene(*device_, sceneFlags(options_, true), options_.build_quality);
+    two_level_ = true;
+    for (Chunk& c : chunks_) c.attached = false;
+  }
   const RTCDevice device = device_->get();
   std::vector<RTCGeometry> geometries(dirty.size(), nullptr);
   std::atomic<bool> failed{false};
-  std::atomic<bool> bad_origins{false};
-  const FaceCut shared_cut = faceCut(options_, resolution_m_);
   // One task per chunk: its blocks' faces, then its geometry. Chunks are independent, so the
   // result does not depend on the thread count.
   auto chunkJob = [&](std::size_t i) {
     Chunk& chunk = chunks_[dirty[i]];
     chunk.prims.clear();
     chunk.faces = 0;
-    chunk.excluded = false;
-    const Index3 lo = chunk.key * kChunkSide, hi = lo + Index3::Constant(kChunkSide - 1);
-    if (options_.include_chunk && !options_.include_chunk(lo, hi)) {
-      chunk.excluded = true;
-      return;
-    }
-    FaceCut cut = shared_cut;
-    if (options_.ray_origins) {
-      const Eigen::AlignedBox3d box = options_.ray_origins(lo, hi);
-      if (box.min().hasNaN() || box.max().hasNaN()) {
-        bad_origins = true;
-        return;
-      }
-      if (box.isEmpty()) {
-        chunk.excluded = true;
-        return;
-      }
-      for (int a = 0; a < 3; ++a) narrowCut(a, box.min()[a], box.max()[a], resolution_m_, &cut);
-    }
+    chunk.excluded = !cuts[i];
+    if (chunk.excluded) return;
+    const FaceCut& cut = *cuts[i];
     // Merged, the faces go straight into their planes' bitmaps, which the cover merges into
     // rectangles; unmerged, into a list of codes, one quad each.
     FacePlanes planes;
@@ -675,7 +688,6 @@ void Visibility::rebuild(const VoxelStore& store, std::vector<std::uint32_t> dir
   }
   device_->check("building the visibility scene");
   if (failed) throw EmbreeError("building the visibility scene: Embree returned no geometry");
-  if (bad_origins) throw ParameterError("VisibilityOptions.ray_origins returned a box with a NaN coordinate");
   scene_.commit();
 
   stats_.rebuilt_chunks = dirty.size();

@@ -101,7 +101,7 @@ struct VisibilityOptions {
   // When set, only the chunks it returns true for are built into the scene (a planner whose rays all
   // stay in one part of the map leaves the rest out; rays through a left-out chunk see nothing
   // there). Called with the chunk's voxel index box [lo, hi] on every build and update of the chunk,
-  // possibly from several threads at once.
+  // on the calling thread, before the scene is changed: if it throws, the scene stays as it was.
   std::function<bool(const Index3& lo, const Index3& hi)> include_chunk;
   // When set, every ray asked of the scene starts at this height (z, metres), as a ground robot's
   // views do, and the faces no such ray can reach before it has crossed another face are left out:
@@ -124,7 +124,7 @@ struct VisibilityOptions {
   // is left out as by include_chunk. Occlusion answers are unchanged for rays from inside the boxes
   // that start outside occupied voxels, up to ties on the left-out faces' edges. Combines with the
   // other cuts (a face goes when any of them leaves it out). Called like include_chunk; a box with a
-  // NaN coordinate is a ParameterError.
+  // NaN coordinate is a ParameterError, thrown before the scene is changed.
   std::function<Eigen::AlignedBox3d(const Index3& lo, const Index3& hi)> ray_origins;
 };
 
@@ -213,7 +213,10 @@ class Visibility {
   };
 
   void assignNewBlocks(const VoxelStore& store);
-  void rebuild(const VoxelStore& store, std::vector<std::uint32_t> dirty);
+  // Rebuilds the dirty chunks (ids into chunks_); `to_two_level`: into a fresh two-level scene
+  // (every chunk must be dirty). Throws before changing anything when an option's callback throws or
+  // returns a bad box.
+  void rebuild(const VoxelStore& store, std::vector<std::uint32_t> dirty, bool to_two_level);
   // The hit of a ray (origin, direction) on quad prim_id of geometry geom_id at ray length t.
   [[nodiscard]] SurfaceHit decodeHit(unsigned geom_id, unsigned prim_id,
                                      const Eigen::Vector3f& origin,

@@ -752,9 +752,11 @@ TEST(RayGainTraversal, EqualsTheGainOnTraverseCastRay) {
   }
   // Ties: a 3 x 3 grid of rays 45 degrees apart (fields of view of 90 degrees) from voxel centres
   // holds rays along the diagonals of the x-y, x-z and y-z planes (yaws 0 and pi/2), whose
-  // components are equal in float: they cross two axes' borders at the same t at every step, so the
-  // tie rule decides every other cell. Unknown speckle makes the two cells beside a tie see
-  // differently.
+  // components are equal in float. Where the centre's two coordinates round alike (equal indices and
+  // direction signs, or mirrored ones), such a ray crosses both axes' borders at the same t at every
+  // step, and the tie rule decides every other cell; 24 random centres include such cases for each
+  // pair of axes (changing any of the three comparisons fails this). Unknown speckle makes the two
+  // cells beside a tie see differently.
   {
     const double res = 0.1;
     VoxelStore store(res);

@@ -378,9 +378,18 @@ TEST(Visibility, RayOriginsLeaveOutTheFacesThatFaceAwayFromThem) {
   EXPECT_EQ(Visibility(s, unmerged).stats().quads, 2u);
   // Below x = 0: only the face at x = 0 faces the box.
   EXPECT_EQ(faces(from({-1, 0.02, 0.02}, {-0.5, 0.08, 0.08})), 1u);
-  // A box touching a face's plane keeps that face: origins on it may run either way.
+  // A box touching a face's plane keeps that face: origins on it may run either way. Touching from
+  // the low side (x = 0.1 is the +x face's plane, the -x face faces the box) and from the high side.
   EXPECT_EQ(faces(from({0.1, 0.02, 0.02}, {1, 0.08, 0.08})), 1u);
   EXPECT_EQ(faces(from({0.0, 0.02, 0.02}, {0.0, 0.08, 0.08})), 1u);
+  EXPECT_EQ(faces(from({-1, 0.02, 0.02}, {0.1, 0.08, 0.08})), 2u);
+  EXPECT_EQ(faces(from({-1, 0.02, 0.02}, {0.09, 0.08, 0.08})), 1u);
+  // 0.3 / 0.1 rounds below 3: the +x face of the voxel at [0.2, 0.3] touches the box and stays.
+  VoxelStore third(0.1);
+  third.setState(Index3(2, 0, 0), VoxelState::kOccupied);
+  third.refreshExposed();
+  EXPECT_EQ(Visibility(third, from({-1, 0.02, 0.02}, {0.3, 0.08, 0.08})).stats().faces, 2u);
+  EXPECT_EQ(Visibility(third, from({0.3, 0.02, 0.02}, {1, 0.08, 0.08})).stats().faces, 1u);
   // An empty box: no ray meets the chunk, which is left out.
   const Visibility none(s, VisibilityOptions{.ray_origins = [](const Index3&, const Index3&) { return Eigen::AlignedBox3d(); }});
   EXPECT_EQ(none.stats().quads, 0u);
@@ -413,6 +422,44 @@ TEST(Visibility, RayOriginsLeaveOutTheFacesThatFaceAwayFromThem) {
   EXPECT_TRUE(per_chunk.occluded(Vec(9.2f, 0.05f, 0.05f), Vec(10.5f, 0.05f, 0.05f)));
   EXPECT_FALSE(per_chunk.occluded(Vec(-0.5f, 0.05f, 0.05f), Vec(0.05f, 0.05f, 0.05f)));
   EXPECT_FALSE(per_chunk.occluded(Vec(10.5f, 0.05f, 0.05f), Vec(10.05f, 0.05f, 0.05f)));
+}
+
+TEST(Visibility, AnUpdateWhoseOriginBoxIsBadThrowsAndLeavesTheSceneAsItWas) {
+  VoxelStore s(0.1);
+  s.fillBox(Index3(-20, -20, 0), Index3(20, 20, 0), VoxelState::kOccupied);
+  s.refreshExposed();
+  bool bad = false;
+  VisibilityOptions o;
+  o.ray_origins = [&bad](const Index3&, const Index3&) {
+    const double z = bad ? std::nan("") : 0.5;
+    return Eigen::AlignedBox3d(Eigen::Vector3d(-3, -3, z), Eigen::Vector3d(3, 3, z));
+  };
+  Visibility v(s, o);
+  // A first update moves the scene to the two-level layout (every chunk rebuilt); after it, an
+  // update rebuilds only the chunks an edit touched.
+  s.setState(Index3(-15, -15, 1), VoxelState::kOccupied);
+  s.refreshExposed();
+  v.update(s);
+  const std::size_t quads = v.stats().quads;
+  ASSERT_GT(quads, 0u);
+  // A voxel standing on the floor: its chunk and the chunks beside it are rebuilt.
+  s.setState(Index3(3, 3, 1), VoxelState::kOccupied);
+  s.refreshExposed();
+  bad = true;
+  EXPECT_THROW(v.update(s), ParameterError);
+  EXPECT_EQ(v.stats().quads, quads);
+  const Vec down_onto(0.35f, 0.35f, 0.5f);
+  EXPECT_FALSE(v.occluded(down_onto, Vec(0.35f, 0.35f, 0.15f)));  // the new voxel is not in yet
+  EXPECT_TRUE(v.occluded(down_onto, Vec(0.35f, 0.35f, -0.5f)));   // the floor still is
+  // The next good update picks the edit up and equals a scene built from scratch.
+  bad = false;
+  v.update(s);
+  const Visibility scratch(s, o);
+  EXPECT_EQ(v.stats().quads, scratch.stats().quads);
+  EXPECT_TRUE(v.occluded(down_onto, Vec(0.35f, 0.35f, 0.15f)));
+  RandomQueries q = randomQueries(s, 3000, 9);
+  for (LineSegment& seg : q.segments) seg.a.z() = 0.5f;
+  EXPECT_EQ(v.occluded(q.segments), scratch.occluded(q.segments));
 }
 
 TEST(Visibility, RayOriginsGetTheFullScenesAnswers) {
