@@ -482,7 +482,6 @@ Visibility::Visibility(std::shared_ptr<const EmbreeDevice> device, const VoxelSt
       options_(options),
       device_(std::move(device)),
       scene_(*device_, sceneFlags(options, false), options.build_quality) {
-  (void)faceCut(options, resolution_m_);  // checks the options before anything is built
   built_version_ = store.version();
   assignNewBlocks(store);
   std::vector<std::uint32_t> all(chunks_.size());

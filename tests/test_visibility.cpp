@@ -159,6 +159,18 @@ RandomQueries randomQueries(const VoxelStore& store, std::size_t n, unsigned see
   return q;
 }
 
+// Entries where two answer vectors of the same queries differ; entries set in one.
+std::size_t countDiffering(const std::vector<std::uint8_t>& a, const std::vector<std::uint8_t>& b) {
+  std::size_t n = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) n += a[i] != b[i];
+  return n;
+}
+std::size_t countSet(const std::vector<std::uint8_t>& a) {
+  std::size_t n = 0;
+  for (const std::uint8_t x : a) n += x;
+  return n;
+}
+
 // Every query kind on the same inputs; two scenes answer identically when these agree.
 struct Answers {
   std::vector<std::uint8_t> occluded;
@@ -340,15 +352,12 @@ TEST(Visibility, RaysFromOneHeightGetTheFullScenesAnswers) {
   }
   const std::vector<std::uint8_t> o_full = full.occluded(from_height.segments);
   const std::vector<std::uint8_t> v_full = full.visible(from_height.points, from_height.targets);
-  std::size_t differ = 0, occluded = 0, visible = 0;
+  std::size_t differ = 0;
   for (const Visibility* v : {&cut, &band}) {
-    const std::vector<std::uint8_t> o = v->occluded(from_height.segments);
-    const std::vector<std::uint8_t> w = v->visible(from_height.points, from_height.targets);
-    for (std::size_t i = 0; i < o_full.size(); ++i) differ += o_full[i] != o[i];
-    for (std::size_t i = 0; i < v_full.size(); ++i) differ += v_full[i] != w[i];
+    differ += countDiffering(o_full, v->occluded(from_height.segments));
+    differ += countDiffering(v_full, v->visible(from_height.points, from_height.targets));
   }
-  for (const std::uint8_t o : o_full) occluded += o;
-  for (const std::uint8_t w : v_full) visible += w;
+  const std::size_t occluded = countSet(o_full), visible = countSet(v_full);
   std::printf("fr_078_tidyup from z = %.2f: %zu (within %.1f m: %zu) of %zu quads kept, %zu of %zu answers differ\n",
               height, cut.stats().quads, reach, band.stats().quads, full.stats().quads, differ,
               2 * (o_full.size() + v_full.size()));
@@ -510,11 +519,8 @@ TEST(Visibility, RayOriginsGetTheFullScenesAnswers) {
   }
   const std::vector<std::uint8_t> o_full = full.occluded(q.segments), o_cut = cut.occluded(q.segments);
   const std::vector<std::uint8_t> v_full = full.visible(q.points, q.targets), v_cut = cut.visible(q.points, q.targets);
-  std::size_t differ = 0, occluded = 0, visible = 0;
-  for (std::size_t i = 0; i < o_full.size(); ++i) differ += o_full[i] != o_cut[i];
-  for (std::size_t i = 0; i < v_full.size(); ++i) differ += v_full[i] != v_cut[i];
-  for (const std::uint8_t o : o_full) occluded += o;
-  for (const std::uint8_t w : v_full) visible += w;
+  const std::size_t differ = countDiffering(o_full, o_cut) + countDiffering(v_full, v_cut);
+  const std::size_t occluded = countSet(o_full), visible = countSet(v_full);
   std::printf("fr_078_tidyup, origins in a 2 m box: %zu of %zu quads kept, %zu of %zu answers differ (%zu occluded, %zu visible)\n",
               cut.stats().quads, full.stats().quads, differ, o_full.size() + v_full.size(), occluded, visible);
   EXPECT_GT(occluded, o_full.size() / 20);
