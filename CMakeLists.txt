@@ -88,6 +88,10 @@ set_target_properties(surfront PROPERTIES POSITION_INDEPENDENT_CODE ON EXPORT_NA
 option(SURFRONT_UNITY_BUILD "Compile the library and the command line as unity builds" ON)
 if(SURFRONT_UNITY_BUILD)
   set_target_properties(surfront PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 8)
+  # The ray casters' loops are compiled alone: in a unity translation unit GCC inlines less into them
+  # (its growth limits count the whole unit), and the exact back end cast its rays 8% slower
+  # (bench_raycast Raycast/exact/geb079_gain_t1: 66.7 ms in a unit, 61.8 ms alone).
+  set_source_files_properties(engine/ray_cast.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
 endif()
 if(SURFRONT_FUZZ)
   # libFuzzer's coverage feedback only in the sources the fuzz targets exercise (the readers and what

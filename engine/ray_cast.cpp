@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <optional>
+#include <stdexcept>
 #include <string>
 
 #include <tbb/blocked_range.h>
@@ -60,21 +61,65 @@ void checkRayArguments(const octomap::point3d& origin, const octomap::point3d& d
 
 // --- Exact back end ----------------------------------------------------------------------------------
 
-ExactRayCaster::ExactRayCaster(const VoxelStore& store) : store_(&store) {
+namespace {
+
+constexpr std::uint8_t kHasOccupied = 1;
+constexpr std::uint8_t kHasUnknown = 2;
+
+// Without early exits: where the first set word lies varies from block to block, so a branch per
+// word would be mispredicted.
+std::uint8_t blockFlags(const VoxelBlock& b) {
+  std::uint64_t occupied = 0;
+  std::uint64_t unknown = 0;
+  for (int w = 0; w < kMaskWords; ++w) {
+    occupied |= b.occupied.words[w];
+    unknown |= ~b.known.words[w];
+  }
+  return static_cast<std::uint8_t>((occupied != 0 ? kHasOccupied : 0) |
+                                   (unknown != 0 ? kHasUnknown : 0));
+}
+
+}  // namespace
+
+ExactRayCaster::ExactRayCaster(const VoxelStore& store)
+    : store_(&store), version_(store.version()) {
   constexpr int kBig = std::numeric_limits<int>::max();
   lo_ = Index3::Constant(kBig);
   hi_ = Index3::Constant(-kBig);
-  for (const VoxelBlock& b : store.blocks()) {
+  flags_.resize(store.blockCount());
+  for (std::size_t s = 0; s < store.blockCount(); ++s) {
+    const VoxelBlock& b = store.block(s);
     lo_ = lo_.cwiseMin(b.index);
     hi_ = hi_.cwiseMax(b.index);
+    flags_[s] = blockFlags(b);
+  }
+  if (store.blockCount() == 0) return;
+  // A dense table of the blocks' box costs 4 bytes per block index in it: kept when that is at most
+  // 8 per block of the store, plus 256 KiB (an indoor map's box is mostly blocks; one of 8,000 blocks
+  // takes 62 KiB).
+  const Index3 n = hi_ - lo_ + Index3::Ones();
+  const double cells = static_cast<double>(n.x()) * n.y() * n.z();
+  if (cells > 8.0 * static_cast<double>(store.blockCount()) + 65536.0) return;
+  grid_nx_ = n.x();
+  grid_nxy_ = n.x() * n.y();
+  grid_.assign(static_cast<std::size_t>(cells), -1);
+  for (std::size_t s = 0; s < store.blockCount(); ++s) {
+    const Index3 d = store.block(s).index - lo_;
+    grid_[static_cast<std::size_t>(d.x() + grid_nx_ * d.y() + grid_nxy_ * d.z())] =
+        static_cast<std::int32_t>(s);
   }
 }
 
-const VoxelBlock* ExactRayCaster::blockAt(const Index3& b) const {
-  // The bounds test keeps the long unknown stretches of ignore-unknown rays off the hash map.
+inline std::int32_t ExactRayCaster::slotAt(const Index3& b) const {
+  // The bounds test also keeps the long unknown stretches of ignore-unknown rays off the hash map.
   const bool inside = b.x() >= lo_.x() && b.x() <= hi_.x() && b.y() >= lo_.y() &&
                       b.y() <= hi_.y() && b.z() >= lo_.z() && b.z() <= hi_.z();
-  return inside ? store_->findBlock(b) : nullptr;
+  if (!inside) return -1;
+  if (!grid_.empty()) {
+    const Index3 d = b - lo_;
+    return grid_[static_cast<std::size_t>(d.x() + grid_nx_ * d.y() + grid_nxy_ * d.z())];
+  }
+  return static_cast<std::int32_t>(store_->findSlot(b));
 }
 
 namespace {
@@ -85,10 +130,11 @@ struct BlockStops {
   bool ignore_unknown = false;
   bool open = false;                  // no cell of the block stops the ray
 
-  BlockStops(const VoxelBlock* b, bool ignore)
+  BlockStops(const VoxelBlock* b, std::uint8_t flags, bool ignore)
       : block(b),
         ignore_unknown(ignore),
-        open(b == nullptr ? ignore : !b->occupied.any() && (ignore || b->known.all())) {}
+        open(b == nullptr ? ignore
+                          : (flags & (ignore ? kHasOccupied : kHasOccupied | kHasUnknown)) == 0) {}
 
   // For a block that is not open: 1 when the cell is occupied, 2 when it is an Unknown cell that
   // stops the ray, 0 when the ray goes on.
@@ -102,14 +148,60 @@ struct BlockStops {
 // Half the diagonal of a unit cube, rounded up: no point of a cell is farther from its centre.
 constexpr double kHalfDiagonal = 0.8661;
 
+// The DDA's state: per axis the ray length of its next crossing and the current cell.
+struct DdaState {
+  double t[3];
+  int cell[3];
+};
+
+// Moves the DDA through a block that cannot stop the ray to just before the step that leaves it,
+// without stepping cell by cell. The DDA is a merge of the three axes' crossing sequences
+// t_a, t_a + d_a, (t_a + d_a) + d_a, ..., ordered by length with ties to the higher axis (OctoMap's
+// comparisons pick exactly that order, see the loop in cast). So the step that leaves the block is
+// the first, in that order, of each axis' crossing of the block face, and before it each other axis
+// has taken the steps that precede it. Each axis' sequence is computed with the same additions as
+// the loop's, so the state after the skip is the state the loop reaches. Returns the length of the
+// step that leaves the block, or does nothing and returns infinity when that step lies at or beyond
+// `until` (the caller then steps cell by cell, for the range test).
+//   n_steps[a]: steps along a before a leaves the block; 0 for an axis that does not move.
+inline double skipBlock(DdaState* s, const int n_steps[3], const double t_delta[3],
+                        const int step[3], double until) {
+  constexpr int kMax = kBlockSide;  // at most kBlockSide - 1 steps stay inside a block
+  double v[3][kMax];
+  for (int a = 0; a < 3; ++a) {
+    v[a][0] = s->t[a];
+    for (int k = 1; k < kMax; ++k) v[a][k] = v[a][k - 1] + t_delta[a];
+  }
+  const double tx = v[0][n_steps[0]], ty = v[1][n_steps[1]], tz = v[2][n_steps[2]];
+  const bool on_x = tx < ty && tx < tz;
+  const bool on_y = !(tx < ty) && ty < tz;
+  const int e = on_x ? 0 : (on_y ? 1 : 2);
+  const double t_exit = on_x ? tx : (on_y ? ty : tz);
+  if (!(t_exit < until)) return std::numeric_limits<double>::infinity();
+  for (int a = 0; a < 3; ++a) {
+    int taken = n_steps[a];
+    if (a != e) {
+      // The steps of a that precede the exit: shorter, or as long and on a higher axis.
+      taken = 0;
+      for (int k = 0; k < kMax; ++k) {
+        taken += (v[a][k] < t_exit || (v[a][k] == t_exit && a > e)) ? 1 : 0;
+      }
+    }
+    taken = std::min(taken, n_steps[a]);  // holds already: the sequences increase
+    s->t[a] = v[a][taken];
+    s->cell[a] += step[a] * taken;
+  }
+  return t_exit;
+}
+
 }  // namespace
 
 // traverseCastRay with castRay's visitor, restructured around blocks. The DDA arithmetic is the same
 // (detail::OctomapDda's init, the same additions in the same order, ties to the higher axis), so the
 // cells and the stop are the same; what changes is the work per step:
-// - the block is looked up when the ray crosses into another block, not per cell; a block that
-//   cannot stop the ray (no occupied cell, and every cell known or Unknown ignored) needs no test
-//   per cell at all;
+// - the block is looked up (in the caster's table of slots) when the ray crosses into another block,
+//   not per cell; a block that cannot stop the ray (no occupied cell, and every cell known or Unknown
+//   ignored; the caster's flags say which) is crossed in one jump (skipBlock), without reading it;
 // - the key range can only be left across a block face (its limits are block borders), so it is
 //   tested only on block crossings;
 // - castRay's max-range test of each cell centre is skipped while it cannot fire: the centre of a
@@ -121,13 +213,14 @@ bool ExactRayCaster::cast(const Eigen::Vector3f& origin, const Eigen::Vector3f& 
   const double res = store_->resolution();
   Index3 start;
   if (!octomapIndexChecked(origin, res, &start)) return false;  // OctoMap leaves `end` alone
-  // With the store's neighbour table, a crossing from a block reads the next block's slot from it;
-  // from no block (Unknown space) it is looked up. slot: the current block's, -1 for none.
-  const bool table = store_->neighborTableReady();
   const VoxelBlock* const blocks = store_->blocks().data();
-  const VoxelBlock* first = blockAt(blockIndexOf(start));
-  std::int64_t slot = table && first != nullptr ? first - blocks : -1;
-  BlockStops stops(first, ignore_unknown);
+  const std::uint8_t* const flags = flags_.data();
+  auto stopsAt = [&](const Index3& block_index) {
+    const std::int32_t slot = slotAt(block_index);
+    return slot < 0 ? BlockStops(nullptr, 0, ignore_unknown)
+                    : BlockStops(blocks + slot, flags[slot], ignore_unknown);
+  };
+  BlockStops stops = stopsAt(blockIndexOf(start));
   int local = localIndexOf(start);
   if (!stops.open) {
     const int s = stops.at(local);
@@ -147,8 +240,6 @@ bool ExactRayCaster::cast(const Eigen::Vector3f& origin, const Eigen::Vector3f& 
   int exit_local[3];   // the local coordinate from which the next step leaves the block
   int key_limit[3];    // the cell from which the next step leaves the key range
   int local_step[3];   // change of the local index per step
-  int next_block[3];   // the neighbour table's index of the block the next step along an axis enters
-  constexpr int kNeighborStride[3] = {1, 3, 9};
   for (int a = 0; a < 3; ++a) {
     t_max[a] = dda.tMax()[a];
     t_delta[a] = dda.tDelta()[a];
@@ -157,7 +248,6 @@ bool ExactRayCaster::cast(const Eigen::Vector3f& origin, const Eigen::Vector3f& 
     exit_local[a] = step[a] < 0 ? 0 : kBlockSide - 1;
     key_limit[a] = step[a] < 0 ? kMinVoxelIndex : kMaxVoxelIndex;
     local_step[a] = step[a] << (kBlockBits * a);
-    next_block[a] = 13 + step[a] * kNeighborStride[a];
   }
   const bool range_set = max_range > 0.0;
   const double max_range_sq = max_range * max_range;
@@ -172,6 +262,25 @@ bool ExactRayCaster::cast(const Eigen::Vector3f& origin, const Eigen::Vector3f& 
   auto stopAt = [&](bool hit) {
     *end = octomapCentre(Index3(cx, cy, cz), res);
     return hit;
+  };
+  // In a block that cannot stop the ray, entered across a face, jump to the step that leaves it
+  // (skipBlock). Not in the origin's block: rays leave it after a few cells on average, fewer than
+  // pay for the jump (gain rays, bench_raycast: 2-3% slower with it there, long rays no faster).
+  auto skipOpenBlock = [&] {
+    const int c[3] = {cx, cy, cz};
+    int n_steps[3];
+    for (int a = 0; a < 3; ++a) {
+      const int l = c[a] & (kBlockSide - 1);
+      n_steps[a] = step[a] > 0 ? kBlockSide - 1 - l : (step[a] < 0 ? l : 0);
+    }
+    DdaState st{{tx, ty, tz}, {cx, cy, cz}};
+    if (skipBlock(&st, n_steps, t_delta, step, exact_range_from) ==
+        std::numeric_limits<double>::infinity()) {
+      return;
+    }
+    tx = st.t[0], ty = st.t[1], tz = st.t[2];
+    cx = st.cell[0], cy = st.cell[1], cz = st.cell[2];
+    local = localIndexOf(Index3(cx, cy, cz));
   };
   for (;;) {
     // OctoMap's comparisons (ties to the higher axis), without branches.
@@ -198,16 +307,9 @@ bool ExactRayCaster::cast(const Eigen::Vector3f& origin, const Eigen::Vector3f& 
     }
     if (crosses) {
       const Index3 c(cx, cy, cz);
-      const VoxelBlock* b = nullptr;
-      if (slot >= 0) {
-        slot = store_->neighborSlot(static_cast<std::size_t>(slot), next_block[axis]);
-        if (slot >= 0) b = blocks + slot;
-      } else {
-        b = blockAt(blockIndexOf(c));
-        if (table && b != nullptr) slot = b - blocks;
-      }
-      stops = BlockStops(b, ignore_unknown);
+      stops = stopsAt(blockIndexOf(c));
       local = localIndexOf(c);
+      if (stops.open) skipOpenBlock();
     } else {
       local += local_step[axis];
     }
@@ -218,9 +320,17 @@ bool ExactRayCaster::cast(const Eigen::Vector3f& origin, const Eigen::Vector3f& 
   }
 }
 
+void ExactRayCaster::checkCurrent() const {
+  if (store_->version() != version_) {
+    throw std::logic_error(
+        "ExactRayCaster: the store was edited after the caster was made; make a new caster");
+  }
+}
+
 bool ExactRayCaster::castRay(const octomap::point3d& origin, const octomap::point3d& direction,
                              octomap::point3d& end, bool ignore_unknown_cells,
                              double max_range) const {
+  checkCurrent();
   checkRayArguments(origin, direction);
   Eigen::Vector3f e = toEigen(end);
   const bool hit = cast(toEigen(origin), toEigen(direction), &e, ignore_unknown_cells, max_range);
@@ -230,6 +340,7 @@ bool ExactRayCaster::castRay(const octomap::point3d& origin, const octomap::poin
 
 std::vector<RayAnswer> ExactRayCaster::castRays(std::span<const RayQuery> rays,
                                                 bool ignore_unknown_cells) const {
+  checkCurrent();
   checkQueries(rays);
   return castAll(rays, [&](const tbb::blocked_range<std::size_t>& r, std::vector<RayAnswer>* out) {
     for (std::size_t i = r.begin(); i != r.end(); ++i) {

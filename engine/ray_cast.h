@@ -45,7 +45,8 @@ void checkRayArguments(const octomap::point3d& origin, const octomap::point3d& d
 
 class ExactRayCaster {
  public:
-  // Keeps a reference: the store must outlive the caster and must not be edited while it casts.
+  // Keeps a reference: the store must outlive the caster. The caster indexes the store's blocks when
+  // it is made; after an edit of the store make a new one (casting throws std::logic_error).
   explicit ExactRayCaster(const VoxelStore& store);
 
   // OcTree::castRay on the store, with its exact semantics: true when an occupied cell is hit, `end`
@@ -61,16 +62,30 @@ class ExactRayCaster {
                                                 bool ignore_unknown_cells) const;
 
   [[nodiscard]] double resolution() const { return store_->resolution(); }
+  // True when blocks are found in a dense table of the blocks' bounding box, false when the box is
+  // too sparse for one (far-apart blocks) and the store's hash map is asked. The answers are the same.
+  [[nodiscard]] bool denseBlockTable() const { return !grid_.empty(); }
 
  private:
   bool cast(const Eigen::Vector3f& origin, const Eigen::Vector3f& direction, Eigen::Vector3f* end,
             bool ignore_unknown, double max_range) const;
-  // The block at a block index, nullptr when absent (all Unknown).
-  [[nodiscard]] const VoxelBlock* blockAt(const Index3& block_index) const;
+  // Throws std::logic_error when the store changed since the caster was made.
+  void checkCurrent() const;
+  // The slot of the block at a block index, -1 when absent (all Unknown).
+  [[nodiscard]] [[gnu::always_inline]] std::int32_t slotAt(const Index3& block_index) const;
 
   const VoxelStore* store_;
+  std::uint64_t version_;  // the store's version when the blocks were indexed
   Index3 lo_;  // block-index bounds of the store's blocks: outside them every cell is Unknown
   Index3 hi_;
+  // Per slot: kHasOccupied, kHasUnknown. A ray ignoring Unknown cells crosses a block without
+  // kHasOccupied, any other ray one with neither, without a test per cell.
+  std::vector<std::uint8_t> flags_;
+  // The slot of every block index in [lo_, hi_] (x fastest; -1: absent), when that box is small
+  // enough (see the constructor); empty otherwise, and the store's hash map is asked instead.
+  std::vector<std::int32_t> grid_;
+  int grid_nx_ = 0;
+  int grid_nxy_ = 0;
 };
 
 class EmbreeRayCaster {

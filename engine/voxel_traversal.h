@@ -106,27 +106,21 @@ class OctomapDda {
   void init(const Index3& start, const Eigen::Vector3f& origin, const Eigen::Vector3f& direction,
             double resolution) {
     cell_ = start;
+    // Without branches on the direction's signs, which are random from ray to ray: a zero
+    // component's quotients (infinite or NaN) are computed and replaced.
     for (int i = 0; i < 3; ++i) {
-      if (direction[i] > 0.0) {
-        step_[i] = 1;
-      } else if (direction[i] < 0.0) {
-        step_[i] = -1;
+      const double d = static_cast<double>(direction[i]);
+      step_[i] = (d > 0.0 ? 1 : 0) - (d < 0.0 ? 1 : 0);
+      double border = octomapCentreCoord(cell_[i], resolution);
+      if constexpr (kFloatBorder) {
+        border += static_cast<float>(step_[i] * resolution * 0.5);
       } else {
-        step_[i] = 0;
+        border += static_cast<double>(step_[i] * resolution * 0.5);
       }
-      if (step_[i] != 0) {
-        double border = octomapCentreCoord(cell_[i], resolution);
-        if constexpr (kFloatBorder) {
-          border += static_cast<float>(step_[i] * resolution * 0.5);
-        } else {
-          border += static_cast<double>(step_[i] * resolution * 0.5);
-        }
-        t_max_[i] = (border - static_cast<double>(origin[i])) / static_cast<double>(direction[i]);
-        t_delta_[i] = resolution / static_cast<double>(std::fabs(direction[i]));
-      } else {
-        t_max_[i] = std::numeric_limits<double>::max();
-        t_delta_[i] = std::numeric_limits<double>::max();
-      }
+      const double t_max = (border - static_cast<double>(origin[i])) / d;
+      const double t_delta = resolution / std::fabs(d);
+      t_max_[i] = step_[i] != 0 ? t_max : std::numeric_limits<double>::max();
+      t_delta_[i] = step_[i] != 0 ? t_delta : std::numeric_limits<double>::max();
     }
   }
 

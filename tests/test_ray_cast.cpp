@@ -12,6 +12,7 @@
 #include <map>
 #include <memory>
 #include <random>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -625,6 +626,12 @@ TEST(ExactRayCast, BlockTraversalEqualsCellByCellReference) {
   // partly unknown: both are tested cell by cell when unknown cells stop the ray.
   s.store.fillBox(Index3(24, 0, 0), Index3(27, 7, 7), VoxelState::kFree);
   s.store.setState(Index3(-12, 3, 2), VoxelState::kUnknown);
+  // Occupied cells on block borders (local coordinate 0 or 7 along y and z), which a ray entering
+  // from the open block beside them meets first: there the order of a tie at the crossing decides
+  // whether the ray hits, the case skipBlock's tie rule for the other axes gets right.
+  s.store.fillBox(Index3(-20, 8, -20), Index3(-13, 8, 19), VoxelState::kOccupied);
+  s.store.fillBox(Index3(-12, -20, -9), Index3(-5, 19, -9), VoxelState::kOccupied);
+  s.store.fillBox(Index3(0, -20, 15), Index3(7, -1, 16), VoxelState::kOccupied);
   std::mt19937_64 rng(17);
   std::uniform_real_distribution<double> u(-3.0, 3.0);
   std::uniform_int_distribution<int> lattice(-60, 60);
@@ -650,13 +657,61 @@ TEST(ExactRayCast, BlockTraversalEqualsCellByCellReference) {
                            point3d(-1, 1, 1), point3d(0.3f, -0.2f, 1)}) {
     rays.push_back({point3d(0.05f, 0.05f, 0.05f), d, -1.0, true, false});
   }
-  // The edits left the store's neighbour table stale: every crossing is a hash lookup. Refreshed,
-  // crossings from a block read the table.
-  ASSERT_FALSE(s.store.neighborTableReady());
+  // The caster finds blocks in a dense table of the blocks' box; one far block makes that box too
+  // large, and it asks the store's hash map instead.
+  ASSERT_TRUE(ExactRayCaster(s.store).denseBlockTable());
   expectSameAsReference(s.store, rays, "hand-made scene");
-  s.store.refreshExposed();
-  ASSERT_TRUE(s.store.neighborTableReady());
-  expectSameAsReference(s.store, rays, "hand-made scene, neighbour table");
+  s.store.setState(Index3(30000, 0, 0), VoxelState::kOccupied);
+  ASSERT_FALSE(ExactRayCaster(s.store).denseBlockTable());
+  expectSameAsReference(s.store, rays, "hand-made scene, blocks found by hash");
+}
+
+// The caster indexes the store's blocks when it is made: casting after an edit would read a stale
+// index, so it throws, and a new caster sees the edit.
+TEST(ExactRayCast, EditedStoreNeedsNewCaster) {
+  Scene s;
+  const point3d o(0.05f, 0.05f, 0.05f);
+  const point3d d(-1, 0, 0);
+  point3d end;
+  const ExactRayCaster before(s.store);
+  EXPECT_FALSE(before.castRay(o, d, end, true, 0.5));
+  s.store.setState(Index3(-3, 0, 0), VoxelState::kOccupied);
+  EXPECT_THROW((void)before.castRay(o, d, end, true, 0.5), std::logic_error);
+  EXPECT_THROW((void)before.castRays(std::vector<RayQuery>(1), true), std::logic_error);
+  const ExactRayCaster after(s.store);
+  EXPECT_TRUE(after.castRay(o, d, end, true, 0.5));
+  EXPECT_EQ(end, point3d(-0.25f, 0.05f, 0.05f));
+}
+
+// Rays along the 26 lattice directions from every cell centre and corner of an open block: their
+// axes tie at every crossing (equal components), also where they leave the block, into occupied
+// cells on the neighbouring blocks' border planes. skipBlock must order those ties as the DDA does
+// (taking one step too many on a lower axis makes the ray miss the border cell it enters first).
+TEST(ExactRayCast, OpenBlockSkipOrdersTiesAtTheBlockExit) {
+  VoxelStore store(0.1);
+  store.fillBox(Index3::Constant(0), Index3::Constant(23), VoxelState::kFree);
+  store.fillBox(Index3(0, 16, 0), Index3(23, 16, 23), VoxelState::kOccupied);  // block y 2, local 0
+  store.fillBox(Index3(0, 0, 7), Index3(23, 15, 7), VoxelState::kOccupied);    // block z 0, local 7
+  store.fillBox(Index3(16, 0, 8), Index3(16, 15, 23), VoxelState::kOccupied);  // block x 2, local 0
+  std::vector<RayCase> rays;
+  for (int x = 8; x < 16; ++x) {
+    for (int y = 8; y < 16; ++y) {
+      for (int z = 8; z < 16; ++z) {
+        for (int d = 0; d < 27; ++d) {
+          if (d == 13) continue;
+          const point3d dir(static_cast<float>(d % 3 - 1), static_cast<float>(d / 3 % 3 - 1),
+                            static_cast<float>(d / 9 - 1));
+          for (const float offset : {0.5f, 0.0f}) {
+            const point3d o(static_cast<float>((x + offset) * 0.1), static_cast<float>((y + offset) * 0.1),
+                            static_cast<float>((z + offset) * 0.1));
+            rays.push_back({o, dir, 2.0, true, true});
+            rays.push_back({o, dir, 1.5, false, true});
+          }
+        }
+      }
+    }
+  }
+  expectSameAsReference(store, rays, "lattice rays from an open block");
 }
 
 TEST(ExactRayCast, BlockTraversalEqualsReferenceOnRealMap) {
