@@ -1,6 +1,7 @@
 #include "ray_cast.h"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <limits>
 #include <optional>
@@ -41,7 +42,20 @@ std::vector<RayAnswer> castAll(std::span<const RayQuery> rays, const Caster& cas
   return out;
 }
 
+// True when the float is an infinity or a NaN: its exponent bits are all set.
+bool nonFinite(float v) {
+  constexpr std::uint32_t kExponent = 0x7f800000u;
+  return (std::bit_cast<std::uint32_t>(v) & kExponent) == kExponent;
+}
+
 void checkQueries(std::span<const RayQuery> rays) {
+  // One pass without branches first; only when it finds something are the rays checked one by
+  // one, for the error that names the first bad one.
+  bool bad = false;
+  for (const RayQuery& q : rays) {
+    for (int a = 0; a < 3; ++a) bad |= nonFinite(q.origin[a]) | nonFinite(q.direction[a]);
+  }
+  if (!bad) return;
   for (const RayQuery& q : rays) {
     checkRayArguments(toPoint3d(q.origin), toPoint3d(q.direction));
   }

@@ -197,6 +197,20 @@ TEST(ExactRayCast, NonFiniteArgumentsThrow) {
   EXPECT_THROW((void)c.castRay(point3d(0, 0, 0), point3d(0, 0, -inf), end), ParameterError);
   // A NaN range is "not set", as in OctoMap.
   expectSameAsOctomap(s, c, point3d(0.05f, 0.05f, 0.05f), point3d(1, 0, 0), nan);
+  // Batches: one bad component anywhere in the batch (the check is one pass without branches).
+  for (int component = 0; component < 6; ++component) {
+    for (const float bad : {nan, inf, -inf}) {
+      std::vector<RayQuery> q(100);
+      Eigen::Vector3f& v = component < 3 ? q[57].origin : q[57].direction;
+      v[component % 3] = bad;
+      EXPECT_THROW((void)c.castRays(q, true), ParameterError) << component << " " << bad;
+    }
+  }
+  // Large finite values are not mistaken for infinities.
+  std::vector<RayQuery> big(3);
+  big[1].origin = Eigen::Vector3f(3e38f, -3e38f, 1.0f);
+  big[1].direction = Eigen::Vector3f(-3e38f, 3e38f, 3e38f);
+  EXPECT_NO_THROW((void)c.castRays(big, true));
 }
 
 TEST(ExactRayCast, LeavingTheMap) {
