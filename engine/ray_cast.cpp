@@ -210,6 +210,20 @@ inline double skipBlock(DdaState* s, const int n_steps[3], const double t_delta[
 
 }  // namespace
 
+inline ExactRayCaster::OriginCell ExactRayCaster::originCell(const Eigen::Vector3f& origin,
+                                                            bool ignore_unknown) const {
+  OriginCell o;
+  o.inside = octomapIndexChecked(origin, store_->resolution(), &o.cell);
+  if (!o.inside) return o;
+  o.slot = slotAt(blockIndexOf(o.cell));
+  const BlockStops stops = o.slot < 0 ? BlockStops(nullptr, 0, ignore_unknown)
+                                      : BlockStops(store_->blocks().data() + o.slot,
+                                                   flags_[static_cast<std::size_t>(o.slot)],
+                                                   ignore_unknown);
+  o.stop = stops.open ? 0 : stops.at(localIndexOf(o.cell));
+  return o;
+}
+
 // traverseCastRay with castRay's visitor, restructured around blocks. The DDA arithmetic is the same
 // (detail::OctomapDda's init, the same additions in the same order, ties to the higher axis), so the
 // cells and the stop are the same; what changes is the work per step:
@@ -222,27 +236,24 @@ inline double skipBlock(DdaState* s, const int n_steps[3], const double t_delta[
 //   cell entered at ray length t is at most t + kHalfDiagonal * res from the origin, so the exact test
 //   (OctoMap's float expression) runs only for cells entered within that distance, plus a margin far
 //   above float error, of max_range.
-bool ExactRayCaster::cast(const Eigen::Vector3f& origin, const Eigen::Vector3f& direction,
-                          Eigen::Vector3f* end, bool ignore_unknown, double max_range) const {
+bool ExactRayCaster::cast(const OriginCell& from, const Eigen::Vector3f& origin,
+                          const Eigen::Vector3f& direction, Eigen::Vector3f* end,
+                          bool ignore_unknown, double max_range) const {
   const double res = store_->resolution();
-  Index3 start;
-  if (!octomapIndexChecked(origin, res, &start)) return false;  // OctoMap leaves `end` alone
+  if (!from.inside) return false;  // OctoMap leaves `end` alone
+  const Index3& start = from.cell;
+  if (from.stop != 0) {
+    *end = octomapCentre(start, res);
+    return from.stop == 1;
+  }
   const VoxelBlock* const blocks = store_->blocks().data();
   const std::uint8_t* const flags = flags_.data();
-  auto stopsAt = [&](const Index3& block_index) {
-    const std::int32_t slot = slotAt(block_index);
+  auto stopsAt = [&](std::int32_t slot) {
     return slot < 0 ? BlockStops(nullptr, 0, ignore_unknown)
                     : BlockStops(blocks + slot, flags[slot], ignore_unknown);
   };
-  BlockStops stops = stopsAt(blockIndexOf(start));
+  BlockStops stops = stopsAt(from.slot);
   int local = localIndexOf(start);
-  if (!stops.open) {
-    const int s = stops.at(local);
-    if (s != 0) {
-      *end = octomapCentre(start, res);
-      return s == 1;
-    }
-  }
   detail::OctomapDda dda;
   dda.init<false>(start, origin, octomapNormalized(direction), res);
   if (!dda.moving()) return false;  // OctoMap returns before touching `end`
@@ -321,7 +332,7 @@ bool ExactRayCaster::cast(const Eigen::Vector3f& origin, const Eigen::Vector3f& 
     }
     if (crosses) {
       const Index3 c(cx, cy, cz);
-      stops = stopsAt(blockIndexOf(c));
+      stops = stopsAt(slotAt(blockIndexOf(c)));
       local = localIndexOf(c);
       if (stops.open) skipOpenBlock();
     } else {
@@ -347,7 +358,10 @@ bool ExactRayCaster::castRay(const octomap::point3d& origin, const octomap::poin
   checkCurrent();
   checkRayArguments(origin, direction);
   Eigen::Vector3f e = toEigen(end);
-  const bool hit = cast(toEigen(origin), toEigen(direction), &e, ignore_unknown_cells, max_range);
+  const Eigen::Vector3f o = toEigen(origin);
+  const bool hit =
+      cast(originCell(o, ignore_unknown_cells), o, toEigen(direction), &e, ignore_unknown_cells,
+           max_range);
   end = toPoint3d(e);
   return hit;
 }
@@ -357,9 +371,14 @@ std::vector<RayAnswer> ExactRayCaster::castRays(std::span<const RayQuery> rays,
   checkCurrent();
   checkQueries(rays);
   return castAll(rays, [&](const tbb::blocked_range<std::size_t>& r, std::vector<RayAnswer>* out) {
+    // Consecutive rays from one point (a sensor's) share its originCell.
+    OriginCell from;
     for (std::size_t i = r.begin(); i != r.end(); ++i) {
+      if (i == r.begin() || !(rays[i].origin == rays[i - 1].origin)) {
+        from = originCell(rays[i].origin, ignore_unknown_cells);
+      }
       RayAnswer& a = (*out)[i];
-      a.hit = cast(rays[i].origin, rays[i].direction, &a.end, ignore_unknown_cells,
+      a.hit = cast(from, rays[i].origin, rays[i].direction, &a.end, ignore_unknown_cells,
                    rays[i].max_range);
     }
   });

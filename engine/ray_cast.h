@@ -67,8 +67,18 @@ class ExactRayCaster {
   [[nodiscard]] bool denseBlockTable() const { return !grid_.empty(); }
 
  private:
-  bool cast(const Eigen::Vector3f& origin, const Eigen::Vector3f& direction, Eigen::Vector3f* end,
-            bool ignore_unknown, double max_range) const;
+  // What a ray's origin alone decides, shared by the rays of a batch that start at the same point.
+  struct OriginCell {
+    bool inside = false;     // in OctoMap's key range
+    Index3 cell = Index3::Zero();
+    std::int32_t slot = -1;  // of the cell's block
+    int stop = 0;            // 1: the cell is occupied, 2: Unknown and not ignored, 0: neither
+  };
+  [[nodiscard]] [[gnu::always_inline]] OriginCell originCell(const Eigen::Vector3f& origin,
+                                                            bool ignore_unknown) const;
+  // castRay from `origin`, whose originCell is `from`.
+  bool cast(const OriginCell& from, const Eigen::Vector3f& origin, const Eigen::Vector3f& direction,
+            Eigen::Vector3f* end, bool ignore_unknown, double max_range) const;
   // Throws std::logic_error when the store changed since the caster was made.
   void checkCurrent() const;
   // The slot of the block at a block index, -1 when absent (all Unknown).

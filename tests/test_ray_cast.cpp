@@ -740,8 +740,16 @@ TEST(ExactRayCast, BatchEqualsSingleAndThreadCountsAgree) {
   std::mt19937 rng(3);
   std::uniform_real_distribution<float> u(-2.0f, 2.0f);
   std::vector<RayQuery> q(5000);
-  for (auto& r : q) {
-    r.origin = Eigen::Vector3f(u(rng), u(rng), u(rng));
+  for (std::size_t i = 0; i < q.size(); ++i) {
+    RayQuery& r = q[i];
+    // Every other stretch of rays in fans of 8 from one point (a batch shares their origin's
+    // cell), with occupied and unknown origin cells among them; a zero with either sign.
+    const bool fan = i / 1000 % 2 == 1 && i % 8 != 0;
+    r.origin = fan ? q[i - 1].origin : Eigen::Vector3f(u(rng), u(rng), u(rng));
+    if (i % 500 == 1) r.origin = Eigen::Vector3f(-0.45f, -0.55f, -0.45f);  // occupied
+    if (i % 500 == 2) r.origin = Eigen::Vector3f(0.05f, 0.55f, 0.05f);     // Unknown
+    if (i % 500 == 3) r.origin.x() = -0.0f;
+    if (i % 500 == 4) r.origin.x() = 0.0f;
     r.direction = Eigen::Vector3f(u(rng), u(rng), u(rng));
     r.max_range = u(rng) + 1.0;
   }
