@@ -108,9 +108,9 @@ ExactRayCaster::ExactRayCaster(const VoxelStore& store)
     flags_[s] = blockFlags(b);
   }
   if (store.blockCount() == 0) return;
-  // A dense table of the blocks' box costs 4 bytes per block index in it: kept when that is at most
-  // 8 per block of the store, plus 256 KiB (an indoor map's box is mostly blocks; one of 8,000 blocks
-  // takes 62 KiB).
+  // A dense table of the blocks' box costs 4 bytes per block index in it: kept when the box holds at
+  // most 8 indices per block of the store, plus 64k (fr_078_tidyup's 8,050 blocks span a box of 15,444
+  // indices, 62 KiB; fr_campus's 48,648 one of 367,080, 1.4 MiB).
   const Index3 n = hi_ - lo_ + Index3::Ones();
   const double cells = static_cast<double>(n.x()) * n.y() * n.z();
   if (cells > 8.0 * static_cast<double>(store.blockCount()) + 65536.0) return;
@@ -124,7 +124,7 @@ ExactRayCaster::ExactRayCaster(const VoxelStore& store)
   }
 }
 
-inline std::int32_t ExactRayCaster::slotAt(const Index3& b) const {
+[[gnu::always_inline]] inline std::int32_t ExactRayCaster::slotAt(const Index3& b) const {
   // The bounds test also keeps the long unknown stretches of ignore-unknown rays off the hash map.
   const bool inside = b.x() >= lo_.x() && b.x() <= hi_.x() && b.y() >= lo_.y() &&
                       b.y() <= hi_.y() && b.z() >= lo_.z() && b.z() <= hi_.z();
@@ -158,6 +158,12 @@ struct BlockStops {
     return ignore_unknown || block->known.test(local) ? 0 : 2;
   }
 };
+
+// castRay's "maxRange > 0". An infinite range never stops the ray, as in OctoMap (its squared-distance
+// test never fires), so it is no range: the arithmetic below would turn it into a NaN.
+bool rangeSet(double max_range) {
+  return max_range > 0.0 && max_range < std::numeric_limits<double>::infinity();
+}
 
 // Half the diagonal of a unit cube, rounded up: no point of a cell is farther from its centre.
 constexpr double kHalfDiagonal = 0.8661;
@@ -210,8 +216,8 @@ inline double skipBlock(DdaState* s, const int n_steps[3], const double t_delta[
 
 }  // namespace
 
-inline ExactRayCaster::OriginCell ExactRayCaster::originCell(const Eigen::Vector3f& origin,
-                                                            bool ignore_unknown) const {
+[[gnu::always_inline]] inline ExactRayCaster::OriginCell ExactRayCaster::originCell(
+    const Eigen::Vector3f& origin, bool ignore_unknown) const {
   OriginCell o;
   o.inside = octomapIndexChecked(origin, store_->resolution(), &o.cell);
   if (!o.inside) return o;
@@ -274,7 +280,7 @@ bool ExactRayCaster::cast(const OriginCell& from, const Eigen::Vector3f& origin,
     key_limit[a] = step[a] < 0 ? kMinVoxelIndex : kMaxVoxelIndex;
     local_step[a] = step[a] << (kBlockBits * a);
   }
-  const bool range_set = max_range > 0.0;
+  const bool range_set = rangeSet(max_range);
   const double max_range_sq = max_range * max_range;
   const double exact_range_from =
       range_set ? max_range - kHalfDiagonal * res -
@@ -346,7 +352,9 @@ bool ExactRayCaster::cast(const OriginCell& from, const Eigen::Vector3f& origin,
 }
 
 void ExactRayCaster::checkCurrent() const {
-  if (store_->version() != version_) {
+  // The block count too: a store assigned over by another of the same version would otherwise pass,
+  // and the table's slots index its blocks.
+  if (store_->version() != version_ || store_->blockCount() != flags_.size()) {
     throw std::logic_error(
         "ExactRayCaster: the store was edited after the caster was made; make a new caster");
   }
@@ -420,7 +428,7 @@ void EmbreeRayCaster::cast(VoxelAccessor& accessor, const Eigen::Vector3f& origi
   }
   const Eigen::Vector3f dir = octomapNormalized(direction);
   if (!moves(dir)) return;
-  const bool range_set = max_range > 0.0;
+  const bool range_set = rangeSet(max_range);
   // A cell whose centre is within range has its entry face within range + half a diagonal.
   const float t_max = range_set ? static_cast<float>(max_range + res)
                                 : std::numeric_limits<float>::infinity();

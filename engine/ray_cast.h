@@ -74,15 +74,14 @@ class ExactRayCaster {
     std::int32_t slot = -1;  // of the cell's block
     int stop = 0;            // 1: the cell is occupied, 2: Unknown and not ignored, 0: neither
   };
-  [[nodiscard]] [[gnu::always_inline]] OriginCell originCell(const Eigen::Vector3f& origin,
-                                                            bool ignore_unknown) const;
+  [[nodiscard]] OriginCell originCell(const Eigen::Vector3f& origin, bool ignore_unknown) const;
   // castRay from `origin`, whose originCell is `from`.
   bool cast(const OriginCell& from, const Eigen::Vector3f& origin, const Eigen::Vector3f& direction,
             Eigen::Vector3f* end, bool ignore_unknown, double max_range) const;
   // Throws std::logic_error when the store changed since the caster was made.
   void checkCurrent() const;
   // The slot of the block at a block index, -1 when absent (all Unknown).
-  [[nodiscard]] [[gnu::always_inline]] std::int32_t slotAt(const Index3& block_index) const;
+  [[nodiscard]] std::int32_t slotAt(const Index3& block_index) const;
 
   const VoxelStore* store_;
   std::uint64_t version_;  // the store's version when the blocks were indexed

@@ -228,6 +228,38 @@ TEST(ExactRayCast, LeavingTheMap) {
   expectSameAsOctomap(s, c, point3d(0.05f, 0.05f, 0.05f), point3d(0, 0, 1), -1);
   expectSameAsOctomap(s, c, point3d(0.05f, 0.05f, 0.05f), point3d(-0.3f, 0.2f, 1), -1);
   expectSameAsOctomap(s, c, point3d(0.05f, 0.05f, 0.05f), point3d(-1, -1, -1), -1);
+  // An infinite range is no range, in OctoMap too.
+  const double inf = std::numeric_limits<double>::infinity();
+  expectSameAsOctomap(s, c, point3d(0.05f, 0.05f, 0.05f), point3d(-0.3f, 0.2f, 1), inf);
+  expectSameAsOctomap(s, c, point3d(0.05f, 0.05f, 0.05f), point3d(1, 0.1f, 0), inf);
+}
+
+// The Embree back end on the hand-made scene: the wall's cell, a miss to the key range's edge with
+// an unlimited and an infinite range (the same end), and its refusal of Unknown-stopping queries.
+TEST(EmbreeRayCast, HandMadeSceneAndInfiniteRange) {
+  Scene s;
+  const Visibility vis(s.store);
+  const EmbreeRayCaster embree(s.store, vis);
+  const ExactRayCaster exact(s.store);
+  const point3d o(0.05f, 0.05f, 0.05f);
+  point3d end;
+  ASSERT_TRUE(embree.castRay(o, point3d(1, 0.1f, 0), end, true, -1.0));
+  point3d exact_end;
+  ASSERT_TRUE(exact.castRay(o, point3d(1, 0.1f, 0), exact_end, true, -1.0));
+  EXPECT_EQ(end, exact_end);
+  EXPECT_FLOAT_EQ(end.x(), 1.05f);
+  const double inf = std::numeric_limits<double>::infinity();
+  for (const point3d& d : {point3d(0, 0, 1), point3d(-0.3f, 0.2f, 1), point3d(0, -1, 0)}) {
+    point3d unlimited;
+    point3d infinite;
+    EXPECT_FALSE(embree.castRay(o, d, unlimited, true, -1.0)) << str(d);
+    EXPECT_FALSE(embree.castRay(o, d, infinite, true, inf)) << str(d);
+    EXPECT_EQ(unlimited, infinite) << str(d);
+  }
+  // Along +z the ray leaves the key range in the column of its origin.
+  EXPECT_FALSE(embree.castRay(o, point3d(0, 0, 1), end, true, inf));
+  EXPECT_EQ(end, point3d(0.05f, 0.05f, static_cast<float>((32767 + 0.5) * Scene::kRes)));
+  EXPECT_THROW((void)embree.castRay(o, point3d(1, 0, 0), end, false, -1.0), ParameterError);
 }
 
 // Rays through voxel corners and edges, along faces, starting on faces: the ties OctoMap resolves by
@@ -697,10 +729,12 @@ TEST(ExactRayCast, EditedStoreNeedsNewCaster) {
   EXPECT_EQ(end, point3d(-0.25f, 0.05f, 0.05f));
 }
 
-// Rays along the 26 lattice directions from every cell centre and corner of an open block: their
-// axes tie at every crossing (equal components), also where they leave the block, into occupied
-// cells on the neighbouring blocks' border planes. skipBlock must order those ties as the DDA does
-// (taking one step too many on a lower axis makes the ray miss the border cell it enters first).
+// Rays along the 26 lattice directions from every cell centre and corner of block (1, 1, 1): their
+// axes tie at every crossing (equal components). The origin's block is stepped cell by cell; the
+// open blocks the rays enter next (e.g. (0, 1, 1), (1, 0, 1)) are jumped across by skipBlock, and the
+// rays leave them with ties into occupied cells on the border planes of the blocks beyond. skipBlock
+// must order those ties as the DDA does (one step too many on a lower axis makes the ray miss the
+// border cell it enters first).
 TEST(ExactRayCast, OpenBlockSkipOrdersTiesAtTheBlockExit) {
   VoxelStore store(0.1);
   store.fillBox(Index3::Constant(0), Index3::Constant(23), VoxelState::kFree);
@@ -753,18 +787,20 @@ TEST(ExactRayCast, BatchEqualsSingleAndThreadCountsAgree) {
     r.direction = Eigen::Vector3f(u(rng), u(rng), u(rng));
     r.max_range = u(rng) + 1.0;
   }
-  std::vector<RayAnswer> one;
-  std::vector<RayAnswer> two;
-  tbb::task_arena(1).execute([&] { one = c.castRays(q, false); });
-  tbb::task_arena(2).execute([&] { two = c.castRays(q, false); });
-  for (std::size_t i = 0; i < q.size(); ++i) {
-    point3d end(0, 0, 0);
-    const bool hit = c.castRay(toPoint3d(q[i].origin), toPoint3d(q[i].direction), end, false,
-                               q[i].max_range);
-    ASSERT_EQ(one[i].hit, hit);
-    ASSERT_EQ(toPoint3d(one[i].end), end);
-    ASSERT_EQ(two[i].hit, hit);
-    ASSERT_EQ(toPoint3d(two[i].end), end);
+  for (const bool ignore : {false, true}) {
+    std::vector<RayAnswer> one;
+    std::vector<RayAnswer> two;
+    tbb::task_arena(1).execute([&] { one = c.castRays(q, ignore); });
+    tbb::task_arena(2).execute([&] { two = c.castRays(q, ignore); });
+    for (std::size_t i = 0; i < q.size(); ++i) {
+      point3d end(0, 0, 0);
+      const bool hit = c.castRay(toPoint3d(q[i].origin), toPoint3d(q[i].direction), end, ignore,
+                                 q[i].max_range);
+      ASSERT_EQ(one[i].hit, hit) << i << " " << ignore;
+      ASSERT_EQ(toPoint3d(one[i].end), end) << i << " " << ignore;
+      ASSERT_EQ(two[i].hit, hit) << i << " " << ignore;
+      ASSERT_EQ(toPoint3d(two[i].end), end) << i << " " << ignore;
+    }
   }
 }
 
