@@ -80,17 +80,9 @@ namespace {
 constexpr std::uint8_t kHasOccupied = 1;
 constexpr std::uint8_t kHasUnknown = 2;
 
-// Without early exits: where the first set word lies varies from block to block, so a branch per
-// word would be mispredicted.
 std::uint8_t blockFlags(const VoxelBlock& b) {
-  std::uint64_t occupied = 0;
-  std::uint64_t unknown = 0;
-  for (int w = 0; w < kMaskWords; ++w) {
-    occupied |= b.occupied.words[w];
-    unknown |= ~b.known.words[w];
-  }
-  return static_cast<std::uint8_t>((occupied != 0 ? kHasOccupied : 0) |
-                                   (unknown != 0 ? kHasUnknown : 0));
+  return static_cast<std::uint8_t>((b.occupied.any() ? kHasOccupied : 0) |
+                                   (b.known.all() ? 0 : kHasUnknown));
 }
 
 }  // namespace
@@ -150,6 +142,12 @@ struct BlockStops {
         open(b == nullptr ? ignore
                           : (flags & (ignore ? kHasOccupied : kHasOccupied | kHasUnknown)) == 0) {}
 
+  // The block in `slot` (-1: none) of `blocks`, whose flags are `flags[slot]`.
+  static BlockStops ofSlot(const VoxelBlock* blocks, const std::uint8_t* flags, std::int32_t slot,
+                           bool ignore) {
+    return slot < 0 ? BlockStops(nullptr, 0, ignore) : BlockStops(blocks + slot, flags[slot], ignore);
+  }
+
   // For a block that is not open: 1 when the cell is occupied, 2 when it is an Unknown cell that
   // stops the ray, 0 when the ray goes on.
   [[nodiscard]] int at(int local) const {
@@ -180,12 +178,12 @@ struct DdaState {
 // comparisons pick exactly that order, see the loop in cast). So the step that leaves the block is
 // the first, in that order, of each axis' crossing of the block face, and before it each other axis
 // has taken the steps that precede it. Each axis' sequence is computed with the same additions as
-// the loop's, so the state after the skip is the state the loop reaches. Returns the length of the
-// step that leaves the block, or does nothing and returns infinity when that step lies at or beyond
-// `until` (the caller then steps cell by cell, for the range test).
+// the loop's, so the state after the skip is the state the loop reaches. Returns false, doing
+// nothing, when the step that leaves the block lies at or beyond ray length `until` (the caller then
+// steps cell by cell, for the range test).
 //   n_steps[a]: steps along a before a leaves the block; 0 for an axis that does not move.
-inline double skipBlock(DdaState* s, const int n_steps[3], const double t_delta[3],
-                        const int step[3], double until) {
+inline bool skipBlock(DdaState* s, const int n_steps[3], const double t_delta[3],
+                      const int step[3], double until) {
   constexpr int kMax = kBlockSide;  // at most kBlockSide - 1 steps stay inside a block
   double v[3][kMax];
   for (int a = 0; a < 3; ++a) {
@@ -197,7 +195,7 @@ inline double skipBlock(DdaState* s, const int n_steps[3], const double t_delta[
   const bool on_y = !(tx < ty) && ty < tz;
   const int e = on_x ? 0 : (on_y ? 1 : 2);
   const double t_exit = on_x ? tx : (on_y ? ty : tz);
-  if (!(t_exit < until)) return std::numeric_limits<double>::infinity();
+  if (!(t_exit < until)) return false;
   for (int a = 0; a < 3; ++a) {
     int taken = n_steps[a];
     if (a != e) {
@@ -211,7 +209,7 @@ inline double skipBlock(DdaState* s, const int n_steps[3], const double t_delta[
     s->t[a] = v[a][taken];
     s->cell[a] += step[a] * taken;
   }
-  return t_exit;
+  return true;
 }
 
 }  // namespace
@@ -222,10 +220,8 @@ inline double skipBlock(DdaState* s, const int n_steps[3], const double t_delta[
   o.inside = octomapIndexChecked(origin, store_->resolution(), &o.cell);
   if (!o.inside) return o;
   o.slot = slotAt(blockIndexOf(o.cell));
-  const BlockStops stops = o.slot < 0 ? BlockStops(nullptr, 0, ignore_unknown)
-                                      : BlockStops(store_->blocks().data() + o.slot,
-                                                   flags_[static_cast<std::size_t>(o.slot)],
-                                                   ignore_unknown);
+  const BlockStops stops =
+      BlockStops::ofSlot(store_->blocks().data(), flags_.data(), o.slot, ignore_unknown);
   o.stop = stops.open ? 0 : stops.at(localIndexOf(o.cell));
   return o;
 }
@@ -255,8 +251,7 @@ bool ExactRayCaster::cast(const OriginCell& from, const Eigen::Vector3f& origin,
   const VoxelBlock* const blocks = store_->blocks().data();
   const std::uint8_t* const flags = flags_.data();
   auto stopsAt = [&](std::int32_t slot) {
-    return slot < 0 ? BlockStops(nullptr, 0, ignore_unknown)
-                    : BlockStops(blocks + slot, flags[slot], ignore_unknown);
+    return BlockStops::ofSlot(blocks, flags, slot, ignore_unknown);
   };
   BlockStops stops = stopsAt(from.slot);
   int local = localIndexOf(start);
@@ -298,17 +293,13 @@ bool ExactRayCaster::cast(const OriginCell& from, const Eigen::Vector3f& origin,
   // (skipBlock). Not in the origin's block: rays leave it after a few cells on average, fewer than
   // pay for the jump (gain rays, bench_raycast: 2-3% slower with it there, long rays no faster).
   auto skipOpenBlock = [&] {
-    const int c[3] = {cx, cy, cz};
+    DdaState st{{tx, ty, tz}, {cx, cy, cz}};
     int n_steps[3];
     for (int a = 0; a < 3; ++a) {
-      const int l = c[a] & (kBlockSide - 1);
+      const int l = st.cell[a] & (kBlockSide - 1);
       n_steps[a] = step[a] > 0 ? kBlockSide - 1 - l : (step[a] < 0 ? l : 0);
     }
-    DdaState st{{tx, ty, tz}, {cx, cy, cz}};
-    if (skipBlock(&st, n_steps, t_delta, step, exact_range_from) ==
-        std::numeric_limits<double>::infinity()) {
-      return;
-    }
+    if (!skipBlock(&st, n_steps, t_delta, step, exact_range_from)) return;
     tx = st.t[0], ty = st.t[1], tz = st.t[2];
     cx = st.cell[0], cy = st.cell[1], cz = st.cell[2];
     local = localIndexOf(Index3(cx, cy, cz));
