@@ -70,6 +70,7 @@ Runner addRaycastCommand(CLI::App& app) {
     std::string map;
     std::string rays;
     std::string backend = "exact";
+    std::string scene_quality;  // empty: not given
     bool ignore_unknown = false;
     std::string out;
     bool compare = false;
@@ -89,6 +90,11 @@ Runner addRaycastCommand(CLI::App& app) {
                   "occupancy only (needs --ignore-unknown)")
       ->check(CLI::IsMember({"exact", "embree"}))
       ->capture_default_str();
+  sub->add_option("--scene-quality", o->scene_quality,
+                  "--backend embree: Embree's build quality for the scene. low (the default)\n"
+                  "builds fastest; medium and high (alike on the real maps) build about 2.5-3.5x\n"
+                  "slower and trace about 1.2x faster: worth it from about a million rays on")
+      ->check(CLI::IsMember({"low", "medium", "high"}));
   sub->add_flag("--ignore-unknown", o->ignore_unknown,
                 "Let rays pass unknown cells (castRay's ignoreUnknownCells)");
   sub->add_option("--out", o->out, "Write the results here (atomically) instead of stdout");
@@ -101,6 +107,12 @@ Runner addRaycastCommand(CLI::App& app) {
       throw ParameterError(
           "--backend embree answers occupancy only: add --ignore-unknown, or use --backend exact");
     }
+    if (o->backend != "embree" && !o->scene_quality.empty()) {
+      throw ParameterError("--scene-quality is the Embree scene's: it needs --backend embree");
+    }
+    VisibilityOptions scene_options;
+    if (o->scene_quality == "medium") scene_options.build_quality = RTC_BUILD_QUALITY_MEDIUM;
+    if (o->scene_quality == "high") scene_options.build_quality = RTC_BUILD_QUALITY_HIGH;
     const std::vector<RayQuery> rays = readRayFile(o->rays);
     LoadOptions lo;
     lo.max_memory_bytes = parseBytes(o->common.max_memory, "--max-memory");
@@ -118,9 +130,13 @@ Runner addRaycastCommand(CLI::App& app) {
       cast_s = secondsSince(t0);
     } else {
       const auto tb = Clock::now();
-      const Visibility vis(store);
-      std::fprintf(stderr, "raycast: Embree scene of %zu faces built in %.1f ms\n",
-                   vis.stats().quads, 1e3 * secondsSince(tb));
+      const Visibility vis(store, scene_options);
+      std::fprintf(stderr,
+                   "raycast: Embree scene of %zu quads (%zu voxel faces), quality %s, built in "
+                   "%.1f ms\n",
+                   vis.stats().quads, vis.stats().faces,
+                   o->scene_quality.empty() ? "low" : o->scene_quality.c_str(),
+                   1e3 * secondsSince(tb));
       const EmbreeRayCaster caster(store, vis);
       const auto t0 = Clock::now();
       answers = caster.castRays(rays, true);

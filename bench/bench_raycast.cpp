@@ -7,6 +7,11 @@
 //                                               RTC_BUILD_QUALITY_MEDIUM.
 //   Raycast/embree_unmerged/...:                the same on a scene of one quad per voxel face
 //                                               (VisibilityOptions::merge_faces = false).
+//   Raycast/bvh_only_embree/..., bvh_only_embree_medium/...: not castRay: one rtcIntersect1 per ray
+//                                               on that scene (normalised direction, tfar = range +
+//                                               a voxel, as EmbreeRayCaster asks it) and nothing
+//                                               else, no origin cell, hit voxel or end. The bound on
+//                                               any castRay built on Embree's traversal of the scene.
 // <rays>: `gain`, rays from poses in free space to targets within 3.5 m (the information-gain
 // workload); `long`, rays from free space in random directions with a 20 m range. All rays ignore
 // unknown cells so that the three casters answer the same occupancy question. t<n>: a task_arena of
@@ -31,6 +36,7 @@
 // comparable. SURFRONT_BENCH_SHORT=1 casts a tenth of the rays and runs two iterations per case, so
 // CI runs the binary in seconds.
 #include <cstdlib>
+#include <span>
 #include <map>
 #include <memory>
 #include <optional>
@@ -190,7 +196,35 @@ Loaded& loaded(const std::string& name) {
   return it->second;
 }
 
-enum class Impl { kOctomap, kExact, kEmbree };
+enum class Impl { kOctomap, kExact, kEmbree, kEmbreeBvhOnly };
+
+// rtcIntersect1 alone for rays [r.begin(), r.end()): the ray EmbreeRayCaster traces for each
+// (normalised direction, tfar = range + a voxel), without the rest of castRay. 1 where it hit.
+void intersectOnly(RTCScene scene, std::span<const RayQuery> rays, float res,
+                   const tbb::blocked_range<std::size_t>& r, std::uint8_t* hit) {
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  for (std::size_t i = r.begin(); i != r.end(); ++i) {
+    const Eigen::Vector3f d = rays[i].direction.normalized();
+    RTCRayHit rh;
+    rh.ray.org_x = rays[i].origin.x();
+    rh.ray.org_y = rays[i].origin.y();
+    rh.ray.org_z = rays[i].origin.z();
+    rh.ray.dir_x = d.x();
+    rh.ray.dir_y = d.y();
+    rh.ray.dir_z = d.z();
+    rh.ray.tnear = 0.0f;
+    rh.ray.tfar = static_cast<float>(rays[i].max_range) + res;
+    rh.ray.time = 0.0f;
+    rh.ray.mask = 0xFFFFFFFFu;
+    rh.ray.id = 0;
+    rh.ray.flags = 0;
+    rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+    rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+    rtcIntersect1(scene, &context, &rh);
+    hit[i] = rh.hit.geomID != RTC_INVALID_GEOMETRY_ID ? 1 : 0;
+  }
+}
 
 void raycast(benchmark::State& state, const std::string& map, const std::string& kind, Impl impl,
              const std::string& variant, int threads) {
@@ -201,6 +235,8 @@ void raycast(benchmark::State& state, const std::string& map, const std::string&
   // Only the Embree cases build a scene: `variant` is empty for the others.
   std::optional<EmbreeRayCaster> embree;
   if (impl == Impl::kEmbree) embree.emplace(*l.store, l.scene(variant));
+  const RTCScene bvh = impl == Impl::kEmbreeBvhOnly ? l.scene(variant).scene() : nullptr;
+  const auto res = static_cast<float>(l.store->resolution());
   tbb::task_arena arena(threads);
   std::size_t hits = 0;
   for (auto _ : state) {
@@ -216,6 +252,13 @@ void raycast(benchmark::State& state, const std::string& map, const std::string&
                                                     toPoint3d(rays[i].direction), end, true,
                                                     rays[i].max_range);
                             }
+                          });
+        for (auto h : hit) hits += h;
+      } else if (impl == Impl::kEmbreeBvhOnly) {
+        std::vector<std::uint8_t> hit(rays.size());
+        tbb::parallel_for(tbb::blocked_range<std::size_t>(0, rays.size(), 64),
+                          [&](const tbb::blocked_range<std::size_t>& r) {
+                            intersectOnly(bvh, rays, res, r, hit.data());
                           });
         for (auto h : hit) hits += h;
       } else {
@@ -375,6 +418,11 @@ int main(int argc, char** argv) {
           cases.push_back(benchmark::RegisterBenchmark(("Raycast/" + variant + "/" + c).c_str(),
                                                        raycast, map, kind, Impl::kEmbree, variant,
                                                        t));
+        }
+        for (const std::string variant : {"embree", "embree_medium"}) {
+          cases.push_back(benchmark::RegisterBenchmark(
+              ("Raycast/bvh_only_" + variant + "/" + c).c_str(), raycast, map, kind,
+              Impl::kEmbreeBvhOnly, variant, t));
         }
         for (auto* x : cases) {
           x->UseRealTime()->Unit(benchmark::kMillisecond);

@@ -1,8 +1,18 @@
 // The surfront command line, run as a child process.
+#include <cstdio>
+#include <cstdlib>
+#include <random>
+#include <sstream>
+#include <string>
+#include <vector>
+
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+#include <octomap/OcTree.h>
 
+#include "surfront/engine/ray_cast.h"
 #include "surfront/io/atomic_file.h"
+#include "surfront/io/ray_file.h"
 #include "test_utils.h"
 
 namespace surfront {
@@ -210,6 +220,166 @@ TEST(Cli, NbvJsonPrintsTheOutSchemaOnStdout) {
   r = run(base + " --json --set ground.region_min_x_m=2 --set ground.region_max_x_m=1");
   EXPECT_EQ(r.status, 2) << r.err;
   EXPECT_EQ(lineCount(r.err), 1) << r.err;
+}
+
+}  // namespace
+}  // namespace surfront
+
+namespace surfront {
+namespace {
+
+// A room corner at 0.1 m: a floor and a wall, free space above the floor, Unknown everywhere else
+// (beyond the wall's far side, below the floor, above 1.5 m, outside x, y in [-1, 2)).
+void writeRoomCorner(const std::string& path) {
+  octomap::OcTree tree(0.1);
+  for (int x = -10; x < 20; ++x) {
+    for (int y = -10; y < 20; ++y) {
+      for (int z = 0; z < 15; ++z) {
+        const bool wall = x == 10 && z < 10;
+        if (x > 10 && z > 0) continue;  // Unknown behind the wall
+        const octomap::point3d c((x + 0.5) * 0.1, (y + 0.5) * 0.1, (z + 0.5) * 0.1);
+        tree.updateNode(c, z == 0 || wall);
+      }
+    }
+  }
+  ASSERT_TRUE(tree.writeBinary(path));
+}
+
+// Rays from anywhere around the room (inside the floor and the wall, in Unknown space, outside the
+// map) in random directions, with short, long, zero, tiny and a few unlimited ranges. `unlimited`:
+// how many rays in 100 have no range (an unlimited ray that ignores Unknown runs to the edge of
+// OctoMap's key range, 65,536 cells, in both casters).
+std::string roomRays(int n, int unlimited, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<float> ux(-1.5f, 2.5f);
+  std::uniform_real_distribution<float> uz(-0.3f, 1.8f);
+  std::normal_distribution<float> g(0.0f, 1.0f);
+  std::uniform_int_distribution<int> pick(0, 99);
+  std::string text = "# ox oy oz dx dy dz max_range\n";
+  char line[256];
+  for (int i = 0; i < n; ++i) {
+    const int k = pick(rng);
+    const double range = k < unlimited ? -1.0 : k < 40 ? 0.5 : k < 80 ? 3.0 : k < 90 ? 8.0 : k < 95 ? 0.0 : 1e-3;
+    const float ox = ux(rng), oy = ux(rng), oz = uz(rng);
+    const float dx = g(rng), dy = g(rng), dz = g(rng);
+    std::snprintf(line, sizeof line, "%.9g %.9g %.9g %.9g %.9g %.9g %.9g\n", ox, oy, oz, dx, dy, dz, range);
+    text += line;
+  }
+  return text;
+}
+
+// The answer lines `hit end_x end_y end_z` of surfront raycast.
+std::vector<RayAnswer> parseAnswers(const std::string& text) {
+  std::vector<RayAnswer> out;
+  std::istringstream in(text);
+  std::string line;
+  while (std::getline(in, line)) {
+    std::istringstream l(line);
+    int hit = -1;
+    std::string x, y, z, extra;
+    l >> hit >> x >> y >> z;
+    EXPECT_TRUE(!l.fail() && !(l >> extra) && (hit == 0 || hit == 1)) << "bad answer line: " << line;
+    RayAnswer a;
+    a.hit = hit == 1;
+    a.end = Eigen::Vector3f(std::strtof(x.c_str(), nullptr), std::strtof(y.c_str(), nullptr),
+                            std::strtof(z.c_str(), nullptr));
+    out.push_back(a);
+  }
+  return out;
+}
+
+// OcTree::castRay on each ray as the command reads it, `end` starting at (0, 0, 0).
+std::vector<RayAnswer> octomapAnswers(const octomap::OcTree& tree, const std::vector<RayQuery>& rays,
+                                      bool ignore_unknown) {
+  std::vector<RayAnswer> out;
+  const test::QuietStderr quiet;  // unlimited rays that ignore Unknown reach the key range's edge
+  for (const RayQuery& q : rays) {
+    octomap::point3d end(0, 0, 0);
+    RayAnswer a;
+    a.hit = tree.castRay(toPoint3d(q.origin), toPoint3d(q.direction), end, ignore_unknown, q.max_range);
+    a.end = toEigen(end);
+    out.push_back(a);
+  }
+  return out;
+}
+
+TEST(Cli, RaycastAnswersAsOctomapCastRayInInputOrder) {
+  test::TempDir d;
+  const std::string map = d.file("room.bt");
+  writeRoomCorner(map);
+  octomap::OcTree tree(0.1);
+  ASSERT_TRUE(tree.readBinary(map));
+  const std::string rays_path = d.file("rays.txt");
+  test::writeBytes(rays_path, roomRays(3000, 1, 17));
+  const std::vector<RayQuery> rays = readRayFile(rays_path);
+  ASSERT_EQ(rays.size(), 3000u);
+
+  for (bool ignore : {false, true}) {
+    const std::vector<RayAnswer> want = octomapAnswers(tree, rays, ignore);
+    std::size_t hits = 0;
+    for (const RayAnswer& a : want) hits += a.hit;
+    std::printf("ignore_unknown %d: %zu of %zu rays hit\n", ignore ? 1 : 0, hits, rays.size());
+    EXPECT_GT(hits, 150u);  // the rays meet the scene, and pass it
+    EXPECT_LT(hits, 2850u);
+    const std::string flags = ignore ? " --ignore-unknown" : "";
+    // Exact back end: castRay's answer, end included, on every ray, on stdout and in --out alike.
+    auto r = run(cli() + " raycast " + map + " --rays " + rays_path + flags + " --threads 2");
+    ASSERT_EQ(r.status, 0) << r.err;
+    EXPECT_NE(r.err.find("rays/s"), std::string::npos) << r.err;
+    const std::vector<RayAnswer> got = parseAnswers(r.out);
+    ASSERT_EQ(got.size(), rays.size());
+    for (std::size_t i = 0; i < rays.size(); ++i) {
+      EXPECT_EQ(got[i].hit, want[i].hit) << "ray " << i << " ignore " << ignore;
+      EXPECT_EQ(got[i].end, want[i].end) << "ray " << i << " ignore " << ignore;
+    }
+    r = run(cli() + " raycast " + map + " --rays " + rays_path + flags + " --backend exact --threads 1 --out " +
+            d.file("exact.txt") + " --compare-octomap");
+    ASSERT_EQ(r.status, 0) << r.err;
+    EXPECT_EQ(readFile(d.file("exact.txt")), test::run(cli() + " raycast " + map + " --rays " + rays_path + flags).out);
+    EXPECT_NE(r.err.find("agreement 100.0000% (3000 / 3000 rays"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("100.0000% with the same end on every ray"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("speed ratio exact / OctoMap"), std::string::npos) << r.err;
+    if (!ignore) continue;
+    // Embree back end, occupancy only: castRay's hit/miss and hit cell on these rays (none lies on
+    // a face plane or a corner); a miss may end a cell from OctoMap's end, as documented.
+    for (const char* quality : {"", " --scene-quality low", " --scene-quality medium", " --scene-quality high"}) {
+      r = run(cli() + " raycast " + map + " --rays " + rays_path + flags + " --backend embree" + quality +
+              " --compare-octomap");
+      ASSERT_EQ(r.status, 0) << quality << ": " << r.err;
+      EXPECT_NE(r.err.find("agreement 100.0000% (3000 / 3000 rays"), std::string::npos) << r.err;
+      EXPECT_NE(r.err.find(std::string("quality ") + (*quality ? quality + 17 : "low")), std::string::npos)
+          << r.err;
+      const std::vector<RayAnswer> emb = parseAnswers(r.out);
+      ASSERT_EQ(emb.size(), rays.size());
+      for (std::size_t i = 0; i < rays.size(); ++i) {
+        EXPECT_EQ(emb[i].hit, want[i].hit) << "ray " << i << quality;
+        if (want[i].hit) {
+          EXPECT_EQ(emb[i].end, want[i].end) << "ray " << i << quality;
+        }
+      }
+    }
+  }
+}
+
+TEST(Cli, RaycastUsageErrors) {
+  test::TempDir d;
+  const std::string map = d.file("room.bt");
+  writeRoomCorner(map);
+  test::writeBytes(d.file("rays.txt"), roomRays(10, 0, 3));
+  const std::string base = cli() + " raycast " + map + " --rays " + d.file("rays.txt");
+  for (const char* args : {" --backend embree",  // Embree answers occupancy only
+                           " --scene-quality high",  // the exact back end has no scene
+                           " --backend embree --ignore-unknown --scene-quality best", " --backend optix"}) {
+    const auto r = run(base + args);
+    EXPECT_EQ(r.status, 2) << args << ": " << r.err;
+    EXPECT_EQ(lineCount(r.err), 1) << args << ": " << r.err;
+    EXPECT_TRUE(r.out.empty()) << args;
+  }
+  test::writeBytes(d.file("bad.txt"), "0 0 0 1 0 0 1\n0 0 0 1 0\n");
+  const auto r = run(cli() + " raycast " + map + " --rays " + d.file("bad.txt"));
+  EXPECT_EQ(r.status, 1) << r.err;
+  EXPECT_NE(r.err.find(d.file("bad.txt")), std::string::npos) << r.err;
+  EXPECT_TRUE(r.out.empty());
 }
 
 }  // namespace

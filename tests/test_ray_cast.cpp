@@ -1,7 +1,5 @@
 // The drop-in castRay and computeRayKeys against OctoMap's own, on hand-made scenes with known answers
 // and on the real maps.
-#include <fcntl.h>
-#include <unistd.h>
 
 #include <array>
 #include <atomic>
@@ -34,30 +32,7 @@ namespace {
 
 using octomap::point3d;
 
-// OctoMap prints a warning for every ray that reaches the edge of its key range; those rays are
-// expected here, so their noise is discarded.
-class QuietStderr {
- public:
-  QuietStderr() {
-    std::fflush(stderr);
-    saved_ = dup(2);
-    const int null_fd = open("/dev/null", O_WRONLY);
-    if (null_fd >= 0) {
-      dup2(null_fd, 2);
-      close(null_fd);
-    }
-  }
-  ~QuietStderr() {
-    std::fflush(stderr);
-    if (saved_ >= 0) {
-      dup2(saved_, 2);
-      close(saved_);
-    }
-  }
-
- private:
-  int saved_ = -1;
-};
+using test::QuietStderr;
 
 struct Cast {
   bool hit = false;

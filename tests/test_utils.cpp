@@ -1,5 +1,6 @@
 #include "test_utils.h"
 
+#include <fcntl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -148,6 +149,24 @@ int lineCount(const std::string& s) {
   int n = 0;
   for (char c : s) n += (c == '\n');
   return n;
+}
+
+QuietStderr::QuietStderr() {
+  std::fflush(stderr);
+  saved_ = dup(2);
+  const int null_fd = open("/dev/null", O_WRONLY);
+  if (null_fd >= 0) {
+    dup2(null_fd, 2);
+    close(null_fd);
+  }
+}
+
+QuietStderr::~QuietStderr() {
+  std::fflush(stderr);
+  if (saved_ >= 0) {
+    dup2(saved_, 2);
+    close(saved_);
+  }
 }
 
 }  // namespace surfront::test

@@ -81,6 +81,19 @@ struct RunResult {
   std::string err;
 };
 RunResult run(const std::string& command);
+
+// Sends this process's stderr to /dev/null while it lives. OctoMap prints a warning for every ray
+// that reaches the edge of its key range; tests that cast such rays on purpose discard the noise.
+class QuietStderr {
+ public:
+  QuietStderr();
+  ~QuietStderr();
+  QuietStderr(const QuietStderr&) = delete;
+  QuietStderr& operator=(const QuietStderr&) = delete;
+
+ private:
+  int saved_ = -1;
+};
 // The built surfront binary.
 std::string cliPath();
 
