@@ -1,6 +1,9 @@
 // Ray casting throughput against OctoMap's castRay on the same rays, same maps, same binary.
 //   Raycast/baseline_octomap/<map>_<rays>_t<n>: OcTree::castRay, TBB-parallel over rays (it is const).
-//   Raycast/exact/<map>_<rays>_t<n>:            ExactRayCaster::castRays (same answers as OctoMap).
+//   Raycast/exact/<map>_<rays>_t<n>:            ExactRayCaster::castRays (same answers as OctoMap), in
+//                                               AVX-512 lanes where the CPU has them (counter
+//                                               lanes: 1 when it ran in lanes).
+//   Raycast/exact_scalar/...:                   the same, one ray after another (RayLanes::scalar).
 //   Raycast/embree/<map>_<rays>_t<n>:           EmbreeRayCaster::castRays (occupancy only), on the
 //                                               default scene (incremental, RTC_BUILD_QUALITY_LOW).
 //   Raycast/embree_medium/...:                  the same on a scene built with
@@ -25,6 +28,7 @@
 //                                   (one rtcOccluded1, the target's own faces excluded), which the
 //                                   planner's gain and view tests call. Counters: the visible fraction
 //                                   and the agreement with the baseline's answers.
+//                                   exact_batch: the same castRay questions as one castRays batch.
 //   SceneBuild/<scene>/<map>_t<n>:  a full Visibility build on an existing device (items: quads;
 //                                   faces: the exposed voxel faces they cover;
 //                                   faces_ms: the part spent on faces and per-chunk geometries).
@@ -196,7 +200,7 @@ Loaded& loaded(const std::string& name) {
   return it->second;
 }
 
-enum class Impl { kOctomap, kExact, kEmbree, kEmbreeBvhOnly };
+enum class Impl { kOctomap, kExact, kExactScalar, kExactBatch, kEmbree, kEmbreeBvhOnly };
 
 // rtcIntersect1 alone for rays [r.begin(), r.end()): the ray EmbreeRayCaster traces for each
 // (normalised direction, tfar = range + a voxel), without the rest of castRay. 1 where it hit.
@@ -231,7 +235,8 @@ void raycast(benchmark::State& state, const std::string& map, const std::string&
   Loaded& l = loaded(map);
   const std::vector<RayQuery>& rays = l.rays.at(kind);
   const auto& tree = dynamic_cast<const octomap::OcTree&>(*l.tree);
-  const ExactRayCaster exact(*l.store);
+  const ExactRayCaster exact(*l.store,
+                             impl == Impl::kExactScalar ? RayLanes::scalar : RayLanes::automatic);
   // Only the Embree cases build a scene: `variant` is empty for the others.
   std::optional<EmbreeRayCaster> embree;
   if (impl == Impl::kEmbree) embree.emplace(*l.store, l.scene(variant));
@@ -262,8 +267,8 @@ void raycast(benchmark::State& state, const std::string& map, const std::string&
                           });
         for (auto h : hit) hits += h;
       } else {
-        const std::vector<RayAnswer> a =
-            impl == Impl::kExact ? exact.castRays(rays, true) : embree->castRays(rays, true);
+        const std::vector<RayAnswer> a = impl == Impl::kEmbree ? embree->castRays(rays, true)
+                                                               : exact.castRays(rays, true);
         for (const RayAnswer& x : a) hits += x.hit;
       }
     });
@@ -271,6 +276,7 @@ void raycast(benchmark::State& state, const std::string& map, const std::string&
   }
   state.SetItemsProcessed(static_cast<std::int64_t>(rays.size() * state.iterations()));
   state.counters["hit_fraction"] = static_cast<double>(hits) / static_cast<double>(rays.size());
+  if (impl == Impl::kExact || impl == Impl::kExactScalar) state.counters["lanes"] = exact.usesLanes();
 }
 
 // castRay towards the target's centre (range: its distance plus a voxel): visible when the first
@@ -308,6 +314,19 @@ void visibleQueries(benchmark::State& state, const std::string& map, Impl impl, 
         viaCastRay(tree);
       } else if (impl == Impl::kExact) {
         viaCastRay(exact);
+      } else if (impl == Impl::kExactBatch) {
+        // The same castRay questions in one castRays batch (in lanes where the CPU has them).
+        const double res = l.store->resolution();
+        std::vector<RayQuery> q(n);
+        for (std::size_t i = 0; i < n; ++i) {
+          const Eigen::Vector3f d = l.store->centre(l.targets[i]).cast<float>() - l.points[i];
+          q[i] = {l.points[i], d, static_cast<double>(d.norm()) + res};
+        }
+        const std::vector<RayAnswer> a = exact.castRays(q, true);
+        for (std::size_t i = 0; i < n; ++i) {
+          const Eigen::Vector3f c = l.store->centre(l.targets[i]).cast<float>();
+          visible[i] = a[i].hit && (a[i].end - c).cwiseAbs().maxCoeff() < 0.25 * res ? 1 : 0;
+        }
       } else {
         visible = scene->visible(l.points, l.targets);
       }
@@ -412,7 +431,9 @@ int main(int argc, char** argv) {
             benchmark::RegisterBenchmark(("Raycast/baseline_octomap/" + c).c_str(), raycast, map,
                                          kind, Impl::kOctomap, std::string(), t),
             benchmark::RegisterBenchmark(("Raycast/exact/" + c).c_str(), raycast, map, kind,
-                                         Impl::kExact, std::string(), t)};
+                                         Impl::kExact, std::string(), t),
+            benchmark::RegisterBenchmark(("Raycast/exact_scalar/" + c).c_str(), raycast, map, kind,
+                                         Impl::kExactScalar, std::string(), t)};
         // embree_flat traces the same flat BVH as embree: it differs in update() only.
         for (const std::string variant : {"embree", "embree_medium", "embree_unmerged"}) {
           cases.push_back(benchmark::RegisterBenchmark(("Raycast/" + variant + "/" + c).c_str(),
@@ -429,8 +450,9 @@ int main(int argc, char** argv) {
           if (quick) x->Iterations(2);
         }
       }
-      for (const auto& [name, impl] : {std::pair{"baseline_octomap", Impl::kOctomap}, std::pair{"exact", Impl::kExact},
-                                       std::pair{"embree", Impl::kEmbree}}) {
+      for (const auto& [name, impl] :
+           {std::pair{"baseline_octomap", Impl::kOctomap}, std::pair{"exact", Impl::kExact},
+            std::pair{"exact_batch", Impl::kExactBatch}, std::pair{"embree", Impl::kEmbree}}) {
         auto* v = benchmark::RegisterBenchmark(("Visible/" + std::string(name) + "/" + tag + ts).c_str(), visibleQueries,
                                                map, impl, t);
         v->UseRealTime()->Unit(benchmark::kMillisecond);

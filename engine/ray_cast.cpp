@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <optional>
 #include <stdexcept>
@@ -12,6 +13,10 @@
 
 #include "error.h"
 #include "parallel.h"
+
+#if defined(__x86_64__) && defined(__GNUC__)
+#define SURFRONT_RAY_LANES_X86 1
+#endif
 
 namespace surfront {
 namespace {
@@ -53,7 +58,7 @@ void checkQueries(std::span<const RayQuery> rays) {
   // one, for the error that names the first bad one.
   bool bad = false;
   for (const RayQuery& q : rays) {
-    for (int a = 0; a < 3; ++a) bad |= nonFinite(q.origin[a]) | nonFinite(q.direction[a]);
+    for (int a = 0; a < 3; ++a) bad |= static_cast<int>(nonFinite(q.origin[a])) | static_cast<int>(nonFinite(q.direction[a]));
   }
   if (!bad) return;
   for (const RayQuery& q : rays) {
@@ -87,8 +92,32 @@ std::uint8_t blockFlags(const VoxelBlock& b) {
 
 }  // namespace
 
-ExactRayCaster::ExactRayCaster(const VoxelStore& store)
-    : store_(&store), version_(store.version()) {
+bool rayLanesAvailable(RayLanes lanes) {
+  switch (lanes) {
+    case RayLanes::automatic:
+    case RayLanes::scalar:
+      return true;
+    case RayLanes::avx512: {
+#if defined(SURFRONT_RAY_LANES_X86)
+      static const bool has = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") &&
+                              __builtin_cpu_supports("avx512dq");
+      return has;
+#else
+      return false;
+#endif
+    }
+  }
+  return false;
+}
+
+ExactRayCaster::ExactRayCaster(const VoxelStore& store, RayLanes lanes)
+    : store_(&store),
+      lanes_(lanes == RayLanes::avx512 ||
+             (lanes == RayLanes::automatic && rayLanesAvailable(RayLanes::avx512))),
+      version_(store.version()) {
+  if (!rayLanesAvailable(lanes)) {
+    throw ParameterError("ExactRayCaster: this CPU has no AVX-512 (F, VL, DQ) for RayLanes::avx512");
+  }
   constexpr int kBig = std::numeric_limits<int>::max();
   lo_ = Index3::Constant(kBig);
   hi_ = Index3::Constant(-kBig);
@@ -165,6 +194,17 @@ bool rangeSet(double max_range) {
 
 // Half the diagonal of a unit cube, rounded up: no point of a cell is farther from its centre.
 constexpr double kHalfDiagonal = 0.8661;
+
+// The ray length from which castRay's range test can fire, for a set max_range: the centre of a cell
+// entered at ray length t is at most t + kHalfDiagonal * res from the origin, and the margin lies far
+// above the float error of OctoMap's test.
+double exactRangeFrom(double max_range, double res, const Eigen::Vector3f& origin) {
+  return max_range - kHalfDiagonal * res - 1e-5 * (res + max_range + origin.cwiseAbs().maxCoeff());
+}
+
+// Rays whose range spans more cells than this take the scalar loop in castRays even where the
+// lanes run: its jumps across open blocks pay on long stretches.
+constexpr double kMaxLaneCells = 2048.0;
 
 // The DDA's state: per axis the ray length of its next crossing and the current cell.
 struct DdaState {
@@ -277,10 +317,8 @@ bool ExactRayCaster::cast(const OriginCell& from, const Eigen::Vector3f& origin,
   }
   const bool range_set = rangeSet(max_range);
   const double max_range_sq = max_range * max_range;
-  const double exact_range_from =
-      range_set ? max_range - kHalfDiagonal * res -
-                      1e-5 * (res + max_range + origin.cwiseAbs().maxCoeff())
-                : std::numeric_limits<double>::infinity();
+  const double exact_range_from = range_set ? exactRangeFrom(max_range, res, origin)
+                                            : std::numeric_limits<double>::infinity();
   // The DDA's state in registers (an array indexed by the axis would go through memory at every
   // step); the per-axis constants stay in arrays.
   double tx = t_max[0], ty = t_max[1], tz = t_max[2];
@@ -365,10 +403,70 @@ bool ExactRayCaster::castRay(const octomap::point3d& origin, const octomap::poin
   return hit;
 }
 
+#if defined(SURFRONT_RAY_LANES_X86)
+namespace {
+
+constexpr int kLanes = 4;
+using V4d = double __attribute__((vector_size(32)));
+using V4l = std::int64_t __attribute__((vector_size(32)));
+using V4u = std::uint64_t __attribute__((vector_size(32)));
+using V4f = float __attribute__((vector_size(16)));
+
+// What the lanes read of the caster: its dense table of block slots and the store's blocks.
+struct LaneTable {
+  const std::int32_t* grid = nullptr;
+  std::int64_t lo[3] = {0, 0, 0};
+  std::int64_t hi[3] = {0, 0, 0};
+  std::int64_t nx = 0;
+  std::int64_t nxy = 0;
+  const VoxelBlock* blocks = nullptr;
+  const VoxelBlock* empty = nullptr;  // an all-Unknown block, for the cells of absent blocks
+  std::int64_t occupied_offset = 0;   // of the masks' words in a VoxelBlock, in bytes
+  std::int64_t known_offset = 0;
+};
+
+// A ray ready for a lane: castRay's DDA state at the origin's cell.
+struct LaneRay {
+  std::size_t index = 0;
+  double t[3] = {0, 0, 0};
+  double delta[3] = {0, 0, 0};
+  int cell[3] = {0, 0, 0};
+  int step[3] = {0, 0, 0};
+  double exact_from = 0.0;  // as in ExactRayCaster::cast
+  double range_sq = 0.0;
+  float origin[3] = {0, 0, 0};
+  std::int32_t slot = -1;   // of the origin's block
+};
+
+const VoxelBlock kUnknownBlock{};
+
+// The lanes' loop is compiled for AVX-512 (F, VL, DQ: 64-bit lane shifts, products, conversions and
+// compares into mask registers on 256-bit vectors); only rayLanesAvailable(RayLanes::avx512) lets it
+// run. With AVX2 alone the same loop was slower than the scalar one (GCC splits those operations
+// into scalar ones), and AVX2's gathers were slower than scalar loads on the development machine.
+#if defined(__clang__)
+#pragma clang attribute push(__attribute__((target("avx2,avx512f,avx512vl,avx512dq"))), apply_to = function)
+#else
+#pragma GCC push_options
+#pragma GCC target("avx2,avx512f,avx512vl,avx512dq")
+#endif
+#include "ray_cast_lanes.inc"
+#if defined(__clang__)
+#pragma clang attribute pop
+#else
+#pragma GCC pop_options
+#endif
+
+}  // namespace
+#endif
+
 std::vector<RayAnswer> ExactRayCaster::castRays(std::span<const RayQuery> rays,
                                                 bool ignore_unknown_cells) const {
   checkCurrent();
   checkQueries(rays);
+#if defined(SURFRONT_RAY_LANES_X86)
+  if (usesLanes()) return castLanes(rays, ignore_unknown_cells);
+#endif
   return castAll(rays, [&](const tbb::blocked_range<std::size_t>& r, std::vector<RayAnswer>* out) {
     // Consecutive rays from one point (a sensor's) share its originCell.
     OriginCell from;
@@ -381,6 +479,73 @@ std::vector<RayAnswer> ExactRayCaster::castRays(std::span<const RayQuery> rays,
                    rays[i].max_range);
     }
   });
+}
+
+std::vector<RayAnswer> ExactRayCaster::castLanes(std::span<const RayQuery> rays,
+                                                 bool ignore_unknown_cells) const {
+#if defined(SURFRONT_RAY_LANES_X86)
+  const double res = store_->resolution();
+  LaneTable table;
+  table.grid = grid_.data();
+  for (int a = 0; a < 3; ++a) {
+    table.lo[a] = lo_[a];
+    table.hi[a] = hi_[a];
+  }
+  table.nx = grid_nx_;
+  table.nxy = grid_nxy_;
+  table.blocks = store_->blocks().data();
+  table.empty = &kUnknownBlock;
+  const char* base = reinterpret_cast<const char*>(&kUnknownBlock);
+  table.occupied_offset = reinterpret_cast<const char*>(kUnknownBlock.occupied.words.data()) - base;
+  table.known_offset = reinterpret_cast<const char*>(kUnknownBlock.known.words.data()) - base;
+  const double lane_range = kMaxLaneCells * res;
+  return castAll(rays, [&](const tbb::blocked_range<std::size_t>& r, std::vector<RayAnswer>* out) {
+    // Consecutive rays from one point (a sensor's) share its originCell.
+    OriginCell from;
+    std::size_t i = r.begin();
+    // The next ray for a lane; the rays the lanes do not take on the way (the origin's cell decides,
+    // no range, a long one) are answered here, by the scalar loop.
+    auto next = [&](LaneRay* lane) {
+      for (; i != r.end(); ++i) {
+        const RayQuery& q = rays[i];
+        if (i == r.begin() || !(q.origin == rays[i - 1].origin)) {
+          from = originCell(q.origin, ignore_unknown_cells);
+        }
+        if (!from.inside || from.stop != 0 || !rangeSet(q.max_range) || q.max_range > lane_range) {
+          RayAnswer& a = (*out)[i];
+          a.hit = cast(from, q.origin, q.direction, &a.end, ignore_unknown_cells, q.max_range);
+          continue;
+        }
+        detail::OctomapDda dda;
+        dda.init<false>(from.cell, q.origin, octomapNormalized(q.direction), res);
+        if (!dda.moving()) continue;  // OctoMap returns false before touching `end`
+        lane->index = i;
+        for (int a = 0; a < 3; ++a) {
+          lane->t[a] = dda.tMax()[a];
+          lane->delta[a] = dda.tDelta()[a];
+          lane->cell[a] = from.cell[a];
+          lane->step[a] = dda.step()[a];
+          lane->origin[a] = q.origin[a];
+        }
+        lane->exact_from = exactRangeFrom(q.max_range, res, q.origin);
+        lane->range_sq = q.max_range * q.max_range;
+        lane->slot = from.slot;
+        ++i;
+        return true;
+      }
+      return false;
+    };
+    if (ignore_unknown_cells) {
+      runLanes<true>(table, res, next, out->data());
+    } else {
+      runLanes<false>(table, res, next, out->data());
+    }
+  });
+#else
+  (void)rays;
+  (void)ignore_unknown_cells;
+  throw std::logic_error("ExactRayCaster: this build has no ray lanes");
+#endif
 }
 
 // --- Embree back end ---------------------------------------------------------------------------------

@@ -43,11 +43,20 @@ struct RayAnswer {
 // Throws ParameterError when origin or direction holds a NaN or an infinity.
 void checkRayArguments(const octomap::point3d& origin, const octomap::point3d& direction);
 
+// How ExactRayCaster::castRays walks its rays. scalar: one ray after another (castRay's loop);
+// avx512: four rays at once in AVX-512 lanes, which answer exactly as the scalar loop does (x86-64
+// CPUs with AVX-512 F, VL and DQ); automatic: avx512 where the CPU has it, else scalar.
+enum class RayLanes { automatic, scalar, avx512 };
+
+// Whether this CPU (and this build) runs `lanes`.
+[[nodiscard]] bool rayLanesAvailable(RayLanes lanes);
+
 class ExactRayCaster {
  public:
   // Keeps a reference: the store must outlive the caster. The caster indexes the store's blocks when
   // it is made; after an edit of the store make a new one (casting throws std::logic_error).
-  explicit ExactRayCaster(const VoxelStore& store);
+  // ParameterError where !rayLanesAvailable(lanes).
+  explicit ExactRayCaster(const VoxelStore& store, RayLanes lanes = RayLanes::automatic);
 
   // OcTree::castRay on the store, with its exact semantics: true when an occupied cell is hit, `end`
   // its centre; an Unknown cell stops the ray (false, `end` its centre) unless ignored; the origin's
@@ -57,9 +66,13 @@ class ExactRayCaster {
                              octomap::point3d& end, bool ignore_unknown_cells = false,
                              double max_range = -1.0) const;
 
-  // castRay for each query, in parallel over rays.
+  // castRay for each query, in parallel over rays. The answers do not depend on the lanes.
   [[nodiscard]] std::vector<RayAnswer> castRays(std::span<const RayQuery> rays,
                                                 bool ignore_unknown_cells) const;
+  // Whether castRays runs rays in AVX-512 lanes: the lanes asked for, and the dense block table
+  // (denseBlockTable) that the lanes read. Rays with no range, or one of more than 2048 cells, take
+  // the scalar loop, whose jumps across open blocks pay on such stretches.
+  [[nodiscard]] bool usesLanes() const { return lanes_ && denseBlockTable(); }
 
   [[nodiscard]] double resolution() const { return store_->resolution(); }
   // True when blocks are found in a dense table of the blocks' bounding box, false when the box is
@@ -78,12 +91,16 @@ class ExactRayCaster {
   // castRay from `origin`, whose originCell is `from`.
   bool cast(const OriginCell& from, const Eigen::Vector3f& origin, const Eigen::Vector3f& direction,
             Eigen::Vector3f* end, bool ignore_unknown, double max_range) const;
+  // castRays through the AVX-512 lanes (ray_cast_lanes.inc); only where usesLanes().
+  [[nodiscard]] std::vector<RayAnswer> castLanes(std::span<const RayQuery> rays,
+                                                 bool ignore_unknown_cells) const;
   // Throws std::logic_error when the store changed since the caster was made.
   void checkCurrent() const;
   // The slot of the block at a block index, -1 when absent (all Unknown).
   [[nodiscard]] std::int32_t slotAt(const Index3& block_index) const;
 
   const VoxelStore* store_;
+  bool lanes_ = false;     // castRays may use the AVX-512 lanes
   std::uint64_t version_;  // the store's version when the blocks were indexed
   Index3 lo_;  // block-index bounds of the store's blocks: outside them every cell is Unknown
   Index3 hi_;

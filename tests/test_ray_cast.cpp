@@ -11,6 +11,7 @@
 #include <memory>
 #include <random>
 #include <stdexcept>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -621,18 +622,43 @@ Cast referenceCast(const VoxelStore& store, const point3d& o, const point3d& d, 
   return c;
 }
 
+// Every ray against the cell-by-cell reference: one castRay at a time, and in castRays batches
+// (one per ignore flag) both through the AVX-512 lanes, where this CPU has them, and the scalar loop.
 void expectSameAsReference(const VoxelStore& store, const std::vector<RayCase>& rays,
                            const std::string& what) {
   const ExactRayCaster caster(store);
+  std::vector<Cast> want(rays.size());
   std::size_t mismatches = 0;
-  for (const RayCase& r : rays) {
-    const Cast want = referenceCast(store, r.origin, r.direction, r.ignore, r.range);
-    const Cast got = exactCast(caster, r.origin, r.direction, r.ignore, r.range);
-    if (got == want) continue;
+  auto expectSame = [&](std::size_t i, const Cast& got, const char* how) {
+    if (got == want[i]) return;
+    const RayCase& r = rays[i];
     if (++mismatches <= 5) {
-      ADD_FAILURE() << what << ": origin " << str(r.origin) << " dir " << str(r.direction)
-                    << " range " << r.range << " ignore " << r.ignore << ": " << got.hit << " "
-                    << str(got.end) << ", reference " << want.hit << " " << str(want.end);
+      ADD_FAILURE() << what << ", " << how << ": origin " << str(r.origin) << " dir "
+                    << str(r.direction) << " range " << r.range << " ignore " << r.ignore << ": "
+                    << got.hit << " " << str(got.end) << ", reference " << want[i].hit << " "
+                    << str(want[i].end);
+    }
+  };
+  for (std::size_t i = 0; i < rays.size(); ++i) {
+    const RayCase& r = rays[i];
+    want[i] = referenceCast(store, r.origin, r.direction, r.ignore, r.range);
+    expectSame(i, exactCast(caster, r.origin, r.direction, r.ignore, r.range), "castRay");
+  }
+  for (const RayLanes lanes : {RayLanes::automatic, RayLanes::scalar}) {
+    const ExactRayCaster batch(store, lanes);
+    const char* how = batch.usesLanes() ? "castRays in lanes" : "castRays, scalar loop";
+    for (const bool ignore : {false, true}) {
+      std::vector<RayQuery> q;
+      std::vector<std::size_t> index;
+      for (std::size_t i = 0; i < rays.size(); ++i) {
+        if (rays[i].ignore != ignore) continue;
+        q.push_back({toEigen(rays[i].origin), toEigen(rays[i].direction), rays[i].range});
+        index.push_back(i);
+      }
+      const std::vector<RayAnswer> a = batch.castRays(q, ignore);
+      for (std::size_t k = 0; k < a.size(); ++k) {
+        expectSame(index[k], Cast{a[k].hit, toPoint3d(a[k].end)}, how);
+      }
     }
   }
   EXPECT_EQ(mismatches, 0u) << what;
@@ -677,6 +703,21 @@ TEST(ExactRayCast, BlockTraversalEqualsCellByCellReference) {
   for (const point3d& d : {point3d(1, 0, 0), point3d(0, -1, 0), point3d(0, 0, 1),
                            point3d(-1, 1, 1), point3d(0.3f, -0.2f, 1)}) {
     rays.push_back({point3d(0.05f, 0.05f, 0.05f), d, -1.0, true, false});
+  }
+  // Across the key range's edge within a range, from a few cells inside it (x, y and z at +-3276.8
+  // m), and along it; ignoring Unknown cells these run in castRays' lanes, not unlimited ones.
+  for (const float edge : {3276.45f, -3276.55f}) {
+    const float s = edge > 0 ? 1.0f : -1.0f;
+    for (const point3d& o : {point3d(edge, 0.05f, 0.05f), point3d(0.05f, edge, 0.05f),
+                             point3d(0.05f, 0.05f, edge), point3d(edge, edge, edge)}) {
+      for (const point3d& d : {point3d(s, 0, 0), point3d(0, s, 0), point3d(0, 0, s),
+                               point3d(s, 0.3f * s, -0.2f), point3d(s, s, s), point3d(-s, 0, 0)}) {
+        for (const double range : {0.2, 0.5, 3.0}) {
+          rays.push_back({o, d, range, true, false});
+          rays.push_back({o, d, range, false, false});
+        }
+      }
+    }
   }
   // The caster finds blocks in a dense table of the blocks' box; one far block makes that box too
   // large, and it asks the store's hash map instead.
@@ -741,6 +782,59 @@ TEST(ExactRayCast, BlockTraversalEqualsReferenceOnRealMap) {
   SURFRONT_DATA_OR_SKIP(path, "maps/fr_078_tidyup.bt");
   const LoadedMap map = loadMap(path);
   expectSameAsReference(map.store, makeRays(map.store, 200'000, 99), "fr_078_tidyup");
+}
+
+// castRays' lanes take rays four at a time and refill a lane when its ray ends: batches of every
+// size up to a few lanes' worth, and batches where rays the lanes leave to the scalar loop (origin in
+// an occupied or Unknown cell, no range, a range of more than 2048 cells, no direction) come between
+// the lanes' rays, answer as the scalar loop.
+TEST(ExactRayCast, LanesAnswerAsTheScalarLoopForEveryBatch) {
+  Scene s;
+  const ExactRayCaster lanes(s.store, RayLanes::automatic);
+  const ExactRayCaster scalar(s.store, RayLanes::scalar);
+  std::printf("castRays in AVX-512 lanes on this CPU: %s\n", lanes.usesLanes() ? "yes" : "no");
+  EXPECT_EQ(lanes.usesLanes(), rayLanesAvailable(RayLanes::avx512));
+  EXPECT_FALSE(scalar.usesLanes());
+  if (rayLanesAvailable(RayLanes::avx512)) {
+    EXPECT_TRUE(ExactRayCaster(s.store, RayLanes::avx512).usesLanes());
+  } else {
+    EXPECT_THROW(ExactRayCaster(s.store, RayLanes::avx512), ParameterError);
+  }
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<float> u(-2.0f, 2.0f);
+  std::uniform_int_distribution<int> kind(0, 9);
+  std::vector<RayQuery> q(3000);
+  for (RayQuery& r : q) {
+    r.origin = Eigen::Vector3f(u(rng), u(rng), u(rng));
+    r.direction = Eigen::Vector3f(u(rng), u(rng), u(rng));
+    r.max_range = u(rng) + 2.5;
+    switch (kind(rng)) {
+      case 0: r.origin = Eigen::Vector3f(-0.45f, -0.55f, -0.45f); break;  // occupied
+      case 1: r.origin = Eigen::Vector3f(0.05f, 0.55f, 0.05f); break;     // Unknown
+      case 2: r.max_range = -1.0; break;
+      case 3: r.max_range = 2049 * Scene::kRes; break;
+      case 4: r.direction = Eigen::Vector3f::Zero(); break;
+      default: break;
+    }
+  }
+  QuietStderr quiet;  // unlimited rays that ignore Unknown reach the key range's edge
+  for (const bool ignore : {false, true}) {
+    for (std::size_t n = 0; n <= 13; ++n) {
+      const std::span<const RayQuery> part(q.data(), n);
+      const std::vector<RayAnswer> a = lanes.castRays(part, ignore);
+      const std::vector<RayAnswer> b = scalar.castRays(part, ignore);
+      ASSERT_EQ(a.size(), n);
+      for (std::size_t i = 0; i < n; ++i) {
+        EXPECT_EQ(a[i].hit, b[i].hit) << n << " rays, ray " << i << " ignore " << ignore;
+        EXPECT_EQ(a[i].end, b[i].end) << n << " rays, ray " << i << " ignore " << ignore;
+      }
+    }
+    const std::vector<RayAnswer> a = lanes.castRays(q, ignore);
+    const std::vector<RayAnswer> b = scalar.castRays(q, ignore);
+    std::size_t differ = 0;
+    for (std::size_t i = 0; i < q.size(); ++i) differ += a[i].hit != b[i].hit || a[i].end != b[i].end;
+    EXPECT_EQ(differ, 0u) << "ignore " << ignore;
+  }
 }
 
 TEST(ExactRayCast, BatchEqualsSingleAndThreadCountsAgree) {
