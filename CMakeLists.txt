@@ -93,6 +93,9 @@ if(SURFRONT_UNITY_BUILD)
   # (bench_raycast Raycast/exact/geb079_gain_t1: 66.7 ms in a unit, 61.8 ms alone).
   set_source_files_properties(engine/ray_cast.cpp PROPERTIES SKIP_UNITY_BUILD_INCLUSION ON)
 endif()
+# The exact ray caster reproduces OctoMap's float and double arithmetic bit for bit. Its AVX-512 lanes
+# are compiled for an instruction set with fused multiply-adds: a * b + c must stay two roundings.
+set_source_files_properties(engine/ray_cast.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 if(SURFRONT_FUZZ)
   # libFuzzer's coverage feedback only in the sources the fuzz targets exercise (the readers and what
   # they call); only the fuzz targets link libFuzzer itself (-fsanitize=fuzzer, fuzz/CMakeLists.txt), so

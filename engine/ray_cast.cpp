@@ -16,6 +16,7 @@
 
 #if defined(__x86_64__) && defined(__GNUC__)
 #define SURFRONT_RAY_LANES_X86 1
+#include <immintrin.h>
 #endif
 
 namespace surfront {
@@ -406,11 +407,11 @@ bool ExactRayCaster::castRay(const octomap::point3d& origin, const octomap::poin
 #if defined(SURFRONT_RAY_LANES_X86)
 namespace {
 
-constexpr int kLanes = 4;
-using V4d = double __attribute__((vector_size(32)));
-using V4l = std::int64_t __attribute__((vector_size(32)));
-using V4u = std::uint64_t __attribute__((vector_size(32)));
-using V4f = float __attribute__((vector_size(16)));
+constexpr int kLanes = 8;
+using LaneD = double __attribute__((vector_size(8 * kLanes)));
+using LaneI = std::int64_t __attribute__((vector_size(8 * kLanes)));
+using LaneU = std::uint64_t __attribute__((vector_size(8 * kLanes)));
+using LaneF = float __attribute__((vector_size(4 * kLanes)));
 
 // What the lanes read of the caster: its dense table of block slots and the store's blocks.
 struct LaneTable {
@@ -441,9 +442,10 @@ struct LaneRay {
 const VoxelBlock kUnknownBlock{};
 
 // The lanes' loop is compiled for AVX-512 (F, VL, DQ: 64-bit lane shifts, products, conversions and
-// compares into mask registers on 256-bit vectors); only rayLanesAvailable(RayLanes::avx512) lets it
-// run. With AVX2 alone the same loop was slower than the scalar one (GCC splits those operations
-// into scalar ones), and AVX2's gathers were slower than scalar loads on the development machine.
+// compares into mask registers); only rayLanesAvailable(RayLanes::avx512) lets it run. Eight lanes (one
+// 512-bit vector of doubles) cast gain rays 1.13x faster than four (256-bit), sixteen 4x slower (GCC
+// spills them). With AVX2 alone four lanes were slower than the scalar loop (GCC splits those 64-bit
+// operations into scalar ones); AVX2's and AVX-512's gathers were slower than scalar loads.
 #if defined(__clang__)
 #pragma clang attribute push(__attribute__((target("avx2,avx512f,avx512vl,avx512dq"))), apply_to = function)
 #else
@@ -503,37 +505,44 @@ std::vector<RayAnswer> ExactRayCaster::castLanes(std::span<const RayQuery> rays,
     // Consecutive rays from one point (a sensor's) share its originCell.
     OriginCell from;
     std::size_t i = r.begin();
-    // The next ray for a lane; the rays the lanes do not take on the way (the origin's cell decides,
-    // no range, a long one) are answered here, by the scalar loop.
+    // The next ray for a lane, from the next kLanes rays the lanes take, whose DDA states are made
+    // together. The rays the lanes do not take on the way (the origin's cell decides, no range, a
+    // long one) are answered here, by the scalar loop.
+    LaneCandidate candidates[kLanes];
+    LaneRay ready[kLanes];
+    int n_ready = 0;
+    int taken = 0;
     auto next = [&](LaneRay* lane) {
-      for (; i != r.end(); ++i) {
-        const RayQuery& q = rays[i];
-        if (i == r.begin() || !(q.origin == rays[i - 1].origin)) {
-          from = originCell(q.origin, ignore_unknown_cells);
+      while (taken == n_ready) {
+        int n = 0;
+        for (; i != r.end() && n < kLanes; ++i) {
+          const RayQuery& q = rays[i];
+          if (i == r.begin() || !(q.origin == rays[i - 1].origin)) {
+            from = originCell(q.origin, ignore_unknown_cells);
+          }
+          if (!from.inside || from.stop != 0 || !rangeSet(q.max_range) ||
+              q.max_range > lane_range) {
+            RayAnswer& a = (*out)[i];
+            a.hit = cast(from, q.origin, q.direction, &a.end, ignore_unknown_cells, q.max_range);
+            continue;
+          }
+          LaneCandidate& c = candidates[n++];
+          c.index = i;
+          for (int a = 0; a < 3; ++a) {
+            c.origin[a] = q.origin[a];
+            c.direction[a] = q.direction[a];
+            c.cell[a] = from.cell[a];
+          }
+          c.slot = from.slot;
+          c.exact_from = exactRangeFrom(q.max_range, res, q.origin);
+          c.range_sq = q.max_range * q.max_range;
         }
-        if (!from.inside || from.stop != 0 || !rangeSet(q.max_range) || q.max_range > lane_range) {
-          RayAnswer& a = (*out)[i];
-          a.hit = cast(from, q.origin, q.direction, &a.end, ignore_unknown_cells, q.max_range);
-          continue;
-        }
-        detail::OctomapDda dda;
-        dda.init<false>(from.cell, q.origin, octomapNormalized(q.direction), res);
-        if (!dda.moving()) continue;  // OctoMap returns false before touching `end`
-        lane->index = i;
-        for (int a = 0; a < 3; ++a) {
-          lane->t[a] = dda.tMax()[a];
-          lane->delta[a] = dda.tDelta()[a];
-          lane->cell[a] = from.cell[a];
-          lane->step[a] = dda.step()[a];
-          lane->origin[a] = q.origin[a];
-        }
-        lane->exact_from = exactRangeFrom(q.max_range, res, q.origin);
-        lane->range_sq = q.max_range * q.max_range;
-        lane->slot = from.slot;
-        ++i;
-        return true;
+        if (n == 0) return false;
+        n_ready = initLanes(candidates, n, res, ready);
+        taken = 0;
       }
-      return false;
+      *lane = ready[taken++];
+      return true;
     };
     if (ignore_unknown_cells) {
       runLanes<true>(table, res, next, out->data());

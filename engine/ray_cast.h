@@ -44,7 +44,7 @@ struct RayAnswer {
 void checkRayArguments(const octomap::point3d& origin, const octomap::point3d& direction);
 
 // How ExactRayCaster::castRays walks its rays. scalar: one ray after another (castRay's loop);
-// avx512: four rays at once in AVX-512 lanes, which answer exactly as the scalar loop does (x86-64
+// avx512: eight rays at once in AVX-512 lanes, which answer exactly as the scalar loop does (x86-64
 // CPUs with AVX-512 F, VL and DQ); automatic: avx512 where the CPU has it, else scalar.
 enum class RayLanes { automatic, scalar, avx512 };
 

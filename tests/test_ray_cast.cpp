@@ -784,8 +784,8 @@ TEST(ExactRayCast, BlockTraversalEqualsReferenceOnRealMap) {
   expectSameAsReference(map.store, makeRays(map.store, 200'000, 99), "fr_078_tidyup");
 }
 
-// castRays' lanes take rays four at a time and refill a lane when its ray ends: batches of every
-// size up to a few lanes' worth, and batches where rays the lanes leave to the scalar loop (origin in
+// castRays' lanes take rays eight at a time and refill a lane when its ray ends: batches of every
+// size up to two and a half lanes' worth, and batches where rays the lanes leave to the scalar loop (origin in
 // an occupied or Unknown cell, no range, a range of more than 2048 cells, no direction) come between
 // the lanes' rays, answer as the scalar loop.
 TEST(ExactRayCast, LanesAnswerAsTheScalarLoopForEveryBatch) {
@@ -819,7 +819,7 @@ TEST(ExactRayCast, LanesAnswerAsTheScalarLoopForEveryBatch) {
   }
   QuietStderr quiet;  // unlimited rays that ignore Unknown reach the key range's edge
   for (const bool ignore : {false, true}) {
-    for (std::size_t n = 0; n <= 13; ++n) {
+    for (std::size_t n = 0; n <= 20; ++n) {
       const std::span<const RayQuery> part(q.data(), n);
       const std::vector<RayAnswer> a = lanes.castRays(part, ignore);
       const std::vector<RayAnswer> b = scalar.castRays(part, ignore);
