@@ -1,7 +1,10 @@
-// Builds an OctoMap tree, converts it to a surfront VoxelStore and prints its counts.
+// Builds an OctoMap tree, converts it to a surfront VoxelStore, prints its counts, and casts a ray
+// through surfront's castRay against the tree's own.
 #include <cstdio>
+#include <vector>
 
 #include <octomap/OcTree.h>
+#include <surfront/engine/ray_cast.h>
 #include <surfront/io/octomap_io.h>
 
 int main() {
@@ -12,5 +15,22 @@ int main() {
   const surfront::VoxelStore store = surfront::fromOctree(tree);
   std::printf("occupied %llu exposed %zu blocks %zu\n", static_cast<unsigned long long>(store.occupiedCount()),
               store.exposedVoxels().size(), store.blockCount());
-  return store.occupiedCount() == 1000 ? 0 : 1;
+  if (store.occupiedCount() != 1000) return 1;
+
+  // From Unknown space into the cube: the same hit and end cell as OcTree::castRay, alone and batched.
+  const octomap::point3d origin(-1.0f, 0.55f, 0.55f);
+  const octomap::point3d direction(1.0f, 0.02f, 0.0f);
+  octomap::point3d want;
+  octomap::point3d got;
+  const bool want_hit = tree.castRay(origin, direction, want, /*ignoreUnknownCells=*/true, 5.0);
+  const surfront::ExactRayCaster caster(store);
+  const bool got_hit = caster.castRay(origin, direction, got, true, 5.0);
+  const std::vector<surfront::RayQuery> batch = {
+      {surfront::toEigen(origin), surfront::toEigen(direction), 5.0}};
+  const std::vector<surfront::RayAnswer> answers = caster.castRays(batch, true);
+  std::printf("castRay hit %d end %.2f %.2f %.2f (OctoMap: %d %.2f %.2f %.2f)\n", got_hit, got.x(), got.y(),
+              got.z(), want_hit, want.x(), want.y(), want.z());
+  const bool same = want_hit && got_hit == want_hit && got == want && answers[0].hit == want_hit &&
+                    surfront::toPoint3d(answers[0].end) == want;
+  return same ? 0 : 1;
 }
