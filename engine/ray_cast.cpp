@@ -196,10 +196,14 @@ bool rangeSet(double max_range) {
 // Half the diagonal of a unit cube, rounded up: no point of a cell is farther from its centre.
 constexpr double kHalfDiagonal = 0.8661;
 
-// The ray length from which castRay's range test can fire, for a set max_range: the centre of a cell
-// entered at ray length t is at most t + kHalfDiagonal * res from the origin, and the margin lies far
-// above the float error of OctoMap's test.
-double exactRangeFrom(double max_range, double res, const Eigen::Vector3f& origin) {
+// The ray length from which castRay's range test can fire, for a set max_range and a direction that
+// octomapNormalizesToUnit: the centre of a cell entered at ray length t is at most
+// t + kHalfDiagonal * res from the origin, and the margin lies far above the float error of OctoMap's
+// test. Any other direction normalises to a length other than 1, so that t is no distance: every
+// cell is tested (-infinity).
+double exactRangeFrom(double max_range, double res, const Eigen::Vector3f& origin,
+                      const Eigen::Vector3f& direction) {
+  if (!octomapNormalizesToUnit(direction)) return -std::numeric_limits<double>::infinity();
   return max_range - kHalfDiagonal * res - 1e-5 * (res + max_range + origin.cwiseAbs().maxCoeff());
 }
 
@@ -318,7 +322,7 @@ bool ExactRayCaster::cast(const OriginCell& from, const Eigen::Vector3f& origin,
   }
   const bool range_set = rangeSet(max_range);
   const double max_range_sq = max_range * max_range;
-  const double exact_range_from = range_set ? exactRangeFrom(max_range, res, origin)
+  const double exact_range_from = range_set ? exactRangeFrom(max_range, res, origin, direction)
                                             : std::numeric_limits<double>::infinity();
   // The DDA's state in registers (an array indexed by the axis would go through memory at every
   // step); the per-axis constants stay in arrays.
@@ -452,6 +456,8 @@ const VoxelBlock kUnknownBlock{};
 #pragma GCC push_options
 #pragma GCC target("avx2,avx512f,avx512vl,avx512dq")
 #endif
+// ray_cast.cpp is compiled with -ffp-contract=off (CMakeLists.txt): this target has fused
+// multiply-adds, and a contracted a * b + c changes OctoMap's roundings (the agreement tests fail).
 #include "ray_cast_lanes.inc"
 #if defined(__clang__)
 #pragma clang attribute pop
@@ -521,7 +527,7 @@ std::vector<RayAnswer> ExactRayCaster::castLanes(std::span<const RayQuery> rays,
             from = originCell(q.origin, ignore_unknown_cells);
           }
           if (!from.inside || from.stop != 0 || !rangeSet(q.max_range) ||
-              q.max_range > lane_range) {
+              q.max_range > lane_range || !octomapNormalizesToUnit(q.direction)) {
             RayAnswer& a = (*out)[i];
             a.hit = cast(from, q.origin, q.direction, &a.end, ignore_unknown_cells, q.max_range);
             continue;
@@ -534,7 +540,7 @@ std::vector<RayAnswer> ExactRayCaster::castLanes(std::span<const RayQuery> rays,
             c.cell[a] = from.cell[a];
           }
           c.slot = from.slot;
-          c.exact_from = exactRangeFrom(q.max_range, res, q.origin);
+          c.exact_from = exactRangeFrom(q.max_range, res, q.origin, q.direction);
           c.range_sq = q.max_range * q.max_range;
         }
         if (n == 0) return false;

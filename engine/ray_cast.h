@@ -71,7 +71,8 @@ class ExactRayCaster {
                                                 bool ignore_unknown_cells) const;
   // Whether castRays runs rays in AVX-512 lanes: the lanes asked for, and the dense block table
   // (denseBlockTable) that the lanes read. Rays with no range, or one of more than 2048 cells, take
-  // the scalar loop, whose jumps across open blocks pay on such stretches.
+  // the scalar loop, whose jumps across open blocks pay on such stretches; so do directions too short
+  // to normalise to length 1 (octomapNormalizesToUnit).
   [[nodiscard]] bool usesLanes() const { return lanes_ && denseBlockTable(); }
 
   [[nodiscard]] double resolution() const { return store_->resolution(); }

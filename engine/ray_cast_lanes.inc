@@ -22,6 +22,7 @@ void runLanes(const LaneTable& table, double res, Next&& next, RayAnswer* out) {
       dx[i] = dy[i] = dz[i] = 0.0;
       cx[i] = cy[i] = cz[i] = 0;
       sx[i] = sy[i] = sz[i] = 0;  // never moves
+      ox[i] = oy[i] = oz[i] = 0.0f;
       exact_from[i] = std::numeric_limits<double>::infinity();
       range_sq[i] = std::numeric_limits<double>::infinity();
       addr[i] = empty_block;

@@ -62,6 +62,14 @@ inline constexpr int kMaxVoxelIndex = kOctomapKeyOffset - 1;
   return std::sqrt(static_cast<double>(sq));
 }
 
+// Whether octomapNormalized(d) has length 1 up to float rounding: the float squared norm is a normal
+// float. Below that the squares lose their precision (a vector of subnormal squares normalises to a
+// length up to about 1.22), or all underflow to zero, and the vector is returned as it is.
+[[nodiscard]] inline bool octomapNormalizesToUnit(const Eigen::Vector3f& d) {
+  const float sq = d.x() * d.x() + d.y() * d.y() + d.z() * d.z();
+  return sq >= std::numeric_limits<float>::min();
+}
+
 // octomath::Vector3::normalized(): divides by the float-rounded norm; a zero vector stays zero.
 [[nodiscard]] inline Eigen::Vector3f octomapNormalized(const Eigen::Vector3f& d) {
   const double len = octomapNorm(d);

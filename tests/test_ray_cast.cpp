@@ -728,6 +728,63 @@ TEST(ExactRayCast, BlockTraversalEqualsCellByCellReference) {
   expectSameAsReference(s.store, rays, "hand-made scene, blocks found by hash");
 }
 
+// Directions whose float squared norm is subnormal or underflows normalise to a length other than 1
+// (up to about 1.22: OctoMap divides by the norm of the rounded squares), so the ray length is no
+// distance and castRay's range test must run on every cell; huge ones overflow and normalise to zero.
+// Against the reference, which tests every cell, and OctoMap, on the hand-made scene and on a store at
+// an odd resolution.
+TEST(ExactRayCast, TinyAndHugeDirectionsAndOddResolution) {
+  Scene s;
+  std::mt19937_64 rng(23);
+  std::uniform_real_distribution<double> u(-1.5, 1.5);
+  std::normal_distribution<float> gauss(0.0f, 1.0f);
+  std::vector<RayCase> rays;
+  for (int i = 0; i < 20000; ++i) {
+    RayCase r;
+    static constexpr float kScales[] = {1.0f, 1e-19f, 3e-20f, 1e-22f, 5.6e-23f, 1e-30f, 1e-40f, 1e19f, 1e25f};
+    const float scale = kScales[i % 9];
+    for (int a = 0; a < 3; ++a) {
+      r.origin(a) = static_cast<float>(u(rng));
+      r.direction(a) = gauss(rng) * scale;
+    }
+    if (i % 7 == 0) r.direction(i % 3) *= 1e-12f;  // components of very different sizes
+    r.ignore = i % 2 == 0;
+    r.range = 0.05 + std::abs(u(rng)) * 2.0;
+    r.lattice = false;
+    rays.push_back(r);
+  }
+  // The case the review found: all cells free, OctoMap stops on the range at y = 4.95.
+  rays.push_back({point3d(0.16335166f, -0.966964722f, 0.55221784f), point3d(-4.977e-35f, 5.606e-23f, 5.393e-31f),
+                  1.8989614704318543, true, false});
+  expectSameAsReference(s.store, rays, "tiny and huge directions");
+  const ExactRayCaster c(s.store);
+  QuietStderr quiet;  // OctoMap reports the directions that normalise to zero
+  for (std::size_t i = 0; i < rays.size(); i += 97) {
+    expectSameAsOctomap(s, c, rays[i].origin, rays[i].direction, rays[i].range);
+  }
+  expectSameAsOctomap(s, c, rays.back().origin, rays.back().direction, rays.back().range);
+
+  VoxelStore odd(1.0 / 3.0);
+  odd.fillBox(Index3::Constant(-12), Index3::Constant(11), VoxelState::kFree);
+  odd.fillBox(Index3(3, -12, -12), Index3(3, 11, 11), VoxelState::kOccupied);
+  odd.fillBox(Index3(-9, -9, -9), Index3(-7, -2, 8), VoxelState::kOccupied);
+  odd.setState(Index3(0, 2, 0), VoxelState::kUnknown);
+  std::vector<RayCase> odd_rays;
+  std::uniform_real_distribution<double> w(-4.0, 4.0);
+  for (int i = 0; i < 20000; ++i) {
+    RayCase r;
+    for (int a = 0; a < 3; ++a) {
+      r.origin(a) = static_cast<float>(w(rng));
+      r.direction(a) = gauss(rng);
+    }
+    r.ignore = i % 2 == 0;
+    r.range = 0.1 + std::abs(w(rng)) * 2.0;
+    r.lattice = false;
+    odd_rays.push_back(r);
+  }
+  expectSameAsReference(odd, odd_rays, "resolution 1/3");
+}
+
 // The caster indexes the store's blocks when it is made: casting after an edit would read a stale
 // index, so it throws, and a new caster sees the edit.
 TEST(ExactRayCast, EditedStoreNeedsNewCaster) {
@@ -799,6 +856,7 @@ TEST(ExactRayCast, LanesAnswerAsTheScalarLoopForEveryBatch) {
     EXPECT_TRUE(ExactRayCaster(s.store, RayLanes::avx512).usesLanes());
   } else {
     EXPECT_THROW(ExactRayCaster(s.store, RayLanes::avx512), ParameterError);
+    GTEST_SKIP() << "this CPU has no AVX-512 (F, VL, DQ): castRays runs the scalar loop only";
   }
   std::mt19937 rng(11);
   std::uniform_real_distribution<float> u(-2.0f, 2.0f);
