@@ -59,7 +59,9 @@ void checkQueries(std::span<const RayQuery> rays) {
   // one, for the error that names the first bad one.
   bool bad = false;
   for (const RayQuery& q : rays) {
-    for (int a = 0; a < 3; ++a) bad |= static_cast<int>(nonFinite(q.origin[a])) | static_cast<int>(nonFinite(q.direction[a]));
+    for (int a = 0; a < 3; ++a) {
+      bad |= static_cast<int>(nonFinite(q.origin[a])) | static_cast<int>(nonFinite(q.direction[a]));
+    }
   }
   if (!bad) return;
   for (const RayQuery& q : rays) {

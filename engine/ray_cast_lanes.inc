@@ -74,8 +74,9 @@ void runLanes(const LaneTable& table, double res, Next&& next, RayAnswer* out) {
     const LaneF fx = __builtin_convertvector((__builtin_convertvector(cx, LaneD) + 0.5) * res, LaneF) - ox;
     const LaneF fy = __builtin_convertvector((__builtin_convertvector(cy, LaneD) + 0.5) * res, LaneF) - oy;
     const LaneF fz = __builtin_convertvector((__builtin_convertvector(cz, LaneD) + 0.5) * res, LaneF) - oz;
-    const LaneD dist_sq = (__builtin_convertvector(fx * fx, LaneD) + __builtin_convertvector(fy * fy, LaneD)) +
-                        __builtin_convertvector(fz * fz, LaneD);
+    const LaneD dist_sq =
+        (__builtin_convertvector(fx * fx, LaneD) + __builtin_convertvector(fy * fy, LaneD)) +
+        __builtin_convertvector(fz * fz, LaneD);
     const LaneI beyond = (t_enter >= exact_from) & (dist_sq > range_sq);
     // The block of the new cell, where the step crossed into another one.
     const LaneI bx = cx >> kBlockBits, by = cy >> kBlockBits, bz = cz >> kBlockBits;
@@ -92,25 +93,23 @@ void runLanes(const LaneTable& table, double res, Next&& next, RayAnswer* out) {
     addr = crosses ? block : addr;
     // The new cell's occupied and known bits: mask word z, bit x + 8 y.
     const LaneI word = (cz & (kBlockSide - 1)) * 8;
-    const LaneU bit = reinterpret_cast<LaneU>((cx & (kBlockSide - 1)) | ((cy & (kBlockSide - 1)) << kBlockBits));
-    LaneU occupied_word;
-    for (int i = 0; i < kLanes; ++i) {
-      const char* b = reinterpret_cast<const char*>(static_cast<std::uintptr_t>(addr[i]));
-      std::uint64_t w;
-      std::memcpy(&w, b + table.occupied_offset + word[i], 8);
-      occupied_word[i] = w;
-    }
-    const LaneI occupied = reinterpret_cast<LaneI>((occupied_word >> bit) & 1u) != 0;
+    const LaneU bit =
+        reinterpret_cast<LaneU>((cx & (kBlockSide - 1)) | ((cy & (kBlockSide - 1)) << kBlockBits));
+    // The mask word at `offset` in the lanes' blocks, lane by lane (gathers were slower).
+    auto maskWords = [&](std::int64_t offset) {
+      LaneU words;
+      for (int i = 0; i < kLanes; ++i) {
+        std::uint64_t w;
+        const char* block = reinterpret_cast<const char*>(static_cast<std::uintptr_t>(addr[i]));
+        std::memcpy(&w, block + offset + word[i], 8);
+        words[i] = w;
+      }
+      return words;
+    };
+    const LaneI occupied = reinterpret_cast<LaneI>((maskWords(table.occupied_offset) >> bit) & 1u) != 0;
     LaneI stops = occupied;
     if constexpr (!kIgnoreUnknown) {
-      LaneU known_word;
-      for (int i = 0; i < kLanes; ++i) {
-        const char* b = reinterpret_cast<const char*>(static_cast<std::uintptr_t>(addr[i]));
-        std::uint64_t w;
-        std::memcpy(&w, b + table.known_offset + word[i], 8);
-        known_word[i] = w;
-      }
-      stops |= reinterpret_cast<LaneI>((known_word >> bit) & 1u) == 0;
+      stops |= reinterpret_cast<LaneI>((maskWords(table.known_offset) >> bit) & 1u) == 0;
     }
     const LaneI done = (key_stop | beyond | stops) & active;
     std::int64_t any_done = 0;
@@ -120,11 +119,11 @@ void runLanes(const LaneTable& table, double res, Next&& next, RayAnswer* out) {
       if (done[i] == 0) continue;
       RayAnswer& a = out[ray[i]];
       a.hit = key_stop[i] == 0 && beyond[i] == 0 && occupied[i] != 0;
-      a.end = key_stop[i] != 0
-                  ? octomapCentre(Index3(static_cast<int>(px[i]), static_cast<int>(py[i]),
-                                         static_cast<int>(pz[i])), res)
-                  : octomapCentre(Index3(static_cast<int>(cx[i]), static_cast<int>(cy[i]),
-                                         static_cast<int>(cz[i])), res);
+      const bool before = key_stop[i] != 0;  // the step OctoMap does not take
+      a.end = octomapCentre(Index3(static_cast<int>(before ? px[i] : cx[i]),
+                                   static_cast<int>(before ? py[i] : cy[i]),
+                                   static_cast<int>(before ? pz[i] : cz[i])),
+                            res);
       if (!load(i)) --live;
     }
   }

@@ -56,18 +56,21 @@ inline constexpr int kMaxVoxelIndex = kOctomapKeyOffset - 1;
                          static_cast<float>(octomapCentreCoord(v.z(), resolution)));
 }
 
+// The squared norm as octomath::Vector3::norm() sums it: in float, x, then y, then z.
+[[nodiscard]] inline float octomapSquaredNorm(const Eigen::Vector3f& d) {
+  return d.x() * d.x() + d.y() * d.y() + d.z() * d.z();
+}
+
 // octomath::Vector3::norm(): the squared norm summed in float, its root in double.
 [[nodiscard]] inline double octomapNorm(const Eigen::Vector3f& d) {
-  const float sq = d.x() * d.x() + d.y() * d.y() + d.z() * d.z();
-  return std::sqrt(static_cast<double>(sq));
+  return std::sqrt(static_cast<double>(octomapSquaredNorm(d)));
 }
 
 // Whether octomapNormalized(d) has length 1 up to float rounding: the float squared norm is a normal
 // float. Below that the squares lose their precision (a vector of subnormal squares normalises to a
 // length up to about 1.22), or all underflow to zero, and the vector is returned as it is.
 [[nodiscard]] inline bool octomapNormalizesToUnit(const Eigen::Vector3f& d) {
-  const float sq = d.x() * d.x() + d.y() * d.y() + d.z() * d.z();
-  return sq >= std::numeric_limits<float>::min();
+  return octomapSquaredNorm(d) >= std::numeric_limits<float>::min();
 }
 
 // octomath::Vector3::normalized(): divides by the float-rounded norm; a zero vector stays zero.
