@@ -7,8 +7,8 @@
 
 #include <tbb/info.h>
 
-#include "surfront/engine/error.h"
-#include "surfront/io/atomic_file.h"
+#include <surfront/core/atomic_file.h>
+#include <surfront/core/error.h>
 
 namespace surfront::cli {
 

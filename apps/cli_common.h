@@ -11,9 +11,9 @@
 #include <nlohmann/json.hpp>
 #include <tbb/global_control.h>
 
-#include "surfront/engine/param_table.h"
-#include "surfront/engine/pipeline.h"
-#include "surfront/io/octomap_io.h"
+#include <surfront/core/param_table.h>
+#include <surfront/kernels/pipeline.h>
+#include <surfront/map/octomap_io.h>
 
 namespace surfront::cli {
 

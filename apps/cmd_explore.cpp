@@ -13,10 +13,10 @@
 #include "cli_common.h"
 #include "commands.h"
 #include "explore_run.h"
-#include "surfront/engine/error.h"
-#include "surfront/io/atomic_file.h"
-#include "surfront/io/mission_writers.h"
-#include "surfront/io/world_loader.h"
+#include <surfront/core/atomic_file.h>
+#include <surfront/core/error.h>
+#include <surfront/io/mission_writers.h>
+#include <surfront/io/world_loader.h>
 
 namespace surfront::cli {
 

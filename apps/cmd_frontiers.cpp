@@ -6,11 +6,11 @@
 
 #include "cli_common.h"
 #include "commands.h"
-#include "surfront/engine/error.h"
-#include "surfront/engine/pipeline.h"
-#include "surfront/engine/free_space_pipeline.h"
-#include "surfront/io/atomic_file.h"
-#include "surfront/io/frontier_writers.h"
+#include <surfront/core/atomic_file.h>
+#include <surfront/core/error.h>
+#include <surfront/io/frontier_writers.h>
+#include <surfront/kernels/free_space_pipeline.h>
+#include <surfront/kernels/pipeline.h>
 
 namespace surfront::cli {
 

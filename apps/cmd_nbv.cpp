@@ -7,12 +7,13 @@
 
 #include "cli_common.h"
 #include "commands.h"
-#include "surfront/engine/error.h"
-#include "surfront/engine/free_space_pipeline.h"
-#include "surfront/engine/pipeline.h"
-#include "surfront/engine/planner.h"
-#include "surfront/io/nbv_writers.h"
-#include "surfront/io/png_writer.h"
+#include <surfront/core/error.h>
+#include <surfront/io/nbv_writers.h>
+#include <surfront/kernels/free_space_pipeline.h>
+#include <surfront/kernels/pipeline.h>
+#include <surfront/planner/planner.h>
+#include <surfront/render/nbv_render.h>
+#include <surfront/render/png_writer.h>
 
 namespace surfront::cli {
 

@@ -14,13 +14,14 @@
 
 #include "cli_common.h"
 #include "commands.h"
-#include "surfront/engine/error.h"
-#include "surfront/engine/parallel.h"
-#include "surfront/engine/ray_cast.h"
-#include "surfront/engine/visibility.h"
-#include "surfront/io/atomic_file.h"
-#include "surfront/io/octomap_io.h"
-#include "surfront/io/ray_file.h"
+#include <surfront/core/atomic_file.h>
+#include <surfront/core/error.h>
+#include <surfront/core/parallel.h>
+#include <surfront/io/ray_file.h>
+#include <surfront/map/octomap_io.h>
+#include <surfront/visibility/embree_ray_caster.h>
+#include <surfront/visibility/exact_ray_caster.h>
+#include <surfront/visibility/visibility.h>
 
 namespace surfront::cli {
 namespace {

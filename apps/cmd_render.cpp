@@ -11,9 +11,9 @@
 
 #include "cli_common.h"
 #include "commands.h"
-#include "surfront/engine/error.h"
-#include "surfront/io/atomic_file.h"
-#include "surfront/io/map_render.h"
+#include <surfront/core/atomic_file.h>
+#include <surfront/core/error.h>
+#include <surfront/render/map_render.h>
 
 namespace surfront::cli {
 

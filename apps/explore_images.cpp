@@ -3,8 +3,8 @@
 #include <vector>
 
 #include "explore_run.h"
-#include "surfront/io/map_render.h"
-#include "surfront/io/plot_writer.h"
+#include <surfront/render/map_render.h>
+#include <surfront/render/plot_writer.h>
 
 namespace surfront::cli {
 

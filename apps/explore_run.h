@@ -7,8 +7,8 @@
 
 #include <nlohmann/json.hpp>
 
-#include "surfront/sim/mission.h"
-#include "surfront/sim/world.h"
+#include <surfront/sim/mission.h>
+#include <surfront/sim/world.h>
 
 namespace surfront::cli {
 

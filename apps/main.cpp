@@ -8,7 +8,7 @@
 
 #include "cli_common.h"
 #include "commands.h"
-#include "surfront/engine/error.h"
+#include <surfront/core/error.h>
 
 int main(int argc, char** argv) {
   using namespace surfront;

@@ -7,7 +7,7 @@
 #include <memory>
 #include <string>
 
-#include "surfront/io/octomap_io.h"
+#include <surfront/map/octomap_io.h>
 
 namespace surfront::bench {
 

@@ -18,11 +18,11 @@
 #include <benchmark/benchmark.h>
 
 #include "bench_common.h"
-#include "surfront/engine/free_space_pipeline.h"
-#include "surfront/engine/pipeline.h"
-#include "surfront/engine/planner.h"
-#include "surfront/engine/visibility.h"
-#include "surfront/io/octomap_io.h"
+#include <surfront/kernels/free_space_pipeline.h>
+#include <surfront/kernels/pipeline.h>
+#include <surfront/map/octomap_io.h>
+#include <surfront/planner/planner.h>
+#include <surfront/visibility/visibility.h>
 
 namespace surfront {
 namespace {

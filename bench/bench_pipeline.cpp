@@ -16,10 +16,10 @@
 #include <benchmark/benchmark.h>
 
 #include "bench_common.h"
-#include "surfront/engine/pipeline.h"
-#include "surfront/io/octomap_io.h"
-#include "surfront/kernels/clustering.h"
-#include "surfront/kernels/free_space_frontiers.h"
+#include <surfront/kernels/clustering.h>
+#include <surfront/kernels/free_space_frontiers.h>
+#include <surfront/kernels/pipeline.h>
+#include <surfront/map/octomap_io.h>
 
 namespace {
 

@@ -55,9 +55,10 @@
 #include <tbb/task_arena.h>
 
 #include "bench_common.h"
-#include "surfront/engine/ray_cast.h"
-#include "surfront/engine/visibility.h"
-#include "surfront/io/octomap_io.h"
+#include <surfront/map/octomap_io.h>
+#include <surfront/visibility/embree_ray_caster.h>
+#include <surfront/visibility/exact_ray_caster.h>
+#include <surfront/visibility/visibility.h>
 
 namespace {
 

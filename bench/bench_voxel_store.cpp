@@ -12,7 +12,7 @@
 #include <benchmark/benchmark.h>
 
 #include "bench_common.h"
-#include "surfront/io/octomap_io.h"
+#include <surfront/map/octomap_io.h>
 
 namespace {
 

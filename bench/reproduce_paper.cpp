@@ -26,11 +26,11 @@
 #include <tbb/parallel_for.h>
 #include <tbb/task_arena.h>
 
-#include "surfront/engine/error.h"
-#include "surfront/io/atomic_file.h"
-#include "surfront/io/mission_writers.h"
-#include "surfront/sim/mission.h"
-#include "surfront/sim/world.h"
+#include <surfront/core/atomic_file.h>
+#include <surfront/core/error.h>
+#include <surfront/io/mission_writers.h>
+#include <surfront/sim/mission.h>
+#include <surfront/sim/world.h>
 
 namespace {
 

@@ -16,11 +16,11 @@
 #include <string>
 #include <vector>
 
-#include "surfront/engine/error.h"
-#include "surfront/engine/free_space_pipeline.h"
-#include "surfront/engine/pipeline.h"
-#include "surfront/io/atomic_file.h"
-#include "surfront/io/octomap_io.h"
+#include <surfront/core/atomic_file.h>
+#include <surfront/core/error.h>
+#include <surfront/kernels/free_space_pipeline.h>
+#include <surfront/kernels/pipeline.h>
+#include <surfront/map/octomap_io.h>
 
 namespace {
 

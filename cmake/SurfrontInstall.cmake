@@ -1,13 +1,8 @@
 include(CMakePackageConfigHelpers)
 
-foreach(dir engine kernels io sim)
-  install(DIRECTORY ${PROJECT_SOURCE_DIR}/${dir}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/surfront/${dir}
-          FILES_MATCHING PATTERN "*.h")
-endforeach()
-install(TARGETS surfront EXPORT surfrontTargets
-        ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
-        LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
-        RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+# The layers install their own libraries and public headers (cmake/SurfrontLayers.cmake); this is the
+# umbrella target and the package files.
+install(TARGETS surfront EXPORT surfrontTargets)
 install(EXPORT surfrontTargets NAMESPACE surfront:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/surfront)
 configure_package_config_file(${PROJECT_SOURCE_DIR}/cmake/surfrontConfig.cmake.in
   ${PROJECT_BINARY_DIR}/surfrontConfig.cmake INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/surfront)

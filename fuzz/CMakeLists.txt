@@ -1,6 +1,6 @@
-# libFuzzer targets of every reader (issue 8). Configure with clang and -DSURFRONT_FUZZ=ON (scripts/sanitize
+# libFuzzer targets of every reader. Configure with clang and -DSURFRONT_FUZZ=ON (scripts/sanitize
 # does): the tree is then built with ASan + UBSan, and the readers' sources with -fsanitize=fuzzer-no-link
-# (see the top-level file).
+# (surfront_fuzzed_sources in each layer's CMakeLists.txt).
 foreach(name fuzz_map_reader fuzz_ray_file fuzz_params fuzz_sdf_world)
   add_executable(${name} ${name}.cpp)
   target_link_libraries(${name} PRIVATE surfront)

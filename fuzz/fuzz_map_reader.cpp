@@ -3,8 +3,8 @@
 #include <cstdint>
 #include <string_view>
 
-#include "surfront/engine/error.h"
-#include "surfront/io/octomap_io.h"
+#include <surfront/core/error.h>
+#include <surfront/map/octomap_io.h>
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::string_view bytes(reinterpret_cast<const char*>(data), size);

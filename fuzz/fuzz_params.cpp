@@ -3,8 +3,8 @@
 #include <cstdint>
 #include <string>
 
-#include "surfront/engine/error.h"
-#include "surfront/engine/pipeline.h"
+#include <surfront/core/error.h>
+#include <surfront/kernels/pipeline.h>
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   surfront::PipelineParams params;

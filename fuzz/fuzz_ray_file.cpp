@@ -4,8 +4,8 @@
 #include <cstdint>
 #include <string_view>
 
-#include "surfront/engine/error.h"
-#include "surfront/io/ray_file.h"
+#include <surfront/core/error.h>
+#include <surfront/io/ray_file.h>
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   try {

@@ -5,8 +5,8 @@
 #include <cstdint>
 #include <string>
 
-#include "surfront/engine/error.h"
-#include "surfront/io/world_loader.h"
+#include <surfront/core/error.h>
+#include <surfront/io/world_loader.h>
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const std::string xml(reinterpret_cast<const char*>(data), size);

@@ -1,9 +1,9 @@
-#include "frontier_writers.h"
+#include <surfront/io/frontier_writers.h>
 
 #include <array>
 #include <cstring>
 
-#include "atomic_file.h"
+#include <surfront/core/atomic_file.h>
 
 namespace surfront {
 

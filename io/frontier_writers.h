@@ -5,8 +5,8 @@
 
 #include <nlohmann/json.hpp>
 
-#include "../engine/free_space_pipeline.h"
-#include "../engine/pipeline.h"
+#include <surfront/kernels/free_space_pipeline.h>
+#include <surfront/kernels/pipeline.h>
 
 namespace surfront {
 

@@ -1,4 +1,4 @@
-#include "mission_writers.h"
+#include <surfront/io/mission_writers.h>
 
 #include <cstdio>
 #include <sstream>

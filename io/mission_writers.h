@@ -6,7 +6,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "../sim/mission.h"
+#include <surfront/sim/mission.h>
 
 namespace surfront {
 

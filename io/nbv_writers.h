@@ -1,5 +1,4 @@
-// Outputs of the next-best-view planner: the views JSON (schema in the README) and a top-down PNG like
-// the paper's Fig. 12.
+// The next-best-view planner's result as JSON (schema in docs/cli.md).
 #pragma once
 
 #include <cstdint>
@@ -8,8 +7,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "../engine/planner.h"
-#include "png_writer.h"
+#include <surfront/planner/planner.h>
 
 namespace surfront {
 
@@ -19,11 +17,5 @@ namespace surfront {
 [[nodiscard]] nlohmann::json nbvResultJson(const NbvResult& result, const std::vector<ViewTarget>& targets,
                                            const RobotPose& pose, const NbvParams& params,
                                            const std::string& method, std::uint64_t seed);
-
-// Top-down render: ground map (obstacle dark, traversable light, unknown grey), targets (red dots),
-// candidate views (small blue arrows), the best view (large green arrow), the path (orange) and the
-// robot (black). About 1200 pixels on the long side, at most 8 pixels per cell.
-[[nodiscard]] RgbCanvas renderNbv(const NbvResult& result, const std::vector<ViewTarget>& targets,
-                                  const RobotPose& pose);
 
 }  // namespace surfront

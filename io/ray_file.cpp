@@ -1,10 +1,10 @@
-#include "ray_file.h"
+#include <surfront/io/ray_file.h>
 
 #include <charconv>
 #include <cmath>
 
-#include "../engine/error.h"
-#include "atomic_file.h"
+#include <surfront/core/atomic_file.h>
+#include <surfront/core/error.h>
 
 namespace surfront {
 

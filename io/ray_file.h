@@ -5,7 +5,7 @@
 #include <string_view>
 #include <vector>
 
-#include "../engine/ray_cast.h"
+#include <surfront/visibility/ray_query.h>
 
 namespace surfront {
 

@@ -1,4 +1,4 @@
-#include "world_loader.h"
+#include <surfront/io/world_loader.h>
 
 #include <algorithm>
 #include <array>
@@ -18,7 +18,7 @@
 #include <assimp/scene.h>
 #include <tinyxml2.h>
 
-#include "../engine/error.h"
+#include <surfront/core/error.h>
 
 namespace surfront {
 

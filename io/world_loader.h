@@ -35,7 +35,7 @@
 
 #include <Eigen/Core>
 
-#include "../sim/world.h"
+#include <surfront/sim/world.h>
 
 namespace surfront {
 

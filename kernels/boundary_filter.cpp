@@ -1,13 +1,13 @@
-#include "boundary_filter.h"
+#include <surfront/kernels/boundary_filter.h>
 
 #include <array>
 #include <bit>
 #include <cmath>
 #include <string>
 
-#include "../engine/error.h"
-#include "surface_index.h"
-#include "sym_eigen3.h"
+#include <surfront/core/error.h>
+#include <surfront/kernels/internal/surface_index.h>
+#include <surfront/kernels/internal/sym_eigen3.h>
 
 namespace surfront {
 

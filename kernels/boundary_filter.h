@@ -5,8 +5,8 @@
 
 #include <numbers>
 
-#include "../engine/voxel_store.h"
-#include "frontier_types.h"
+#include <surfront/kernels/frontier_types.h>
+#include <surfront/map/voxel_store.h>
 
 namespace surfront {
 

@@ -1,4 +1,4 @@
-#include "clustering.h"
+#include <surfront/kernels/clustering.h>
 
 #include <algorithm>
 #include <array>
@@ -12,8 +12,8 @@
 #include <tbb/blocked_range.h>
 #include <tsl/robin_map.h>
 
-#include "../engine/error.h"
-#include "../engine/parallel.h"
+#include <surfront/core/error.h>
+#include <surfront/core/parallel.h>
 
 namespace surfront {
 

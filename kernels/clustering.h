@@ -7,7 +7,7 @@
 
 #include <Eigen/Core>
 
-#include "../engine/voxel_store.h"
+#include <surfront/map/voxel_store.h>
 
 namespace surfront {
 

@@ -1,4 +1,4 @@
-#include "contours.h"
+#include <surfront/kernels/contours.h>
 
 #include <algorithm>
 #include <array>
@@ -12,10 +12,10 @@
 
 #include <tbb/blocked_range.h>
 
-#include "../engine/error.h"
-#include "../engine/parallel.h"
-#include "../engine/voxel_traversal.h"
-#include "neighbor_index.h"
+#include <surfront/core/error.h>
+#include <surfront/core/parallel.h>
+#include <surfront/kernels/internal/neighbor_index.h>
+#include <surfront/map/voxel_traversal.h>
 
 namespace surfront {
 

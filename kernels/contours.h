@@ -3,7 +3,7 @@
 
 #include <vector>
 
-#include "frontier_types.h"
+#include <surfront/kernels/frontier_types.h>
 
 namespace surfront {
 

@@ -1,4 +1,4 @@
-#include "edges.h"
+#include <surfront/kernels/edges.h>
 
 #include <algorithm>
 #include <array>
@@ -6,8 +6,8 @@
 #include <cmath>
 #include <string>
 
-#include "../engine/error.h"
-#include "surface_index.h"
+#include <surfront/core/error.h>
+#include <surfront/kernels/internal/surface_index.h>
 
 #if defined(__SSE2__)
 #include <immintrin.h>

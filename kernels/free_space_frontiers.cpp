@@ -1,4 +1,4 @@
-#include "free_space_frontiers.h"
+#include <surfront/kernels/free_space_frontiers.h>
 
 #include <cstddef>
 

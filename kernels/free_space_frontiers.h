@@ -5,7 +5,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "../engine/voxel_store.h"
+#include <surfront/map/voxel_store.h>
 
 namespace surfront {
 

@@ -9,8 +9,8 @@
 #include <Eigen/Core>
 #include <tsl/robin_map.h>
 
-#include "../engine/voxel_store.h"
-#include "slot_index.h"
+#include <surfront/kernels/slot_index.h>
+#include <surfront/map/voxel_store.h>
 
 namespace surfront {
 

@@ -1,4 +1,4 @@
-#include "normals.h"
+#include <surfront/kernels/normals.h>
 
 #include <algorithm>
 #include <array>
@@ -11,10 +11,10 @@
 #include <immintrin.h>
 #endif
 
-#include "../engine/error.h"
-#include "../engine/parallel.h"
-#include "surface_index.h"
-#include "sym_eigen3.h"
+#include <surfront/core/error.h>
+#include <surfront/core/parallel.h>
+#include <surfront/kernels/internal/surface_index.h>
+#include <surfront/kernels/internal/sym_eigen3.h>
 
 namespace surfront {
 

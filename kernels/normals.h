@@ -2,8 +2,8 @@
 // occupied voxel centres around it, oriented toward open space.
 #pragma once
 
-#include "../engine/voxel_store.h"
-#include "frontier_types.h"
+#include <surfront/kernels/frontier_types.h>
+#include <surfront/map/voxel_store.h>
 
 namespace surfront {
 

@@ -1,4 +1,4 @@
-#include "representatives.h"
+#include <surfront/kernels/representatives.h>
 
 #include <algorithm>
 #include <cmath>
@@ -7,9 +7,9 @@
 #include <Eigen/Geometry>
 #include <tbb/blocked_range.h>
 
-#include "../engine/error.h"
-#include "../engine/parallel.h"
-#include "segmentation.h"
+#include <surfront/core/error.h>
+#include <surfront/core/parallel.h>
+#include <surfront/kernels/segmentation.h>
 
 namespace surfront {
 

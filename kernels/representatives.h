@@ -6,7 +6,7 @@
 #include <numbers>
 #include <vector>
 
-#include "frontier_types.h"
+#include <surfront/kernels/frontier_types.h>
 
 namespace surfront {
 

@@ -1,4 +1,4 @@
-#include "segmentation.h"
+#include <surfront/kernels/segmentation.h>
 
 #include <algorithm>
 #include <cmath>
@@ -6,8 +6,8 @@
 
 #include <tbb/blocked_range.h>
 
-#include "../engine/error.h"
-#include "../engine/parallel.h"
+#include <surfront/core/error.h>
+#include <surfront/core/parallel.h>
 
 namespace surfront {
 

@@ -1,10 +1,10 @@
-#include "slot_index.h"
+#include <surfront/kernels/slot_index.h>
 
 #include <algorithm>
 #include <atomic>
 #include <stdexcept>
 
-#include "../engine/parallel.h"
+#include <surfront/core/parallel.h>
 
 namespace surfront {
 

@@ -1,4 +1,4 @@
-#include "thinning.h"
+#include <surfront/kernels/thinning.h>
 
 #include <algorithm>
 #include <bit>
@@ -9,9 +9,9 @@
 
 #include <tbb/blocked_range.h>
 
-#include "../engine/error.h"
-#include "../engine/parallel.h"
-#include "neighbor_index.h"
+#include <surfront/core/error.h>
+#include <surfront/core/parallel.h>
+#include <surfront/kernels/internal/neighbor_index.h>
 
 namespace surfront {
 

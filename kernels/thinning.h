@@ -9,7 +9,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 
-#include "frontier_types.h"
+#include <surfront/kernels/frontier_types.h>
 
 namespace surfront {
 

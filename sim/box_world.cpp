@@ -1,4 +1,4 @@
-#include "box_world.h"
+#include <surfront/sim/box_world.h>
 
 #include <algorithm>
 #include <cmath>

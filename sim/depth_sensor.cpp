@@ -1,4 +1,4 @@
-#include "depth_sensor.h"
+#include <surfront/sim/depth_sensor.h>
 
 #include <algorithm>
 #include <cmath>
@@ -6,9 +6,9 @@
 
 #include <tbb/blocked_range.h>
 
-#include "../engine/error.h"
-#include "../engine/parallel.h"
-#include "../engine/visibility.h"
+#include <surfront/core/error.h>
+#include <surfront/core/parallel.h>
+#include <surfront/visibility/visibility.h>
 
 namespace surfront {
 

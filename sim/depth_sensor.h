@@ -12,7 +12,7 @@
 
 #include <Eigen/Core>
 
-#include "world.h"
+#include <surfront/sim/world.h>
 
 namespace surfront {
 

@@ -1,4 +1,4 @@
-#include "ground_truth.h"
+#include <surfront/sim/ground_truth.h>
 
 #include <algorithm>
 #include <array>
@@ -13,10 +13,10 @@
 #include <tbb/blocked_range.h>
 #include <tbb/combinable.h>
 
-#include "../engine/error.h"
-#include "../engine/ground_map.h"
-#include "../engine/parallel.h"
-#include "../io/atomic_file.h"
+#include <surfront/core/atomic_file.h>
+#include <surfront/core/error.h>
+#include <surfront/core/parallel.h>
+#include <surfront/planner/ground_map.h>
 
 namespace surfront {
 namespace {

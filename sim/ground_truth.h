@@ -12,9 +12,9 @@
 
 #include <Eigen/Core>
 
-#include "../engine/voxel_store.h"
-#include "depth_sensor.h"
-#include "world.h"
+#include <surfront/map/voxel_store.h>
+#include <surfront/sim/depth_sensor.h>
+#include <surfront/sim/world.h>
 
 namespace surfront {
 

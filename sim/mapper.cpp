@@ -1,11 +1,11 @@
-#include "mapper.h"
+#include <surfront/sim/mapper.h>
 
 #include <chrono>
 #include <cmath>
 
-#include "../engine/error.h"
-#include "../engine/timing.h"
-#include "../io/octomap_io.h"
+#include <surfront/core/error.h>
+#include <surfront/core/timing.h>
+#include <surfront/map/octomap_io.h>
 
 namespace surfront {
 namespace {

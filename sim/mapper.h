@@ -11,8 +11,8 @@
 #include <Eigen/Core>
 #include <octomap/OcTree.h>
 
-#include "../engine/voxel_store.h"
-#include "depth_sensor.h"
+#include <surfront/map/voxel_store.h>
+#include <surfront/sim/depth_sensor.h>
 
 namespace surfront {
 

@@ -1,4 +1,4 @@
-#include "mission.h"
+#include <surfront/sim/mission.h>
 
 #include <algorithm>
 #include <chrono>
@@ -7,10 +7,10 @@
 #include <optional>
 #include <sstream>
 
-#include "../engine/error.h"
-#include "../engine/parallel.h"
-#include "../engine/timing.h"
-#include "../engine/visibility.h"
+#include <surfront/core/error.h>
+#include <surfront/core/parallel.h>
+#include <surfront/core/timing.h>
+#include <surfront/visibility/visibility.h>
 
 namespace surfront {
 namespace {

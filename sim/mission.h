@@ -14,13 +14,13 @@
 
 #include <Eigen/Core>
 
-#include "../engine/free_space_pipeline.h"
-#include "../engine/pipeline.h"
-#include "../engine/planner.h"
-#include "depth_sensor.h"
-#include "ground_truth.h"
-#include "mapper.h"
-#include "world.h"
+#include <surfront/kernels/free_space_pipeline.h>
+#include <surfront/kernels/pipeline.h>
+#include <surfront/planner/planner.h>
+#include <surfront/sim/depth_sensor.h>
+#include <surfront/sim/ground_truth.h>
+#include <surfront/sim/mapper.h>
+#include <surfront/sim/world.h>
 
 namespace surfront {
 

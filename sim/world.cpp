@@ -1,10 +1,10 @@
-#include "world.h"
+#include <surfront/sim/world.h>
 
 #include <algorithm>
 #include <cmath>
 #include <numbers>
 
-#include "../engine/error.h"
+#include <surfront/core/error.h>
 
 namespace surfront {
 

@@ -87,3 +87,6 @@ add_test(NAME install_consumer
           -DWORK_DIR=${PROJECT_BINARY_DIR}/consumer_check -DGENERATOR=${CMAKE_GENERATOR}
           -P ${PROJECT_SOURCE_DIR}/cmake/CheckConsumer.cmake)
 set_tests_properties(install_consumer PROPERTIES TIMEOUT 600)
+
+# Every #include points down the layer order (scripts/check_layers).
+add_test(NAME check_layers COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/scripts/check_layers)

@@ -16,7 +16,7 @@
 
 #include <tbb/task_arena.h>
 
-#include "surfront/kernels/frontier_types.h"
+#include <surfront/kernels/frontier_types.h>
 
 namespace surfront::test {
 

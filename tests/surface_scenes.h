@@ -10,8 +10,8 @@
 
 #include <gtest/gtest.h>
 
-#include "surfront/engine/voxel_store.h"
-#include "surfront/kernels/frontier_types.h"
+#include <surfront/kernels/frontier_types.h>
+#include <surfront/map/voxel_store.h>
 
 namespace surfront::test {
 

@@ -10,9 +10,9 @@
 #include <nlohmann/json.hpp>
 #include <octomap/OcTree.h>
 
-#include "surfront/engine/ray_cast.h"
-#include "surfront/io/atomic_file.h"
-#include "surfront/io/ray_file.h"
+#include <surfront/core/atomic_file.h>
+#include <surfront/io/ray_file.h>
+#include <surfront/visibility/exact_ray_caster.h>
 #include "test_utils.h"
 
 namespace surfront {

@@ -6,7 +6,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "surfront/io/atomic_file.h"
+#include <surfront/core/atomic_file.h>
 #include "test_utils.h"
 
 namespace surfront {

@@ -6,11 +6,11 @@
 #include <tbb/task_arena.h>
 #include <tsl/robin_map.h>
 
-#include "surfront/engine/error.h"
-#include "surfront/io/octomap_io.h"
-#include "surfront/kernels/clustering.h"
-#include "surfront/kernels/free_space_frontiers.h"
-#include "surfront/kernels/frontier_types.h"
+#include <surfront/core/error.h>
+#include <surfront/kernels/clustering.h>
+#include <surfront/kernels/free_space_frontiers.h>
+#include <surfront/kernels/frontier_types.h>
+#include <surfront/map/octomap_io.h>
 #include "test_utils.h"
 
 namespace surfront {

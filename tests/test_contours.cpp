@@ -9,11 +9,11 @@
 #include <gtest/gtest.h>
 
 #include "surface_frontier_scenes.h"
-#include "surfront/engine/error.h"
-#include "surfront/engine/pipeline.h"
-#include "surfront/io/octomap_io.h"
-#include "surfront/kernels/contours.h"
-#include "surfront/kernels/thinning.h"
+#include <surfront/core/error.h>
+#include <surfront/kernels/contours.h>
+#include <surfront/kernels/pipeline.h>
+#include <surfront/kernels/thinning.h>
+#include <surfront/map/octomap_io.h>
 #include "test_utils.h"
 
 namespace surfront {

@@ -1,4 +1,4 @@
-#include "surfront/kernels/edges.h"
+#include <surfront/kernels/edges.h>
 
 #include <algorithm>
 #include <cmath>
@@ -9,9 +9,9 @@
 #include <tbb/task_arena.h>
 
 #include "surface_scenes.h"
-#include "surfront/engine/error.h"
-#include "surfront/io/octomap_io.h"
-#include "surfront/kernels/normals.h"
+#include <surfront/core/error.h>
+#include <surfront/kernels/normals.h>
+#include <surfront/map/octomap_io.h>
 #include "test_utils.h"
 
 namespace surfront {

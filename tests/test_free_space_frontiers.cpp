@@ -4,8 +4,8 @@
 #include <gtest/gtest.h>
 #include <tbb/task_arena.h>
 
-#include "surfront/io/octomap_io.h"
-#include "surfront/kernels/free_space_frontiers.h"
+#include <surfront/kernels/free_space_frontiers.h>
+#include <surfront/map/octomap_io.h>
 #include "test_utils.h"
 
 namespace surfront {

@@ -1,4 +1,4 @@
-#include "surfront/engine/ground_map.h"
+#include <surfront/planner/ground_map.h>
 
 #include <cmath>
 #include <cstdint>
@@ -9,7 +9,7 @@
 
 #include <gtest/gtest.h>
 
-#include "surfront/engine/error.h"
+#include <surfront/core/error.h>
 
 namespace surfront {
 namespace {

@@ -1,5 +1,5 @@
-// Mt19937_64 (engine/mt19937_64.h) gives std::mt19937_64's sequence, and discard(n) equals n draws.
-#include "surfront/engine/mt19937_64.h"
+// Mt19937_64 (core/mt19937_64.h) gives std::mt19937_64's sequence, and discard(n) equals n draws.
+#include <surfront/core/mt19937_64.h>
 
 #include <cstdint>
 #include <random>

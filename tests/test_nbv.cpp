@@ -1,4 +1,4 @@
-#include "surfront/engine/planner.h"
+#include <surfront/planner/planner.h>
 
 #include <algorithm>
 #include <array>
@@ -12,14 +12,14 @@
 #include <nlohmann/json.hpp>
 #include <tbb/task_arena.h>
 
-#include "surfront/engine/error.h"
-#include "surfront/engine/parallel.h"
-#include "surfront/engine/free_space_pipeline.h"
-#include "surfront/engine/path_cost.h"
-#include "surfront/engine/pipeline.h"
-#include "surfront/engine/voxel_traversal.h"
-#include "surfront/io/octomap_io.h"
-#include "surfront/io/atomic_file.h"
+#include <surfront/core/atomic_file.h>
+#include <surfront/core/error.h>
+#include <surfront/core/parallel.h>
+#include <surfront/kernels/free_space_pipeline.h>
+#include <surfront/kernels/pipeline.h>
+#include <surfront/map/octomap_io.h>
+#include <surfront/map/voxel_traversal.h>
+#include <surfront/planner/path_cost.h>
 #include "test_utils.h"
 
 namespace surfront {

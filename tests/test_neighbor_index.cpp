@@ -7,7 +7,7 @@
 
 #include <gtest/gtest.h>
 
-#include "surfront/kernels/neighbor_index.h"
+#include <surfront/kernels/internal/neighbor_index.h>
 
 namespace surfront {
 namespace {

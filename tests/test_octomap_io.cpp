@@ -8,10 +8,10 @@
 #include <octomap/OcTreeStamped.h>
 #include <tbb/task_arena.h>
 
-#include "surfront/engine/error.h"
-#include "surfront/io/atomic_file.h"
-#include "surfront/io/octomap_io.h"
-#include "surfront/sim/box_world.h"
+#include <surfront/core/atomic_file.h>
+#include <surfront/core/error.h>
+#include <surfront/map/octomap_io.h>
+#include <surfront/sim/box_world.h>
 #include "test_utils.h"
 
 namespace surfront {

@@ -1,4 +1,4 @@
-#include "surfront/engine/path_cost.h"
+#include <surfront/planner/path_cost.h>
 
 #include <cmath>
 #include <limits>

@@ -7,10 +7,10 @@
 #include <tbb/task_arena.h>
 
 #include "surface_scenes.h"
-#include "surfront/engine/error.h"
-#include "surfront/engine/pipeline.h"
-#include "surfront/io/frontier_writers.h"
-#include "surfront/io/octomap_io.h"
+#include <surfront/core/error.h>
+#include <surfront/io/frontier_writers.h>
+#include <surfront/kernels/pipeline.h>
+#include <surfront/map/octomap_io.h>
 #include "test_utils.h"
 
 namespace surfront {

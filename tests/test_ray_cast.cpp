@@ -20,12 +20,13 @@
 #include <tbb/blocked_range.h>
 #include <tbb/task_arena.h>
 
-#include "surfront/engine/error.h"
-#include "surfront/engine/parallel.h"
-#include "surfront/engine/ray_cast.h"
-#include "surfront/engine/visibility.h"
-#include "surfront/engine/voxel_traversal.h"
-#include "surfront/io/octomap_io.h"
+#include <surfront/core/error.h>
+#include <surfront/core/parallel.h>
+#include <surfront/map/octomap_io.h>
+#include <surfront/map/voxel_traversal.h>
+#include <surfront/visibility/embree_ray_caster.h>
+#include <surfront/visibility/exact_ray_caster.h>
+#include <surfront/visibility/visibility.h>
 #include "test_utils.h"
 
 namespace surfront {

@@ -1,7 +1,7 @@
 #include <gtest/gtest.h>
 
-#include "surfront/engine/error.h"
-#include "surfront/io/ray_file.h"
+#include <surfront/core/error.h>
+#include <surfront/io/ray_file.h>
 
 namespace surfront {
 namespace {

@@ -7,9 +7,9 @@
 #include <gtest/gtest.h>
 #include <tbb/task_arena.h>
 
-#include "surfront/engine/error.h"
-#include "surfront/engine/ray_gain.h"
-#include "surfront/io/octomap_io.h"
+#include <surfront/core/error.h>
+#include <surfront/map/octomap_io.h>
+#include <surfront/visibility/ray_gain.h>
 #include "test_utils.h"
 
 namespace surfront {

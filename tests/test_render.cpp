@@ -1,4 +1,4 @@
-// Bitmap text, line plots and map renders (io/png_writer, io/plot_writer, io/map_render).
+// Bitmap text, line plots and map renders (render/png_writer, render/plot_writer, render/map_render).
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -9,12 +9,12 @@
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
 
-#include "surfront/engine/error.h"
-#include "surfront/io/atomic_file.h"
-#include "surfront/io/map_render.h"
-#include "surfront/io/octomap_io.h"
-#include "surfront/io/plot_writer.h"
-#include "surfront/io/png_writer.h"
+#include <surfront/core/atomic_file.h>
+#include <surfront/core/error.h>
+#include <surfront/map/octomap_io.h>
+#include <surfront/render/map_render.h>
+#include <surfront/render/plot_writer.h>
+#include <surfront/render/png_writer.h>
 #include "test_utils.h"
 
 namespace surfront {

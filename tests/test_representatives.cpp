@@ -6,11 +6,11 @@
 #include <gtest/gtest.h>
 
 #include "surface_frontier_scenes.h"
-#include "surfront/engine/error.h"
-#include "surfront/kernels/contours.h"
-#include "surfront/kernels/representatives.h"
-#include "surfront/kernels/segmentation.h"
-#include "surfront/kernels/thinning.h"
+#include <surfront/core/error.h>
+#include <surfront/kernels/contours.h>
+#include <surfront/kernels/representatives.h>
+#include <surfront/kernels/segmentation.h>
+#include <surfront/kernels/thinning.h>
 
 namespace surfront {
 namespace {

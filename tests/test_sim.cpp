@@ -7,12 +7,12 @@
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
 
-#include "surfront/io/octomap_io.h"
-#include "surfront/sim/depth_sensor.h"
-#include "surfront/sim/ground_truth.h"
-#include "surfront/sim/mapper.h"
-#include "surfront/sim/mission.h"
-#include "surfront/sim/world.h"
+#include <surfront/map/octomap_io.h>
+#include <surfront/sim/depth_sensor.h>
+#include <surfront/sim/ground_truth.h>
+#include <surfront/sim/mapper.h>
+#include <surfront/sim/mission.h>
+#include <surfront/sim/world.h>
 #include "test_utils.h"
 
 namespace surfront {

@@ -7,8 +7,8 @@
 
 #include <gtest/gtest.h>
 
-#include "surfront/kernels/slot_index.h"
-#include "surfront/kernels/surface_index.h"
+#include <surfront/kernels/internal/surface_index.h>
+#include <surfront/kernels/slot_index.h>
 
 namespace surfront {
 namespace {

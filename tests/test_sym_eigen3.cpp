@@ -1,8 +1,8 @@
-// The closed-form eigen-decomposition of integer symmetric 3 x 3 matrices (kernels/sym_eigen3.h):
+// The closed-form eigen-decomposition of integer symmetric 3 x 3 matrices (kernels/internal/sym_eigen3.h):
 // known answers, exact double and triple roots, and agreement with Eigen's iterative double-precision
 // solver on the kernels' own matrices (covariances of random 3^3 and 5^3 occupancy patterns) and on
 // general integer matrices up to the entry limit.
-#include "surfront/kernels/sym_eigen3.h"
+#include <surfront/kernels/internal/sym_eigen3.h>
 
 #include <cmath>
 #include <cstdint>

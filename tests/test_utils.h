@@ -8,7 +8,7 @@
 #include <gtest/gtest.h>
 #include <octomap/OcTree.h>
 
-#include "surfront/engine/voxel_store.h"
+#include <surfront/map/voxel_store.h>
 
 namespace surfront::test {
 

@@ -9,9 +9,9 @@
 #include <gtest/gtest.h>
 #include <tbb/task_arena.h>
 
-#include "surfront/engine/error.h"
-#include "surfront/engine/visibility.h"
-#include "surfront/io/octomap_io.h"
+#include <surfront/core/error.h>
+#include <surfront/map/octomap_io.h>
+#include <surfront/visibility/visibility.h>
 #include "test_utils.h"
 
 namespace surfront {

@@ -5,8 +5,8 @@
 #include <gtest/gtest.h>
 #include <tbb/task_arena.h>
 
-#include "surfront/engine/error.h"
-#include "surfront/engine/voxel_store.h"
+#include <surfront/core/error.h>
+#include <surfront/map/voxel_store.h>
 #include "test_utils.h"
 
 namespace surfront {

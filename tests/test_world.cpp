@@ -8,9 +8,9 @@
 
 #include <gtest/gtest.h>
 
-#include "surfront/engine/error.h"
-#include "surfront/io/world_loader.h"
-#include "surfront/sim/world.h"
+#include <surfront/core/error.h>
+#include <surfront/io/world_loader.h>
+#include <surfront/sim/world.h>
 #include "test_utils.h"
 
 namespace surfront {

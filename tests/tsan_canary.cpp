@@ -8,7 +8,7 @@
 
 #include <tbb/global_control.h>
 
-#include "surfront/engine/parallel.h"
+#include <surfront/core/parallel.h>
 
 namespace {
 

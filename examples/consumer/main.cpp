@@ -4,8 +4,8 @@
 #include <vector>
 
 #include <octomap/OcTree.h>
-#include <surfront/engine/ray_cast.h>
-#include <surfront/io/octomap_io.h>
+#include <surfront/map/octomap_io.h>
+#include <surfront/visibility/exact_ray_caster.h>
 
 int main() {
   octomap::OcTree tree(0.1);

@@ -1,0 +1,46 @@
+#include <surfront/core/param_table.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <sstream>
+
+namespace surfront {
+
+std::string formatValue(double v) {
+  std::ostringstream s;
+  s.precision(10);
+  s << v;
+  return s.str();
+}
+
+void checkParamValue(const std::string& name, const std::string& unit, bool integer, double min, double max,
+                     double v) {
+  if (!std::isfinite(v)) throw ParameterError(name + ": must be a finite number, got " + formatValue(v));
+  if (integer && v != std::floor(v)) {
+    throw ParameterError(name + ": must be a whole number of " + unit + ", got " + formatValue(v));
+  }
+  if (v < min || v > max) {
+    throw ParameterError(name + ": " + formatValue(v) + " " + unit + " is out of range [" + formatValue(min) +
+                         ", " + formatValue(max) + "]");
+  }
+}
+
+ParamAssignment splitParamAssignment(const std::string& assignment) {
+  const std::size_t eq = assignment.find('=');
+  if (eq == std::string::npos || eq == 0) {
+    throw ParameterError("--set expects name=value, got '" + assignment + "'");
+  }
+  return {assignment.substr(0, eq), assignment.substr(eq + 1)};
+}
+
+double parseParamValue(const std::string& name, const std::string& unit, const std::string& text) {
+  if (unit == "bool" && (text == "true" || text == "false")) return text == "true" ? 1.0 : 0.0;
+  char* end = nullptr;
+  const double v = std::strtod(text.c_str(), &end);
+  if (text.empty() || end == text.c_str() || *end != '\0') {
+    throw ParameterError(name + ": expected a number in " + unit + ", got '" + text + "'");
+  }
+  return v;
+}
+
+}  // namespace surfront

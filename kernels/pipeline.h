@@ -1,0 +1,76 @@
+// The surface frontier pipeline (DESIGN.md §3): runs the seven stages in order, keeps every stage's
+// output, and records each stage's wall time and output count (the paper's Fig. 6 breakdown).
+#pragma once
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include <surfront/core/param_table.h>
+#include <surfront/kernels/boundary_filter.h>
+#include <surfront/kernels/contours.h>
+#include <surfront/kernels/edges.h>
+#include <surfront/kernels/frontier_types.h>
+#include <surfront/kernels/normals.h>
+#include <surfront/kernels/representatives.h>
+#include <surfront/kernels/segmentation.h>
+#include <surfront/kernels/thinning.h>
+#include <surfront/map/voxel_store.h>
+
+namespace surfront {
+
+struct PipelineParams {
+  NormalParams normals;
+  EdgeParams edges;
+  BoundaryParams boundary;
+  ThinningParams thinning;
+  ContourParams contours;
+  SegmentationParams segmentation;
+  RepresentativeParams representatives;
+
+  // Throws ParameterError naming the first parameter out of its range.
+  void validate() const;
+};
+
+// One tunable parameter: `stage.name` as used by `--set`, with its unit, range and why its default is
+// what it is.
+using ParamInfo = ParamSpec<PipelineParams>;
+
+// Every parameter of the pipeline, in stage order.
+[[nodiscard]] const std::vector<ParamInfo>& pipelineParamInfo();
+// Applies "name=value". Throws ParameterError naming the parameter for an unknown name, a value that
+// does not parse, or one out of range (never clamped).
+void setPipelineParam(PipelineParams& params, const std::string& assignment);
+
+struct StageRecord {
+  std::string name;
+  std::size_t count = 0;  // the stage's output count (voxels, contours, segments, representatives)
+  double ms = 0.0;
+};
+
+struct FrontierResult {
+  SurfaceNormals normals;
+  VoxelSet edges;
+  VoxelSet frontier;  // boundary-filtered: the surface frontier voxels
+  VoxelSet thinned;
+  std::vector<Contour> contours;
+  std::vector<Segment> segments;
+  std::vector<Representative> representatives;
+  std::vector<StageRecord> stages;
+  double total_ms = 0.0;
+};
+
+class Pipeline {
+ public:
+  // Validates the parameters (throws ParameterError).
+  explicit Pipeline(const PipelineParams& params = {});
+
+  [[nodiscard]] const PipelineParams& params() const { return params_; }
+  // Runs every stage on the store, whose exposed list must be up to date.
+  [[nodiscard]] FrontierResult run(const VoxelStore& store, bool threaded = true) const;
+
+ private:
+  PipelineParams params_;
+};
+
+}  // namespace surfront

@@ -1,0 +1,254 @@
+#include <surfront/map/voxel_store.h>
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+#include <tbb/combinable.h>
+#include <tbb/parallel_reduce.h>
+
+#include <surfront/core/error.h>
+
+namespace surfront {
+
+namespace {
+// Block coordinates must fit packBlockIndex's 21 bits; OctoMap's key range needs only 13.
+constexpr int kMaxBlockCoord = (1 << 20) - 1;
+
+bool blockIndexInRange(const Index3& b) {
+  return b.x() >= -kMaxBlockCoord && b.x() <= kMaxBlockCoord && b.y() >= -kMaxBlockCoord &&
+         b.y() <= kMaxBlockCoord && b.z() >= -kMaxBlockCoord && b.z() <= kMaxBlockCoord;
+}
+}  // namespace
+
+VoxelStore::VoxelStore(double resolution_m) : resolution_m_(resolution_m) {
+  if (!(resolution_m > 0.0) || !std::isfinite(resolution_m)) {
+    throw ParameterError("resolution must be a finite positive number of metres, got " +
+                         std::to_string(resolution_m));
+  }
+}
+
+VoxelBlock& VoxelStore::touchBlock(const Index3& block_index) {
+  if (!blockIndexInRange(block_index)) {
+    throw ParameterError("voxel index out of the store's range (block coordinates beyond +-2^20)");
+  }
+  const std::uint64_t key = packBlockIndex(block_index);
+  auto it = slots_.find(key);
+  if (it != slots_.end()) return blocks_[it->second];
+  slots_.emplace(key, static_cast<std::uint32_t>(blocks_.size()));
+  VoxelBlock& b = blocks_.emplace_back();
+  b.index = block_index;
+  return b;
+}
+
+void VoxelStore::setState(const Index3& voxel, VoxelState s) {
+  const Index3 bi = blockIndexOf(voxel);
+  if (s == VoxelState::kUnknown && findSlot(bi) < 0) return;
+  ++version_;
+  VoxelBlock& b = touchBlock(bi);
+  const int l = localIndexOf(voxel);
+  switch (s) {
+    case VoxelState::kUnknown: b.known.reset(l); b.occupied.reset(l); break;
+    case VoxelState::kFree: b.known.set(l); b.occupied.reset(l); break;
+    case VoxelState::kOccupied: b.known.set(l); b.occupied.set(l); break;
+  }
+  b.version = version_;
+}
+
+void VoxelStore::fillBox(const Index3& lo, const Index3& hi, VoxelState s) {
+  if ((lo.array() > hi.array()).any()) return;
+  ++version_;
+  const Index3 blo = blockIndexOf(lo), bhi = blockIndexOf(hi);
+  for (int bz = blo.z(); bz <= bhi.z(); ++bz) {
+    for (int by = blo.y(); by <= bhi.y(); ++by) {
+      for (int bx = blo.x(); bx <= bhi.x(); ++bx) {
+        const Index3 bi(bx, by, bz);
+        if (s == VoxelState::kUnknown && findSlot(bi) < 0) continue;
+        VoxelBlock& b = touchBlock(bi);
+        const Index3 base = bi * kBlockSide;
+        const Index3 a = (lo - base).cwiseMax(0), e = (hi - base).cwiseMin(kBlockSide - 1);
+        for (int z = a.z(); z <= e.z(); ++z)
+          for (int y = a.y(); y <= e.y(); ++y)
+            for (int x = a.x(); x <= e.x(); ++x) {
+              const int l = localIndex(x, y, z);
+              switch (s) {
+                case VoxelState::kUnknown: b.known.reset(l); b.occupied.reset(l); break;
+                case VoxelState::kFree: b.known.set(l); b.occupied.reset(l); break;
+                case VoxelState::kOccupied: b.known.set(l); b.occupied.set(l); break;
+              }
+            }
+        b.version = version_;
+      }
+    }
+  }
+}
+
+void VoxelStore::adoptBlocks(std::vector<VoxelBlock> blocks) {
+  ++version_;
+  slots_.reserve(slots_.size() + blocks.size());
+  if (blocks_.empty()) {
+    blocks_ = std::move(blocks);
+    slots_.clear();
+    for (std::size_t s = 0; s < blocks_.size(); ++s) {
+      VoxelBlock& b = blocks_[s];
+      if (!blockIndexInRange(b.index)) throw ParameterError("adopted block index out of range");
+      if (!slots_.emplace(packBlockIndex(b.index), static_cast<std::uint32_t>(s)).second) {
+        throw std::logic_error("adoptBlocks: duplicate block index");
+      }
+      b.version = version_;
+    }
+    return;
+  }
+  for (VoxelBlock& nb : blocks) {
+    VoxelBlock& b = touchBlock(nb.index);
+    b.occupied = nb.occupied;
+    b.known = nb.known;
+    b.version = version_;
+  }
+}
+
+std::vector<std::size_t> VoxelStore::changedSince(std::uint64_t version) const {
+  std::vector<std::size_t> out;
+  for (std::size_t s = 0; s < blocks_.size(); ++s)
+    if (blocks_[s].version > version) out.push_back(s);
+  return out;
+}
+
+BlockNeighborhood VoxelStore::neighborhood(std::size_t slot) const {
+  BlockNeighborhood n;
+  if (neighborTableReady()) return fromTable(slot);
+  const Index3 c = blocks_[slot].index;
+  for (int dz = -1; dz <= 1; ++dz)
+    for (int dy = -1; dy <= 1; ++dy)
+      for (int dx = -1; dx <= 1; ++dx) {
+        const int i = (dx + 1) + 3 * (dy + 1) + 9 * (dz + 1);
+        n.blocks[i] = (i == 13) ? &blocks_[slot] : findBlock(c + Index3(dx, dy, dz));
+      }
+  return n;
+}
+
+BlockNeighborhood VoxelStore::fromTable(std::size_t slot) const {
+  BlockNeighborhood n;
+  const auto& t = neighbor_slots_[slot];
+  for (int i = 0; i < 27; ++i) n.blocks[i] = t[i] < 0 ? nullptr : &blocks_[static_cast<std::size_t>(t[i])];
+  return n;
+}
+
+void VoxelStore::refreshExposed(bool threaded) {
+  // The neighbour table first (neighborhood() below falls back to hash lookups while it is stale).
+  neighbor_slots_.resize(blocks_.size());
+  forEachBlock(
+      [&](const VoxelBlock& b, std::size_t slot) {
+        auto& t = neighbor_slots_[slot];
+        for (int dz = -1; dz <= 1; ++dz)
+          for (int dy = -1; dy <= 1; ++dy)
+            for (int dx = -1; dx <= 1; ++dx) {
+              const int i = (dx + 1) + 3 * (dy + 1) + 9 * (dz + 1);
+              t[i] = (i == 13) ? static_cast<std::int32_t>(slot)
+                               : static_cast<std::int32_t>(findSlot(b.index + Index3(dx, dy, dz)));
+            }
+      },
+      threaded, 64);
+  // Per block, the exposed voxels in local order; concatenated in slot order, so the result does not
+  // depend on the thread count.
+  std::vector<std::vector<Index3>> per_block(blocks_.size());
+  forEachBlock(
+      [&](const VoxelBlock& b, std::size_t slot) {
+        if (!b.occupied.any()) return;
+        const BlockNeighborhood nb = fromTable(slot);
+        auto& out = per_block[slot];
+        b.occupied.forEachSet([&](int l) {
+          const Index3 p = localCoords(l);
+          for (int i = 0; i < 6; ++i) {
+            const auto& o = kNeighborOffsets[i];
+            if (!nb.occupied(p.x() + o[0], p.y() + o[1], p.z() + o[2])) {
+              out.push_back(b.voxelIndex(l));
+              return;
+            }
+          }
+        });
+      },
+      threaded, 8);
+  std::size_t total = 0;
+  for (const auto& v : per_block) total += v.size();
+  exposed_.clear();
+  exposed_.reserve(total);
+  for (const auto& v : per_block) exposed_.insert(exposed_.end(), v.begin(), v.end());
+  exposed_version_ = version_;
+}
+
+const std::vector<Index3>& VoxelStore::exposedVoxels() const {
+  if (!exposedUpToDate()) {
+    throw std::logic_error("VoxelStore::exposedVoxels: the store was edited; call refreshExposed()");
+  }
+  return exposed_;
+}
+
+std::uint64_t VoxelStore::occupiedCount() const {
+  std::uint64_t n = 0;
+  for (const auto& b : blocks_) n += static_cast<std::uint64_t>(b.occupied.count());
+  return n;
+}
+
+std::uint64_t VoxelStore::knownCount() const {
+  std::uint64_t n = 0;
+  for (const auto& b : blocks_) n += static_cast<std::uint64_t>(b.known.count());
+  return n;
+}
+
+std::size_t VoxelStore::memoryBytes() const {
+  // robin_map stores the pair plus a small bucket header per bucket.
+  constexpr std::size_t kBucketBytes = sizeof(std::uint64_t) + sizeof(std::uint32_t) + 8;
+  return blocks_.capacity() * sizeof(VoxelBlock) + slots_.bucket_count() * kBucketBytes +
+         exposed_.capacity() * sizeof(Index3) + neighbor_slots_.capacity() * sizeof(neighbor_slots_[0]) +
+         sizeof(*this);
+}
+
+bool VoxelStore::knownBounds(Index3* lo, Index3* hi) const {
+  bool any = false;
+  Index3 a = Index3::Constant(INT32_MAX), e = Index3::Constant(INT32_MIN);
+  for (const auto& b : blocks_) {
+    if (!b.known.any()) continue;
+    if (b.known.all()) {
+      a = a.cwiseMin(b.index * kBlockSide);
+      e = e.cwiseMax(b.index * kBlockSide + Index3::Constant(kBlockSide - 1));
+      any = true;
+      continue;
+    }
+    b.known.forEachSet([&](int l) {
+      const Index3 v = b.voxelIndex(l);
+      a = a.cwiseMin(v);
+      e = e.cwiseMax(v);
+      any = true;
+    });
+  }
+  if (any) {
+    if (lo) *lo = a;
+    if (hi) *hi = e;
+  }
+  return any;
+}
+
+Index3 VoxelStore::indexOf(const Eigen::Vector3d& p) const {
+  const Eigen::Vector3d q = p / resolution_m_;
+  return Index3(static_cast<int>(std::floor(q.x())), static_cast<int>(std::floor(q.y())),
+                static_cast<int>(std::floor(q.z())));
+}
+
+bool VoxelStore::sameStates(const VoxelStore& other) const {
+  if (resolution_m_ != other.resolution_m_) return false;
+  auto covered = [](const VoxelStore& a, const VoxelStore& b) {
+    for (const auto& blk : a.blocks_) {
+      const VoxelBlock* o = b.findBlock(blk.index);
+      if (o == nullptr) {
+        if (blk.known.any()) return false;
+        continue;
+      }
+      if (!(o->known == blk.known) || !(o->occupied == blk.occupied)) return false;
+    }
+    return true;
+  };
+  return covered(*this, other) && covered(other, *this);
+}
+
+}  // namespace surfront

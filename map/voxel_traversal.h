@@ -1,0 +1,253 @@
+// Voxel traversal that visits exactly the cells OctoMap visits (DESIGN.md §5, drop-in castRay).
+//
+// OctoMap's ray casting (OccupancyOcTreeBase::castRay, OcTreeBaseImpl::computeRayKeys) is an
+// Amanatides-Woo DDA whose result depends on its mix of float and double arithmetic: coordinates and
+// directions are float (point3d), the resolution and the crossing distances tMax/tDelta are double,
+// the crossing distances accumulate by repeated addition, and ties between axes go to the higher axis.
+// Reproducing that arithmetic step for step is what lets a store-based ray caster agree with OctoMap on
+// every ray, ties included, so everything below mirrors OctoMap's expressions term by term. Do not
+// "simplify" them (e.g. multiply instead of accumulate, or fold the float casts): that changes which
+// cell wins a tie.
+//
+// Voxel indices are OctoMap keys minus 32768 (voxel_store.h), so OctoMap's key range [0, 65536) is
+// [kMinVoxelIndex, kMaxVoxelIndex] here.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+
+#include <Eigen/Core>
+
+#include <surfront/map/voxel_store.h>
+
+namespace surfront {
+
+inline constexpr int kMinVoxelIndex = -kOctomapKeyOffset;
+inline constexpr int kMaxVoxelIndex = kOctomapKeyOffset - 1;
+
+// OctoMap's coordToKeyChecked for one coordinate: floor(coordinate * (1 / resolution)) in double.
+// False outside the key range, and for NaN and infinities (where OctoMap's int cast is undefined).
+[[nodiscard]] inline bool octomapIndexChecked(float coordinate, double resolution, int* index) {
+  const double scaled = std::floor((1.0 / resolution) * static_cast<double>(coordinate));
+  // The negated test also rejects NaN.
+  if (!(scaled >= kMinVoxelIndex && scaled <= kMaxVoxelIndex)) return false;
+  *index = static_cast<int>(scaled);
+  return true;
+}
+
+[[nodiscard]] inline bool octomapIndexChecked(const Eigen::Vector3f& p, double resolution,
+                                              Index3* index) {
+  return octomapIndexChecked(p.x(), resolution, &index->x()) &&
+         octomapIndexChecked(p.y(), resolution, &index->y()) &&
+         octomapIndexChecked(p.z(), resolution, &index->z());
+}
+
+// OctoMap's keyToCoord(key) for one axis, in double.
+[[nodiscard]] inline double octomapCentreCoord(int index, double resolution) {
+  return (static_cast<double>(index) + 0.5) * resolution;
+}
+
+// OctoMap's keyToCoord(OcTreeKey): the voxel centre rounded to float.
+[[nodiscard]] inline Eigen::Vector3f octomapCentre(const Index3& v, double resolution) {
+  return Eigen::Vector3f(static_cast<float>(octomapCentreCoord(v.x(), resolution)),
+                         static_cast<float>(octomapCentreCoord(v.y(), resolution)),
+                         static_cast<float>(octomapCentreCoord(v.z(), resolution)));
+}
+
+// The squared norm as octomath::Vector3::norm() sums it: in float, x, then y, then z.
+[[nodiscard]] inline float octomapSquaredNorm(const Eigen::Vector3f& d) {
+  return d.x() * d.x() + d.y() * d.y() + d.z() * d.z();
+}
+
+// octomath::Vector3::norm(): the squared norm summed in float, its root in double.
+[[nodiscard]] inline double octomapNorm(const Eigen::Vector3f& d) {
+  return std::sqrt(static_cast<double>(octomapSquaredNorm(d)));
+}
+
+// Whether octomapNormalized(d) has length 1 up to float rounding: the float squared norm is a normal
+// float. Below that the squares lose their precision (a vector of subnormal squares normalises to a
+// length up to about 1.22), or all underflow to zero, and the vector is returned as it is.
+[[nodiscard]] inline bool octomapNormalizesToUnit(const Eigen::Vector3f& d) {
+  return octomapSquaredNorm(d) >= std::numeric_limits<float>::min();
+}
+
+// octomath::Vector3::normalized(): divides by the float-rounded norm; a zero vector stays zero.
+[[nodiscard]] inline Eigen::Vector3f octomapNormalized(const Eigen::Vector3f& d) {
+  const double len = octomapNorm(d);
+  if (!(len > 0)) return d;
+  const float f = static_cast<float>(len);
+  return Eigen::Vector3f(d.x() / f, d.y() / f, d.z() / f);
+}
+
+// castRay's max-range test for a cell centre: squared distance with float differences and float
+// products, summed in double.
+[[nodiscard]] inline bool octomapBeyondRange(const Eigen::Vector3f& centre,
+                                             const Eigen::Vector3f& origin, double max_range_sq) {
+  double d = 0.0;
+  for (int j = 0; j < 3; ++j) {
+    const float e = centre[j] - origin[j];
+    d += static_cast<double>(e * e);
+  }
+  return d > max_range_sq;
+}
+
+// Why a traversal ended.
+enum class TraversalStop : std::uint8_t {
+  kVisitor,        // the visitor returned false for `last`
+  kMaxRange,       // the next cell's centre lies beyond max_range: `last` is that cell, not visited
+  kKeyRange,       // the next step would leave OctoMap's key range: `last` is the last visited cell
+  kZeroDirection,  // the direction normalises to zero (or NaN): only the origin's cell was visited
+  kOriginOutside,  // the origin lies outside the key range (or is not finite): nothing was visited
+};
+
+struct TraversalResult {
+  TraversalStop stop = TraversalStop::kOriginOutside;
+  Index3 last = Index3::Zero();  // see TraversalStop; zero for kOriginOutside
+};
+
+namespace detail {
+
+// The DDA state shared by both traversals. `half_border` is the half-voxel offset to the first
+// border, which castRay computes in double and computeRayKeys rounds to float.
+class OctomapDda {
+ public:
+  template <bool kFloatBorder>
+  void init(const Index3& start, const Eigen::Vector3f& origin, const Eigen::Vector3f& direction,
+            double resolution) {
+    cell_ = start;
+    // Without branches on the direction's signs, which are random from ray to ray: a zero
+    // component's quotients (infinite or NaN) are computed and replaced.
+    for (int i = 0; i < 3; ++i) {
+      const double d = static_cast<double>(direction[i]);
+      step_[i] = (d > 0.0 ? 1 : 0) - (d < 0.0 ? 1 : 0);
+      double border = octomapCentreCoord(cell_[i], resolution);
+      if constexpr (kFloatBorder) {
+        border += static_cast<float>(step_[i] * resolution * 0.5);
+      } else {
+        border += static_cast<double>(step_[i] * resolution * 0.5);
+      }
+      const double t_max = (border - static_cast<double>(origin[i])) / d;
+      const double t_delta = resolution / std::fabs(d);
+      t_max_[i] = step_[i] != 0 ? t_max : std::numeric_limits<double>::max();
+      t_delta_[i] = step_[i] != 0 ? t_delta : std::numeric_limits<double>::max();
+    }
+  }
+
+  [[nodiscard]] bool moving() const { return step_[0] != 0 || step_[1] != 0 || step_[2] != 0; }
+
+  // The axis of the next crossing; ties go to the higher axis, exactly as OctoMap's comparisons.
+  [[nodiscard]] int nextAxis() const {
+    if (t_max_[0] < t_max_[1]) return t_max_[0] < t_max_[2] ? 0 : 2;
+    return t_max_[1] < t_max_[2] ? 1 : 2;
+  }
+  [[nodiscard]] bool stepLeavesKeyRange(int axis) const {
+    return (step_[axis] < 0 && cell_[axis] == kMinVoxelIndex) ||
+           (step_[axis] > 0 && cell_[axis] == kMaxVoxelIndex);
+  }
+  void advance(int axis) {
+    cell_[axis] += step_[axis];
+    t_max_[axis] += t_delta_[axis];
+  }
+  // Ray length at which the current cell is left.
+  [[nodiscard]] double exitDistance() const {
+    return std::min(std::min(t_max_[0], t_max_[1]), t_max_[2]);
+  }
+  [[nodiscard]] const Index3& cell() const { return cell_; }
+  [[nodiscard]] const double* tMax() const { return t_max_; }
+  [[nodiscard]] const double* tDelta() const { return t_delta_; }
+  [[nodiscard]] const int* step() const { return step_; }
+
+ private:
+  Index3 cell_ = Index3::Zero();
+  int step_[3] = {0, 0, 0};
+  double t_max_[3] = {0, 0, 0};
+  double t_delta_[3] = {0, 0, 0};
+};
+
+}  // namespace detail
+
+// Visits the cells OctoMap's castRay(origin, direction, end, ignoreUnknown, max_range) looks at, in
+// order: the origin's cell first (always, whatever max_range), then each cell the ray steps into.
+// The visitor `bool(const Index3&)` returns false to stop there (castRay stops at an occupied cell,
+// or an Unknown one unless it ignores them). max_range <= 0 (or NaN) means unlimited, as in OctoMap;
+// otherwise a cell whose centre (float, see octomapCentre) is farther than max_range ends the
+// traversal before it is visited. `direction` need not be unit: it is normalised as OctoMap does.
+// Without a range limit and without the visitor stopping, the traversal runs to the edge of the key
+// range (up to 3 * 65536 steps), as castRay with ignoreUnknownCells does.
+template <class Visitor>
+TraversalResult traverseCastRay(const Eigen::Vector3f& origin, const Eigen::Vector3f& direction,
+                                double resolution, double max_range, Visitor&& visitor) {
+  TraversalResult r;
+  Index3 start;
+  if (!octomapIndexChecked(origin, resolution, &start)) return r;
+  r.last = start;
+  if (!visitor(static_cast<const Index3&>(start))) {
+    r.stop = TraversalStop::kVisitor;
+    return r;
+  }
+  const Eigen::Vector3f dir = octomapNormalized(direction);
+  detail::OctomapDda dda;
+  dda.init<false>(start, origin, dir, resolution);
+  if (!dda.moving()) {
+    r.stop = TraversalStop::kZeroDirection;
+    return r;
+  }
+  const bool range_set = max_range > 0.0;
+  const double max_range_sq = max_range * max_range;
+  for (;;) {
+    const int axis = dda.nextAxis();
+    if (dda.stepLeavesKeyRange(axis)) {
+      r.stop = TraversalStop::kKeyRange;
+      r.last = dda.cell();
+      return r;
+    }
+    dda.advance(axis);
+    if (range_set &&
+        octomapBeyondRange(octomapCentre(dda.cell(), resolution), origin, max_range_sq)) {
+      r.stop = TraversalStop::kMaxRange;
+      r.last = dda.cell();
+      return r;
+    }
+    if (!visitor(dda.cell())) {
+      r.stop = TraversalStop::kVisitor;
+      r.last = dda.cell();
+      return r;
+    }
+  }
+}
+
+// Visits the cells OctoMap's computeRayKeys(origin, end, ray) puts in `ray`, in order: the origin's
+// cell, then the cells stepped into up to but excluding the cell of `end`; nothing when both points
+// lie in the same cell. The visitor `bool(const Index3&)` returns false to stop early. Returns false,
+// visiting nothing, when either point lies outside the key range (as computeRayKeys does).
+template <class Visitor>
+bool traverseRayKeys(const Eigen::Vector3f& origin, const Eigen::Vector3f& end, double resolution,
+                     Visitor&& visitor) {
+  Index3 key_origin;
+  Index3 key_end;
+  if (!octomapIndexChecked(origin, resolution, &key_origin) ||
+      !octomapIndexChecked(end, resolution, &key_end)) {
+    return false;
+  }
+  if (key_origin == key_end) return true;
+  if (!visitor(static_cast<const Index3&>(key_origin))) return true;
+  Eigen::Vector3f dir(end.x() - origin.x(), end.y() - origin.y(), end.z() - origin.z());
+  const float length = static_cast<float>(octomapNorm(dir));
+  dir = Eigen::Vector3f(dir.x() / length, dir.y() / length, dir.z() / length);
+  detail::OctomapDda dda;
+  dda.init<true>(key_origin, origin, dir, resolution);
+  for (;;) {
+    const int axis = dda.nextAxis();
+    // OctoMap only asserts here; stopping keeps degenerate (underflowed) directions finite.
+    if (dda.stepLeavesKeyRange(axis)) return true;
+    dda.advance(axis);
+    if (dda.cell() == key_end) return true;
+    // OctoMap stops here when float error made the ray miss the end cell.
+    if (dda.exitDistance() > static_cast<double>(length)) return true;
+    if (!visitor(dda.cell())) return true;
+  }
+}
+
+}  // namespace surfront

@@ -1,0 +1,45 @@
+// castRay for occupancy-only queries on the Embree scene of the map's surfaces (the Embree back end).
+//
+// EmbreeRayCaster answers occupancy-only queries (ignoreUnknownCells = true) by tracing the Visibility
+// scene; it agrees with OctoMap except on rays that graze voxel edges and corners, where the two
+// resolve the tie differently. Argument handling: ray_query.h.
+#pragma once
+
+#include <span>
+#include <vector>
+
+#include <Eigen/Core>
+#include <octomap/octomap_types.h>
+
+#include <surfront/map/voxel_store.h>
+#include <surfront/visibility/ray_query.h>
+#include <surfront/visibility/visibility.h>
+
+namespace surfront {
+
+class EmbreeRayCaster {
+ public:
+  // Keeps references to both; `visibility` must be the scene of `store` (kept up to date).
+  EmbreeRayCaster(const VoxelStore& store, const Visibility& visibility);
+
+  // castRay for occupancy-only queries: `ignore_unknown_cells` must be true (the scene holds
+  // surfaces, not unknown space), else ParameterError. Hit, miss and the hit cell are OctoMap's up
+  // to grazing ties. On a miss `end` is the centre of the cell containing the point where the ray
+  // leaves maxRange (or OctoMap's key range), which may differ from OctoMap's end by a cell.
+  [[nodiscard]] bool castRay(const octomap::point3d& origin, const octomap::point3d& direction,
+                             octomap::point3d& end, bool ignore_unknown_cells = false,
+                             double max_range = -1.0) const;
+
+  [[nodiscard]] std::vector<RayAnswer> castRays(std::span<const RayQuery> rays,
+                                                bool ignore_unknown_cells) const;
+
+ private:
+  // castRay into `answer`, whose `end` is left unchanged where castRay leaves it.
+  void cast(VoxelAccessor& accessor, const Eigen::Vector3f& origin, const Eigen::Vector3f& direction,
+            double max_range, RayAnswer* answer) const;
+
+  const VoxelStore* store_;
+  const Visibility* visibility_;
+};
+
+}  // namespace surfront

@@ -1,0 +1,498 @@
+#include <surfront/visibility/exact_ray_caster.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+#include <tbb/blocked_range.h>
+
+#include <surfront/core/error.h>
+#include <surfront/visibility/internal/ray_batch.h>
+
+#if defined(__x86_64__) && defined(__GNUC__)
+#define SURFRONT_RAY_LANES_X86 1
+#include <immintrin.h>
+#endif
+
+namespace surfront {
+
+namespace {
+
+constexpr std::uint8_t kHasOccupied = 1;
+constexpr std::uint8_t kHasUnknown = 2;
+
+std::uint8_t blockFlags(const VoxelBlock& b) {
+  return static_cast<std::uint8_t>((b.occupied.any() ? kHasOccupied : 0) |
+                                   (b.known.all() ? 0 : kHasUnknown));
+}
+
+}  // namespace
+
+bool rayLanesAvailable(RayLanes lanes) {
+  switch (lanes) {
+    case RayLanes::automatic:
+    case RayLanes::scalar:
+      return true;
+    case RayLanes::avx512: {
+#if defined(SURFRONT_RAY_LANES_X86)
+      static const bool has = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") &&
+                              __builtin_cpu_supports("avx512dq");
+      return has;
+#else
+      return false;
+#endif
+    }
+  }
+  return false;
+}
+
+ExactRayCaster::ExactRayCaster(const VoxelStore& store, RayLanes lanes)
+    : store_(&store),
+      lanes_(lanes == RayLanes::avx512 ||
+             (lanes == RayLanes::automatic && rayLanesAvailable(RayLanes::avx512))),
+      version_(store.version()) {
+  if (!rayLanesAvailable(lanes)) {
+    throw ParameterError("ExactRayCaster: this CPU has no AVX-512 (F, VL, DQ) for RayLanes::avx512");
+  }
+  constexpr int kBig = std::numeric_limits<int>::max();
+  lo_ = Index3::Constant(kBig);
+  hi_ = Index3::Constant(-kBig);
+  flags_.resize(store.blockCount());
+  for (std::size_t s = 0; s < store.blockCount(); ++s) {
+    const VoxelBlock& b = store.block(s);
+    lo_ = lo_.cwiseMin(b.index);
+    hi_ = hi_.cwiseMax(b.index);
+    flags_[s] = blockFlags(b);
+  }
+  if (store.blockCount() == 0) return;
+  // A dense table of the blocks' box costs 4 bytes per block index in it: kept when the box holds at
+  // most 8 indices per block of the store, plus 64k (fr_078_tidyup's 8,050 blocks span a box of 15,444
+  // indices, 62 KiB; fr_campus's 48,648 one of 367,080, 1.4 MiB).
+  const Index3 n = hi_ - lo_ + Index3::Ones();
+  const double cells = static_cast<double>(n.x()) * n.y() * n.z();
+  if (cells > 8.0 * static_cast<double>(store.blockCount()) + 65536.0) return;
+  grid_nx_ = n.x();
+  grid_nxy_ = n.x() * n.y();
+  grid_.assign(static_cast<std::size_t>(cells), -1);
+  for (std::size_t s = 0; s < store.blockCount(); ++s) {
+    const Index3 d = store.block(s).index - lo_;
+    grid_[static_cast<std::size_t>(d.x() + grid_nx_ * d.y() + grid_nxy_ * d.z())] =
+        static_cast<std::int32_t>(s);
+  }
+}
+
+[[gnu::always_inline]] inline std::int32_t ExactRayCaster::slotAt(const Index3& b) const {
+  // The bounds test also keeps the long unknown stretches of ignore-unknown rays off the hash map.
+  const bool inside = b.x() >= lo_.x() && b.x() <= hi_.x() && b.y() >= lo_.y() &&
+                      b.y() <= hi_.y() && b.z() >= lo_.z() && b.z() <= hi_.z();
+  if (!inside) return -1;
+  if (!grid_.empty()) {
+    const Index3 d = b - lo_;
+    return grid_[static_cast<std::size_t>(d.x() + grid_nx_ * d.y() + grid_nxy_ * d.z())];
+  }
+  return static_cast<std::int32_t>(store_->findSlot(b));
+}
+
+namespace {
+
+// What stops a ray in one block: its occupied cells, and its Unknown ones unless they are ignored.
+struct BlockStops {
+  const VoxelBlock* block = nullptr;  // nullptr: every cell is Unknown
+  bool ignore_unknown = false;
+  bool open = false;                  // no cell of the block stops the ray
+
+  BlockStops(const VoxelBlock* b, std::uint8_t flags, bool ignore)
+      : block(b),
+        ignore_unknown(ignore),
+        open(b == nullptr ? ignore
+                          : (flags & (ignore ? kHasOccupied : kHasOccupied | kHasUnknown)) == 0) {}
+
+  // The block in `slot` (-1: none) of `blocks`, whose flags are `flags[slot]`.
+  static BlockStops ofSlot(const VoxelBlock* blocks, const std::uint8_t* flags, std::int32_t slot,
+                           bool ignore) {
+    return slot < 0 ? BlockStops(nullptr, 0, ignore) : BlockStops(blocks + slot, flags[slot], ignore);
+  }
+
+  // For a block that is not open: 1 when the cell is occupied, 2 when it is an Unknown cell that
+  // stops the ray, 0 when the ray goes on.
+  [[nodiscard]] int at(int local) const {
+    if (block == nullptr) return 2;
+    if (block->occupied.test(local)) return 1;
+    return ignore_unknown || block->known.test(local) ? 0 : 2;
+  }
+};
+
+// Half the diagonal of a unit cube, rounded up: no point of a cell is farther from its centre.
+constexpr double kHalfDiagonal = 0.8661;
+
+// The ray length from which castRay's range test can fire, for a set max_range and a direction that
+// octomapNormalizesToUnit: the centre of a cell entered at ray length t is at most
+// t + kHalfDiagonal * res from the origin, and the margin lies far above the float error of OctoMap's
+// test. Any other direction normalises to a length other than 1, so that t is no distance: every
+// cell is tested (-infinity).
+double exactRangeFrom(double max_range, double res, const Eigen::Vector3f& origin,
+                      const Eigen::Vector3f& direction) {
+  if (!octomapNormalizesToUnit(direction)) return -std::numeric_limits<double>::infinity();
+  return max_range - kHalfDiagonal * res - 1e-5 * (res + max_range + origin.cwiseAbs().maxCoeff());
+}
+
+// Rays whose range spans more cells than this take the scalar loop in castRays even where the
+// lanes run: its jumps across open blocks pay on long stretches.
+constexpr double kMaxLaneCells = 2048.0;
+
+// The DDA's state: per axis the ray length of its next crossing and the current cell.
+struct DdaState {
+  double t[3];
+  int cell[3];
+};
+
+// Moves the DDA through a block that cannot stop the ray to just before the step that leaves it,
+// without stepping cell by cell. The DDA is a merge of the three axes' crossing sequences
+// t_a, t_a + d_a, (t_a + d_a) + d_a, ..., ordered by length with ties to the higher axis (OctoMap's
+// comparisons pick exactly that order, see the loop in cast). So the step that leaves the block is
+// the first, in that order, of each axis' crossing of the block face, and before it each other axis
+// has taken the steps that precede it. Each axis' sequence is computed with the same additions as
+// the loop's, so the state after the skip is the state the loop reaches. Returns false, doing
+// nothing, when the step that leaves the block lies at or beyond ray length `until` (the caller then
+// steps cell by cell, for the range test).
+//   n_steps[a]: steps along a before a leaves the block; 0 for an axis that does not move.
+inline bool skipBlock(DdaState* s, const int n_steps[3], const double t_delta[3],
+                      const int step[3], double until) {
+  constexpr int kMax = kBlockSide;  // at most kBlockSide - 1 steps stay inside a block
+  double v[3][kMax];
+  for (int a = 0; a < 3; ++a) {
+    v[a][0] = s->t[a];
+    for (int k = 1; k < kMax; ++k) v[a][k] = v[a][k - 1] + t_delta[a];
+  }
+  const double tx = v[0][n_steps[0]], ty = v[1][n_steps[1]], tz = v[2][n_steps[2]];
+  const bool on_x = tx < ty && tx < tz;
+  const bool on_y = !(tx < ty) && ty < tz;
+  const int e = on_x ? 0 : (on_y ? 1 : 2);
+  const double t_exit = on_x ? tx : (on_y ? ty : tz);
+  if (!(t_exit < until)) return false;
+  for (int a = 0; a < 3; ++a) {
+    int taken = n_steps[a];
+    if (a != e) {
+      // The steps of a that precede the exit: shorter, or as long and on a higher axis.
+      taken = 0;
+      for (int k = 0; k < kMax; ++k) {
+        taken += (v[a][k] < t_exit || (v[a][k] == t_exit && a > e)) ? 1 : 0;
+      }
+    }
+    taken = std::min(taken, n_steps[a]);  // holds already: the sequences increase
+    s->t[a] = v[a][taken];
+    s->cell[a] += step[a] * taken;
+  }
+  return true;
+}
+
+}  // namespace
+
+[[gnu::always_inline]] inline ExactRayCaster::OriginCell ExactRayCaster::originCell(
+    const Eigen::Vector3f& origin, bool ignore_unknown) const {
+  OriginCell o;
+  o.inside = octomapIndexChecked(origin, store_->resolution(), &o.cell);
+  if (!o.inside) return o;
+  o.slot = slotAt(blockIndexOf(o.cell));
+  const BlockStops stops =
+      BlockStops::ofSlot(store_->blocks().data(), flags_.data(), o.slot, ignore_unknown);
+  o.stop = stops.open ? 0 : stops.at(localIndexOf(o.cell));
+  return o;
+}
+
+// traverseCastRay with castRay's visitor, restructured around blocks. The DDA arithmetic is the same
+// (detail::OctomapDda's init, the same additions in the same order, ties to the higher axis), so the
+// cells and the stop are the same; what changes is the work per step:
+// - the block is looked up (in the caster's table of slots) when the ray crosses into another block,
+//   not per cell; a block that cannot stop the ray (no occupied cell, and every cell known or Unknown
+//   ignored; the caster's flags say which) is crossed in one jump (skipBlock), without reading it;
+// - the key range can only be left across a block face (its limits are block borders), so it is
+//   tested only on block crossings;
+// - castRay's max-range test of each cell centre is skipped while it cannot fire: the centre of a
+//   cell entered at ray length t is at most t + kHalfDiagonal * res from the origin, so the exact test
+//   (OctoMap's float expression) runs only for cells entered within that distance, plus a margin far
+//   above float error, of max_range.
+bool ExactRayCaster::cast(const OriginCell& from, const Eigen::Vector3f& origin,
+                          const Eigen::Vector3f& direction, Eigen::Vector3f* end,
+                          bool ignore_unknown, double max_range) const {
+  const double res = store_->resolution();
+  if (!from.inside) return false;  // OctoMap leaves `end` alone
+  const Index3& start = from.cell;
+  if (from.stop != 0) {
+    *end = octomapCentre(start, res);
+    return from.stop == 1;
+  }
+  const VoxelBlock* const blocks = store_->blocks().data();
+  const std::uint8_t* const flags = flags_.data();
+  auto stopsAt = [&](std::int32_t slot) {
+    return BlockStops::ofSlot(blocks, flags, slot, ignore_unknown);
+  };
+  BlockStops stops = stopsAt(from.slot);
+  int local = localIndexOf(start);
+  detail::OctomapDda dda;
+  dda.init<false>(start, origin, octomapNormalized(direction), res);
+  if (!dda.moving()) return false;  // OctoMap returns before touching `end`
+
+  double t_max[3];
+  double t_delta[3];
+  int cell[3];
+  int step[3];
+  int exit_local[3];   // the local coordinate from which the next step leaves the block
+  int key_limit[3];    // the cell from which the next step leaves the key range
+  int local_step[3];   // change of the local index per step
+  for (int a = 0; a < 3; ++a) {
+    t_max[a] = dda.tMax()[a];
+    t_delta[a] = dda.tDelta()[a];
+    cell[a] = start[a];
+    step[a] = dda.step()[a];
+    exit_local[a] = step[a] < 0 ? 0 : kBlockSide - 1;
+    key_limit[a] = step[a] < 0 ? kMinVoxelIndex : kMaxVoxelIndex;
+    local_step[a] = step[a] << (kBlockBits * a);
+  }
+  const bool range_set = rayRangeSet(max_range);
+  const double max_range_sq = max_range * max_range;
+  const double exact_range_from = range_set ? exactRangeFrom(max_range, res, origin, direction)
+                                            : std::numeric_limits<double>::infinity();
+  // The DDA's state in registers (an array indexed by the axis would go through memory at every
+  // step); the per-axis constants stay in arrays.
+  double tx = t_max[0], ty = t_max[1], tz = t_max[2];
+  int cx = cell[0], cy = cell[1], cz = cell[2];
+  auto stopAt = [&](bool hit) {
+    *end = octomapCentre(Index3(cx, cy, cz), res);
+    return hit;
+  };
+  // In a block that cannot stop the ray, entered across a face, jump to the step that leaves it
+  // (skipBlock). Not in the origin's block: rays leave it after a few cells on average, fewer than
+  // pay for the jump (gain rays, bench_raycast: 2-3% slower with it there, long rays no faster).
+  auto skipOpenBlock = [&] {
+    DdaState st{{tx, ty, tz}, {cx, cy, cz}};
+    int n_steps[3];
+    for (int a = 0; a < 3; ++a) {
+      const int l = st.cell[a] & (kBlockSide - 1);
+      n_steps[a] = step[a] > 0 ? kBlockSide - 1 - l : (step[a] < 0 ? l : 0);
+    }
+    if (!skipBlock(&st, n_steps, t_delta, step, exact_range_from)) return;
+    tx = st.t[0], ty = st.t[1], tz = st.t[2];
+    cx = st.cell[0], cy = st.cell[1], cz = st.cell[2];
+    local = localIndexOf(Index3(cx, cy, cz));
+  };
+  for (;;) {
+    // OctoMap's comparisons (ties to the higher axis), without branches.
+    const bool x_before_y = tx < ty;
+    const bool x_before_z = tx < tz;
+    const bool y_before_z = ty < tz;
+    const bool on_x = x_before_y && x_before_z;
+    const bool on_y = !x_before_y && y_before_z;
+    const bool on_z = !on_x && !on_y;
+    const int axis = on_x ? 0 : (on_y ? 1 : 2);
+    const double t_enter = on_x ? tx : (on_y ? ty : tz);
+    const int c_axis = on_x ? cx : (on_y ? cy : cz);
+    const bool crosses = (c_axis & (kBlockSide - 1)) == exit_local[axis];
+    if (crosses && c_axis == key_limit[axis]) return stopAt(false);
+    cx += on_x ? step[0] : 0;
+    cy += on_y ? step[1] : 0;
+    cz += on_z ? step[2] : 0;
+    tx = on_x ? tx + t_delta[0] : tx;
+    ty = on_y ? ty + t_delta[1] : ty;
+    tz = on_z ? tz + t_delta[2] : tz;
+    if (t_enter >= exact_range_from &&
+        octomapBeyondRange(octomapCentre(Index3(cx, cy, cz), res), origin, max_range_sq)) {
+      return stopAt(false);
+    }
+    if (crosses) {
+      const Index3 c(cx, cy, cz);
+      stops = stopsAt(slotAt(blockIndexOf(c)));
+      local = localIndexOf(c);
+      if (stops.open) skipOpenBlock();
+    } else {
+      local += local_step[axis];
+    }
+    if (!stops.open) {
+      const int s = stops.at(local);
+      if (s != 0) return stopAt(s == 1);
+    }
+  }
+}
+
+void ExactRayCaster::checkCurrent() const {
+  // The block count too: a store assigned over by another of the same version would otherwise pass,
+  // and the table's slots index its blocks.
+  if (store_->version() != version_ || store_->blockCount() != flags_.size()) {
+    throw std::logic_error(
+        "ExactRayCaster: the store was edited after the caster was made; make a new caster");
+  }
+}
+
+bool ExactRayCaster::castRay(const octomap::point3d& origin, const octomap::point3d& direction,
+                             octomap::point3d& end, bool ignore_unknown_cells,
+                             double max_range) const {
+  checkCurrent();
+  checkRayArguments(origin, direction);
+  Eigen::Vector3f e = toEigen(end);
+  const Eigen::Vector3f o = toEigen(origin);
+  const bool hit =
+      cast(originCell(o, ignore_unknown_cells), o, toEigen(direction), &e, ignore_unknown_cells,
+           max_range);
+  end = toPoint3d(e);
+  return hit;
+}
+
+#if defined(SURFRONT_RAY_LANES_X86)
+namespace {
+
+constexpr int kLanes = 8;
+using LaneD = double __attribute__((vector_size(8 * kLanes)));
+using LaneI = std::int64_t __attribute__((vector_size(8 * kLanes)));
+using LaneU = std::uint64_t __attribute__((vector_size(8 * kLanes)));
+using LaneF = float __attribute__((vector_size(4 * kLanes)));
+
+// What the lanes read of the caster: its dense table of block slots and the store's blocks.
+struct LaneTable {
+  const std::int32_t* grid = nullptr;
+  std::int64_t lo[3] = {0, 0, 0};
+  std::int64_t hi[3] = {0, 0, 0};
+  std::int64_t nx = 0;
+  std::int64_t nxy = 0;
+  const VoxelBlock* blocks = nullptr;
+  const VoxelBlock* empty = nullptr;  // an all-Unknown block, for the cells of absent blocks
+  std::int64_t occupied_offset = 0;   // of the masks' words in a VoxelBlock, in bytes
+  std::int64_t known_offset = 0;
+};
+
+// A ray ready for a lane: castRay's DDA state at the origin's cell.
+struct LaneRay {
+  std::size_t index = 0;
+  double t[3] = {0, 0, 0};
+  double delta[3] = {0, 0, 0};
+  int cell[3] = {0, 0, 0};
+  int step[3] = {0, 0, 0};
+  double exact_from = 0.0;  // as in ExactRayCaster::cast
+  double range_sq = 0.0;
+  float origin[3] = {0, 0, 0};
+  std::int32_t slot = -1;   // of the origin's block
+};
+
+const VoxelBlock kUnknownBlock{};
+
+// The lanes' loop is compiled for AVX-512 (F, VL, DQ: 64-bit lane shifts, products, conversions and
+// compares into mask registers); only rayLanesAvailable(RayLanes::avx512) lets it run. Eight lanes (one
+// 512-bit vector of doubles) cast gain rays 1.13x faster than four (256-bit), sixteen 4x slower (GCC
+// spills them). With AVX2 alone four lanes were slower than the scalar loop (GCC splits those 64-bit
+// operations into scalar ones); AVX2's and AVX-512's gathers were slower than scalar loads.
+#if defined(__clang__)
+#pragma clang attribute push(__attribute__((target("avx2,avx512f,avx512vl,avx512dq"))), apply_to = function)
+#else
+#pragma GCC push_options
+#pragma GCC target("avx2,avx512f,avx512vl,avx512dq")
+#endif
+// exact_ray_caster.cpp is compiled with -ffp-contract=off (CMakeLists.txt): this target has fused
+// multiply-adds, and a contracted a * b + c changes OctoMap's roundings (the agreement tests fail).
+#include <surfront/visibility/internal/exact_ray_caster_lanes.inc>
+#if defined(__clang__)
+#pragma clang attribute pop
+#else
+#pragma GCC pop_options
+#endif
+
+}  // namespace
+#endif
+
+std::vector<RayAnswer> ExactRayCaster::castRays(std::span<const RayQuery> rays,
+                                                bool ignore_unknown_cells) const {
+  checkCurrent();
+  checkRayQueries(rays);
+#if defined(SURFRONT_RAY_LANES_X86)
+  if (usesLanes()) return castLanes(rays, ignore_unknown_cells);
+#endif
+  return castAll(rays, [&](const tbb::blocked_range<std::size_t>& r, std::vector<RayAnswer>* out) {
+    // Consecutive rays from one point (a sensor's) share its originCell.
+    OriginCell from;
+    for (std::size_t i = r.begin(); i != r.end(); ++i) {
+      if (i == r.begin() || !(rays[i].origin == rays[i - 1].origin)) {
+        from = originCell(rays[i].origin, ignore_unknown_cells);
+      }
+      RayAnswer& a = (*out)[i];
+      a.hit = cast(from, rays[i].origin, rays[i].direction, &a.end, ignore_unknown_cells,
+                   rays[i].max_range);
+    }
+  });
+}
+
+std::vector<RayAnswer> ExactRayCaster::castLanes(std::span<const RayQuery> rays,
+                                                 bool ignore_unknown_cells) const {
+#if defined(SURFRONT_RAY_LANES_X86)
+  const double res = store_->resolution();
+  LaneTable table;
+  table.grid = grid_.data();
+  for (int a = 0; a < 3; ++a) {
+    table.lo[a] = lo_[a];
+    table.hi[a] = hi_[a];
+  }
+  table.nx = grid_nx_;
+  table.nxy = grid_nxy_;
+  table.blocks = store_->blocks().data();
+  table.empty = &kUnknownBlock;
+  const char* base = reinterpret_cast<const char*>(&kUnknownBlock);
+  table.occupied_offset = reinterpret_cast<const char*>(kUnknownBlock.occupied.words.data()) - base;
+  table.known_offset = reinterpret_cast<const char*>(kUnknownBlock.known.words.data()) - base;
+  const double lane_range = kMaxLaneCells * res;
+  return castAll(rays, [&](const tbb::blocked_range<std::size_t>& r, std::vector<RayAnswer>* out) {
+    // Consecutive rays from one point (a sensor's) share its originCell.
+    OriginCell from;
+    std::size_t i = r.begin();
+    // The next ray for a lane, from the next kLanes rays the lanes take, whose DDA states are made
+    // together. The rays the lanes do not take on the way (the origin's cell decides, no range, a
+    // long one) are answered here, by the scalar loop.
+    LaneCandidate candidates[kLanes];
+    LaneRay ready[kLanes];
+    int n_ready = 0;
+    int taken = 0;
+    auto next = [&](LaneRay* lane) {
+      while (taken == n_ready) {
+        int n = 0;
+        for (; i != r.end() && n < kLanes; ++i) {
+          const RayQuery& q = rays[i];
+          if (i == r.begin() || !(q.origin == rays[i - 1].origin)) {
+            from = originCell(q.origin, ignore_unknown_cells);
+          }
+          if (!from.inside || from.stop != 0 || !rayRangeSet(q.max_range) ||
+              q.max_range > lane_range || !octomapNormalizesToUnit(q.direction)) {
+            RayAnswer& a = (*out)[i];
+            a.hit = cast(from, q.origin, q.direction, &a.end, ignore_unknown_cells, q.max_range);
+            continue;
+          }
+          LaneCandidate& c = candidates[n++];
+          c.index = i;
+          for (int a = 0; a < 3; ++a) {
+            c.origin[a] = q.origin[a];
+            c.direction[a] = q.direction[a];
+            c.cell[a] = from.cell[a];
+          }
+          c.slot = from.slot;
+          c.exact_from = exactRangeFrom(q.max_range, res, q.origin, q.direction);
+          c.range_sq = q.max_range * q.max_range;
+        }
+        if (n == 0) return false;
+        n_ready = initLanes(candidates, n, res, ready);
+        taken = 0;
+      }
+      *lane = ready[taken++];
+      return true;
+    };
+    if (ignore_unknown_cells) {
+      runLanes<true>(table, res, next, out->data());
+    } else {
+      runLanes<false>(table, res, next, out->data());
+    }
+  });
+#else
+  (void)rays;
+  (void)ignore_unknown_cells;
+  throw std::logic_error("ExactRayCaster: this build has no ray lanes");
+#endif
+}
+
+}  // namespace surfront

@@ -1,0 +1,93 @@
+// A drop-in replacement for octomap::OcTree::castRay on the voxel store (the exact back end).
+//
+// ExactRayCaster walks the VoxelStore with OctoMap's own DDA arithmetic (map/voxel_traversal.h), so it
+// visits the same cells and returns the same answer and end point as OcTree::castRay on the tree the
+// store was converted from. Argument handling: ray_query.h.
+#pragma once
+
+#include <cstdint>
+#include <span>
+#include <vector>
+
+#include <Eigen/Core>
+#include <octomap/octomap_types.h>
+
+#include <surfront/map/voxel_store.h>
+#include <surfront/map/voxel_traversal.h>
+#include <surfront/visibility/ray_query.h>
+
+namespace surfront {
+
+// How ExactRayCaster::castRays walks its rays. scalar: one ray after another (castRay's loop);
+// avx512: eight rays at once in AVX-512 lanes, which answer exactly as the scalar loop does (x86-64
+// CPUs with AVX-512 F, VL and DQ); automatic: avx512 where the CPU has it, else scalar.
+enum class RayLanes { automatic, scalar, avx512 };
+
+// Whether this CPU (and this build) runs `lanes`.
+[[nodiscard]] bool rayLanesAvailable(RayLanes lanes);
+
+class ExactRayCaster {
+ public:
+  // Keeps a reference: the store must outlive the caster. The caster indexes the store's blocks when
+  // it is made; after an edit of the store make a new one (casting throws std::logic_error).
+  // ParameterError where !rayLanesAvailable(lanes).
+  explicit ExactRayCaster(const VoxelStore& store, RayLanes lanes = RayLanes::automatic);
+
+  // OcTree::castRay on the store, with its exact semantics: true when an occupied cell is hit, `end`
+  // its centre; an Unknown cell stops the ray (false, `end` its centre) unless ignored; the origin's
+  // cell counts; beyond maxRange (> 0) the ray stops at the first cell whose centre lies farther,
+  // returning false with `end` that centre. Thread-safe.
+  [[nodiscard]] bool castRay(const octomap::point3d& origin, const octomap::point3d& direction,
+                             octomap::point3d& end, bool ignore_unknown_cells = false,
+                             double max_range = -1.0) const;
+
+  // castRay for each query, in parallel over rays. The answers do not depend on the lanes.
+  [[nodiscard]] std::vector<RayAnswer> castRays(std::span<const RayQuery> rays,
+                                                bool ignore_unknown_cells) const;
+  // Whether castRays runs rays in AVX-512 lanes: the lanes asked for, and the dense block table
+  // (denseBlockTable) that the lanes read. Rays with no range, or one of more than 2048 cells, take
+  // the scalar loop, whose jumps across open blocks pay on such stretches; so do directions too short
+  // to normalise to length 1 (octomapNormalizesToUnit).
+  [[nodiscard]] bool usesLanes() const { return lanes_ && denseBlockTable(); }
+
+  [[nodiscard]] double resolution() const { return store_->resolution(); }
+  // True when blocks are found in a dense table of the blocks' bounding box, false when the box is
+  // too sparse for one (far-apart blocks) and the store's hash map is asked. The answers are the same.
+  [[nodiscard]] bool denseBlockTable() const { return !grid_.empty(); }
+
+ private:
+  // What a ray's origin alone decides, shared by the rays of a batch that start at the same point.
+  struct OriginCell {
+    bool inside = false;     // in OctoMap's key range
+    Index3 cell = Index3::Zero();
+    std::int32_t slot = -1;  // of the cell's block
+    int stop = 0;            // 1: the cell is occupied, 2: Unknown and not ignored, 0: neither
+  };
+  [[nodiscard]] OriginCell originCell(const Eigen::Vector3f& origin, bool ignore_unknown) const;
+  // castRay from `origin`, whose originCell is `from`.
+  bool cast(const OriginCell& from, const Eigen::Vector3f& origin, const Eigen::Vector3f& direction,
+            Eigen::Vector3f* end, bool ignore_unknown, double max_range) const;
+  // castRays through the AVX-512 lanes (internal/exact_ray_caster_lanes.inc); only where usesLanes().
+  [[nodiscard]] std::vector<RayAnswer> castLanes(std::span<const RayQuery> rays,
+                                                 bool ignore_unknown_cells) const;
+  // Throws std::logic_error when the store changed since the caster was made.
+  void checkCurrent() const;
+  // The slot of the block at a block index, -1 when absent (all Unknown).
+  [[nodiscard]] std::int32_t slotAt(const Index3& block_index) const;
+
+  const VoxelStore* store_;
+  bool lanes_ = false;     // castRays may use the AVX-512 lanes
+  std::uint64_t version_;  // the store's version when the blocks were indexed
+  Index3 lo_;  // block-index bounds of the store's blocks: outside them every cell is Unknown
+  Index3 hi_;
+  // Per slot: kHasOccupied, kHasUnknown. A ray ignoring Unknown cells crosses a block without
+  // kHasOccupied, any other ray one with neither, without a test per cell.
+  std::vector<std::uint8_t> flags_;
+  // The slot of every block index in [lo_, hi_] (x fastest; -1: absent), when that box is small
+  // enough (see the constructor); empty otherwise, and the store's hash map is asked instead.
+  std::vector<std::int32_t> grid_;
+  int grid_nx_ = 0;
+  int grid_nxy_ = 0;
+};
+
+}  // namespace surfront
