@@ -3,7 +3,7 @@
 //   Raycast/exact/<map>_<rays>_t<n>:            ExactRayCaster::castRays (same answers as OctoMap), in
 //                                               AVX-512 lanes where the CPU has them (counter
 //                                               lanes: 1 when it ran in lanes).
-//   Raycast/exact_scalar/...:                   the same, one ray after another (RayLanes::scalar).
+//   Raycast/exact_scalar/...:                   the same, one ray after another (RayLanes::kScalar).
 //   Raycast/embree/<map>_<rays>_t<n>:           EmbreeRayCaster::castRays (occupancy only), on the
 //                                               default scene (incremental, RTC_BUILD_QUALITY_LOW).
 //   Raycast/embree_medium/...:                  the same on a scene built with
@@ -237,7 +237,7 @@ void raycast(benchmark::State& state, const std::string& map, const std::string&
   const std::vector<RayQuery>& rays = l.rays.at(kind);
   const auto& tree = dynamic_cast<const octomap::OcTree&>(*l.tree);
   const ExactRayCaster exact(*l.store,
-                             impl == Impl::kExactScalar ? RayLanes::scalar : RayLanes::automatic);
+                             impl == Impl::kExactScalar ? RayLanes::kScalar : RayLanes::kAutomatic);
   // Only the Embree cases build a scene: `variant` is empty for the others.
   std::optional<EmbreeRayCaster> embree;
   if (impl == Impl::kEmbree) embree.emplace(*l.store, l.scene(variant));

@@ -1,4 +1,4 @@
-// Voxel traversal that visits exactly the cells OctoMap visits (DESIGN.md §5, drop-in castRay).
+// Voxel traversal that visits exactly the cells OctoMap visits (docs/design.md §5, drop-in castRay).
 //
 // OctoMap's ray casting (OccupancyOcTreeBase::castRay, OcTreeBaseImpl::computeRayKeys) is an
 // Amanatides-Woo DDA whose result depends on its mix of float and double arithmetic: coordinates and
@@ -17,6 +17,8 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <type_traits>
+#include <utility>
 
 #include <Eigen/Core>
 
@@ -109,61 +111,186 @@ struct TraversalResult {
 
 namespace detail {
 
-// The DDA state shared by both traversals. `half_border` is the half-voxel offset to the first
-// border, which castRay computes in double and computeRayKeys rounds to float.
+// OctoMap's DDA, written once for one ray and for lanes of rays. The types are `double` and `int` for
+// one ray (bool masks), or GCC vectors of them for the exact caster's AVX-512 lanes (masks of all-ones
+// lanes); the operations below are the same in both, so the lanes step each ray exactly as the scalar
+// loops do.
+template <class T>
+inline constexpr bool kDdaLanes = !std::is_arithmetic_v<T>;
+
+// a && b, (!a) && b, !(a || b), and m ? v : 0, on bool or lane masks.
+template <class M>
+[[gnu::always_inline]] inline M maskAnd(M a, M b) {
+  if constexpr (kDdaLanes<M>) {
+    return a & b;
+  } else {
+    return a && b;
+  }
+}
+template <class M>
+[[gnu::always_inline]] inline M maskAndNot(M a, M b) {
+  if constexpr (kDdaLanes<M>) {
+    return ~a & b;
+  } else {
+    return !a && b;
+  }
+}
+template <class M>
+[[gnu::always_inline]] inline M maskNor(M a, M b) {
+  if constexpr (kDdaLanes<M>) {
+    return ~(a | b);
+  } else {
+    return !a && !b;
+  }
+}
+template <class M, class V>
+[[gnu::always_inline]] inline V maskedOrZero(M m, V v) {
+  if constexpr (kDdaLanes<V>) {
+    return m & v;
+  } else {
+    return m ? v : V{0};
+  }
+}
+
+// A value in every lane (or the value itself), and a lane-wise static_cast.
+template <class V, class S>
+[[gnu::always_inline]] inline V splat(S s) {
+  if constexpr (kDdaLanes<V>) {
+    return V{} + s;
+  } else {
+    return static_cast<V>(s);
+  }
+}
+template <class To, class From>
+[[gnu::always_inline]] inline To laneCast(From v) {
+  if constexpr (kDdaLanes<To>) {
+    return __builtin_convertvector(v, To);
+  } else {
+    return static_cast<To>(v);
+  }
+}
+
+// The constants of one ray's DDA: per axis the step (-1, 0 or 1) and the ray length between two
+// crossings (tDelta).
+template <class Real, class Int>
+struct DdaIncrements {
+  Real dx, dy, dz;
+  Int sx, sy, sz;
+};
+
+// The state of one ray's DDA (castRay's tMax and current key): per axis the ray length of its next
+// crossing, and the current cell.
+template <class Real, class Int>
+struct DdaRegisters {
+  Real tx, ty, tz;
+  Int cx, cy, cz;
+};
+
+// OctoMap's setup of the DDA on one axis, for a ray from `origin` in cell `cell` along the unit
+// direction `dir`: the step, tMax and tDelta. A direction component of zero gets step 0 and both
+// lengths at double's maximum (its quotients are computed and replaced, without a branch on the
+// sign). kFloatBorder: computeRayKeys rounds the half-voxel offset to the first border to float,
+// castRay keeps it in double.
+template <bool kFloatBorder, class Real, class Int, class Float>
+[[gnu::always_inline]] inline void ddaInitAxis(Int cell, Float origin, Float dir, double resolution,
+                                               Int* step, Real* t_max, Real* t_delta) {
+  const Real d = laneCast<Real>(dir);
+  const Int one = splat<Int>(1);
+  *step = maskedOrZero(d > 0.0, one) - maskedOrZero(d < 0.0, one);
+  Real border = (laneCast<Real>(cell) + 0.5) * resolution;  // octomapCentreCoord
+  if constexpr (kFloatBorder) {
+    static_assert(!kDdaLanes<Real>, "the lanes run castRay's DDA only");
+    border += static_cast<float>(*step * resolution * 0.5);
+  } else {
+    border += laneCast<Real>(*step) * resolution * 0.5;
+  }
+  const Real t = (border - laneCast<Real>(origin)) / d;
+  Real abs_d;
+  if constexpr (kDdaLanes<Real>) {
+    using Bits = decltype(d < d);
+    abs_d = reinterpret_cast<Real>(reinterpret_cast<Bits>(d) & splat<Bits>(~(std::int64_t{1} << 63)));
+  } else {
+    abs_d = std::fabs(d);
+  }
+  const Real delta = resolution / abs_d;
+  const Real none = splat<Real>(std::numeric_limits<double>::max());
+  *t_max = *step != 0 ? t : none;
+  *t_delta = *step != 0 ? delta : none;
+}
+
+// The step a DDA takes next: the axis whose crossing comes first (exactly one of on_x, on_y, on_z is
+// set, per lane), and the ray length at which the ray enters the next cell.
+template <class Real>
+struct DdaChoice {
+  using Mask = decltype(std::declval<Real>() < std::declval<Real>());
+  Mask on_x, on_y, on_z;
+  Real t_enter;
+};
+
+// OctoMap's choice of the axis, with its comparisons: x if tMax.x < tMax.y and tMax.x < tMax.z, else y
+// if tMax.y < tMax.z, else z; so ties go to the higher axis. Without branches.
+template <class Real, class Int>
+[[gnu::always_inline]] inline DdaChoice<Real> ddaChoose(const DdaRegisters<Real, Int>& s) {
+  const auto x_before_y = s.tx < s.ty;
+  const auto x_before_z = s.tx < s.tz;
+  const auto y_before_z = s.ty < s.tz;
+  DdaChoice<Real> c;
+  c.on_x = maskAnd(x_before_y, x_before_z);
+  c.on_y = maskAndNot(x_before_y, y_before_z);
+  c.on_z = maskNor(c.on_x, c.on_y);
+  c.t_enter = c.on_x ? s.tx : (c.on_y ? s.ty : s.tz);
+  return c;
+}
+
+// The step itself: the chosen axis' cell moves by its step and its tMax grows by its tDelta (one
+// addition per step, as OctoMap accumulates it).
+template <class Real, class Int>
+[[gnu::always_inline]] inline void ddaAdvance(DdaRegisters<Real, Int>* s, const DdaChoice<Real>& c,
+                                              const DdaIncrements<Real, Int>& k) {
+  s->cx += maskedOrZero(c.on_x, k.sx);
+  s->cy += maskedOrZero(c.on_y, k.sy);
+  s->cz += maskedOrZero(c.on_z, k.sz);
+  s->tx = c.on_x ? s->tx + k.dx : s->tx;
+  s->ty = c.on_y ? s->ty + k.dy : s->ty;
+  s->tz = c.on_z ? s->tz + k.dz : s->tz;
+}
+
+// The index (0, 1, 2) of a scalar choice's axis.
+[[nodiscard]] inline int axisOf(const DdaChoice<double>& c) { return c.on_x ? 0 : (c.on_y ? 1 : 2); }
+
+// One ray's DDA, as both traversals below and the exact caster's and the gain's loops start it.
 class OctomapDda {
  public:
   template <bool kFloatBorder>
   void init(const Index3& start, const Eigen::Vector3f& origin, const Eigen::Vector3f& direction,
             double resolution) {
-    cell_ = start;
-    // Without branches on the direction's signs, which are random from ray to ray: a zero
-    // component's quotients (infinite or NaN) are computed and replaced.
-    for (int i = 0; i < 3; ++i) {
-      const double d = static_cast<double>(direction[i]);
-      step_[i] = (d > 0.0 ? 1 : 0) - (d < 0.0 ? 1 : 0);
-      double border = octomapCentreCoord(cell_[i], resolution);
-      if constexpr (kFloatBorder) {
-        border += static_cast<float>(step_[i] * resolution * 0.5);
-      } else {
-        border += static_cast<double>(step_[i] * resolution * 0.5);
-      }
-      const double t_max = (border - static_cast<double>(origin[i])) / d;
-      const double t_delta = resolution / std::fabs(d);
-      t_max_[i] = step_[i] != 0 ? t_max : std::numeric_limits<double>::max();
-      t_delta_[i] = step_[i] != 0 ? t_delta : std::numeric_limits<double>::max();
-    }
+    ddaInitAxis<kFloatBorder>(start.x(), origin.x(), direction.x(), resolution, &k_.sx, &s_.tx, &k_.dx);
+    ddaInitAxis<kFloatBorder>(start.y(), origin.y(), direction.y(), resolution, &k_.sy, &s_.ty, &k_.dy);
+    ddaInitAxis<kFloatBorder>(start.z(), origin.z(), direction.z(), resolution, &k_.sz, &s_.tz, &k_.dz);
+    s_.cx = start.x();
+    s_.cy = start.y();
+    s_.cz = start.z();
   }
 
-  [[nodiscard]] bool moving() const { return step_[0] != 0 || step_[1] != 0 || step_[2] != 0; }
-
-  // The axis of the next crossing; ties go to the higher axis, exactly as OctoMap's comparisons.
-  [[nodiscard]] int nextAxis() const {
-    if (t_max_[0] < t_max_[1]) return t_max_[0] < t_max_[2] ? 0 : 2;
-    return t_max_[1] < t_max_[2] ? 1 : 2;
+  [[nodiscard]] bool moving() const { return k_.sx != 0 || k_.sy != 0 || k_.sz != 0; }
+  [[nodiscard]] DdaChoice<double> choose() const { return ddaChoose(s_); }
+  // Whether the chosen step would leave OctoMap's key range (OctoMap does not take it).
+  [[nodiscard]] bool stepLeavesKeyRange(const DdaChoice<double>& c) const {
+    const int a = axisOf(c);
+    const int step = a == 0 ? k_.sx : (a == 1 ? k_.sy : k_.sz);
+    const int cell = a == 0 ? s_.cx : (a == 1 ? s_.cy : s_.cz);
+    return (step < 0 && cell == kMinVoxelIndex) || (step > 0 && cell == kMaxVoxelIndex);
   }
-  [[nodiscard]] bool stepLeavesKeyRange(int axis) const {
-    return (step_[axis] < 0 && cell_[axis] == kMinVoxelIndex) ||
-           (step_[axis] > 0 && cell_[axis] == kMaxVoxelIndex);
-  }
-  void advance(int axis) {
-    cell_[axis] += step_[axis];
-    t_max_[axis] += t_delta_[axis];
-  }
+  void advance(const DdaChoice<double>& c) { ddaAdvance(&s_, c, k_); }
   // Ray length at which the current cell is left.
-  [[nodiscard]] double exitDistance() const {
-    return std::min(std::min(t_max_[0], t_max_[1]), t_max_[2]);
-  }
-  [[nodiscard]] const Index3& cell() const { return cell_; }
-  [[nodiscard]] const double* tMax() const { return t_max_; }
-  [[nodiscard]] const double* tDelta() const { return t_delta_; }
-  [[nodiscard]] const int* step() const { return step_; }
+  [[nodiscard]] double exitDistance() const { return std::min(std::min(s_.tx, s_.ty), s_.tz); }
+  [[nodiscard]] Index3 cell() const { return Index3(s_.cx, s_.cy, s_.cz); }
+  [[nodiscard]] const DdaRegisters<double, int>& registers() const { return s_; }
+  [[nodiscard]] const DdaIncrements<double, int>& increments() const { return k_; }
 
  private:
-  Index3 cell_ = Index3::Zero();
-  int step_[3] = {0, 0, 0};
-  double t_max_[3] = {0, 0, 0};
-  double t_delta_[3] = {0, 0, 0};
+  DdaRegisters<double, int> s_{0, 0, 0, 0, 0, 0};
+  DdaIncrements<double, int> k_{0, 0, 0, 0, 0, 0};
 };
 
 }  // namespace detail
@@ -197,13 +324,13 @@ TraversalResult traverseCastRay(const Eigen::Vector3f& origin, const Eigen::Vect
   const bool range_set = max_range > 0.0;
   const double max_range_sq = max_range * max_range;
   for (;;) {
-    const int axis = dda.nextAxis();
-    if (dda.stepLeavesKeyRange(axis)) {
+    const detail::DdaChoice<double> step = dda.choose();
+    if (dda.stepLeavesKeyRange(step)) {
       r.stop = TraversalStop::kKeyRange;
       r.last = dda.cell();
       return r;
     }
-    dda.advance(axis);
+    dda.advance(step);
     if (range_set &&
         octomapBeyondRange(octomapCentre(dda.cell(), resolution), origin, max_range_sq)) {
       r.stop = TraversalStop::kMaxRange;
@@ -239,10 +366,10 @@ bool traverseRayKeys(const Eigen::Vector3f& origin, const Eigen::Vector3f& end, 
   detail::OctomapDda dda;
   dda.init<true>(key_origin, origin, dir, resolution);
   for (;;) {
-    const int axis = dda.nextAxis();
+    const detail::DdaChoice<double> step = dda.choose();
     // OctoMap only asserts here; stopping keeps degenerate (underflowed) directions finite.
-    if (dda.stepLeavesKeyRange(axis)) return true;
-    dda.advance(axis);
+    if (dda.stepLeavesKeyRange(step)) return true;
+    dda.advance(step);
     if (dda.cell() == key_end) return true;
     // OctoMap stops here when float error made the ray miss the end cell.
     if (dda.exitDistance() > static_cast<double>(length)) return true;

@@ -428,15 +428,16 @@ std::string tieKind(const RayCase& r, double res, const Index3& stop) {
   dda.init<false>(start, o, d, res);
   const double range_sq = r.range * r.range;
   for (int steps = 0; steps < 3 * 65536 && dda.moving(); ++steps) {
-    const double* t = dda.tMax();
+    const detail::DdaRegisters<double, int>& regs = dda.registers();
+    const double t[3] = {regs.tx, regs.ty, regs.tz};
     const double lo = std::min({t[0], t[1], t[2]});
     int close = 0;
     for (int a = 0; a < 3; ++a) close += std::abs(t[a] - lo) <= 1e-6 * res;
     if (close >= 2) return close == 3 ? "corner tie" : "edge tie";
     if (dda.cell() == stop) return "";
-    const int axis = dda.nextAxis();
-    if (dda.stepLeavesKeyRange(axis)) return "";
-    dda.advance(axis);
+    const detail::DdaChoice<double> step = dda.choose();
+    if (dda.stepLeavesKeyRange(step)) return "";
+    dda.advance(step);
     if (r.range > 0) {
       const Eigen::Vector3f c = octomapCentre(dda.cell(), res);
       double dsq = 0;
@@ -645,7 +646,7 @@ void expectSameAsReference(const VoxelStore& store, const std::vector<RayCase>& 
     want[i] = referenceCast(store, r.origin, r.direction, r.ignore, r.range);
     expectSame(i, exactCast(caster, r.origin, r.direction, r.ignore, r.range), "castRay");
   }
-  for (const RayLanes lanes : {RayLanes::automatic, RayLanes::scalar}) {
+  for (const RayLanes lanes : {RayLanes::kAutomatic, RayLanes::kScalar}) {
     const ExactRayCaster batch(store, lanes);
     const char* how = batch.usesLanes() ? "castRays in lanes" : "castRays, scalar loop";
     for (const bool ignore : {false, true}) {
@@ -848,15 +849,15 @@ TEST(ExactRayCast, BlockTraversalEqualsReferenceOnRealMap) {
 // the lanes' rays, answer as the scalar loop.
 TEST(ExactRayCast, LanesAnswerAsTheScalarLoopForEveryBatch) {
   Scene s;
-  const ExactRayCaster lanes(s.store, RayLanes::automatic);
-  const ExactRayCaster scalar(s.store, RayLanes::scalar);
+  const ExactRayCaster lanes(s.store, RayLanes::kAutomatic);
+  const ExactRayCaster scalar(s.store, RayLanes::kScalar);
   std::printf("castRays in AVX-512 lanes on this CPU: %s\n", lanes.usesLanes() ? "yes" : "no");
-  EXPECT_EQ(lanes.usesLanes(), rayLanesAvailable(RayLanes::avx512));
+  EXPECT_EQ(lanes.usesLanes(), rayLanesAvailable(RayLanes::kAvx512));
   EXPECT_FALSE(scalar.usesLanes());
-  if (rayLanesAvailable(RayLanes::avx512)) {
-    EXPECT_TRUE(ExactRayCaster(s.store, RayLanes::avx512).usesLanes());
+  if (rayLanesAvailable(RayLanes::kAvx512)) {
+    EXPECT_TRUE(ExactRayCaster(s.store, RayLanes::kAvx512).usesLanes());
   } else {
-    EXPECT_THROW(ExactRayCaster(s.store, RayLanes::avx512), ParameterError);
+    EXPECT_THROW(ExactRayCaster(s.store, RayLanes::kAvx512), ParameterError);
     GTEST_SKIP() << "this CPU has no AVX-512 (F, VL, DQ): castRays runs the scalar loop only";
   }
   std::mt19937 rng(11);

@@ -10,6 +10,7 @@
 #include <tbb/blocked_range.h>
 
 #include <surfront/core/error.h>
+#include <surfront/core/target_isa.h>
 #include <surfront/visibility/internal/ray_batch.h>
 
 #if defined(__x86_64__) && defined(__GNUC__)
@@ -33,10 +34,10 @@ std::uint8_t blockFlags(const VoxelBlock& b) {
 
 bool rayLanesAvailable(RayLanes lanes) {
   switch (lanes) {
-    case RayLanes::automatic:
-    case RayLanes::scalar:
+    case RayLanes::kAutomatic:
+    case RayLanes::kScalar:
       return true;
-    case RayLanes::avx512: {
+    case RayLanes::kAvx512: {
 #if defined(SURFRONT_RAY_LANES_X86)
       static const bool has = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") &&
                               __builtin_cpu_supports("avx512dq");
@@ -51,11 +52,11 @@ bool rayLanesAvailable(RayLanes lanes) {
 
 ExactRayCaster::ExactRayCaster(const VoxelStore& store, RayLanes lanes)
     : store_(&store),
-      lanes_(lanes == RayLanes::avx512 ||
-             (lanes == RayLanes::automatic && rayLanesAvailable(RayLanes::avx512))),
+      lanes_(lanes == RayLanes::kAvx512 ||
+             (lanes == RayLanes::kAutomatic && rayLanesAvailable(RayLanes::kAvx512))),
       version_(store.version()) {
   if (!rayLanesAvailable(lanes)) {
-    throw ParameterError("ExactRayCaster: this CPU has no AVX-512 (F, VL, DQ) for RayLanes::avx512");
+    throw ParameterError("ExactRayCaster: this CPU has no AVX-512 (F, VL, DQ) for RayLanes::kAvx512");
   }
   constexpr int kBig = std::numeric_limits<int>::max();
   lo_ = Index3::Constant(kBig);
@@ -69,8 +70,7 @@ ExactRayCaster::ExactRayCaster(const VoxelStore& store, RayLanes lanes)
   }
   if (store.blockCount() == 0) return;
   // A dense table of the blocks' box costs 4 bytes per block index in it: kept when the box holds at
-  // most 8 indices per block of the store, plus 64k (fr_078_tidyup's 8,050 blocks span a box of 15,444
-  // indices, 62 KiB; fr_campus's 48,648 one of 367,080, 1.4 MiB).
+  // most 8 indices per block of the store, plus 64k (indoor maps' boxes are a few indices per block).
   const Index3 n = hi_ - lo_ + Index3::Ones();
   const double cells = static_cast<double>(n.x()) * n.y() * n.z();
   if (cells > 8.0 * static_cast<double>(store.blockCount()) + 65536.0) return;
@@ -203,9 +203,9 @@ inline bool skipBlock(DdaState* s, const int n_steps[3], const double t_delta[3]
   return o;
 }
 
-// traverseCastRay with castRay's visitor, restructured around blocks. The DDA arithmetic is the same
-// (detail::OctomapDda's init, the same additions in the same order, ties to the higher axis), so the
-// cells and the stop are the same; what changes is the work per step:
+// traverseCastRay with castRay's visitor, restructured around blocks. The DDA is the same
+// (detail::OctomapDda's setup, detail::ddaChoose and ddaAdvance), so the cells and the stop are the
+// same; what changes is the work per step:
 // - the block is looked up (in the caster's table of slots) when the ray crosses into another block,
 //   not per cell; a block that cannot stop the ray (no occupied cell, and every cell known or Unknown
 //   ignored; the caster's flags say which) is crossed in one jump (skipBlock), without reading it;
@@ -236,18 +236,16 @@ bool ExactRayCaster::cast(const OriginCell& from, const Eigen::Vector3f& origin,
   dda.init<false>(start, origin, octomapNormalized(direction), res);
   if (!dda.moving()) return false;  // OctoMap returns before touching `end`
 
-  double t_max[3];
-  double t_delta[3];
-  int cell[3];
-  int step[3];
+  // The DDA's state and constants as local copies, which the compiler keeps in registers; the
+  // per-axis tables of the block loop are indexed by the chosen axis.
+  detail::DdaRegisters<double, int> s = dda.registers();
+  const detail::DdaIncrements<double, int> k = dda.increments();
+  const double t_delta[3] = {k.dx, k.dy, k.dz};
+  const int step[3] = {k.sx, k.sy, k.sz};
   int exit_local[3];   // the local coordinate from which the next step leaves the block
   int key_limit[3];    // the cell from which the next step leaves the key range
   int local_step[3];   // change of the local index per step
   for (int a = 0; a < 3; ++a) {
-    t_max[a] = dda.tMax()[a];
-    t_delta[a] = dda.tDelta()[a];
-    cell[a] = start[a];
-    step[a] = dda.step()[a];
     exit_local[a] = step[a] < 0 ? 0 : kBlockSide - 1;
     key_limit[a] = step[a] < 0 ? kMinVoxelIndex : kMaxVoxelIndex;
     local_step[a] = step[a] << (kBlockBits * a);
@@ -256,63 +254,46 @@ bool ExactRayCaster::cast(const OriginCell& from, const Eigen::Vector3f& origin,
   const double max_range_sq = max_range * max_range;
   const double exact_range_from = range_set ? exactRangeFrom(max_range, res, origin, direction)
                                             : std::numeric_limits<double>::infinity();
-  // The DDA's state in registers (an array indexed by the axis would go through memory at every
-  // step); the per-axis constants stay in arrays.
-  double tx = t_max[0], ty = t_max[1], tz = t_max[2];
-  int cx = cell[0], cy = cell[1], cz = cell[2];
   auto stopAt = [&](bool hit) {
-    *end = octomapCentre(Index3(cx, cy, cz), res);
+    *end = octomapCentre(Index3(s.cx, s.cy, s.cz), res);
     return hit;
   };
   // In a block that cannot stop the ray, entered across a face, jump to the step that leaves it
-  // (skipBlock). Not in the origin's block: rays leave it after a few cells on average, fewer than
-  // pay for the jump (gain rays, bench_raycast: 2-3% slower with it there, long rays no faster).
+  // (skipBlock). Not in the origin's block: rays leave it after a few cells on average, too few for
+  // the jump to pay.
   auto skipOpenBlock = [&] {
-    DdaState st{{tx, ty, tz}, {cx, cy, cz}};
+    DdaState st{{s.tx, s.ty, s.tz}, {s.cx, s.cy, s.cz}};
     int n_steps[3];
     for (int a = 0; a < 3; ++a) {
       const int l = st.cell[a] & (kBlockSide - 1);
       n_steps[a] = step[a] > 0 ? kBlockSide - 1 - l : (step[a] < 0 ? l : 0);
     }
     if (!skipBlock(&st, n_steps, t_delta, step, exact_range_from)) return;
-    tx = st.t[0], ty = st.t[1], tz = st.t[2];
-    cx = st.cell[0], cy = st.cell[1], cz = st.cell[2];
-    local = localIndexOf(Index3(cx, cy, cz));
+    s = {st.t[0], st.t[1], st.t[2], st.cell[0], st.cell[1], st.cell[2]};
+    local = localIndexOf(Index3(s.cx, s.cy, s.cz));
   };
   for (;;) {
-    // OctoMap's comparisons (ties to the higher axis), without branches.
-    const bool x_before_y = tx < ty;
-    const bool x_before_z = tx < tz;
-    const bool y_before_z = ty < tz;
-    const bool on_x = x_before_y && x_before_z;
-    const bool on_y = !x_before_y && y_before_z;
-    const bool on_z = !on_x && !on_y;
-    const int axis = on_x ? 0 : (on_y ? 1 : 2);
-    const double t_enter = on_x ? tx : (on_y ? ty : tz);
-    const int c_axis = on_x ? cx : (on_y ? cy : cz);
+    const detail::DdaChoice<double> c = detail::ddaChoose(s);
+    const int axis = detail::axisOf(c);
+    const int c_axis = c.on_x ? s.cx : (c.on_y ? s.cy : s.cz);
     const bool crosses = (c_axis & (kBlockSide - 1)) == exit_local[axis];
     if (crosses && c_axis == key_limit[axis]) return stopAt(false);
-    cx += on_x ? step[0] : 0;
-    cy += on_y ? step[1] : 0;
-    cz += on_z ? step[2] : 0;
-    tx = on_x ? tx + t_delta[0] : tx;
-    ty = on_y ? ty + t_delta[1] : ty;
-    tz = on_z ? tz + t_delta[2] : tz;
-    if (t_enter >= exact_range_from &&
-        octomapBeyondRange(octomapCentre(Index3(cx, cy, cz), res), origin, max_range_sq)) {
+    detail::ddaAdvance(&s, c, k);
+    if (c.t_enter >= exact_range_from &&
+        octomapBeyondRange(octomapCentre(Index3(s.cx, s.cy, s.cz), res), origin, max_range_sq)) {
       return stopAt(false);
     }
     if (crosses) {
-      const Index3 c(cx, cy, cz);
-      stops = stopsAt(slotAt(blockIndexOf(c)));
-      local = localIndexOf(c);
+      const Index3 cell(s.cx, s.cy, s.cz);
+      stops = stopsAt(slotAt(blockIndexOf(cell)));
+      local = localIndexOf(cell);
       if (stops.open) skipOpenBlock();
     } else {
       local += local_step[axis];
     }
     if (!stops.open) {
-      const int s = stops.at(local);
-      if (s != 0) return stopAt(s == 1);
+      const int stop = stops.at(local);
+      if (stop != 0) return stopAt(stop == 1);
     }
   }
 }
@@ -378,24 +359,14 @@ struct LaneRay {
 const VoxelBlock kUnknownBlock{};
 
 // The lanes' loop is compiled for AVX-512 (F, VL, DQ: 64-bit lane shifts, products, conversions and
-// compares into mask registers); only rayLanesAvailable(RayLanes::avx512) lets it run. Eight lanes (one
-// 512-bit vector of doubles) cast gain rays 1.13x faster than four (256-bit), sixteen 4x slower (GCC
-// spills them). With AVX2 alone four lanes were slower than the scalar loop (GCC splits those 64-bit
-// operations into scalar ones); AVX2's and AVX-512's gathers were slower than scalar loads.
-#if defined(__clang__)
-#pragma clang attribute push(__attribute__((target("avx2,avx512f,avx512vl,avx512dq"))), apply_to = function)
-#else
-#pragma GCC push_options
-#pragma GCC target("avx2,avx512f,avx512vl,avx512dq")
-#endif
+// compares into mask registers); only rayLanesAvailable(RayLanes::kAvx512) lets it run. Eight lanes are
+// one 512-bit vector of doubles: more spill out of the registers. AVX2 alone has no 64-bit lane
+// products and conversions, which GCC would split into scalar operations.
+SURFRONT_TARGET_BEGIN("avx2,avx512f,avx512vl,avx512dq")
 // exact_ray_caster.cpp is compiled with -ffp-contract=off (CMakeLists.txt): this target has fused
 // multiply-adds, and a contracted a * b + c changes OctoMap's roundings (the agreement tests fail).
 #include <surfront/visibility/internal/exact_ray_caster_lanes.inc>
-#if defined(__clang__)
-#pragma clang attribute pop
-#else
-#pragma GCC pop_options
-#endif
+SURFRONT_TARGET_END
 
 }  // namespace
 #endif

@@ -18,10 +18,10 @@
 
 namespace surfront {
 
-// How ExactRayCaster::castRays walks its rays. scalar: one ray after another (castRay's loop);
-// avx512: eight rays at once in AVX-512 lanes, which answer exactly as the scalar loop does (x86-64
-// CPUs with AVX-512 F, VL and DQ); automatic: avx512 where the CPU has it, else scalar.
-enum class RayLanes { automatic, scalar, avx512 };
+// How ExactRayCaster::castRays walks its rays. kScalar: one ray after another (castRay's loop);
+// kAvx512: eight rays at once in AVX-512 lanes, which answer exactly as the scalar loop does (x86-64
+// CPUs with AVX-512 F, VL and DQ); kAutomatic: kAvx512 where the CPU has it, else kScalar.
+enum class RayLanes { kAutomatic, kScalar, kAvx512 };
 
 // Whether this CPU (and this build) runs `lanes`.
 [[nodiscard]] bool rayLanesAvailable(RayLanes lanes);
@@ -31,7 +31,7 @@ class ExactRayCaster {
   // Keeps a reference: the store must outlive the caster. The caster indexes the store's blocks when
   // it is made; after an edit of the store make a new one (casting throws std::logic_error).
   // ParameterError where !rayLanesAvailable(lanes).
-  explicit ExactRayCaster(const VoxelStore& store, RayLanes lanes = RayLanes::automatic);
+  explicit ExactRayCaster(const VoxelStore& store, RayLanes lanes = RayLanes::kAutomatic);
 
   // OcTree::castRay on the store, with its exact semantics: true when an occupied cell is hit, `end`
   // its centre; an Unknown cell stops the ray (false, `end` its centre) unless ignored; the origin's

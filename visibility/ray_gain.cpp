@@ -126,7 +126,8 @@ void validatePose(const SensorPose& pose) {
 }
 
 // The cells traverseCastRay(origin, direction, resolution, range_m, visit) visits, the same DDA step
-// for step (detail::OctomapDda), with two shortcuts that do not change which cells are visited:
+// for step (detail::OctomapDda, ddaChoose, ddaAdvance), with two shortcuts that do not change which
+// cells are visited:
 // - the range test is skipped while the cell's centre is certainly within range: the cell is entered
 //   at ray length t (the DDA's crossing distance), so its centre lies within t + sqrt(3)/2 res of the
 //   origin; below `safe_t` (range minus that half diagonal and a margin far above float rounding)
@@ -149,36 +150,24 @@ void castGainRay(BlockCache& blocks, const Eigen::Vector3f& origin, const Index3
   if (!dda.moving()) return;
   const double max_range_sq = range_m * range_m;
   const VoxelBlock* block = start_block;
-  // The DDA's position in registers (OctomapDda keeps it in arrays indexed by the axis, which go
-  // through memory at every step), stepped with OctomapDda::advance's additions in the same order.
-  const int* step = dda.step();
-  const double dx = dda.tDelta()[0], dy = dda.tDelta()[1], dz = dda.tDelta()[2];
+  // The DDA's state and constants as local copies, which the compiler keeps in registers.
+  detail::DdaRegisters<double, int> s = dda.registers();
+  const detail::DdaIncrements<double, int> k = dda.increments();
+  const int step[3] = {k.sx, k.sy, k.sz};
   int key_limit[3];    // the cell from which a step leaves the key range
   int entry_local[3];  // the local coordinate a step into another block arrives at
   for (int a = 0; a < 3; ++a) {
     key_limit[a] = step[a] < 0 ? kMinVoxelIndex : (step[a] > 0 ? kMaxVoxelIndex : INT_MIN);
     entry_local[a] = dir[a] > 0.0f ? 0 : kBlockSide - 1;
   }
-  double tx = dda.tMax()[0], ty = dda.tMax()[1], tz = dda.tMax()[2];
-  int cx = start.x(), cy = start.y(), cz = start.z();
   for (;;) {
-    // OctomapDda::nextAxis's comparisons (ties to the higher axis).
-    const bool x_before_y = tx < ty, x_before_z = tx < tz, y_before_z = ty < tz;
-    const bool on_x = x_before_y && x_before_z;
-    const bool on_y = !x_before_y && y_before_z;
-    const bool on_z = !on_x && !on_y;
-    const int axis = on_x ? 0 : (on_y ? 1 : 2);
-    if ((on_x ? cx : (on_y ? cy : cz)) == key_limit[axis]) return;  // the step would leave the key range
-    const double t_enter = on_x ? tx : (on_y ? ty : tz);
-    cx += on_x ? step[0] : 0;
-    cy += on_y ? step[1] : 0;
-    cz += on_z ? step[2] : 0;
-    tx = on_x ? tx + dx : tx;
-    ty = on_y ? ty + dy : ty;
-    tz = on_z ? tz + dz : tz;
-    const Index3 cell(cx, cy, cz);
-    if (!(t_enter < safe_t) && octomapBeyondRange(octomapCentre(cell, resolution), origin, max_range_sq)) return;
-    if (((on_x ? cx : (on_y ? cy : cz)) & (kBlockSide - 1)) == entry_local[axis]) {  // into another block
+    const detail::DdaChoice<double> c = detail::ddaChoose(s);
+    const int axis = detail::axisOf(c);
+    if ((c.on_x ? s.cx : (c.on_y ? s.cy : s.cz)) == key_limit[axis]) return;  // would leave the key range
+    detail::ddaAdvance(&s, c, k);
+    const Index3 cell(s.cx, s.cy, s.cz);
+    if (!(c.t_enter < safe_t) && octomapBeyondRange(octomapCentre(cell, resolution), origin, max_range_sq)) return;
+    if (((c.on_x ? s.cx : (c.on_y ? s.cy : s.cz)) & (kBlockSide - 1)) == entry_local[axis]) {  // into another block
       block = blocks.find(blockIndexOf(cell));
     }
     if (block == nullptr) {

@@ -1,4 +1,4 @@
-// Information gain of a sensor pose by sparse ray casting (DESIGN.md §4): the free-space explorer's
+// Information gain of a sensor pose by sparse ray casting (docs/design.md §4): the free-space explorer's
 // utility (paper §V-B, "computes the information gain using sparse ray-casting").
 #pragma once
 
@@ -21,7 +21,7 @@ struct SensorPose {
 };
 
 struct RayGainParams {
-  // The paper's sensor (DESIGN.md §6): 58 x 45 degrees, 3.5 m.
+  // The paper's sensor (docs/design.md §6): 58 x 45 degrees, 3.5 m.
   double fov_h_rad = 58.0 * std::numbers::pi / 180.0;
   double fov_v_rad = 45.0 * std::numbers::pi / 180.0;
   double range_m = 3.5;

@@ -12,12 +12,11 @@
 // From there the lanes run the scalar path's floating-point steps in the same order (no FMA, no
 // reassociation), so their results are the scalar ones bit for bit; tests/test_sym_eigen3.cpp checks it
 // on every instruction set this CPU has.
-//
-// Speed (147,827 distinct 3^3 covariances of fr_078_tidyup.bt, one thread, the dev box): the scalar
-// symmetricEigen + symmetricEigenvector(e, 0) 81 ns per matrix, SSE2 lanes 53 ns, AVX lanes 34 ns.
 #include <surfront/kernels/internal/sym_eigen3.h>
 
 #include <cmath>
+
+#include <surfront/core/target_isa.h>
 
 #if defined(__x86_64__) && defined(__GNUC__)
 #include <immintrin.h>
@@ -53,22 +52,13 @@ inline void sqrtInPlace(D& x) {
 }  // namespace baseline
 
 #if defined(SURFRONT_EIGEN_LANES_X86)
-#if defined(__clang__)
-#pragma clang attribute push(__attribute__((target("avx"))), apply_to = function)
-#else
-#pragma GCC push_options
-#pragma GCC target("avx")
-#endif
+SURFRONT_TARGET_BEGIN("avx")
 namespace avx {
 using D = Lanes4;
 inline void sqrtInPlace(D& x) { x = reinterpret_cast<D>(_mm256_sqrt_pd(reinterpret_cast<__m256d>(x))); }
 #include <surfront/kernels/internal/sym_eigen3_lanes.inc>
 }  // namespace avx
-#if defined(__clang__)
-#pragma clang attribute pop
-#else
-#pragma GCC pop_options
-#endif
+SURFRONT_TARGET_END
 #endif
 
 bool cpuHasAvx() {

@@ -9,8 +9,10 @@
 // `out` receives the answers.
 template <bool kIgnoreUnknown, class Next>
 void runLanes(const LaneTable& table, double res, Next&& next, RayAnswer* out) {
-  LaneD tx, ty, tz, dx, dy, dz, exact_from, range_sq;
-  LaneI cx, cy, cz, sx, sy, sz, addr, active;
+  detail::DdaRegisters<LaneD, LaneI> s;
+  detail::DdaIncrements<LaneD, LaneI> k;
+  LaneD exact_from, range_sq;
+  LaneI addr, active;
   LaneF ox, oy, oz;
   std::size_t ray[kLanes] = {};
   const auto empty_block = static_cast<std::int64_t>(reinterpret_cast<std::uintptr_t>(table.empty));
@@ -18,10 +20,10 @@ void runLanes(const LaneTable& table, double res, Next&& next, RayAnswer* out) {
     LaneRay r;
     if (!next(&r)) {
       active[i] = 0;
-      tx[i] = ty[i] = tz[i] = std::numeric_limits<double>::infinity();
-      dx[i] = dy[i] = dz[i] = 0.0;
-      cx[i] = cy[i] = cz[i] = 0;
-      sx[i] = sy[i] = sz[i] = 0;  // never moves
+      s.tx[i] = s.ty[i] = s.tz[i] = std::numeric_limits<double>::infinity();
+      k.dx[i] = k.dy[i] = k.dz[i] = 0.0;
+      s.cx[i] = s.cy[i] = s.cz[i] = 0;
+      k.sx[i] = k.sy[i] = k.sz[i] = 0;  // never moves
       ox[i] = oy[i] = oz[i] = 0.0f;
       exact_from[i] = std::numeric_limits<double>::infinity();
       range_sq[i] = std::numeric_limits<double>::infinity();
@@ -30,10 +32,10 @@ void runLanes(const LaneTable& table, double res, Next&& next, RayAnswer* out) {
     }
     ray[i] = r.index;
     active[i] = -1;
-    tx[i] = r.t[0], ty[i] = r.t[1], tz[i] = r.t[2];
-    dx[i] = r.delta[0], dy[i] = r.delta[1], dz[i] = r.delta[2];
-    cx[i] = r.cell[0], cy[i] = r.cell[1], cz[i] = r.cell[2];
-    sx[i] = r.step[0], sy[i] = r.step[1], sz[i] = r.step[2];
+    s.tx[i] = r.t[0], s.ty[i] = r.t[1], s.tz[i] = r.t[2];
+    k.dx[i] = r.delta[0], k.dy[i] = r.delta[1], k.dz[i] = r.delta[2];
+    s.cx[i] = r.cell[0], s.cy[i] = r.cell[1], s.cz[i] = r.cell[2];
+    k.sx[i] = r.step[0], k.sy[i] = r.step[1], k.sz[i] = r.step[2];
     exact_from[i] = r.exact_from;
     range_sq[i] = r.range_sq;
     ox[i] = r.origin[0], oy[i] = r.origin[1], oz[i] = r.origin[2];
@@ -47,21 +49,11 @@ void runLanes(const LaneTable& table, double res, Next&& next, RayAnswer* out) {
   const LaneI lo_x = LaneI{} + table.lo[0], lo_y = LaneI{} + table.lo[1], lo_z = LaneI{} + table.lo[2];
   const LaneI hi_x = LaneI{} + table.hi[0], hi_y = LaneI{} + table.hi[1], hi_z = LaneI{} + table.hi[2];
   while (live > 0) {
-    // OctoMap's comparisons, ties to the higher axis (as in ExactRayCaster::cast).
-    const LaneI x_before_y = tx < ty;
-    const LaneI x_before_z = tx < tz;
-    const LaneI y_before_z = ty < tz;
-    const LaneI on_x = x_before_y & x_before_z;
-    const LaneI on_y = ~x_before_y & y_before_z;
-    const LaneI on_z = ~(on_x | on_y);
-    const LaneD t_enter = on_x ? tx : (on_y ? ty : tz);
-    const LaneI px = cx, py = cy, pz = cz;  // the cell before the step, the end of a key-range stop
-    cx += on_x & sx;
-    cy += on_y & sy;
-    cz += on_z & sz;
-    tx = on_x ? tx + dx : tx;
-    ty = on_y ? ty + dy : ty;
-    tz = on_z ? tz + dz : tz;
+    // One step of every lane's DDA (the scalar loops' ddaChoose and ddaAdvance).
+    const detail::DdaChoice<LaneD> c = detail::ddaChoose(s);
+    const LaneI px = s.cx, py = s.cy, pz = s.cz;  // the cell before the step, the end of a key-range stop
+    detail::ddaAdvance(&s, c, k);
+    const LaneI cx = s.cx, cy = s.cy, cz = s.cz;
     // One axis moved by one cell: the step crossed into another block where the moved coordinate's
     // bits above the block's differ, and left the key range where it lies outside it (the step
     // OctoMap does not take).
@@ -77,7 +69,7 @@ void runLanes(const LaneTable& table, double res, Next&& next, RayAnswer* out) {
     const LaneD dist_sq =
         (__builtin_convertvector(fx * fx, LaneD) + __builtin_convertvector(fy * fy, LaneD)) +
         __builtin_convertvector(fz * fz, LaneD);
-    const LaneI beyond = (t_enter >= exact_from) & (dist_sq > range_sq);
+    const LaneI beyond = (c.t_enter >= exact_from) & (dist_sq > range_sq);
     // The block of the new cell, where the step crossed into another one.
     const LaneI bx = cx >> kBlockBits, by = cy >> kBlockBits, bz = cz >> kBlockBits;
     const LaneI inside = (bx >= lo_x) & (bx <= hi_x) & (by >= lo_y) & (by <= hi_y) & (bz >= lo_z) &
@@ -95,7 +87,7 @@ void runLanes(const LaneTable& table, double res, Next&& next, RayAnswer* out) {
     const LaneI word = (cz & (kBlockSide - 1)) * 8;
     const LaneU bit =
         reinterpret_cast<LaneU>((cx & (kBlockSide - 1)) | ((cy & (kBlockSide - 1)) << kBlockBits));
-    // The mask word at `offset` in the lanes' blocks, lane by lane (gathers were slower).
+    // The mask word at `offset` in the lanes' blocks, lane by lane with scalar loads (not a gather).
     auto maskWords = [&](std::int64_t offset) {
       LaneU words;
       for (int i = 0; i < kLanes; ++i) {
@@ -141,8 +133,8 @@ struct LaneCandidate {
 };
 
 // castRay's DDA state at the origins of candidates [0, n), n <= kLanes, computed together:
-// OctomapDda::init<false> on octomapNormalized(direction), the same operations in the same order lane
-// by lane. Writes the rays that move (a direction that normalises to zero does not) to `ready` in
+// octomapNormalized(direction) with the same operations in the same order lane by lane, then
+// detail::ddaInitAxis in the lanes. Writes the rays that move (a direction that normalises to zero does not) to `ready` in
 // order and returns how many.
 int initLanes(const LaneCandidate* candidates, int n, double res, LaneRay* ready) {
   using LaneI32 = std::int32_t __attribute__((vector_size(4 * kLanes)));
@@ -167,18 +159,9 @@ int initLanes(const LaneCandidate* candidates, int n, double res, LaneRay* ready
   LaneD t[3], delta[3];
   LaneI step[3];
   LaneI moving = LaneI{};
-  const LaneU abs_mask = LaneU{} + ~(std::uint64_t{1} << 63);
   for (int a = 0; a < 3; ++a) {
     const LaneF unit = normalise ? d[a] / len_f : d[a];
-    const LaneD dir = __builtin_convertvector(unit, LaneD);
-    step[a] = ((dir > 0.0) & 1) - ((dir < 0.0) & 1);
-    LaneD border = (__builtin_convertvector(cell[a], LaneD) + 0.5) * res;
-    border += __builtin_convertvector(step[a], LaneD) * res * 0.5;
-    const LaneD t_max = (border - __builtin_convertvector(o[a], LaneD)) / dir;
-    const LaneD t_delta = res / reinterpret_cast<LaneD>(reinterpret_cast<LaneU>(dir) & abs_mask);
-    const LaneD none = LaneD{} + std::numeric_limits<double>::max();
-    t[a] = step[a] != 0 ? t_max : none;
-    delta[a] = step[a] != 0 ? t_delta : none;
+    detail::ddaInitAxis<false>(cell[a], o[a], unit, res, &step[a], &t[a], &delta[a]);
     moving |= step[a];
   }
   int m = 0;
