@@ -48,7 +48,7 @@ if(SURFRONT_SANITIZE)
   add_link_options(-fsanitize=${_san})
   if("undefined" IN_LIST SURFRONT_SANITIZE AND CMAKE_CXX_COMPILER_ID MATCHES "Clang")
     # No UBSan checks inside Eigen's, OctoMap's and robin_map's headers: they would stop their small
-    # accessors from inlining and slow the sanitized suite several times (see the file).
+    # accessors from inlining, which makes the sanitized suite too slow for CI (see the file).
     add_compile_options(-fsanitize-ignorelist=${PROJECT_SOURCE_DIR}/cmake/sanitize-ignorelist.txt)
   endif()
 endif()

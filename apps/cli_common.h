@@ -17,7 +17,7 @@
 
 namespace surfront::cli {
 
-// Exit codes (documented in the README).
+// Exit codes (documented in docs/cli.md).
 inline constexpr int kExitOk = 0;
 inline constexpr int kExitError = 1;   // bad or unreadable input, failed output
 inline constexpr int kExitUsage = 2;   // bad command line: missing argument, bad value
@@ -35,7 +35,7 @@ void addCommonOptions(CLI::App& app, CommonOptions& o);
 // Parses sizes such as 512M, 4G, 1000000 into bytes. Throws ParameterError.
 [[nodiscard]] std::size_t parseBytes(const std::string& text, const std::string& option);
 
-// The `info` facts of a loaded map as JSON (the schema in the README).
+// The `info` facts of a loaded map as JSON (the schema in docs/cli.md).
 [[nodiscard]] nlohmann::json infoJson(const LoadedMap& map, const std::string& path);
 // Prints them as an aligned table.
 void printInfo(const nlohmann::json& info);
@@ -51,10 +51,8 @@ void printParamTable(const std::vector<ParamSpec<Params>>& table, const Params& 
   const int width = static_cast<int>(w);
   std::printf("%-*s %10s  %-7s %-22s %s\n", width, "parameter", "value", "unit", "range", "why the default");
   for (const auto& info : table) {
-    char range[64];
-    std::snprintf(range, sizeof range, "[%g, %g]", info.min, info.max);
     std::printf("%-*s %10g  %-7s %-22s %s\n", width, info.name.c_str(), info.get(values), info.unit.c_str(),
-                range, info.reason.c_str());
+                formatRange(info.min, info.max).c_str(), info.reason.c_str());
   }
 }
 

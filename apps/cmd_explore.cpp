@@ -1,4 +1,4 @@
-// `surfront explore`: one exploration mission in a simulated world (DESIGN.md §7), and the shared
+// `surfront explore`: one exploration mission in a simulated world (docs/design.md §7), and the shared
 // mission runner that `surfront demo` uses.
 #include <unistd.h>
 
@@ -15,6 +15,7 @@
 #include "explore_run.h"
 #include <surfront/core/atomic_file.h>
 #include <surfront/core/error.h>
+#include <surfront/core/timing.h>
 #include <surfront/io/mission_writers.h>
 #include <surfront/io/world_loader.h>
 
@@ -118,7 +119,7 @@ ExploreOutputs runExploreToDir(const World& world, const MissionParams& params, 
   if (show_progress && tty) std::fprintf(stderr, "\n");
   const std::filesystem::path dir(out_dir);
   outs.summary = missionSummaryJson(outs.result, params);
-  outs.summary["wall_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  outs.summary["wall_s"] = secondsSince(t0);
   writeJson(outs.summary, (dir / "summary.json").string());
   writeFileAtomic((dir / "steps.csv").string(), missionStepsCsv(outs.result, params));
   writeFileAtomic((dir / "trajectory.csv").string(), missionTrajectoryCsv(outs.result));

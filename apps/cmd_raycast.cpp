@@ -17,6 +17,7 @@
 #include <surfront/core/atomic_file.h>
 #include <surfront/core/error.h>
 #include <surfront/core/parallel.h>
+#include <surfront/core/timing.h>
 #include <surfront/io/ray_file.h>
 #include <surfront/map/octomap_io.h>
 #include <surfront/visibility/embree_ray_caster.h>
@@ -27,10 +28,6 @@ namespace surfront::cli {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-double secondsSince(Clock::time_point t0) {
-  return std::chrono::duration<double>(Clock::now() - t0).count();
-}
 
 // OctoMap's castRay on each ray, in parallel: castRay is const and only reads the tree.
 template <class Tree>
@@ -137,7 +134,7 @@ Runner addRaycastCommand(CLI::App& app) {
                    "%.1f ms\n",
                    vis.stats().quads, vis.stats().faces,
                    o->scene_quality.empty() ? "low" : o->scene_quality.c_str(),
-                   1e3 * secondsSince(tb));
+                   msSince(tb));
       const EmbreeRayCaster caster(store, vis);
       const auto t0 = Clock::now();
       answers = caster.castRays(rays, true);

@@ -13,6 +13,7 @@
 #include "commands.h"
 #include <surfront/core/atomic_file.h>
 #include <surfront/core/error.h>
+#include <surfront/core/timing.h>
 #include <surfront/render/map_render.h>
 
 namespace surfront::cli {
@@ -122,8 +123,7 @@ Runner addRenderCommand(CLI::App& app) {
     MapRenderStats st;
     const auto t0 = std::chrono::steady_clock::now();
     writeMapRender(map.store, trajectory, ro, o->out, &st);
-    const double write_ms =
-        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() - st.total_ms;
+    const double write_ms = msSince(t0) - st.total_ms;
     std::printf("wrote %s: %d x %d, %s, %zu of %d pixels show voxels\n", o->out.c_str(), ro.width, ro.height,
                 o->top_down ? "top-down" : "perspective", st.hits, ro.width * ro.height);
     std::printf("ms: load %.1f convert %.1f scene %.1f trace %.1f render %.1f png %.1f\n", map.load_ms,

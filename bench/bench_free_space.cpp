@@ -1,5 +1,6 @@
-// The free-space frontier baseline (DESIGN.md §4) on each real map. Items are the map's free voxels,
-// the input the free-space method has to scan (the paper's point: that input grows with free space).
+// The free-space frontier baseline (docs/design.md §4) on each real map. Items are the map's free
+// voxels, the input the free-space method has to scan (the paper's point: that input grows with free
+// space).
 //   FreeSpaceDetect/baseline_per_voxel/<map>: the plain loop, VoxelStore::state on every voxel and its
 //                                             six faces (the tests' serial reference).
 //   FreeSpaceDetect/surfront_serial/<map>:    detectFreeSpaceFrontiers, one thread.

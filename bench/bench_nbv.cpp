@@ -1,4 +1,4 @@
-// Time per next-best-view decision (paper §IV; issue 6): detection + ground map + path cost +
+// Time per next-best-view decision (paper §IV): detection + ground map + path cost +
 // visibility scene + sampling + utility, on real maps from fixed poses, both methods. The total is
 // the benchmark's time; each part is a counter (ms per decision), planner_ms all of them but the
 // detection. NbvDecision/<sf|ff>/ is decideNextBestView (ground map, path cost and scene built while

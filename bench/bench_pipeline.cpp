@@ -1,6 +1,6 @@
-// The surface frontier pipeline (DESIGN.md §3) stage by stage on each real map, and the detection
-// comparison against the free-space baseline (DESIGN.md §4). Items are the map's exposed voxels, the
-// input every surface stage scales with (issue 3's target is in ns per exposed voxel).
+// The surface frontier pipeline (docs/design.md §3) stage by stage on each real map, and the detection
+// comparison against the free-space baseline (docs/design.md §4). Items are the map's exposed voxels,
+// the input every surface stage scales with, so the figures read as time per exposed voxel.
 //   Stage/<stage>/<map>:      one stage alone (normals, edges, boundary, thinning, contours,
 //                             segmentation, representatives) on the frozen output of the stages before.
 //   Stage/pipeline/<map>:     the whole Pipeline::run.

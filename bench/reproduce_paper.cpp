@@ -28,6 +28,7 @@
 
 #include <surfront/core/atomic_file.h>
 #include <surfront/core/error.h>
+#include <surfront/core/timing.h>
 #include <surfront/io/mission_writers.h>
 #include <surfront/sim/mission.h>
 #include <surfront/sim/world.h>
@@ -142,7 +143,7 @@ int run(int argc, char** argv) {
     const MissionResult r = runMission(pr.world, *pr.tracer, *pr.truth, p, {}, &map);
     writeOutputs(r, p, map, out + "/fig67_" + w);
     std::printf("fig67 %-9s %3zu steps, coverage %.3f (%.1f s)\n", w.c_str(), r.steps.size(), r.coverage,
-                std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+                secondsSince(t0));
     std::fflush(stdout);
   }
 
@@ -170,7 +171,7 @@ int run(int argc, char** argv) {
           out + "/" + job.world + "_" + methodName(job.method) + "_" + std::to_string(job.seed);
       writeOutputs(r, p, map, dir);
       summaries[i] = missionSummaryJson(r, p);
-      summaries[i]["wall_s"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      summaries[i]["wall_s"] = secondsSince(t0);
       std::lock_guard<std::mutex> lock(print_mutex);
       std::printf("[%2d/%zu] %-9s %s seed %llu: coverage %.3f, %.1f m, %.0f s, %zu steps, %s, %zu collisions "
                   "(%.1f s wall)\n",
@@ -236,7 +237,7 @@ int run(int argc, char** argv) {
                        {"distance_to_95_m", d95.empty() ? nlohmann::json() : nlohmann::json(mean(d95))}});
     }
   }
-  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_all).count();
+  const double wall = secondsSince(t_all);
   char tail[256];
   std::snprintf(tail, sizeof tail,
                 "\n%zu missions (%d seeds), %d at a time, %s, %.0f s wall in all (reproduce_paper, this machine).\n",

@@ -15,7 +15,9 @@ class Error : public std::runtime_error {
 // A file could not be read or written, or its content is not what it claims.
 class IoError : public Error {
  public:
+  // The message is "<path>: <what>".
   IoError(const std::string& path, const std::string& what) : Error(path + ": " + what), path_(path) {}
+  // The file (or stand-in name, such as "<png>") the error is about.
   [[nodiscard]] const std::string& path() const { return path_; }
 
  private:

@@ -1,10 +1,10 @@
 // MT19937-64 (Matsumoto and Nishimura's 64-bit Mersenne Twister), the engine std::mt19937_64 names:
-// the same sequence for the same seed, from any standard library, at a quarter of the cost.
+// the same sequence for the same seed, from any standard library, at a fraction of the cost.
 //
 // libstdc++'s state refill picks the twist constant with a branch on the low bit of each word, which
-// is random, so about half of those branches are mispredicted: measured here, 928k draws in 5.8 ms
-// with std::mt19937_64 against 1.5 ms with this branch-free refill. The view sampler draws that many
-// per decision on geb079.bt, serially (tests/test_mt19937_64.cpp compares the two sequences).
+// is random, so about half of those branches are mispredicted; this refill has no branch. The view
+// sampler draws hundreds of thousands per decision, serially (tests/test_mt19937_64.cpp compares the
+// two sequences).
 #pragma once
 
 #include <array>
@@ -13,6 +13,8 @@
 
 namespace surfront {
 
+// The engine, a UniformRandomBitGenerator (usable with <random>'s distributions). Not thread-safe: one
+// per thread of draws.
 class Mt19937_64 {
  public:
   using result_type = std::uint64_t;
@@ -24,6 +26,7 @@ class Mt19937_64 {
     p_ = kN;
   }
 
+  // The next draw: the value std::mt19937_64 seeded alike would return.
   [[nodiscard]] std::uint64_t operator()() {
     if (p_ >= kN) refill();
     std::uint64_t z = x_[p_++];
@@ -42,6 +45,7 @@ class Mt19937_64 {
     p_ += static_cast<std::size_t>(n);
   }
 
+  // The range of a draw: every 64-bit value.
   static constexpr result_type min() { return 0; }
   static constexpr result_type max() { return ~result_type{0}; }
 

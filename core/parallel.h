@@ -1,4 +1,4 @@
-// surfront::parallelFor: tbb::parallel_for, made visible to ThreadSanitizer (issue 8).
+// surfront::parallelFor: tbb::parallel_for, made visible to ThreadSanitizer.
 //
 // Debian's libtbb is not built with -fsanitize=thread, so TSan cannot see the synchronisation with
 // which TBB hands a task to a worker and joins it: every write the calling thread made before a

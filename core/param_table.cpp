@@ -1,6 +1,7 @@
 #include <surfront/core/param_table.h>
 
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <sstream>
 
@@ -13,15 +14,23 @@ std::string formatValue(double v) {
   return s.str();
 }
 
+std::string formatRange(double min, double max) {
+  char text[64];
+  std::snprintf(text, sizeof text, "[%g, %g]", min, max);
+  return text;
+}
+
 void checkParamValue(const std::string& name, const std::string& unit, bool integer, double min, double max,
                      double v) {
   if (!std::isfinite(v)) throw ParameterError(name + ": must be a finite number, got " + formatValue(v));
+  // "1" is the unit of dimensionless parameters: not printed after a value.
+  const std::string with_unit = unit == "1" ? "" : " " + unit;
   if (integer && v != std::floor(v)) {
-    throw ParameterError(name + ": must be a whole number of " + unit + ", got " + formatValue(v));
+    throw ParameterError(name + ": must be a whole number" + (unit == "1" ? "" : " of " + unit) + ", got " +
+                         formatValue(v));
   }
   if (v < min || v > max) {
-    throw ParameterError(name + ": " + formatValue(v) + " " + unit + " is out of range [" + formatValue(min) +
-                         ", " + formatValue(max) + "]");
+    throw ParameterError(name + ": " + formatValue(v) + with_unit + " is out of range " + formatRange(min, max));
   }
 }
 

@@ -12,6 +12,8 @@
 
 namespace surfront {
 
+// One named parameter of a Params struct: how `--set` and --list-params name it, its unit, inclusive
+// range and the reason for its default, and how to read and write it in a Params.
 template <class Params>
 struct ParamSpec {
   std::string name;    // e.g. "edges.kappa"
@@ -26,20 +28,26 @@ struct ParamSpec {
 
 // A parameter value as the error messages and --list-params print it (10 significant digits).
 std::string formatValue(double v);
+// A parameter's range as the error messages and --list-params print it: "[min, max]", 6 significant
+// digits (an open bound such as 1 - 1e-9 reads 1).
+std::string formatRange(double min, double max);
 
 // Throws ParameterError naming `name` unless v is finite, whole when `integer`, and in [min, max].
 void checkParamValue(const std::string& name, const std::string& unit, bool integer, double min, double max,
                      double v);
 
-// Splits "name=value" and parses the value (a number; "true"/"false" for unit "bool"). Throws
-// ParameterError naming the parameter, or the assignment when it has no '='.
+// A "name=value" assignment split at its first '='.
 struct ParamAssignment {
   std::string name;
-  std::string text;
+  std::string text;  // the value as written
 };
+// Splits "name=value". Throws ParameterError naming the assignment when it has no '=' or no name.
 [[nodiscard]] ParamAssignment splitParamAssignment(const std::string& assignment);
+// Parses a value: a number (all of `text`); "true"/"false" too for unit "bool". Throws ParameterError
+// naming the parameter otherwise.
 [[nodiscard]] double parseParamValue(const std::string& name, const std::string& unit, const std::string& text);
 
+// checkParamValue with the name, unit, integer flag and range of `p`.
 template <class Params>
 void checkParam(const ParamSpec<Params>& p, double v) {
   checkParamValue(p.name, p.unit, p.integer, p.min, p.max, v);

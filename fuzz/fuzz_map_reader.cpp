@@ -10,9 +10,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   const std::string_view bytes(reinterpret_cast<const char*>(data), size);
   surfront::LoadOptions options;
   // Keep each input's expansion small: a few hundred bytes can describe a tree that fills its budget,
-  // and the conversion's loops carry libFuzzer's comparison callbacks (CMakeLists.txt). With 64 MiB,
-  // single inputs of 7 KB that expand to 12 MiB took 110 s each and stalled the fuzzer; 1 MiB
-  // (about 2,600 blocks) bounds an input at about a second while every reader path stays reachable.
+  // and the conversion's loops carry libFuzzer's comparison callbacks (CMakeLists.txt), so a large
+  // budget lets single small inputs expand for long enough to stall the fuzzer. 1 MiB (about 2,600
+  // blocks) keeps every input short while every reader path stays reachable.
   options.max_memory_bytes = std::size_t{1} << 20;
   try {
     const auto tree = surfront::readOctreeBytes(bytes, "fuzz-input", options);

@@ -1,4 +1,4 @@
-// Outputs of the surface frontier pipeline: the result JSON (schema in the README) and a coloured PLY.
+// Outputs of the surface frontier pipeline: the result JSON (schema in docs/cli.md) and a coloured PLY.
 #pragma once
 
 #include <string>
@@ -10,7 +10,7 @@
 
 namespace surfront {
 
-// Representative as JSON, with the field names of DESIGN.md §3.7 (points as arrays of 3).
+// Representative as JSON, with the field names of docs/design.md §3.7 (points as arrays of 3).
 [[nodiscard]] nlohmann::json representativeJson(const Representative& r);
 
 // The whole result: representatives, contours, segments, stages (name, count, ms), total_ms, counts,
@@ -32,9 +32,12 @@ namespace surfront {
 [[nodiscard]] std::string encodeFreeSpacePly(const FreeSpaceResult& result, const VoxelStore& store,
                                              double n_length_m = 0.3);
 
-// Atomic writers.
+// Writes frontierResultJson (one-space indent, trailing newline) to `path` atomically. Throws IoError
+// naming the path when it cannot.
 void writeFrontierJson(const FrontierResult& result, const VoxelStore& store,
                        const PipelineParams& params, const std::string& path);
+// Writes encodeFrontierPly (default arrow length) to `path` atomically. Throws IoError naming the path
+// when it cannot.
 void writeFrontierPly(const FrontierResult& result, const VoxelStore& store, const std::string& path);
 
 }  // namespace surfront

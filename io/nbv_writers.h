@@ -11,6 +11,7 @@
 
 namespace surfront {
 
+// The planner's result as `surfront nbv` writes it, for the decision from `pose` with `params`:
 // {method, seed, pose, floor_z_m, floor_estimated, reason, views (best first: position [x, y, z], yaw,
 // I, C, U, I_raw, cost_m, target, visible ids; the best also has path: [[x, y], ...]),
 // representatives ({id, p}), timings_ms, counts, params}.

@@ -14,7 +14,7 @@ namespace surfront {
 // else.
 [[nodiscard]] std::vector<RayQuery> parseRays(std::string_view text, const std::string& path);
 
-// readFile + parseRays.
+// Reads the file (readFile) and parses it (parseRays); throws IoError naming `path` either way.
 [[nodiscard]] std::vector<RayQuery> readRayFile(const std::string& path);
 
 }  // namespace surfront

@@ -1,5 +1,5 @@
-// Worlds from files (DESIGN.md §7): mesh files through Assimp and Gazebo SDF worlds through tinyxml2,
-// both into the one-triangle-mesh World of sim/world.h.
+// Worlds from files (docs/design.md §7): mesh files through Assimp and Gazebo SDF worlds through
+// tinyxml2, both into the one-triangle-mesh World of sim/world.h.
 //
 // SDF is read the way a static-geometry simulator needs it, not as a physics description: every model
 // is geometry (the <static> flag is ignored), a link contributes its <collision> shapes, or its
@@ -39,12 +39,14 @@
 
 namespace surfront {
 
+// A robot start pose on the floor: metres and radians (counter-clockwise from +x).
 struct WorldStart {
   double x = 0.0;
   double y = 0.0;
   double yaw = 0.0;
 };
 
+// How loadWorld reads a world file and picks its defaults.
 struct WorldLoadOptions {
   // Folders searched for model://NAME before the defaults <world folder>/../models and
   // <world folder>/models.
@@ -53,6 +55,7 @@ struct WorldLoadOptions {
   std::optional<WorldStart> start;
   // Floor height; by default estimated from the mesh (see loadWorld).
   std::optional<double> floor_z;
+  // Drop every <plane> (see "Planes" above).
   bool skip_ground_plane = true;
   // SDF links: their <visual> shapes rather than their <collision> shapes (which are what a link
   // without visuals falls back to). Collision shapes are the default, as Gazebo's ray sensors use them;

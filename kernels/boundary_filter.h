@@ -1,6 +1,6 @@
-// Stage 3 of the surface frontier pipeline (DESIGN.md §3.3, paper §III-B): from the 3D edge voxels,
-// the surface frontier voxels: edges that touch unmapped space and lie on a surface's boundary rather
-// than on a crease or corner of mapped surfaces.
+// Stage 3 of the surface frontier pipeline (docs/design.md §3.3, paper §III-B): from the 3D edge
+// voxels, the surface frontier voxels: edges that touch unmapped space and lie on a surface's boundary
+// rather than on a crease or corner of mapped surfaces.
 #pragma once
 
 #include <numbers>
@@ -10,6 +10,7 @@
 
 namespace surfront {
 
+// Parameters of filterBoundary (stage 3).
 struct BoundaryParams {
   // Distance a surface trace must run in both directions for the edge voxel to be inside a surface
   // (a crease or corner) rather than on its boundary, metres, in (0, 10]. 0.3 m: the paper's value,

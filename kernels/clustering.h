@@ -1,4 +1,4 @@
-// Clustering of free-space frontier voxels into patches (DESIGN.md §4; the paper's §V-A baseline,
+// Clustering of free-space frontier voxels into patches (docs/design.md §4; the paper's §V-A baseline,
 // after Dornhege and Kleiner, clusters them into patches of radius 0.25 m).
 #pragma once
 
@@ -11,6 +11,7 @@
 
 namespace surfront {
 
+// Parameters of clusterFrontiers.
 struct ClusterParams {
   // Patch radius: every voxel of a patch has its centre within radius_m of the centre of the patch's
   // seed voxel. 0.25 m is the paper's value (§V-A).
@@ -24,6 +25,7 @@ void validateClusterParams(const ClusterParams& params, double resolution_m);
 // seed costs thousands of block lookups. 0.25 m is 2.5 voxels at 0.1 m, 5 at 0.05 m.
 inline constexpr double kMaxClusterRadiusVoxels = 64.0;
 
+// One patch of free-space frontier voxels, the baseline's view target.
 struct FrontierPatch {
   std::uint32_t id = 0;                          // position in the returned list
   Eigen::Vector3d p = Eigen::Vector3d::Zero();   // centroid of the voxel centres, metres

@@ -29,18 +29,13 @@ constexpr int kEndTangentElements = 3;
 // that a short hook whose ends happen to be close stays open.
 constexpr double kSelfCloseLengthFactor = 4.0;
 
-bool lexLess(const Index3& a, const Index3& b) {
-  return std::lexicographical_compare(a.data(), a.data() + 3, b.data(), b.data() + 3);
-}
-
 // Three-way comparison of contours: their voxel sequences lexicographically, then open before closed.
 int compareContours(const Contour& a, const Contour& b) {
   const std::size_t n = std::min(a.voxels.size(), b.voxels.size());
   for (std::size_t i = 0; i < n; ++i) {
     const Index3& u = a.voxels[i];
     const Index3& v = b.voxels[i];
-    for (int k = 0; k < 3; ++k)
-      if (u[k] != v[k]) return u[k] < v[k] ? -1 : 1;
+    if (u != v) return lexLess(u, v) ? -1 : 1;
   }
   if (a.voxels.size() != b.voxels.size()) return a.voxels.size() < b.voxels.size() ? -1 : 1;
   return static_cast<int>(a.closed) - static_cast<int>(b.closed);

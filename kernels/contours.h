@@ -1,4 +1,4 @@
-// Chaining of the thinned frontier voxels into ordered contours (DESIGN.md §3.5, paper §III-D).
+// Chaining of the thinned frontier voxels into ordered contours (docs/design.md §3.5, paper §III-D).
 #pragma once
 
 #include <vector>
@@ -7,6 +7,7 @@
 
 namespace surfront {
 
+// Parameters of extractContours (stage 5).
 struct ContourParams {
   // Contour ends closer than this, and mutually nearest, are joined. 0.3 m is three voxels at the
   // paper's 0.1 m map: it bridges the one- or two-voxel holes that sensor noise leaves in a rim,

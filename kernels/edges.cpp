@@ -238,8 +238,8 @@ class EdgeOp {
 
  private:
   // The normal-deviation test first: it is cheaper than the gap test (which projects and sorts the
-  // neighbours) and decides most voxels of noisy maps (fr_078_tidyup: 170k of its 232k voxels with a
-  // normal deviate, 65k have a gap); the gap test runs only where it does not.
+  // neighbours) and decides most voxels of noisy maps, where far more voxels deviate than have a gap;
+  // the gap test runs only where it does not.
   bool isEdge(const Index3& c, std::uint32_t pos) const {
     const Eigen::Vector3f n = normals_[pos];
     const std::uint32_t present = occ_.neighborMask(c.x(), c.y(), c.z());

@@ -1,4 +1,4 @@
-// Stage 2 of the surface frontier pipeline (DESIGN.md §3.2, paper §III-A): 3D edge voxels of the
+// Stage 2 of the surface frontier pipeline (docs/design.md §3.2, paper §III-A): 3D edge voxels of the
 // mapped surfaces, by the angle criterion for one-voxel-thin surfaces and the normal-deviation test of
 // the paper for the rest.
 #pragma once
@@ -10,11 +10,12 @@
 
 namespace surfront {
 
+// Parameters of detectEdges (stage 2).
 struct EdgeParams {
   // Largest angular gap between consecutive occupied neighbours projected onto the tangent plane
-  // above which a voxel is an edge, radians, in (0, pi). pi/2 (DESIGN.md): the rim of a sheet leaves a
-  // half plane (pi) empty, a sheet's interior on the grid has gaps of pi/4, a staircase step pi/2
-  // (exactly pi/2 is not an edge).
+  // above which a voxel is an edge, radians, in (0, pi). pi/2 (docs/design.md §3.2): the rim of a
+  // sheet leaves a half plane (pi) empty, a sheet's interior on the grid has gaps of pi/4, a
+  // staircase step pi/2 (exactly pi/2 is not an edge).
   double theta_gap_rad = std::numbers::pi / 2;
   // Neighbours whose direction lies within this angle of the tangent plane form the surface patch
   // of the normal-deviation test, radians, in (0, pi/2). 50 degrees: wide enough to take in the
@@ -24,8 +25,8 @@ struct EdgeParams {
   // Mean |n_i x n_q| (the sine of the angle between normals; unitless) over the patch above which a
   // voxel is an edge, in (0, 1). 0.35 (about 20 degrees): the rows beside a thick slab's rounded rim
   // score 0.47 to 0.53 and must be edges; the crease of two thin walls scores 0.34 and need not be
-  // (the boundary filter would remove it); on geb079.bt 0.35 gives 84k edges of 174k exposed voxels,
-  // 0.5 gives 57k, and the frontier changes less (25k against 23k).
+  // (the boundary filter would remove it). On a real map a higher kappa removes many edges but
+  // changes the surface frontier far less.
   double kappa = 0.35;
 
   // Throws ParameterError naming the field for an out-of-range value.

@@ -1,5 +1,5 @@
-// Free-space frontiers (DESIGN.md §4): the baseline the surface frontiers are compared against (paper
-// §V-A). A free-space frontier voxel is a Free voxel with at least one Unknown face neighbour.
+// Free-space frontiers (docs/design.md §4): the baseline the surface frontiers are compared against
+// (paper §V-A). A free-space frontier voxel is a Free voxel with at least one Unknown face neighbour.
 #pragma once
 
 #include <cstdint>

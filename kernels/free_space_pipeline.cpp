@@ -2,6 +2,8 @@
 
 #include <chrono>
 
+#include <surfront/core/timing.h>
+
 namespace surfront {
 
 FreeSpaceResult runFreeSpacePipeline(const VoxelStore& store, const FreeSpaceParams& params,
@@ -14,9 +16,9 @@ FreeSpaceResult runFreeSpacePipeline(const VoxelStore& store, const FreeSpacePar
   const auto t1 = Clock::now();
   r.patches = clusterFrontiers(store, r.frontier, params.cluster, threaded);
   const auto t2 = Clock::now();
-  r.stages.push_back({"detect", r.frontier.size(), std::chrono::duration<double, std::milli>(t1 - start).count()});
-  r.stages.push_back({"cluster", r.patches.size(), std::chrono::duration<double, std::milli>(t2 - t1).count()});
-  r.total_ms = std::chrono::duration<double, std::milli>(t2 - start).count();
+  r.stages.push_back({"detect", r.frontier.size(), msBetween(start, t1)});
+  r.stages.push_back({"cluster", r.patches.size(), msBetween(t1, t2)});
+  r.total_ms = msBetween(start, t2);
   return r;
 }
 

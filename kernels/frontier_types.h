@@ -1,4 +1,4 @@
-// Data passed between the surface frontier stages (DESIGN.md §3). Every voxel list is kept in a
+// Data passed between the surface frontier stages (docs/design.md §3). Every voxel list is kept in a
 // deterministic order (the store's exposed-voxel order unless stated), so stage outputs do not depend on
 // the thread count.
 #pragma once
@@ -20,7 +20,9 @@ namespace surfront {
 // Position of each voxel of a list, for O(1) lookups of per-voxel attributes by index.
 class VoxelIndexMap {
  public:
+  // An empty map.
   VoxelIndexMap() = default;
+  // The positions of `voxels`; a voxel listed twice maps to its first position. O(n), serial.
   explicit VoxelIndexMap(const std::vector<Index3>& voxels) {
     map_.reserve(voxels.size());
     for (std::size_t i = 0; i < voxels.size(); ++i)
@@ -31,7 +33,9 @@ class VoxelIndexMap {
     auto it = map_.find(packVoxelIndex(v));
     return it == map_.end() ? -1 : static_cast<std::int64_t>(it->second);
   }
+  // Whether v is in the list.
   [[nodiscard]] bool contains(const Index3& v) const { return find(v) >= 0; }
+  // The number of distinct voxels.
   [[nodiscard]] std::size_t size() const { return map_.size(); }
 
  private:
@@ -43,15 +47,21 @@ class VoxelIndexMap {
 // is valid while that store object lives unchanged (like the list itself).
 class ExposedIndex {
  public:
+  // An index of nothing: find() is -1 everywhere.
   ExposedIndex() = default;
+  // The index of `exposed` (store.exposedVoxels() or a copy of it) over `store`'s blocks; the list's
+  // order requirements and errors are SlotIndex's.
   ExposedIndex(const VoxelStore& store, const std::vector<Index3>& exposed, bool threaded = true)
       : store_(&store), slots_(store, exposed, threaded), size_(exposed.size()) {}
   // Position of v in the list, or -1.
   [[nodiscard]] std::int64_t find(const Index3& v) const {
     return store_ == nullptr ? -1 : slots_.find(store_->findBlock(blockIndexOf(v)), localIndexOf(v));
   }
+  // Whether v is in the list.
   [[nodiscard]] bool contains(const Index3& v) const { return find(v) >= 0; }
+  // The length of the list.
   [[nodiscard]] std::size_t size() const { return size_; }
+  // The underlying index by block slot.
   [[nodiscard]] const SlotIndex& slots() const { return slots_; }
 
  private:
@@ -92,7 +102,7 @@ struct Segment {
   double length_m = 0.0;
 };
 
-// Stage 7 output (fields as the authors' SurfaceFrontierRepresentative message, DESIGN.md §3.7).
+// Stage 7 output (fields as the authors' SurfaceFrontierRepresentative message, docs/design.md §3.7).
 struct Representative {
   std::uint32_t id = 0;
   Eigen::Vector3d p = Eigen::Vector3d::Zero();  // voxel centre, metres

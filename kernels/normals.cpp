@@ -142,9 +142,8 @@ constexpr std::array<PlaneMoments, 512> kPlaneMoments = [] {
 // Fitted (unoriented) normals by 3^3 occupancy pattern. The fit is a pure function of the pattern and
 // surfaces repeat patterns, so many voxels skip the eigen solve. Direct-mapped; an entry is only used
 // when its full pattern matches. Per thread, so tasks share it without locks or per-task copies; it
-// lasts one computeNormals call (CallCache): kept between calls, geb079.bt's normals took 6.6 ms
-// against 7.9 ms for a call that starts empty (2 threads), which is what a single call costs. Larger
-// caches (2^16, 2^17 entries) were no faster for a call that starts empty.
+// lasts one computeNormals call (CallCache), so a call's time does not depend on the calls before
+// it. A larger table does not make a call that starts empty any faster.
 struct FitEntry {
   std::uint32_t pattern = 0;  // 0: empty (a real pattern has the centre bit)
   Eigen::Vector3f fit = Eigen::Vector3f::Zero();

@@ -1,5 +1,5 @@
-// Stage 1 of the surface frontier pipeline (DESIGN.md §3.1): a normal per exposed voxel by PCA of the
-// occupied voxel centres around it, oriented toward open space.
+// Stage 1 of the surface frontier pipeline (docs/design.md §3.1): a normal per exposed voxel by PCA of
+// the occupied voxel centres around it, oriented toward open space.
 #pragma once
 
 #include <surfront/kernels/frontier_types.h>
@@ -7,11 +7,12 @@
 
 namespace surfront {
 
+// Parameters of computeNormals (stage 1).
 struct NormalParams {
   // Half side of the cube of voxels whose centres are fitted, in voxels: 1 (3^3) or 2 (5^3). 1 keeps
-  // the faces of a crease and the rim of a thin sheet apart (the scene tests pass with both) and costs
-  // about 15% less on geb079.bt; 2 smooths noisy real maps (fewer edges: 53k against 84k on geb079)
-  // at the price of rounding creases and thin corners.
+  // the faces of a crease and the rim of a thin sheet apart (the scene tests pass with both) and is
+  // cheaper; 2 smooths noisy real maps (fewer edges) at the price of rounding creases and thin
+  // corners.
   int radius_vox = 1;
 
   // Throws ParameterError naming the field for an out-of-range value.

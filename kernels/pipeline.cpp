@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include <surfront/core/error.h>
+#include <surfront/core/timing.h>
 
 namespace surfront {
 
@@ -117,7 +118,7 @@ FrontierResult Pipeline::run(const VoxelStore& store, bool threaded) const {
   auto t = start;
   auto record = [&](const char* name, std::size_t count) {
     const auto now = Clock::now();
-    r.stages.push_back({name, count, std::chrono::duration<double, std::milli>(now - t).count()});
+    r.stages.push_back({name, count, msBetween(t, now)});
     t = now;
   };
   r.normals = computeNormals(store, params_.normals, threaded);
@@ -134,7 +135,7 @@ FrontierResult Pipeline::run(const VoxelStore& store, bool threaded) const {
   record("segmentation", r.segments.size());
   r.representatives = makeRepresentatives(store, r.contours, r.segments, params_.representatives);
   record("representatives", r.representatives.size());
-  r.total_ms = std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+  r.total_ms = msSince(start);
   return r;
 }
 

@@ -1,4 +1,4 @@
-// The surface frontier pipeline (DESIGN.md §3): runs the seven stages in order, keeps every stage's
+// The surface frontier pipeline (docs/design.md §3): runs the seven stages in order, keeps every stage's
 // output, and records each stage's wall time and output count (the paper's Fig. 6 breakdown).
 #pragma once
 
@@ -19,6 +19,7 @@
 
 namespace surfront {
 
+// The parameters of the seven stages.
 struct PipelineParams {
   NormalParams normals;
   EdgeParams edges;
@@ -42,12 +43,14 @@ using ParamInfo = ParamSpec<PipelineParams>;
 // does not parse, or one out of range (never clamped).
 void setPipelineParam(PipelineParams& params, const std::string& assignment);
 
+// One stage of a run: its name, output count and wall time.
 struct StageRecord {
   std::string name;
   std::size_t count = 0;  // the stage's output count (voxels, contours, segments, representatives)
   double ms = 0.0;
 };
 
+// Every stage's output of one pipeline run, and the stages' times.
 struct FrontierResult {
   SurfaceNormals normals;
   VoxelSet edges;
@@ -56,17 +59,21 @@ struct FrontierResult {
   std::vector<Contour> contours;
   std::vector<Segment> segments;
   std::vector<Representative> representatives;
-  std::vector<StageRecord> stages;
-  double total_ms = 0.0;
+  std::vector<StageRecord> stages;  // in stage order
+  double total_ms = 0.0;            // wall time of the whole run
 };
 
+// The surface frontier pipeline with fixed, validated parameters.
 class Pipeline {
  public:
   // Validates the parameters (throws ParameterError).
   explicit Pipeline(const PipelineParams& params = {});
 
+  // The parameters it runs with.
   [[nodiscard]] const PipelineParams& params() const { return params_; }
-  // Runs every stage on the store, whose exposed list must be up to date.
+  // Runs every stage on the store, whose exposed list must be up to date (std::logic_error
+  // otherwise). The result is the same for any thread count (but for the times); const, so one
+  // Pipeline may run on several stores at once.
   [[nodiscard]] FrontierResult run(const VoxelStore& store, bool threaded = true) const;
 
  private:

@@ -1,4 +1,4 @@
-// Surface frontier representatives (DESIGN.md §3.7, paper §III-F): segments cut into pieces of at
+// Surface frontier representatives (docs/design.md §3.7, paper §III-F): segments cut into pieces of at
 // most `interval_m`, one representative per piece with its tangent, normal and surface-projection
 // vector s.
 #pragma once
@@ -10,6 +10,7 @@
 
 namespace surfront {
 
+// Parameters of makeRepresentatives (stage 7).
 struct RepresentativeParams {
   // Longest piece of a segment one representative stands for. 0.5 m is the paper's value (§III-F).
   double interval_m = 0.5;

@@ -1,4 +1,4 @@
-// Segmentation of contours at corners (DESIGN.md §3.6, paper §III-E), so that the frontier of a
+// Segmentation of contours at corners (docs/design.md §3.6, paper §III-E), so that the frontier of a
 // floor and the frontier of a wall standing on it part ways.
 #pragma once
 
@@ -10,6 +10,7 @@
 
 namespace surfront {
 
+// Parameters of segmentContours (stage 6).
 struct SegmentationParams {
   // Arc offset, in contour elements (voxels), of the two points the curvature angle is measured to.
   // 3 is the design's default: one or two voxels would see the staircase of every digital diagonal

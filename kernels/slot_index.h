@@ -12,8 +12,8 @@
 namespace surfront {
 
 // Bit count without a library call: with -mpopcnt (SURFRONT_POPCNT, the default on x86-64) the
-// instruction; without it, std::popcount would be a call into libgcc (measured as 5% of the edge stage),
-// so the SWAR count instead.
+// instruction; without it, std::popcount would be a call into libgcc in the kernels' inner loops, so
+// the SWAR count instead.
 [[nodiscard]] inline int bitCount(std::uint64_t x) {
 #if defined(__POPCNT__)
   return std::popcount(x);
@@ -31,6 +31,7 @@ namespace surfront {
 // position plus the number of listed voxels before it in the block.
 class SlotIndex {
  public:
+  // An index of no list, built for no store.
   SlotIndex() = default;
   // `voxels` must be grouped by block, in increasing local index inside each block (the store's
   // exposed order, or a subset of it), and name only voxels of existing blocks; otherwise
@@ -42,15 +43,19 @@ class SlotIndex {
   [[nodiscard]] bool builtFor(const VoxelStore& store) const {
     return base_ == store.blocks().data() && masks_.size() == store.blockCount();
   }
+  // Per block slot of the store: the mask of its listed voxels, the position of its first listed
+  // voxel, whether it has none, and how many it has.
   [[nodiscard]] const BlockMask& mask(std::size_t slot) const { return masks_[slot]; }
   [[nodiscard]] std::uint32_t begin(std::size_t slot) const { return word_begin_[slot][0]; }
   [[nodiscard]] bool empty(std::size_t slot) const { return count_[slot] == 0; }
   [[nodiscard]] std::uint32_t count(std::size_t slot) const { return count_[slot]; }
+  // The slot of a block of the store the index was built for (b must not be nullptr).
   [[nodiscard]] std::size_t slotOf(const VoxelBlock* b) const {
     return static_cast<std::size_t>(b - base_);
   }
   // Position of voxel `local` of block b in the list, or -1 (b may be nullptr).
   [[nodiscard]] std::int64_t find(const VoxelBlock* b, int local) const { return view(b).find(local); }
+  // Whether voxel `local` of block b is listed (b may be nullptr).
   [[nodiscard]] bool contains(const VoxelBlock* b, int local) const {
     return b != nullptr && masks_[slotOf(b)].test(local);
   }
@@ -72,7 +77,7 @@ class SlotIndex {
       return word_begin[w] + static_cast<std::uint32_t>(bitCount(mask->words[w] & below));
     }
   };
-  // b may be nullptr.
+  // The view of block b's listed voxels; b may be nullptr (a view that finds nothing).
   [[nodiscard]] BlockView view(const VoxelBlock* b) const {
     if (b == nullptr) return {};
     const std::size_t s = slotOf(b);

@@ -25,10 +25,6 @@ constexpr float kVerticalNormalCos = 0.9f;
 constexpr std::size_t kThinningGrain = 1024;
 constexpr ThinningGrid kCentreBit = 1u << 4;
 
-bool indexLess(const Index3& a, const Index3& b) {
-  return std::lexicographical_compare(a.data(), a.data() + 3, b.data(), b.data() + 3);
-}
-
 constexpr int cellBit(int a, int b) { return (b + 1) * 3 + (a + 1); }
 
 // A projected offset rounded half away from zero and clamped to [-1, 1]: the same as
@@ -210,13 +206,13 @@ VoxelSet thinFrontier(const VoxelSet& frontier, const ThinningParams& params, bo
   // changes, so the connected components of the voxels with a normal (joined through their hoods) thin
   // independently: each runs the passes below on its own, and together they give exactly what one
   // run over all voxels gives (a component whose pass removes nothing is done; the others' passes
-  // would leave it as it is). Components are small (geb079.bt: 2,389, the largest 127 voxels), so they
-  // are thinned in parallel and each on one thread.
+  // would leave it as it is). Components are many and small, so they are thinned in parallel and
+  // each on one thread.
   // One spare entry: the search writes every neighbour at the end and counts it only when it is new.
   std::vector<std::uint32_t> component_begin{0}, component_voxels(n + 1);
   {
     // Breadth first through the hoods, without a branch on whether a neighbour is new: which it is
-    // does not follow any pattern, and mispredicting it was most of the search's time.
+    // does not follow any pattern, so such a branch would be mispredicted often.
     std::vector<std::uint8_t> seen(n, 0);
     std::size_t size = 0;
     for (std::size_t s = 0; s < n; ++s) {
@@ -312,7 +308,7 @@ VoxelSet thinFrontier(const VoxelSet& frontier, const ThinningParams& params, bo
             // Two voxels whose normals point at each other cover each other; only one may go.
             const bool mutual = has_normal[j] != 0 && d.dot(frontier.normals[j]) < 0.0f &&
                                 thinningCell(-d, frame_u[j], frame_w[j]) == 4;
-            if (!mutual || indexLess(frontier.voxels[j], frontier.voxels[i])) return true;
+            if (!mutual || lexLess(frontier.voxels[j], frontier.voxels[i])) return true;
           }
           return false;
         });

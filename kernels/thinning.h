@@ -1,4 +1,4 @@
-// Thinning of the surface frontier voxels to one voxel thick lines (DESIGN.md §3.4, paper §III-C):
+// Thinning of the surface frontier voxels to one voxel thick lines (docs/design.md §3.4, paper §III-C):
 // 2D hit-or-miss thinning in each voxel's tangent plane with the two structuring elements of the
 // paper's Fig. 4 and their rotations.
 #pragma once
@@ -13,6 +13,7 @@
 
 namespace surfront {
 
+// Parameters of thinFrontier (stage 4).
 struct ThinningParams {
   // Upper bound on full passes (one pass = every element orientation once). Each pass peels at most
   // one voxel from each side of a band, so 256 thins bands up to ~500 voxels wide, far beyond any

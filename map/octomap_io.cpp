@@ -17,6 +17,7 @@
 #include <surfront/core/atomic_file.h>
 #include <surfront/core/error.h>
 #include <surfront/core/parallel.h>
+#include <surfront/core/timing.h>
 
 namespace surfront {
 
@@ -649,8 +650,7 @@ LoadedMap loadMap(const std::string& path, const LoadOptions& options, bool thre
   VoxelStore store = fromOctree(*tree, co);
   const auto t2 = Clock::now();
   LoadedMap m{std::move(store), header.id,
-              std::chrono::duration<double, std::milli>(t1 - t0).count(),
-              std::chrono::duration<double, std::milli>(t2 - t1).count()};
+              msBetween(t0, t1), msBetween(t1, t2)};
   return m;
 }
 

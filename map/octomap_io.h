@@ -25,6 +25,7 @@ inline constexpr std::size_t kDefaultMaxMemoryBytes = std::size_t{4} << 30;
 
 enum class MapFormat { kBinary, kFull };  // .bt (occupancy bits) or .ot (full node data)
 
+// What validateMapBytes learnt about a map file: its header and the counts of its checked data.
 struct MapHeader {
   MapFormat format = MapFormat::kBinary;
   std::string id;                 // tree type named in the header
@@ -32,7 +33,7 @@ struct MapHeader {
   std::uint64_t size = 0;         // node count stated by the header (and checked against the data)
   std::size_t data_offset = 0;    // byte offset of the node data
   std::uint64_t block_count = 0;  // exact number of 8^3 blocks the map expands to
-  std::uint64_t leaf_count = 0;
+  std::uint64_t leaf_count = 0;   // leaves in the data (pruned ones counted once)
 };
 
 // Bytes a VoxelStore of `blocks` blocks takes (blocks and hash table).
@@ -42,13 +43,16 @@ struct MapHeader {
 // naming `path` for anything OctoMap's reader would misread.
 [[nodiscard]] MapHeader validateMapBytes(std::string_view bytes, const std::string& path);
 
+// Limits of reading a map file.
 struct LoadOptions {
-  std::size_t max_memory_bytes = kDefaultMaxMemoryBytes;
+  std::size_t max_memory_bytes = kDefaultMaxMemoryBytes;  // budget for the map's expanded VoxelStore
 };
 
 // Reads a .bt or .ot file through OctoMap. .bt files give an octomap::OcTree whatever their header id
 // (OcTree, ColorOcTree, OcTreeStamped: the binary format holds occupancy only); .ot files give the
-// tree type of their header (OcTree, ColorOcTree or OcTreeStamped).
+// tree type of their header (OcTree, ColorOcTree or OcTreeStamped). The bytes are checked first
+// (validateMapBytes): IoError naming `path` for an unreadable or bad file, LimitError when the map
+// would expand beyond options.max_memory_bytes. `header`, when given, receives the checked header.
 [[nodiscard]] std::unique_ptr<octomap::AbstractOccupancyOcTree> readOctree(
     const std::string& path, const LoadOptions& options = {}, MapHeader* header = nullptr);
 
@@ -57,24 +61,27 @@ struct LoadOptions {
     std::string_view bytes, const std::string& name, const LoadOptions& options = {},
     MapHeader* header = nullptr);
 
+// How fromOctree expands a tree.
 struct ConvertOptions {
   bool threaded = true;
-  std::size_t max_memory_bytes = kDefaultMaxMemoryBytes;
+  std::size_t max_memory_bytes = kDefaultMaxMemoryBytes;  // budget for the resulting store
 };
 
 // Expands the tree's leaves (pruned ones included) into a store, in parallel over subtrees. The block
 // order is the tree's depth-first order, so the store is the same for any thread count. Accepts
-// OcTree, ColorOcTree and OcTreeStamped; computes the exposed voxels.
+// OcTree, ColorOcTree and OcTreeStamped (ParameterError for another type or a tree depth other than
+// 16); computes the exposed voxels. LimitError when the store would exceed options.max_memory_bytes.
 [[nodiscard]] VoxelStore fromOctree(const octomap::AbstractOccupancyOcTree& tree,
                                     const ConvertOptions& options = {});
 
 // The .bt encoding of a store (maximum-likelihood occupancy, uniform regions pruned).
 [[nodiscard]] std::string encodeBt(const VoxelStore& store);
-// Writes the store as a .bt file, atomically.
+// Writes the store as a .bt file (encodeBt), atomically. Throws IoError naming the path when it cannot.
 void writeBt(const VoxelStore& store, const std::string& path);
 // An octomap::OcTree with the store's occupancy.
 [[nodiscard]] std::unique_ptr<octomap::OcTree> toOctree(const VoxelStore& store);
 
+// A map file loaded into a store, with the time each step took.
 struct LoadedMap {
   VoxelStore store;
   std::string tree_type;
@@ -82,7 +89,7 @@ struct LoadedMap {
   double convert_ms = 0.0;  // fromOctree, exposed voxels included
 };
 
-// readOctree + fromOctree with timings.
+// readOctree + fromOctree (with the same budget) and their times; their errors.
 [[nodiscard]] LoadedMap loadMap(const std::string& path, const LoadOptions& options = {},
                                 bool threaded = true);
 

@@ -1,4 +1,4 @@
-// The hashed voxel block store (DESIGN.md §2): 8^3 blocks holding an occupied and a known bitmask,
+// The hashed voxel block store (docs/design.md §2): 8^3 blocks holding an occupied and a known bitmask,
 // looked up through a robin-hood hash map with a mixing hash.
 #pragma once
 
@@ -19,6 +19,14 @@ namespace surfront {
 // Voxel index in Z^3: the voxel's centre is (index + 0.5) * resolution. It equals OctoMap's key minus
 // 32768, so the two convert exactly.
 using Index3 = Eigen::Vector3i;
+
+// Lexicographic order of voxel indices: x first, then y, then z. The order every kernel that sorts
+// voxels (thinning, contours) and the ground truth's voxel lists use.
+[[nodiscard]] inline bool lexLess(const Index3& a, const Index3& b) {
+  if (a.x() != b.x()) return a.x() < b.x();
+  if (a.y() != b.y()) return a.y() < b.y();
+  return a.z() < b.z();
+}
 
 enum class VoxelState : std::uint8_t { kUnknown = 0, kFree = 1, kOccupied = 2 };
 
@@ -43,12 +51,15 @@ inline constexpr std::array<std::array<int, 3>, 26> kNeighborOffsets = {{
 
 // Linear index of a voxel inside its block: x + 8 y + 64 z, so mask word z is the z-th 8 x 8 slice.
 [[nodiscard]] constexpr int localIndex(int x, int y, int z) { return x | (y << 3) | (z << 6); }
+// The local index of voxel v inside its block.
 [[nodiscard]] inline int localIndexOf(const Index3& v) {
   return localIndex(v.x() & 7, v.y() & 7, v.z() & 7);
 }
+// The index of the block holding voxel v: v >> 3, rounding down on every axis.
 [[nodiscard]] inline Index3 blockIndexOf(const Index3& v) {
   return Index3(v.x() >> kBlockBits, v.y() >> kBlockBits, v.z() >> kBlockBits);
 }
+// The coordinates inside its block, each in [0, 8), of local index `local`.
 [[nodiscard]] inline Index3 localCoords(int local) {
   return Index3(local & 7, (local >> 3) & 7, local >> 6);
 }
@@ -57,10 +68,12 @@ inline constexpr std::array<std::array<int, 3>, 26> kNeighborOffsets = {{
 struct BlockMask {
   std::array<std::uint64_t, kMaskWords> words{};
 
+  // Bit i (a local index, in [0, 512)): read, set, clear; fill() sets all 512.
   [[nodiscard]] bool test(int i) const { return (words[i >> 6] >> (i & 63)) & 1U; }
   void set(int i) { words[i >> 6] |= std::uint64_t{1} << (i & 63); }
   void reset(int i) { words[i >> 6] &= ~(std::uint64_t{1} << (i & 63)); }
   void fill() { words.fill(~std::uint64_t{0}); }
+  // The number of set bits; whether any is set; whether all are.
   [[nodiscard]] int count() const {
     int n = 0;
     for (auto w : words) n += std::popcount(w);
@@ -84,16 +97,20 @@ struct BlockMask {
   friend bool operator==(const BlockMask&, const BlockMask&) = default;
 };
 
+// One 8^3 block of the store: where it is, which of its voxels are known and occupied, and when it
+// last changed.
 struct VoxelBlock {
   Index3 index = Index3::Zero();  // block index: voxel index >> 3
   BlockMask occupied;             // subset of known
   BlockMask known;
   std::uint64_t version = 0;      // store version of the last change to this block
 
+  // The state of voxel `local`.
   [[nodiscard]] VoxelState state(int local) const {
     if (!known.test(local)) return VoxelState::kUnknown;
     return occupied.test(local) ? VoxelState::kOccupied : VoxelState::kFree;
   }
+  // The voxel index of voxel `local`.
   [[nodiscard]] Index3 voxelIndex(int local) const {
     return index * kBlockSide + localCoords(local);
   }
@@ -108,9 +125,10 @@ struct VoxelBlock {
          (((static_cast<std::uint64_t>(b.z()) + kOff) & kMask) << 42);
 }
 
-// splitmix64's finaliser. Packed block keys differ in few low bits; an identity hash on power-of-two
-// tables was measured 150x slower (DESIGN.md §2).
+// splitmix64's finaliser. Packed block keys differ in few low bits, so an identity hash on
+// power-of-two tables would crowd them into few buckets (docs/design.md §2).
 struct BlockKeyHash {
+  // The hash of a packed key (packBlockIndex, packVoxelIndex).
   [[nodiscard]] std::size_t operator()(std::uint64_t k) const {
     k ^= k >> 30;
     k *= 0xbf58476d1ce4e5b9ULL;
@@ -126,6 +144,7 @@ struct BlockKeyHash {
 struct BlockNeighborhood {
   std::array<const VoxelBlock*, 27> blocks{};
 
+  // The block the neighbourhood is around (never nullptr for VoxelStore::neighborhood's).
   [[nodiscard]] const VoxelBlock* centre() const { return blocks[13]; }
   // State of the voxel at local coordinates (x, y, z) of the centre block, each in [-8, 16).
   [[nodiscard]] VoxelState state(int x, int y, int z) const {
@@ -134,6 +153,7 @@ struct BlockNeighborhood {
     if (b == nullptr) return VoxelState::kUnknown;
     return b->state(localIndex(x & 7, y & 7, z & 7));
   }
+  // Whether that voxel is occupied (state(x, y, z) == kOccupied, without the known mask).
   [[nodiscard]] bool occupied(int x, int y, int z) const {
     const VoxelBlock* b = blocks[((x >> 3) + 1) + 3 * ((y >> 3) + 1) + 9 * ((z >> 3) + 1)];
     return b != nullptr && b->occupied.test(localIndex(x & 7, y & 7, z & 7));
@@ -188,11 +208,19 @@ struct BlockNeighborhood {
   }
 };
 
+// The map: voxels of one resolution in 8^3 blocks, each block known or Unknown voxel by voxel; a
+// block that was never touched is absent and all Unknown. Blocks are kept in slots (a vector, in the
+// order they were added) found through a hash table of their indices. Reading from several threads is
+// safe; an edit must not run alongside anything else on the store.
 class VoxelStore {
  public:
+  // An empty store (everything Unknown). Throws ParameterError unless resolution_m is finite and
+  // positive.
   explicit VoxelStore(double resolution_m);
 
+  // Edge of a voxel, metres.
   [[nodiscard]] double resolution() const { return resolution_m_; }
+  // The blocks, by slot.
   [[nodiscard]] std::size_t blockCount() const { return blocks_.size(); }
   [[nodiscard]] const VoxelBlock& block(std::size_t slot) const { return blocks_[slot]; }
   [[nodiscard]] const std::vector<VoxelBlock>& blocks() const { return blocks_; }
@@ -202,14 +230,18 @@ class VoxelStore {
     auto it = slots_.find(packBlockIndex(block_index));
     return it == slots_.end() ? -1 : static_cast<std::int64_t>(it->second);
   }
+  // The block, or nullptr when absent.
   [[nodiscard]] const VoxelBlock* findBlock(const Index3& block_index) const {
     const std::int64_t s = findSlot(block_index);
     return s < 0 ? nullptr : &blocks_[static_cast<std::size_t>(s)];
   }
+  // The state of a voxel (one hash lookup; VoxelAccessor caches the block).
   [[nodiscard]] VoxelState state(const Index3& voxel) const {
     const VoxelBlock* b = findBlock(blockIndexOf(voxel));
     return b == nullptr ? VoxelState::kUnknown : b->state(localIndexOf(voxel));
   }
+  // The 27 blocks around the block in `slot`: from the neighbour table when it is ready, else by 26
+  // hash lookups.
   [[nodiscard]] BlockNeighborhood neighborhood(std::size_t slot) const;
   // True while the table of each block's 26 neighbours' slots is up to date (refreshExposed builds it;
   // any edit makes it stale): then neighborSlot() may be called.
@@ -233,16 +265,18 @@ class VoxelStore {
   // Change tracking: the store version grows with every edit; blocks keep the version of their last
   // change, so a stage can redo only the blocks changed since the version it last saw.
   [[nodiscard]] std::uint64_t version() const { return version_; }
+  // The slots of the blocks changed after `version`, ascending.
   [[nodiscard]] std::vector<std::size_t> changedSince(std::uint64_t version) const;
 
   // Exposed occupied voxels: occupied with at least one face neighbour not occupied. Kept sorted by
   // (block slot, local index); recomputed (in parallel) by refreshExposed(), which conversion calls.
   void refreshExposed(bool threaded = true);
+  // Whether the exposed list reflects the last edit.
   [[nodiscard]] bool exposedUpToDate() const { return exposed_version_ == version_; }
   // Throws std::logic_error when the store was edited after the last refreshExposed().
   [[nodiscard]] const std::vector<Index3>& exposedVoxels() const;
 
-  // Counts over all blocks, at full resolution.
+  // Counts over all blocks, at full resolution: occupied, known (occupied or Free) and Free voxels.
   [[nodiscard]] std::uint64_t occupiedCount() const;
   [[nodiscard]] std::uint64_t knownCount() const;
   [[nodiscard]] std::uint64_t freeCount() const { return knownCount() - occupiedCount(); }
@@ -251,9 +285,11 @@ class VoxelStore {
   // Inclusive voxel-index bounds of known voxels; false when nothing is known.
   [[nodiscard]] bool knownBounds(Index3* lo, Index3* hi) const;
 
+  // The centre of voxel v, metres.
   [[nodiscard]] Eigen::Vector3d centre(const Index3& v) const {
     return (v.cast<double>().array() + 0.5).matrix() * resolution_m_;
   }
+  // The voxel holding point p (metres): floor(p / resolution) per axis.
   [[nodiscard]] Index3 indexOf(const Eigen::Vector3d& p) const;
 
   // Runs op(block, slot) over every block, in parallel over chunks of `grain` blocks when threaded.
@@ -293,8 +329,10 @@ class VoxelStore {
 // Reads voxel states, caching the last block it touched. Not thread-safe: one per task.
 class VoxelAccessor {
  public:
+  // Reads `store`, which must outlive the accessor and not be edited while it is used.
   explicit VoxelAccessor(const VoxelStore& store) : store_(&store) {}
 
+  // The state of a voxel, as VoxelStore::state.
   [[nodiscard]] VoxelState state(const Index3& voxel) {
     const Index3 b = blockIndexOf(voxel);
     if (!cached_valid_ || b != cached_index_) {
@@ -304,6 +342,7 @@ class VoxelAccessor {
     }
     return cached_ == nullptr ? VoxelState::kUnknown : cached_->state(localIndexOf(voxel));
   }
+  // Whether the voxel is occupied; whether it is known (occupied or Free).
   [[nodiscard]] bool occupied(const Index3& v) { return state(v) == VoxelState::kOccupied; }
   [[nodiscard]] bool known(const Index3& v) { return state(v) != VoxelState::kUnknown; }
 

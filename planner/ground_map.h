@@ -1,5 +1,6 @@
-// The ground robot's 2D map (DESIGN.md §6): one cell per map column at map resolution, classified from
-// the voxels in the robot's height band, with clearance from an exact Euclidean distance transform.
+// The ground robot's 2D map (docs/design.md §6): one cell per map column at map resolution, classified
+// from the voxels in the robot's height band, with clearance from an exact Euclidean distance
+// transform.
 #pragma once
 
 #include <cstdint>
@@ -14,6 +15,8 @@ namespace surfront {
 
 enum class GroundCell : std::uint8_t { kUnknown = 0, kTraversable = 1, kObstacle = 2 };
 
+// How the store's columns become ground cells: the floor, the robot's height band, the clearance from
+// Unknown cells and the exploration region.
 struct GroundMapParams {
   // Height of the floor surface (the top of the floor voxels), used when estimate_floor is false or
   // when the map has no floor layer to estimate it from.
@@ -41,28 +44,39 @@ void validateGroundMapParams(const GroundMapParams& params);
 // no occupied voxel has Free above it.
 [[nodiscard]] bool estimateFloorZ(const VoxelStore& store, double* floor_z_m);
 
+// A grid of ground cells over the store's known columns, each traversable, obstacle or Unknown, with
+// its clearance. Immutable once built, so any number of threads may read it.
 class GroundMap {
  public:
+  // An empty grid (no cell is inside()).
   GroundMap() = default;
   // Classifies the columns of the store's known bounds (a one-cell Unknown margin around them, so a
-  // robot can never be planned off the map's edge). Parallel over blocks when `threaded`.
+  // robot can never be planned off the map's edge). Parallel over blocks when `threaded`; the same map
+  // for any thread count. Throws ParameterError for bad parameters (validateGroundMapParams).
   GroundMap(const VoxelStore& store, const GroundMapParams& params, bool threaded = true);
 
+  // Cell edge (the store's resolution), metres.
   [[nodiscard]] double resolution() const { return resolution_m_; }
+  // The floor height used, and whether it was estimated from the store (else floor_z_m).
   [[nodiscard]] double floorZ() const { return floor_z_m_; }
   [[nodiscard]] bool floorEstimated() const { return floor_estimated_; }
+  // Grid size in cells.
   [[nodiscard]] int width() const { return width_; }
   [[nodiscard]] int height() const { return height_; }
   // Voxel x, y index of cell (0, 0).
   [[nodiscard]] Eigen::Vector2i origin() const { return origin_; }
   [[nodiscard]] std::size_t cellCount() const { return cells_.size(); }
 
+  // Whether (cx, cy) is a cell of the grid.
   [[nodiscard]] bool inside(int cx, int cy) const { return cx >= 0 && cy >= 0 && cx < width_ && cy < height_; }
+  // Row-major index of a cell inside the grid (into cells() and the per-cell vectors).
   [[nodiscard]] int linear(int cx, int cy) const { return cy * width_ + cx; }
   // Cell of a world point's x, y (may lie outside the grid; check inside()).
   [[nodiscard]] Eigen::Vector2i cellOf(double x_m, double y_m) const;
+  // World x, y of a cell's centre, metres (also for cells outside the grid).
   [[nodiscard]] Eigen::Vector2d cellCentre(int cx, int cy) const;
 
+  // The class of a cell inside the grid.
   [[nodiscard]] GroundCell cell(int cx, int cy) const { return static_cast<GroundCell>(cells_[linear(cx, cy)]); }
   // Distance from the cell's centre to the nearest obstacle cell's centre, metres; +infinity when the
   // map has no obstacle.
@@ -77,8 +91,10 @@ class GroundMap {
   [[nodiscard]] bool inCFree(int cx, int cy, double radius_m) const;
   // The cell's centre lies in the exploration region (always true without one).
   [[nodiscard]] bool inRegion(int cx, int cy) const;
+  // The exploration region (empty: unbounded).
   [[nodiscard]] const Eigen::AlignedBox2d& region() const { return region_; }
 
+  // Every cell's GroundCell value, by linear().
   [[nodiscard]] const std::vector<std::uint8_t>& cells() const { return cells_; }
 
  private:

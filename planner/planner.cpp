@@ -29,15 +29,36 @@ NbvParamInfo param(std::string name, std::string unit, std::string reason, doubl
   return memberParam(std::move(name), std::move(unit), std::move(reason), min, max, member);
 }
 
+// A member of NbvParams::sampler.
+template <class T>
+NbvParamInfo param(std::string name, std::string unit, std::string reason, double min, double max,
+                   T GroundSamplerParams::*member) {
+  return nestedParam(memberParam<GroundSamplerParams>(std::move(name), std::move(unit), std::move(reason), min,
+                                                      max, member),
+                     &NbvParams::sampler);
+}
+
+// A member of NbvParams::sampler.sensor.
+template <class T>
+NbvParamInfo param(std::string name, std::string unit, std::string reason, double min, double max,
+                   T SensorModel::*member) {
+  return nestedParam(nestedParam(memberParam<SensorModel>(std::move(name), std::move(unit), std::move(reason),
+                                                          min, max, member),
+                                 &GroundSamplerParams::sensor),
+                     &NbvParams::sampler);
+}
+
 std::vector<NbvParamInfo> buildNbvInfo() {
   using P = NbvParams;
+  using S = GroundSamplerParams;
+  using M = SensorModel;
   std::vector<NbvParamInfo> v;
-  v.push_back(param("sensor.fov_h_rad", "rad", "58 deg: the paper's RGB-D sensor", 1e-3, std::numbers::pi, &P::fov_h_rad));
-  v.push_back(param("sensor.fov_v_rad", "rad", "45 deg: the paper's RGB-D sensor", 1e-3, std::numbers::pi, &P::fov_v_rad));
-  v.push_back(param("sensor.range_m", "m", "3.5 m: the paper's RGB-D sensor", 1e-3, 1000, &P::range_m));
+  v.push_back(param("sensor.fov_h_rad", "rad", "58 deg: the paper's RGB-D sensor", 1e-3, std::numbers::pi, &M::fov_h_rad));
+  v.push_back(param("sensor.fov_v_rad", "rad", "45 deg: the paper's RGB-D sensor", 1e-3, std::numbers::pi, &M::fov_v_rad));
+  v.push_back(param("sensor.range_m", "m", "3.5 m: the paper's RGB-D sensor", 1e-3, 1000, &M::range_m));
   v.push_back(param("sensor.height_m", "m", "0.5 m above the floor: the paper's Pioneer-mounted sensor", 0, 100,
-                    &P::sensor_height_m));
-  v.push_back(param("robot.radius_m", "m", "0.3 m: a Pioneer 3-AT's footprint", 0, 100, &P::robot_radius_m));
+                    &S::sensor_height_m));
+  v.push_back(param("robot.radius_m", "m", "0.3 m: a Pioneer 3-AT's footprint", 0, 100, &S::robot_radius_m));
   v.push_back(param("robot.height_m", "m", "0.6 m: the sensor at 0.5 m plus its housing", 1e-3, 100,
                     &P::robot_height_m));
   v.push_back(param("robot.step_height_m", "m", "0.1 m: skips the voxel layer on the floor (floor noise, bumps)",
@@ -49,16 +70,16 @@ std::vector<NbvParamInfo> buildNbvInfo() {
   v.push_back(param("ground.unknown_clearance_m", "m",
                     "0.2 m: no path beside a never-seen face (0.3 m strands the robot in ragged maps; 0: off)",
                     0, 100, &P::unknown_clearance_m));
-  v.push_back(param("sampling.n_q", "count", "50: the paper's value", 1, 1e6, &P::n_q));
-  v.push_back(param("sampling.n_w", "count", "100: the paper's value", 1, 1e6, &P::n_w));
+  v.push_back(param("sampling.n_q", "count", "50: the paper's value", 1, 1e6, &S::n_q));
+  v.push_back(param("sampling.n_w", "count", "100: the paper's value", 1, 1e6, &S::n_w));
   v.push_back(param("sampling.n_w_test", "count", "10: the paper's value (ray casts per frontier)", 1, 1e6,
-                    &P::n_w_test));
+                    &S::n_w_test));
   v.push_back(param("sampling.theta_b_rad", "rad", "60 deg: views at most 60 deg off -s still face the frontier",
-                    1e-6, std::numbers::pi / 2, &P::theta_b_rad));
+                    1e-6, std::numbers::pi / 2, &S::theta_b_rad));
   v.push_back(param("sampling.sigma_m", "m", "0.5 m, the representative interval: next neighbours weigh 0.61",
-                    1e-3, 100, &P::sigma_m));
-  v.push_back(param("sampling.r_min_m", "m", "0.5 m: an RGB-D sensor's minimum range", 0, 1000, &P::r_min_m));
-  v.push_back(param("sampling.r_max_m", "m", "3.5 m: the sensor's range", 1e-3, 1000, &P::r_max_m));
+                    1e-3, 100, &S::sigma_m));
+  v.push_back(param("sampling.r_min_m", "m", "0.5 m: an RGB-D sensor's minimum range", 0, 1000, &S::r_min_m));
+  v.push_back(param("sampling.r_max_m", "m", "3.5 m: the sensor's range", 1e-3, 1000, &S::r_max_m));
   v.push_back(param("utility.gamma", "1", "0.35: the paper's value", 0, 1, &P::gamma));
   v.push_back(param("ff.ray_spacing_rad", "rad", "2 deg: rays 0.12 m apart at 3.5 m, about one voxel", 1e-4, std::numbers::pi,
                     &P::ray_spacing_rad));
@@ -131,9 +152,10 @@ std::unique_ptr<Visibility> plannerScene(const NbvSetup::State& s, double offset
   // centre, within `offset_m` of the target's p, which the sampler and the utility test only within
   // the sensor's range and vertical field of view: no point of a ray lies farther from that height
   // than range sin(fov_v / 2) + offset_m.
-  const double view_z = g.floorZ() + s.params.sensor_height_m;
+  const GroundSamplerParams& sp = s.params.sampler;
+  const double view_z = g.floorZ() + sp.sensor_height_m;
   vo.rays_from_z_m = view_z;
-  vo.rays_z_reach_m = s.params.range_m * std::sin(std::min(0.5 * s.params.fov_v_rad, std::numbers::pi / 2)) +
+  vo.rays_z_reach_m = sp.sensor.range_m * std::sin(std::min(0.5 * sp.sensor.fov_v_rad, std::numbers::pi / 2)) +
                       offset_m + store.resolution();
   if (all_chunks) return std::make_unique<Visibility>(store, vo);
   // Per column of chunks (32 x 32 cells), the bounding box of its reachable cells, in cells.
@@ -160,7 +182,7 @@ std::unique_ptr<Visibility> plannerScene(const NbvSetup::State& s, double offset
   for (const Column& c : grid)
     if (c.x0 <= c.x1) columns.push_back(c);
   const double res = store.resolution();
-  const double reach_m = s.params.range_m + offset_m + res;  // one voxel more than the bound: rounding
+  const double reach_m = sp.sensor.range_m + offset_m + res;  // one voxel more than the bound: rounding
   // By value: the scene keeps the function, and calls it again on an update.
   const int ox = g.origin().x(), oy = g.origin().y();
   // The views that can meet a chunk: every reachable cell of the columns within reach of it, as far as
@@ -243,7 +265,7 @@ NbvResult plan(NbvSetup::State& s, const std::vector<ViewTarget>& targets, std::
 
   const Eigen::Vector3d& x = s.pose.position_m;
   auto t = Clock::now();
-  const GroundViewSampler sampler(g, paths, visibility, params.sampler(), threaded);
+  const GroundViewSampler sampler(g, paths, visibility, params.sampler, threaded);
   const std::vector<SampledView> sampled = sampler.sample(targets, x, seed, samples);
   r.timings.sampling_ms = msSince(t);
   if (sampled.empty()) {
@@ -255,7 +277,7 @@ NbvResult plan(NbvSetup::State& s, const std::vector<ViewTarget>& targets, std::
 
   t = Clock::now();
   std::vector<ScoredView> scored(sampled.size());
-  const SensorModel sensor = params.sensor();
+  const SensorModel& sensor = params.sampler.sensor;
   const TargetGrid in_range(targets, sensor.range_m);
   auto score = [&](std::size_t i) {
     ScoredView& sv = scored[i];
@@ -315,9 +337,9 @@ void NbvParams::validate() const {
     }
   }
   checkAllParams(nbvParamInfo(), *this);
-  if (r_min_m > r_max_m) {
-    throw ParameterError("sampling.r_min_m: " + formatValue(r_min_m) + " m is above sampling.r_max_m (" +
-                         formatValue(r_max_m) + " m)");
+  if (sampler.r_min_m > sampler.r_max_m) {
+    throw ParameterError("sampling.r_min_m: " + formatValue(sampler.r_min_m) + " m is above sampling.r_max_m (" +
+                         formatValue(sampler.r_max_m) + " m)");
   }
   if (robot_height_m <= step_height_m) {
     throw ParameterError("robot.height_m: " + formatValue(robot_height_m) + " m must be above robot.step_height_m (" +
@@ -334,21 +356,6 @@ GroundMapParams NbvParams::ground() const {
   g.robot_height_m = robot_height_m;
   g.region = region;
   return g;
-}
-
-GroundSamplerParams NbvParams::sampler() const {
-  GroundSamplerParams s;
-  s.sensor = sensor();
-  s.sensor_height_m = sensor_height_m;
-  s.robot_radius_m = robot_radius_m;
-  s.n_q = n_q;
-  s.n_w = n_w;
-  s.n_w_test = n_w_test;
-  s.theta_b_rad = theta_b_rad;
-  s.sigma_m = sigma_m;
-  s.r_min_m = r_min_m;
-  s.r_max_m = r_max_m;
-  return s;
 }
 
 void setNbvParam(NbvParams& params, const std::string& assignment) {
@@ -434,7 +441,7 @@ NbvSetup::NbvSetup(const VoxelStore& store, const RobotPose& pose, const NbvPara
                          ") lies inside an obstacle (floor at z = " + formatValue(g.floorZ()) + " m)");
   }
   t = Clock::now();
-  s.paths = PathCostField(g, cell, params.robot_radius_m);
+  s.paths = PathCostField(g, cell, params.sampler.robot_radius_m);
   s.timings.path_ms = msSince(t);
   if (scene == nullptr && target_offset_m >= 0.0) {
     t = Clock::now();
@@ -474,9 +481,9 @@ NbvResult planNextBestView(NbvSetup&& setup, const std::vector<FrontierPatch>& p
   NbvSetup::State& s = consume(state.get());
   const NbvParams& params = s.params;
   RayGainParams rg;
-  rg.fov_h_rad = params.fov_h_rad;
-  rg.fov_v_rad = params.fov_v_rad;
-  rg.range_m = params.range_m;
+  rg.fov_h_rad = params.sampler.sensor.fov_h_rad;
+  rg.fov_v_rad = params.sampler.sensor.fov_v_rad;
+  rg.range_m = params.sampler.sensor.range_m;
   rg.ray_spacing_rad = params.ray_spacing_rad;
   validateRayGainParams(rg);
   auto gain = [&](const std::vector<SensorPose>& poses) {

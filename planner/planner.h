@@ -1,5 +1,5 @@
-// Next best view for a ground robot (paper §IV; DESIGN.md §6): ground map, path cost from the robot,
-// Alg. 1's view samples around the frontiers, their utility, and the path to the best.
+// Next best view for a ground robot (paper §IV; docs/design.md §6): ground map, path cost from the
+// robot, Alg. 1's view samples around the frontiers, their utility, and the path to the best.
 #pragma once
 
 #include <cstdint>
@@ -30,26 +30,17 @@ using RobotPose = SensorPose;
 // Every sensor, robot, sampling and utility parameter. Defaults and the reasons for them are in
 // nbvParamInfo() (and `surfront nbv --list-params`).
 struct NbvParams {
-  double fov_h_rad = 58.0 * std::numbers::pi / 180.0;
-  double fov_v_rad = 45.0 * std::numbers::pi / 180.0;
-  double range_m = 3.5;
-  double sensor_height_m = 0.5;
-  double robot_radius_m = 0.3;
+  // The sensor model, the sensor's height, the robot's radius and Alg. 1's sampling parameters, as
+  // the view sampler takes them.
+  GroundSamplerParams sampler;
   double robot_height_m = 0.6;
   double step_height_m = 0.1;
   double floor_z_m = 0.0;
   bool estimate_floor = true;
   double unknown_clearance_m = 0.2;
-  int n_q = 50;
-  int n_w = 100;
-  int n_w_test = 10;
-  double theta_b_rad = std::numbers::pi / 3;
-  double sigma_m = 0.5;
-  double r_min_m = 0.5;
-  double r_max_m = 3.5;
   double gamma = 0.35;
   double ray_spacing_rad = 2.0 * std::numbers::pi / 180.0;
-  // The robot's speeds (DESIGN.md §6, Pioneer-like). The planner does not use them; a mission loop
+  // The robot's speeds (docs/design.md §6, Pioneer-like). The planner does not use them; a mission loop
   // turns paths and turns into time with them.
   double linear_speed_mps = 0.5;
   double angular_speed_radps = 1.0;
@@ -62,18 +53,19 @@ struct NbvParams {
 
   // Throws ParameterError naming the first parameter out of its range or inconsistent with another.
   void validate() const;
-  [[nodiscard]] SensorModel sensor() const { return {fov_h_rad, fov_v_rad, range_m}; }
+  // The ground map's parameters: the floor, the robot's height and step, the clearance and region.
   [[nodiscard]] GroundMapParams ground() const;
-  [[nodiscard]] GroundSamplerParams sampler() const;
 };
 
 // One NBV parameter as `--set` names it (core/param_table.h).
 using NbvParamInfo = ParamSpec<NbvParams>;
 
+// Every planner parameter, in the order --list-params and the outputs' params list them.
 [[nodiscard]] const std::vector<NbvParamInfo>& nbvParamInfo();
 // Applies "name=value"; throws ParameterError naming the parameter (unknown, unparsable, out of range).
 void setNbvParam(NbvParams& params, const std::string& assignment);
 
+// One candidate view of a plan, scored.
 struct NbvView {
   SensorPose pose;               // sensor position (x, y, floor + sensor height) and yaw
   std::uint32_t target_id = 0;   // the representative or patch it was sampled for
@@ -83,20 +75,22 @@ struct NbvView {
   std::vector<std::uint32_t> visible;  // ids of the representatives (patches) it sees
 };
 
+// Wall time of each part of a plan.
 struct NbvTimings {
   double visibility_ms = 0.0;  // Embree scene build (the chunks the rays can reach)
   double ground_ms = 0.0;      // ground map and distance transform
   double path_ms = 0.0;        // Dijkstra
   double sampling_ms = 0.0;    // Alg. 1
   double utility_ms = 0.0;     // I, C, U and the ranking
-  double total_ms = 0.0;
+  double total_ms = 0.0;       // the plan's wall time, its setup's included
 };
 
+// The outcome of a plan: the ranked views, the path to the best, and what the plan was made on.
 struct NbvResult {
   std::vector<NbvView> views;         // best first; empty with a reason when there is none
   std::vector<Eigen::Vector2d> path;  // cell centres from the robot to the best view
   std::string reason;                 // why `views` is empty; "" otherwise
-  GroundMap ground;
+  GroundMap ground;                   // the ground map the plan was made on
   NbvTimings timings;
   std::size_t targets = 0;            // representatives or patches considered
   std::size_t scene_quads = 0;        // faces in the visibility scene
@@ -142,9 +136,12 @@ struct NbvResult {
 // Throws ParameterError for bad parameters and a bad pose, as planNextBestView does.
 class NbvSetup {
  public:
+  // Checks the parameters and the pose and builds the parts. `store` (and `scene`) must outlive the
+  // setup and stay unchanged until it is planned on.
   NbvSetup(const VoxelStore& store, const RobotPose& pose, const NbvParams& params, double target_offset_m,
            bool threaded = true, const Visibility* scene = nullptr);
   ~NbvSetup();
+  // Movable, not copyable; planning on a moved-from setup throws ParameterError.
   NbvSetup(NbvSetup&&) noexcept;
   NbvSetup& operator=(NbvSetup&&) noexcept;
 
@@ -178,6 +175,7 @@ class NbvSetup {
 
 enum class NbvMethod { kSurface, kFreeSpace };
 
+// One decision of decideNextBestView: the detector's result and the plan on it.
 struct NbvDecision {
   NbvMethod method = NbvMethod::kSurface;
   FrontierResult frontiers;    // kSurface: the surface frontier pipeline's result

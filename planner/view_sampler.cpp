@@ -38,7 +38,7 @@ struct TargetOutcome {
 // Counts over rectangles of a width x height grid (a summed-area table) of the cells where
 // acceptable(cx, cy) holds: for the sampler, the cells where a sample can be accepted. A target with
 // no such cell within reach of its samples gets no view whatever its draws, so it need not be
-// evaluated: on geb079.bt from the benchmark's pose, 3,301 of 4,614 targets are skipped.
+// evaluated: on a real map most targets are skipped this way.
 class AcceptableCells {
  public:
   template <class Acceptable>

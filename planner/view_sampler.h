@@ -1,4 +1,4 @@
-// Sampling of candidate view configurations (paper §IV-A, Alg. 1; DESIGN.md §6).
+// Sampling of candidate view configurations (paper §IV-A, Alg. 1; docs/design.md §6).
 //
 // The interface (ViewTarget in, SensorPose out) holds no 2D assumption: a target is a 3D point with a
 // preferred viewing direction, a view a 3D sensor position with a heading, so a sampler for an aerial
@@ -51,6 +51,7 @@ struct ViewTarget {
 // sampler and the utility (instead of a scan over every target).
 class TargetGrid {
  public:
+  // A grid over no target: within() finds nothing.
   TargetGrid() = default;
   // Cells of edge cell_m (> 0); a query of radius up to max_radius_m looks at the 3^3 cells around
   // the query point's, so cell_m is taken slightly above max_radius_m.
@@ -59,6 +60,7 @@ class TargetGrid {
   // Appends to `out` the indices i, ascending, of the targets with (p_i - q).squaredNorm() <= r2,
   // for any r2 <= max_radius_m^2 (the same test a scan over every target would make).
   void within(const Eigen::Vector3d& q, double r2, std::vector<std::uint32_t>* out) const;
+  // The number of targets.
   [[nodiscard]] std::size_t size() const { return points_.size(); }
 
  private:
@@ -83,11 +85,13 @@ struct ViewSample {
   Outcome outcome = Outcome::kTooClose;
 };
 
+// A view Alg. 1 kept: the sensor pose and the target it was sampled for.
 struct SampledView {
   SensorPose pose;
   std::uint32_t target = 0;  // index into the caller's target list of the f it was sampled for
 };
 
+// A sampler of candidate views around targets (Alg. 1), whatever the robot.
 class ViewSampler {
  public:
   virtual ~ViewSampler() = default;
@@ -99,16 +103,18 @@ class ViewSampler {
                                                         std::vector<ViewSample>* samples = nullptr) const = 0;
 };
 
+// Parameters of GroundViewSampler (Alg. 1's, with the paper's values as defaults; the reasons are in
+// nbvParamInfo()).
 struct GroundSamplerParams {
   SensorModel sensor;
   double sensor_height_m = 0.5;  // above the ground map's floor
-  double robot_radius_m = 0.3;
-  int n_q = 50;
-  int n_w = 100;
-  int n_w_test = 10;
-  double theta_b_rad = std::numbers::pi / 3;
-  double sigma_m = 0.5;
-  double r_min_m = 0.5;
+  double robot_radius_m = 0.3;   // a view's cell needs this clearance (and C_free for it)
+  int n_q = 50;                  // most views returned
+  int n_w = 100;                 // samples drawn per target
+  int n_w_test = 10;             // visibility tests per target
+  double theta_b_rad = std::numbers::pi / 3;  // samples within +-theta_b of the target's direction
+  double sigma_m = 0.5;          // the yaw's neighbour weights: exp(-d^2 / (2 sigma^2)), d <= 3 sigma
+  double r_min_m = 0.5;          // samples at distances in [r_min, r_max] from the target
   double r_max_m = 3.5;
 };
 
@@ -135,6 +141,7 @@ class GroundViewSampler : public ViewSampler {
   GroundViewSampler(const GroundMap& ground, const PathCostField& paths, const Visibility& visibility,
                     const GroundSamplerParams& params, bool threaded = true);
 
+  // Alg. 1 as described above; it changes neither the sampler nor the objects it refers to.
   [[nodiscard]] std::vector<SampledView> sample(const std::vector<ViewTarget>& targets,
                                                 const Eigen::Vector3d& sensor, std::uint64_t seed,
                                                 std::vector<ViewSample>* samples = nullptr) const override;
@@ -142,6 +149,7 @@ class GroundViewSampler : public ViewSampler {
   // Target indices in ascending distance from `sensor` (ties by index): Alg. 1's order.
   [[nodiscard]] static std::vector<std::uint32_t> order(const std::vector<ViewTarget>& targets,
                                                         const Eigen::Vector3d& sensor);
+  // The height of every sampled view: the ground map's floor plus the sensor's height.
   [[nodiscard]] double sensorZ() const { return ground_->floorZ() + params_.sensor_height_m; }
 
  private:

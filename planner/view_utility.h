@@ -1,4 +1,4 @@
-// Utility of candidate views (paper §IV-B; DESIGN.md §6): U = gamma I - (1 - gamma) C with I the
+// Utility of candidate views (paper §IV-B; docs/design.md §6): U = gamma I - (1 - gamma) C with I the
 // information gain and C the path cost, each normalised by its maximum over the candidates.
 #pragma once
 
@@ -23,13 +23,14 @@ namespace surfront {
 // Eq. 1's numerator: the frontier length of the visible targets.
 [[nodiscard]] double visibleLength(const std::vector<std::uint32_t>& visible, const std::vector<ViewTarget>& targets);
 
+// A candidate view with its information gain and cost, raw and normalised, and its utility.
 struct ScoredView {
   SensorPose pose;
   std::uint32_t target = 0;            // index of the target it was sampled for
   double info_raw = 0.0;               // visible length (m) or Unknown voxel count (ray-cast gain)
   double cost_m = 0.0;                 // path length from the robot
   double info = 0.0, cost = 0.0;       // normalised by the maxima over the candidates
-  double utility = 0.0;
+  double utility = 0.0;                // gamma info - (1 - gamma) cost
   std::vector<std::uint32_t> visible;  // target indices
 };
 

@@ -1,4 +1,4 @@
-// Images of a 3D map (DESIGN.md §8: "Embree ray-cast image of the map with frontiers, views and
+// Images of a 3D map (docs/design.md §8: "Embree ray-cast image of the map with frontiers, views and
 // trajectory"; the paper's Fig. 10): one ray per pixel through Visibility's first-hit query over the
 // exposed faces of occupied voxels, each hit shaded by its face normal (Lambert, a light fixed to the
 // camera) and coloured by the voxel's height, as OctoMap viewers do. The robot's trajectory and
@@ -19,12 +19,14 @@
 
 namespace surfront {
 
+// A point drawn over a render as a disc (e.g. a frontier representative).
 struct MapMarker {
   Eigen::Vector3d position = Eigen::Vector3d::Zero();  // metres
   Rgb colour = {255, 140, 0};
   double radius_px = 4.0;
 };
 
+// What a render shows and how: image size, camera, cut, overlays and annotations.
 struct MapRenderOptions {
   int width = 1024, height = 768;  // pixels, each in [16, 16384]
   enum class View { kPerspective, kTopDown };
@@ -88,16 +90,18 @@ struct MapCamera {
   // Canvas x, y and the distance along the ray of a point; nullopt when it is behind the eye.
   [[nodiscard]] std::optional<Eigen::Vector3d> project(const Eigen::Vector3d& p) const;
 };
+// The camera renderMap uses for these bounds and options (the defaults of MapRenderOptions applied).
 // Throws ParameterError for bad sizes, field of view, elevation, or an eye on the target.
 [[nodiscard]] MapCamera mapCamera(const MapBounds& bounds, const MapRenderOptions& options);
 
 // Height colour map, t in [0, 1] from low to high (clamped).
 [[nodiscard]] Rgb heightColour(double t);
 
+// Wall times and counts of one render.
 struct MapRenderStats {
   double scene_ms = 0.0;  // the Embree scene over the exposed faces
   double trace_ms = 0.0;  // one ray per pixel, shading
-  double total_ms = 0.0;
+  double total_ms = 0.0;  // the whole render, overlays included
   std::size_t hits = 0;   // pixels that show a voxel
 };
 
@@ -105,7 +109,8 @@ struct MapRenderStats {
 // ParameterError for bad options.
 [[nodiscard]] RgbCanvas renderMap(const VoxelStore& store, const std::vector<Eigen::Vector3d>& trajectory,
                                   const MapRenderOptions& options = {}, MapRenderStats* stats = nullptr);
-// Writes renderMap's PNG atomically.
+// Writes renderMap's PNG atomically. Throws ParameterError for bad options and IoError naming the
+// path when it cannot write.
 void writeMapRender(const VoxelStore& store, const std::vector<Eigen::Vector3d>& trajectory,
                     const MapRenderOptions& options, const std::string& path, MapRenderStats* stats = nullptr);
 

@@ -1,4 +1,4 @@
-// Line plots as PNG without Python at run time (DESIGN.md §8: "CSV metrics, and plots"): coverage
+// Line plots as PNG without Python at run time (docs/design.md §8: "CSV metrics, and plots"): coverage
 // against distance or time for `surfront explore`. Axes with 1/2/5 x 10^k ticks, grid, legend, one
 // polyline per series, drawn on an RgbCanvas with its built-in font.
 #pragma once
@@ -12,12 +12,14 @@
 
 namespace surfront {
 
+// One line of a plot.
 struct PlotSeries {
   std::string name;  // legend entry; "" leaves the series out of the legend
   std::vector<double> x, y;  // points (x[i], y[i]); NaN or infinite values break the line there
   Rgb colour = {31, 100, 190};
 };
 
+// A whole plot: labels, series, axis ranges and image size.
 struct PlotSpec {
   std::string title, x_label, y_label;
   std::vector<PlotSeries> series;
@@ -52,8 +54,11 @@ struct PlotLayout {
 // Throws ParameterError for a width or height outside [64, 16384].
 [[nodiscard]] PlotLayout plotLayout(const PlotSpec& spec);
 
+// The plot as an image: title, axis labels, grid, ticks, series and legend. Throws ParameterError for
+// a width or height outside [64, 16384].
 [[nodiscard]] RgbCanvas renderLinePlot(const PlotSpec& spec);
-// Writes renderLinePlot's PNG atomically.
+// Writes renderLinePlot's PNG atomically. Throws ParameterError as renderLinePlot, IoError naming the
+// path when it cannot write.
 void writeLinePlot(const PlotSpec& spec, const std::string& path);
 
 }  // namespace surfront

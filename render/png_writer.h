@@ -13,19 +13,27 @@ namespace surfront {
 
 using Rgb = std::array<std::uint8_t, 3>;
 
+// An 8-bit RGB image, row-major from the top-left pixel, and drawing on it. Not thread-safe: one
+// thread draws at a time.
 class RgbCanvas {
  public:
+  // A canvas of width x height pixels (each at least 1) filled with `background`; no clip.
   RgbCanvas(int width, int height, Rgb background = {255, 255, 255});
 
+  // Size in pixels.
   [[nodiscard]] int width() const { return width_; }
   [[nodiscard]] int height() const { return height_; }
+  // The colour of a pixel, which must lie on the canvas.
   [[nodiscard]] Rgb pixel(int x, int y) const;
   // Pixels outside the canvas, or outside the clip rectangle, are ignored by every drawing call.
   void set(int x, int y, Rgb c);
   // Restricts drawing to the inclusive rectangle [x0, x1] x [y0, y1] (e.g. a plot's data area).
   void setClip(int x0, int y0, int x1, int y1);
+  // Back to the whole canvas.
   void resetClip();
-  void fillRect(int x0, int y0, int x1, int y1, Rgb c);  // inclusive corners
+  // A filled rectangle with inclusive corners.
+  void fillRect(int x0, int y0, int x1, int y1, Rgb c);
+  // A filled disc: the pixels whose centre lies within `radius` of (cx, cy).
   void disc(double cx, double cy, double radius, Rgb c);
   // A segment `thickness` pixels wide (round ends).
   void line(double x0, double y0, double x1, double y1, Rgb c, double thickness = 1.0);
@@ -38,6 +46,7 @@ class RgbCanvas {
   // The same, rotated 90 degrees counter-clockwise (reads bottom to top, e.g. a y-axis label), with
   // its bottom-left corner at (x, y).
   void textUp(int x, int y, std::string_view s, Rgb c, int scale = 1);
+  // The pixels, three bytes each (r, g, b), row-major from the top-left.
   [[nodiscard]] const std::vector<std::uint8_t>& data() const { return rgb_; }
 
   // Font metrics in font pixels: glyphs are kGlyphWidth wide and advance by kGlyphAdvance; capitals
@@ -60,7 +69,7 @@ class RgbCanvas {
 
 // PNG bytes of the canvas. Throws IoError (path "<png>") when stb cannot encode it.
 [[nodiscard]] std::string encodePng(const RgbCanvas& canvas);
-// Writes the PNG atomically.
+// Writes encodePng's bytes to `path` atomically. Throws IoError when it cannot encode or write.
 void writePng(const RgbCanvas& canvas, const std::string& path);
 
 }  // namespace surfront

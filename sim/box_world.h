@@ -12,11 +12,13 @@
 
 namespace surfront {
 
+// An axis-aligned box: its lowest and highest corners, metres.
 struct Box {
   Eigen::Vector3d lo;
   Eigen::Vector3d hi;
 };
 
+// The pinhole sensor scanInto scans with: fields of view, range and image size in pixels.
 struct PinholeSpec {
   double fov_h_rad = 58.0 * 3.14159265358979323846 / 180.0;  // the paper's RGB-D sensor
   double fov_v_rad = 45.0 * 3.14159265358979323846 / 180.0;
@@ -25,8 +27,10 @@ struct PinholeSpec {
   int height = 120;
 };
 
+// A set of solid boxes with an analytic ray cast.
 class BoxWorld {
  public:
+  // Adds a box; the boxes.
   void add(const Box& b) { boxes_.push_back(b); }
   [[nodiscard]] const std::vector<Box>& boxes() const { return boxes_; }
   // Distance along the unit direction `dir` to the first box surface within max_m, if any.
@@ -41,9 +45,8 @@ class BoxWorld {
 };
 
 // Scans the world from a sensor at `origin` looking along yaw (rad, about +z) and pitch (rad, positive
-// up; 0 level) and inserts
-// the returns into the tree with insertPointCloud(cloud, origin, range): rays without a return clear
-// nothing, as OctoMap does.
+// up; 0 level) and inserts the returns into the tree with insertPointCloud(cloud, origin, range):
+// rays without a return clear nothing, as OctoMap does.
 void scanInto(const BoxWorld& world, const Eigen::Vector3d& origin, double yaw_rad,
               const PinholeSpec& sensor, octomap::OcTree& tree, double pitch_rad = 0.0);
 

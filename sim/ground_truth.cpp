@@ -16,6 +16,7 @@
 #include <surfront/core/atomic_file.h>
 #include <surfront/core/error.h>
 #include <surfront/core/parallel.h>
+#include <surfront/core/timing.h>
 #include <surfront/planner/ground_map.h>
 
 namespace surfront {
@@ -327,9 +328,7 @@ GroundTruth::GroundTruth(const World& world, const WorldTracer& tracer, const Gr
                          static_cast<int>(std::floor(p.z() / res)));
       }
       // Keep the per-thread lists short: one pose hits each voxel many times.
-      std::sort(out.begin(), out.end(), [](const Index3& a, const Index3& b) {
-        return std::lexicographical_compare(a.data(), a.data() + 3, b.data(), b.data() + 3);
-      });
+      std::sort(out.begin(), out.end(), lexLess);
       out.erase(std::unique(out.begin(), out.end()), out.end());
     };
     std::vector<std::vector<Index3>> per_pose(poses.size());
@@ -345,9 +344,7 @@ GroundTruth::GroundTruth(const World& world, const WorldTracer& tracer, const Gr
       observable_.insert(observable_.end(), v.begin(), v.end());
       std::vector<Index3>().swap(v);
     }
-    std::sort(observable_.begin(), observable_.end(), [](const Index3& a, const Index3& b) {
-      return std::lexicographical_compare(a.data(), a.data() + 3, b.data(), b.data() + 3);
-    });
+    std::sort(observable_.begin(), observable_.end(), lexLess);
     observable_.erase(std::unique(observable_.begin(), observable_.end()), observable_.end());
     if (!cache_path.empty()) {
       std::string bytes(24 + observable_.size() * 12, '\0');
@@ -364,7 +361,7 @@ GroundTruth::GroundTruth(const World& world, const WorldTracer& tracer, const Gr
       writeFileAtomic(cache_path, bytes);
     }
   }
-  compute_ms_ = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  compute_ms_ = msSince(t0);
 }
 
 }  // namespace surfront

@@ -1,8 +1,8 @@
-// Ground truth of a world for missions (DESIGN.md §7): where the robot's body fits (a fine 2D grid of
-// the world's geometry in the robot's height band, with exact clearance), and the observable surface:
-// the voxels the sensor can see from some pose of the robot's free, reachable space, found once per
-// world by dense ray casting and cached on disk. Coverage is the fraction of those voxels occupied in
-// a map.
+// Ground truth of a world for missions (docs/design.md §7): where the robot's body fits (a fine 2D grid
+// of the world's geometry in the robot's height band, with exact clearance), and the observable
+// surface: the voxels the sensor can see from some pose of the robot's free, reachable space, found
+// once per world by dense ray casting and cached on disk. Coverage is the fraction of those voxels
+// occupied in a map.
 #pragma once
 
 #include <array>
@@ -18,6 +18,8 @@
 
 namespace surfront {
 
+// What the ground truth is computed for: the map resolution, the robot's body and band, the sensor,
+// and how densely the observable surface is sampled.
 struct GroundTruthParams {
   double resolution_m = 0.1;       // of the map whose coverage is measured
   double collision_cell_m = 0.02;  // the body grid
@@ -34,18 +36,26 @@ struct GroundTruthParams {
   double ray_step_rad = 0.5 * 3.14159265358979323846 / 180.0;  // azimuth and elevation spacing
   std::string cache_dir;           // "" = no file cache
 
+  // Throws ParameterError naming the field for a value out of range or inconsistent with another.
   void validate() const;
   // A key of everything the observable set depends on (with the world's geometry).
   [[nodiscard]] std::uint64_t hash() const;
 };
 
+// The ground truth of one world (see the top of this file). Immutable once computed, so any number of
+// threads (missions) may share it.
 class GroundTruth {
  public:
+  // Nothing computed: no observable voxel, no clearance.
   GroundTruth() = default;
-  // Computes everything; reads/writes the observable set from/to params.cache_dir when set.
+  // Computes everything; reads/writes the observable set from/to params.cache_dir when set. The same
+  // for any thread count. Throws ParameterError for bad parameters, a world without geometry or a
+  // start without clearance, LimitError for a world too large for the body grid, IoError when the
+  // cache cannot be written.
   GroundTruth(const World& world, const WorldTracer& tracer, const GroundTruthParams& params,
               bool threaded = true);
 
+  // The parameters it was computed with.
   [[nodiscard]] const GroundTruthParams& params() const { return params_; }
   // Clearance of the robot's centre at (x, y): the distance to the nearest world geometry in its band,
   // metres (0 inside geometry or outside the grid; +infinity when the band is empty).
@@ -57,7 +67,10 @@ class GroundTruth {
   // Reachable from the start with clearance >= pose_clearance_m.
   [[nodiscard]] bool reachable(const Eigen::Vector2d& xy) const;
 
+  // The observable voxels, sorted (lexLess) and distinct.
   [[nodiscard]] const std::vector<Index3>& observable() const { return observable_; }
+  // Diagnostics: the sensor positions cast from, whether the observable set came from the cache, and
+  // the wall time of the constructor.
   [[nodiscard]] std::size_t sensorPoses() const { return sensor_poses_; }
   [[nodiscard]] bool fromCache() const { return from_cache_; }
   [[nodiscard]] double computeMs() const { return compute_ms_; }

@@ -42,12 +42,12 @@ class Runner {
     result_.method = p.method;
     result_.seed = p.seed;
     result_.observable = truth.observable().size();
-    result_.sensor_height_m = p.nbv.sensor_height_m;
+    result_.sensor_height_m = p.nbv.sampler.sensor_height_m;
     xy_ = world.start;
     yaw_ = world.start_yaw;
     band_lo_ = world.floor_z + p.nbv.step_height_m;
     band_hi_ = world.floor_z + p.nbv.robot_height_m;
-    plan_radius_ = p.nbv.robot_radius_m + p.safety_margin_m;
+    plan_radius_ = p.nbv.sampler.robot_radius_m + p.safety_margin_m;
   }
 
   MissionResult run(const MissionProgress& progress, Mapper* final_map) {
@@ -56,7 +56,7 @@ class Runner {
     // (the sensor cannot see the band below it within about a metre): the robot's band is cleared
     // within start_clear_radius_m, never farther than the world's true clearance there.
     const double start_r = std::min(p_.start_clear_radius_m, truth_.clearance(xy_) - 0.05);
-    if (start_r > p_.nbv.robot_radius_m) mapper_.clearCylinder(xy_, start_r, band_lo_, band_hi_);
+    if (start_r > p_.nbv.sampler.robot_radius_m) mapper_.clearCylinder(xy_, start_r, band_lo_, band_hi_);
     scan();
     // The mission starts with one full turn in place.
     rotateBy(2 * std::numbers::pi);
@@ -103,7 +103,7 @@ class Runner {
   }
 
   Eigen::Vector3d sensorOrigin() const {
-    return {xy_.x(), xy_.y(), world_.floor_z + p_.nbv.sensor_height_m};
+    return {xy_.x(), xy_.y(), world_.floor_z + p_.nbv.sampler.sensor_height_m};
   }
 
   void checkCollision(const Eigen::Vector2d& xy) {
@@ -112,7 +112,7 @@ class Runner {
       if (result_.collisions == 0) {
         std::ostringstream s;
         s << "at t = " << t_ << " s, (" << xy.x() << ", " << xy.y() << "): clearance " << truth_.clearance(xy)
-          << " m < robot radius " << p_.nbv.robot_radius_m << " m";
+          << " m < robot radius " << p_.nbv.sampler.robot_radius_m << " m";
         result_.first_collision = s.str();
       }
       ++result_.collisions;
@@ -125,7 +125,7 @@ class Runner {
                                     stepSeed(p_.seed ^ 0x5CA11ULL, result_.scans), p_.threaded);
     const IntegrateStats st = mapper_.integrate(s, spec_.range_m);
     std::size_t changed = st.changed;
-    changed += mapper_.clearCylinder(xy_, p_.nbv.robot_radius_m, band_lo_, band_hi_);
+    changed += mapper_.clearCylinder(xy_, p_.nbv.sampler.robot_radius_m, band_lo_, band_hi_);
     step_changed_ += changed;
     ++result_.scans;
     const double ms = msSince(t0);
@@ -234,7 +234,7 @@ class Runner {
     rec.exposed = store.exposedVoxels().size();
 
     NbvParams np = p_.nbv;
-    np.robot_radius_m = plan_radius_;
+    np.sampler.robot_radius_m = plan_radius_;
     np.estimate_floor = false;
     np.floor_z_m = world_.floor_z;
     np.region = world_.region;
@@ -287,8 +287,8 @@ class Runner {
     // frontiers whose unknown side lies beyond that band (the top rim of the seen part of a tall
     // wall, the top of the free space the sensor has swept) can never be resolved and would draw the
     // robot back forever. Both methods drop them alike.
-    const double zs = world_.floor_z + p_.nbv.sensor_height_m;
-    const double reach = p_.nbv.range_m * std::sin(p_.nbv.fov_v_rad / 2);
+    const double zs = world_.floor_z + p_.nbv.sampler.sensor_height_m;
+    const double reach = p_.nbv.sampler.sensor.range_m * std::sin(p_.nbv.sampler.sensor.fov_v_rad / 2);
     const double res = store.resolution();
     // q is the centre of the voxel beyond the frontier: resolvable when part of it is within reach.
     auto resolvable = [&](const Eigen::Vector3d& q) { return std::abs(q.z() - zs) - 0.5 * res <= reach; };
@@ -461,9 +461,9 @@ void MissionParams::validate() const {
 
 DepthSensorSpec MissionParams::sensor() const {
   DepthSensorSpec s;
-  s.fov_h_rad = nbv.fov_h_rad;
-  s.fov_v_rad = nbv.fov_v_rad;
-  s.range_m = nbv.range_m;
+  s.fov_h_rad = nbv.sampler.sensor.fov_h_rad;
+  s.fov_v_rad = nbv.sampler.sensor.fov_v_rad;
+  s.range_m = nbv.sampler.sensor.range_m;
   s.width = sensor_width;
   s.height = sensor_height;
   s.noise_sigma_m = range_noise_m;
@@ -473,13 +473,13 @@ DepthSensorSpec MissionParams::sensor() const {
 GroundTruthParams MissionParams::groundTruth() const {
   GroundTruthParams g;
   g.resolution_m = resolution_m;
-  g.robot_radius_m = nbv.robot_radius_m;
-  g.pose_clearance_m = nbv.robot_radius_m + safety_margin_m;
-  g.sensor_height_m = nbv.sensor_height_m;
+  g.robot_radius_m = nbv.sampler.robot_radius_m;
+  g.pose_clearance_m = nbv.sampler.robot_radius_m + safety_margin_m;
+  g.sensor_height_m = nbv.sampler.sensor_height_m;
   g.step_height_m = nbv.step_height_m;
   g.robot_height_m = nbv.robot_height_m;
-  g.sensor_range_m = nbv.range_m;
-  g.fov_v_rad = nbv.fov_v_rad;
+  g.sensor_range_m = nbv.sampler.sensor.range_m;
+  g.fov_v_rad = nbv.sampler.sensor.fov_v_rad;
   return g;
 }
 

@@ -1,4 +1,4 @@
-// Exploration missions in a simulated world (DESIGN.md §7): the robot starts with a full turn, then
+// Exploration missions in a simulated world (docs/design.md §7): the robot starts with a full turn, then
 // repeats detect -> plan the next best view -> rotate and drive there along the planned path, scanning
 // at a fixed interval of simulated time, until no valid view remains or a budget runs out. The surface
 // frontier method and the free-space baseline share the sensor, robot, mapping, utility and
@@ -26,10 +26,13 @@ namespace surfront {
 
 enum class ExploreMethod { kSurface, kFreeSpace };
 
-[[nodiscard]] const char* methodName(ExploreMethod m);  // "sf", "ff"
+// The method's short name as the command line and the outputs write it: "sf" or "ff".
+[[nodiscard]] const char* methodName(ExploreMethod m);
 // "sf" or "ff"; throws ParameterError otherwise.
 [[nodiscard]] ExploreMethod parseMethod(const std::string& name);
 
+// Everything a mission depends on: the method, the planner's, pipeline's and baseline's parameters,
+// the simulated sensor and map, the budgets and the seed.
 struct MissionParams {
   ExploreMethod method = ExploreMethod::kSurface;
   // Sensor FOV and range, robot radius, heights and speeds, sampling and utility. The depth sensor
@@ -65,7 +68,9 @@ struct MissionParams {
 
   // Throws ParameterError naming the parameter.
   void validate() const;
+  // The depth sensor these parameters describe (FOV and range from nbv, size and noise from here).
   [[nodiscard]] DepthSensorSpec sensor() const;
+  // The ground truth a mission with these parameters needs (the robot and sensor from nbv).
   [[nodiscard]] GroundTruthParams groundTruth() const;
 };
 
@@ -73,10 +78,12 @@ struct MissionParams {
 // every planner parameter (sensor.*, robot.*, sampling.*, ...) and every surface pipeline parameter,
 // plus the free-space baseline's patch radius (ff.radius_m).
 using MissionParamInfo = ParamSpec<MissionParams>;
+// Every mission parameter, in the order `explore --list-params` lists them.
 [[nodiscard]] const std::vector<MissionParamInfo>& missionParamInfo();
 // Applies "name=value"; throws ParameterError naming the parameter.
 void setMissionParam(MissionParams& params, const std::string& assignment);
 
+// One detector's run on a step's map: its times, frontier size and the targets it gave the planner.
 struct DetectorRecord {
   double total_ms = 0.0;
   std::vector<StageRecord> stages;
@@ -84,6 +91,8 @@ struct DetectorRecord {
   std::size_t targets = 0;  // representatives (sf) or patches (ff) the planner was given (resolvable ones)
 };
 
+// One decision step of a mission: the map and detection at the decision, the plan, and what executing
+// it changed.
 struct StepRecord {
   int step = 0;
   double time_s = 0.0;       // simulated, at the decision
@@ -108,12 +117,14 @@ struct TrajectoryPoint {
   double coverage = 0.0;   // after the scan taken here
 };
 
+// The coverage of one of the world's landmarks at the end of a mission.
 struct LandmarkCoverage {
   std::string name;
   double coverage = 0.0;              // of the landmark's observable voxels
   std::array<double, 4> sides{};      // per side (+x, +y, -x, -y); -1: nothing observable there
 };
 
+// The whole record of a mission: its steps and scans, why it ended, and its totals.
 struct MissionResult {
   std::string world;
   ExploreMethod method = ExploreMethod::kSurface;
@@ -137,10 +148,12 @@ struct MissionResult {
   std::vector<LandmarkCoverage> landmarks;  // the world's landmarks at the end
 };
 
+// Called after each decision step with the step and the result so far (e.g. to print progress).
 using MissionProgress = std::function<void(const StepRecord&, const MissionResult&)>;
 
 // Runs one mission. `truth` must have been computed for this world with params.groundTruth();
-// `mapper` receives the final map when given.
+// `final_map` receives the final map when given. The same result for the same parameters at any
+// thread count, but for the wall times. Throws ParameterError for bad parameters (params.validate()).
 [[nodiscard]] MissionResult runMission(const World& world, const WorldTracer& tracer, const GroundTruth& truth,
                                        const MissionParams& params, const MissionProgress& progress = {},
                                        Mapper* final_map = nullptr);

@@ -1,4 +1,4 @@
-// Simulation worlds (DESIGN.md §7): a world is one triangle mesh in metres, z up, with the floor at
+// Simulation worlds (docs/design.md §7): a world is one triangle mesh in metres, z up, with the floor at
 // floor_z and a start pose for the robot. Built-in procedural worlds (`office`, `workshop`), mesh files
 // through Assimp and Gazebo SDF worlds through tinyxml2 (io/world_loader.h) all give this type.
 #pragma once
@@ -13,10 +13,12 @@
 
 namespace surfront {
 
+// An indexed triangle mesh in metres; triangles wind counter-clockwise seen from outside.
 struct TriangleMesh {
   std::vector<Eigen::Vector3f> vertices;
   std::vector<std::array<std::uint32_t, 3>> triangles;  // indices into vertices, counter-clockwise
 
+  // The number of triangles; whether there are none.
   [[nodiscard]] std::size_t size() const { return triangles.size(); }
   [[nodiscard]] bool empty() const { return triangles.empty(); }
   // Appends `other` transformed by `pose` (applied after a per-axis `scale`).
@@ -39,6 +41,7 @@ struct Landmark {
   Eigen::AlignedBox3d box;  // the object's bounds
 };
 
+// A simulation world: the mesh, the floor, the start pose, the region to explore and the landmarks.
 struct World {
   std::string name;
   TriangleMesh mesh;
@@ -49,6 +52,7 @@ struct World {
   Eigen::AlignedBox2d region;
   std::vector<Landmark> landmarks;
 
+  // The mesh's bounds.
   [[nodiscard]] Eigen::AlignedBox3d bounds() const { return mesh.bounds(); }
 };
 
@@ -61,6 +65,7 @@ struct World {
 [[nodiscard]] World makeTinyWorld();
 // "office", "workshop", "tiny"; throws ParameterError for any other name.
 [[nodiscard]] World builtinWorld(const std::string& name);
+// The names builtinWorld accepts, in that order.
 [[nodiscard]] const std::vector<std::string>& builtinWorldNames();
 
 // True when a vertical cylinder of `radius_m` around `xy`, between heights z_lo and z_hi, touches no

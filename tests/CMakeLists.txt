@@ -1,6 +1,6 @@
 include(GoogleTest)
 
-# Real data lives beside the repository (DESIGN.md §9); tests read it from there, never copy it.
+# Real data lives beside the repository (docs/design.md §9); tests read it from there, never copy it.
 set(SURFRONT_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH "Folder with maps/ and worlds/")
 
 add_library(surfront_test_utils STATIC test_utils.cpp)
@@ -12,8 +12,7 @@ target_include_directories(surfront_test_utils PUBLIC ${CMAKE_CURRENT_SOURCE_DIR
 target_compile_options(surfront_test_utils PRIVATE -Wall -Wextra)
 
 # One precompiled header for every test program: GoogleTest, Eigen and test_utils.h (OctoMap, the voxel
-# store) are otherwise parsed again for each of the 28 test sources. Measured here (gcc, Release), a
-# small test source compiles in half the time (test_path_cost 5.2 -> 2.7 s, test_edges 9.6 -> 5.6 s).
+# store) are otherwise parsed again for each test source, which is most of a small test's compile time.
 # Kept to these headers: every header in it is compiled in every test, used or not. OFF to check that
 # each test source includes what it uses.
 option(SURFRONT_TEST_PCH "Compile the tests with one shared precompiled header" ON)

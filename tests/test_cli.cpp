@@ -93,7 +93,7 @@ TEST(Cli, InfoOnRealMapMatchesKnownExtent) {
     const auto j = nlohmann::json::parse(r.out);
     EXPECT_DOUBLE_EQ(j["resolution"].get<double>(), 0.08);
     const double ex = j["bounds_max"][0].get<double>() - j["bounds_min"][0].get<double>();
-    EXPECT_NEAR(ex, 39.0, 0.5);  // SOURCES.md: 39 x 15 x 3.1 m
+    EXPECT_NEAR(ex, 39.0, 0.5);  // the map's documented extent, 39 x 15 x 3.1 m (docs/design.md §9)
     EXPECT_EQ(j["threads"].get<int>(), threads);
   }
 }

@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 
 #include <surfront/core/atomic_file.h>
+#include <surfront/core/timing.h>
 #include "test_utils.h"
 
 namespace surfront {
@@ -101,7 +102,7 @@ TEST(CliExplore, KilledRunsLeaveOutputsWholeOrUntouched) {
   ASSERT_EQ(run(mission).status, 0);
   const auto start = std::chrono::steady_clock::now();
   ASSERT_EQ(run(mission + " --seed 1").status, 0);
-  const double t_run = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const double t_run = secondsSince(start);
   std::vector<double> kill_at;
   for (int k = 1; k <= 6; ++k) kill_at.push_back(t_run * 0.8 * k / 7.0);
   for (int k = 0; k < 10; ++k) kill_at.push_back(t_run * (0.8 + 0.03 * k));

@@ -316,9 +316,6 @@ long double refCosine(const Index3& a, const Index3& b) {
 void refCanonicalize(Contour* c) {
   const std::size_t n = c->voxels.size();
   if (n < 2) return;
-  const auto lex = [](const Index3& u, const Index3& v) {
-    return std::lexicographical_compare(u.data(), u.data() + 3, v.data(), v.data() + 3);
-  };
   std::vector<std::pair<std::vector<Index3>, std::vector<Eigen::Vector3f>>> readings;
   for (std::size_t s = 0; s < (c->closed ? n : 1); ++s) {
     for (int dir : {1, -1}) {
@@ -333,19 +330,16 @@ void refCanonicalize(Contour* c) {
     }
   }
   const auto smallest = std::min_element(readings.begin(), readings.end(), [&](const auto& a, const auto& b) {
-    return std::lexicographical_compare(a.first.begin(), a.first.end(), b.first.begin(), b.first.end(), lex);
+    return std::lexicographical_compare(a.first.begin(), a.first.end(), b.first.begin(), b.first.end(), lexLess);
   });
   c->voxels = smallest->first;
   c->normals = smallest->second;
 }
 
 bool refLess(const Contour& a, const Contour& b) {
-  const auto lex = [](const Index3& u, const Index3& v) {
-    return std::lexicographical_compare(u.data(), u.data() + 3, v.data(), v.data() + 3);
-  };
-  if (std::lexicographical_compare(a.voxels.begin(), a.voxels.end(), b.voxels.begin(), b.voxels.end(), lex))
+  if (std::lexicographical_compare(a.voxels.begin(), a.voxels.end(), b.voxels.begin(), b.voxels.end(), lexLess))
     return true;
-  if (std::lexicographical_compare(b.voxels.begin(), b.voxels.end(), a.voxels.begin(), a.voxels.end(), lex))
+  if (std::lexicographical_compare(b.voxels.begin(), b.voxels.end(), a.voxels.begin(), a.voxels.end(), lexLess))
     return false;
   return a.closed < b.closed;
 }

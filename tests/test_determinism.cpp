@@ -1,8 +1,8 @@
-// Determinism of every command's outputs (issue 8): the same outputs for 1 and 2 threads and across
-// repeated runs, on the real maps. Files are compared byte for byte, except the fields that are wall
-// times (stage and total milliseconds, load and convert times, compute seconds) or the thread count
-// itself, which the issues ask
-// the outputs to carry; those are removed before the comparison and everything else must match.
+// Determinism of every command's outputs: the same outputs for 1 and 2 threads and across repeated
+// runs, on the real maps. Files are compared byte for byte, except the fields that are wall times
+// (stage and total milliseconds, load and convert times, compute seconds) or the thread count itself,
+// which the outputs carry on purpose; those are removed before the comparison and everything else
+// must match.
 #include <cmath>
 #include <filesystem>
 #include <string>

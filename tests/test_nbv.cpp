@@ -69,13 +69,13 @@ struct CornerScene {
 TEST(Nbv, FrontierBehindAWallCornerIsSeenAroundIt) {
   CornerScene scene;
   NbvParams params;
-  params.n_w = 1000;
-  params.n_w_test = 1000;  // one frontier: let Alg. 1 find the way round the corner
+  params.sampler.n_w = 1000;
+  params.sampler.n_w_test = 1000;  // one frontier: let Alg. 1 find the way round the corner
   std::vector<ViewSample> samples;
   const NbvResult r = planNextBestView(scene.store, scene.frontiers, poseAt(0.5, -1.0), params, 3, &samples);
   ASSERT_FALSE(r.views.empty()) << r.reason;
   const Visibility vis(scene.store);
-  const SensorModel sensor = params.sensor();
+  const SensorModel& sensor = params.sampler.sensor;
   const ViewTarget t = representativeTargets(scene.store, scene.frontiers.representatives)[0];
   for (const NbvView& v : r.views) {
     // Every candidate that claims the frontier sees it unoccluded, in range and in both FOV angles.
@@ -87,7 +87,7 @@ TEST(Nbv, FrontierBehindAWallCornerIsSeenAroundIt) {
   }
   const NbvView& best = r.views.front();
   const Eigen::Vector2i c = r.ground.cellOf(best.pose.position_m.x(), best.pose.position_m.y());
-  EXPECT_TRUE(r.ground.inCFree(c.x(), c.y(), params.robot_radius_m));
+  EXPECT_TRUE(r.ground.inCFree(c.x(), c.y(), params.sampler.robot_radius_m));
   // Not behind the wall: past its end or in the gap between the wall and the post.
   EXPECT_TRUE(best.pose.position_m.y() > 1.0 || best.pose.position_m.x() > 2.2);
   ASSERT_FALSE(r.path.empty());
@@ -127,7 +127,7 @@ TEST(Nbv, GammaTradesCostAgainstInformation) {
   store.refreshExposed();
   const FrontierResult f = nearAndFar();
   NbvParams params;
-  params.n_w_test = 50;
+  params.sampler.n_w_test = 50;
   const NbvResult cheap = planNextBestView(store, f, poseAt(0.5, 0.5), params, 11);
   ASSERT_FALSE(cheap.views.empty()) << cheap.reason;
   EXPECT_EQ(cheap.views.front().target_id, 0U);
@@ -181,19 +181,19 @@ TEST(Nbv, BadPosesThrowParameterError) {
   EXPECT_THROW((void)planNextBestView(scene.store, scene.frontiers, poseAt(100, 0)), ParameterError);
   EXPECT_THROW((void)planNextBestView(scene.store, scene.frontiers, poseAt(2.05, -1.0)), ParameterError);  // wall
   NbvParams bad;
-  bad.r_min_m = 3.0;
-  bad.r_max_m = 2.0;
+  bad.sampler.r_min_m = 3.0;
+  bad.sampler.r_max_m = 2.0;
   EXPECT_THROW((void)planNextBestView(scene.store, scene.frontiers, poseAt(0.5, -1.0), bad), ParameterError);
 }
 
 TEST(Nbv, ParametersAreSettableAndChecked) {
   NbvParams p;
   setNbvParam(p, "sensor.range_m=5");
-  EXPECT_DOUBLE_EQ(p.range_m, 5);
+  EXPECT_DOUBLE_EQ(p.sampler.sensor.range_m, 5);
   setNbvParam(p, "ground.estimate_floor=false");
   EXPECT_FALSE(p.estimate_floor);
   setNbvParam(p, "sampling.n_q=7");
-  EXPECT_EQ(p.n_q, 7);
+  EXPECT_EQ(p.sampler.n_q, 7);
   EXPECT_THROW(setNbvParam(p, "sampling.n_q=2.5"), ParameterError);
   EXPECT_THROW(setNbvParam(p, "utility.gamma=1.5"), ParameterError);
   EXPECT_THROW(setNbvParam(p, "sampling.theta_b_rad=2"), ParameterError);
@@ -230,41 +230,42 @@ TEST(Nbv, EverySampleSatisfiesWhatItWasCheckedFor) {
   const RobotPose pose = poseAt(0.05, 0.05);
   const NbvResult r = planNextBestView(store, fr, pose, params, 5, &samples);
   ASSERT_FALSE(r.views.empty()) << r.reason;
-  EXPECT_LE(r.views.size(), static_cast<std::size_t>(params.n_q));
+  EXPECT_LE(r.views.size(), static_cast<std::size_t>(params.sampler.n_q));
   const std::vector<ViewTarget> targets = representativeTargets(store, fr.representatives);
   const Visibility vis(store);
-  const SensorModel sensor = params.sensor();
+  const SensorModel& sensor = params.sampler.sensor;
   const Eigen::Vector2i start = r.ground.cellOf(pose.position_m.x(), pose.position_m.y());
-  const PathCostField paths(r.ground, start, params.robot_radius_m);
+  const PathCostField paths(r.ground, start, params.sampler.robot_radius_m);
   std::map<std::uint32_t, int> drawn, tested, accepted;
   for (const ViewSample& s : samples) {
     const ViewTarget& f = targets[s.target];
     ++drawn[s.target];
     const Eigen::Vector2d off = (s.w - f.p).head<2>();
-    EXPECT_GE(off.norm(), params.r_min_m - 1e-9);
-    EXPECT_LE(off.norm(), params.r_max_m + 1e-9);
+    EXPECT_GE(off.norm(), params.sampler.r_min_m - 1e-9);
+    EXPECT_LE(off.norm(), params.sampler.r_max_m + 1e-9);
     const Eigen::Vector2d dir = f.view_dir.head<2>().normalized();
-    EXPECT_LE(std::acos(std::clamp(off.normalized().dot(dir), -1.0, 1.0)), params.theta_b_rad + 1e-9);
-    EXPECT_NEAR(s.w.z(), r.ground.floorZ() + params.sensor_height_m, 1e-12);
+    EXPECT_LE(std::acos(std::clamp(off.normalized().dot(dir), -1.0, 1.0)), params.sampler.theta_b_rad + 1e-9);
+    EXPECT_NEAR(s.w.z(), r.ground.floorZ() + params.sampler.sensor_height_m, 1e-12);
     const Eigen::Vector2i c = r.ground.cellOf(s.w.x(), s.w.y());
     if (s.outcome == ViewSample::Outcome::kTooClose) {
-      EXPECT_TRUE(!r.ground.inside(c.x(), c.y()) || r.ground.clearance(c.x(), c.y()) < params.robot_radius_m);
+      EXPECT_TRUE(!r.ground.inside(c.x(), c.y()) ||
+                  r.ground.clearance(c.x(), c.y()) < params.sampler.robot_radius_m);
       continue;
     }
     ++tested[s.target];
-    EXPECT_GE(r.ground.clearance(c.x(), c.y()), params.robot_radius_m);
+    EXPECT_GE(r.ground.clearance(c.x(), c.y()), params.sampler.robot_radius_m);
     if (s.outcome == ViewSample::Outcome::kNotVisible) continue;
     EXPECT_TRUE(inRange(s.w, f.p, sensor));
     EXPECT_TRUE(inVerticalFov(s.w, f.p, sensor));
     EXPECT_TRUE(vis.visible(s.w.cast<float>(), f.voxel));
     if (s.outcome == ViewSample::Outcome::kNotFree) continue;
     ++accepted[s.target];
-    EXPECT_TRUE(r.ground.inCFree(c.x(), c.y(), params.robot_radius_m));
+    EXPECT_TRUE(r.ground.inCFree(c.x(), c.y(), params.sampler.robot_radius_m));
     EXPECT_TRUE(paths.reachable(c.x(), c.y()));
     EXPECT_TRUE(inHorizontalFov(SensorPose{s.w, s.yaw_rad}, f.p, sensor));
   }
-  for (const auto& [t, n] : drawn) EXPECT_LE(n, params.n_w);
-  for (const auto& [t, n] : tested) EXPECT_LE(n, params.n_w_test);
+  for (const auto& [t, n] : drawn) EXPECT_LE(n, params.sampler.n_w);
+  for (const auto& [t, n] : tested) EXPECT_LE(n, params.sampler.n_w_test);
   for (const auto& [t, n] : accepted) EXPECT_EQ(n, 1);
   std::size_t total = 0;
   for (const auto& [t, n] : accepted) total += n;
@@ -273,7 +274,7 @@ TEST(Nbv, EverySampleSatisfiesWhatItWasCheckedFor) {
   ASSERT_FALSE(r.path.empty());
   for (std::size_t i = 1; i < r.path.size(); ++i) {
     const Eigen::Vector2i c = r.ground.cellOf(r.path[i].x(), r.path[i].y());
-    EXPECT_TRUE(r.ground.inCFree(c.x(), c.y(), params.robot_radius_m));
+    EXPECT_TRUE(r.ground.inCFree(c.x(), c.y(), params.sampler.robot_radius_m));
   }
 }
 
@@ -348,8 +349,8 @@ TEST(Nbv, FastPathRestrictedSceneAndKeptSceneGiveTheSameViews) {
       expectSameViews(full, plan(nullptr, &kept));
     }
     NbvParams params;
-    params.n_w = 1000;
-    params.n_w_test = 1000;
+    params.sampler.n_w = 1000;
+    params.sampler.n_w_test = 1000;
     std::vector<ViewSample> samples;
     const NbvResult a = planNextBestView(corner.store, corner.frontiers, poseAt(0.5, -1.0), params, seed, &samples);
     ASSERT_FALSE(a.views.empty());
@@ -373,7 +374,8 @@ TEST(Nbv, SceneLeavesOutChunksBeyondReachOfTheReachableCells) {
   const NbvResult full = planNextBestView(store, f, poseAt(0.05, 0.05), NbvParams{}, 3, &samples);
   const NbvResult fast = planNextBestView(store, f, poseAt(0.05, 0.05), NbvParams{}, 3);
   // Every chunk, less the faces no ray from the views' height enters first.
-  const Visibility all(store, VisibilityOptions{.rays_from_z_m = full.ground.floorZ() + NbvParams{}.sensor_height_m});
+  const Visibility all(store,
+                       VisibilityOptions{.rays_from_z_m = full.ground.floorZ() + NbvParams{}.sampler.sensor_height_m});
   EXPECT_EQ(full.scene_quads, all.stats().quads);
   EXPECT_LT(all.stats().quads, Visibility(store).stats().quads);
   EXPECT_LT(fast.scene_quads, full.scene_quads);
@@ -465,7 +467,7 @@ TEST(Nbv, SkippedTargetsCouldNotGetAViewOnARealMap) {
   const RobotPose pose{Eigen::Vector3d(12.36, -0.36, 0.5), 0.0};  // bench_nbv's
   const FrontierResult fr = Pipeline().run(map.store);
   const NbvParams params;
-  const GroundSamplerParams sp = params.sampler();
+  const GroundSamplerParams& sp = params.sampler;
   const NbvResult fast = planNextBestView(map.store, fr, pose, params, 3);
   std::vector<ViewSample> samples;
   const NbvResult full = planNextBestView(map.store, fr, pose, params, 3, &samples);
@@ -538,7 +540,7 @@ TEST(Nbv, SetupWithATooSmallBoundOrWithSamplesStillGivesTheSameViews) {
   expectSameViews(seq, b);
   EXPECT_FALSE(samples.empty());
   const Visibility all(corner.store,
-                       VisibilityOptions{.rays_from_z_m = b.ground.floorZ() + NbvParams{}.sensor_height_m});
+                       VisibilityOptions{.rays_from_z_m = b.ground.floorZ() + NbvParams{}.sampler.sensor_height_m});
   EXPECT_EQ(b.scene_quads, all.stats().quads);
 }
 
@@ -644,10 +646,10 @@ TEST(Nbv, RegionBoundsCFreeAndTheViews) {
     for (int cx = 0; cx < r.ground.width(); ++cx) {
       const Eigen::Vector2d c = r.ground.cellCentre(cx, cy);
       if (c.x() > 2.0 || c.y() < -1.0) {
-        EXPECT_FALSE(r.ground.inCFree(cx, cy, params.robot_radius_m));
+        EXPECT_FALSE(r.ground.inCFree(cx, cy, params.sampler.robot_radius_m));
       }
-      EXPECT_EQ(r.ground.inCFree(cx, cy, params.robot_radius_m),
-                open.ground.inCFree(cx, cy, params.robot_radius_m) && c.x() <= 2.0 && c.y() >= -1.0);
+      EXPECT_EQ(r.ground.inCFree(cx, cy, params.sampler.robot_radius_m),
+                open.ground.inCFree(cx, cy, params.sampler.robot_radius_m) && c.x() <= 2.0 && c.y() >= -1.0);
     }
   }
   // Set in C++ as a box (the mission loop's way); an empty box is unbounded.

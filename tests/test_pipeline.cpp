@@ -145,6 +145,9 @@ TEST(PipelineParams, SetChecksNameValueAndRange) {
   expectError("representatives.interval_m=-0.5", "representatives.interval_m");
   expectError("no.such=1", "no.such");
   expectError("kappa", "name=value");
+  // The message reads like --list-params: no "1" unit after a dimensionless value, the same range.
+  expectError("edges.kappa=2", "edges.kappa: 2 is out of range [1e-09, 1]");
+  expectError("boundary.d_thickness_m=0", "boundary.d_thickness_m: 0 m is out of range");
   // Out-of-range values set directly in the struct are refused by the Pipeline, not clamped.
   PipelineParams bad;
   bad.edges.kappa = 2.0;

@@ -163,7 +163,7 @@ TEST(Representatives, ClosedRingLengthsAddUp) {
   EXPECT_NEAR(sum, r.contours[0].length_m, 1e-9);
 }
 
-// Serial reference of the piece layout (DESIGN.md §3.7): plain loops over the polyline.
+// Serial reference of the piece layout (docs/design.md §3.7): plain loops over the polyline.
 TEST(Representatives, PieceLayoutEqualsSerialReferenceAndThreadCountDoesNotMatter) {
   VoxelStore store(kRes);
   store.fillBox(Index3(-10, -10, 0), Index3(130, 130, 0), VoxelState::kOccupied);

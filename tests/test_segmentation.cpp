@@ -28,7 +28,7 @@ Contour contourOf(const std::vector<Index3>& voxels, bool closed = false) {
   return c;
 }
 
-// Serial reference written from the specification (DESIGN.md §3.6): plain loops over every element.
+// Serial reference written from the specification (docs/design.md §3.6): plain loops over every element.
 std::vector<Segment> referenceSegments(const std::vector<Contour>& cs,
                                        const SegmentationParams& p) {
   std::vector<Segment> out;

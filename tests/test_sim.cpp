@@ -271,7 +271,7 @@ TEST(Mission, BadParametersAreErrors) {
   EXPECT_THROW(setMissionParam(p, "sensor.width_px=-3"), ParameterError);
   EXPECT_THROW(setMissionParam(p, "no.such=1"), ParameterError);
   setMissionParam(p, "robot.radius_m=0.25");
-  EXPECT_EQ(p.nbv.robot_radius_m, 0.25);
+  EXPECT_EQ(p.nbv.sampler.robot_radius_m, 0.25);
   setMissionParam(p, "ff.radius_m=0.5");
   EXPECT_EQ(p.free_space.cluster.radius_m, 0.5);
   EXPECT_THROW((void)parseMethod("xx"), ParameterError);

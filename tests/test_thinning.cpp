@@ -17,7 +17,7 @@ namespace {
 using test::Key;
 using test::keyOf;
 
-// Serial reference written from the specification alone (DESIGN.md §3.4 and thinning.h): an ordered
+// Serial reference written from the specification alone (docs/design.md §3.4 and thinning.h): an ordered
 // map for neighbour lookups, the frame and the cells recomputed for every test, one plain loop per
 // sub-pass over a copy of the previous liveness.
 VoxelSet referenceThin(const VoxelSet& in, const ThinningParams& params) {

@@ -12,8 +12,9 @@
 
 namespace surfront::test {
 
-// Path of a file under ../shared/data, or "" when missing. Missing data skips the test with a message,
-// unless SURFRONT_REQUIRE_DATA=1 (set by .ci/run), when it fails.
+// Path of a file in the real-data folder (SURFRONT_DATA_DIR, docs/design.md §9), or "" when missing.
+// Missing data skips the test with a message, unless SURFRONT_REQUIRE_DATA=1 (set by .ci/run), when it
+// fails.
 std::string dataPath(const std::string& relative);
 #define SURFRONT_DATA_OR_SKIP(var, relative)                                                   \
   const std::string var = ::surfront::test::dataPath(relative);                                \
@@ -23,12 +24,11 @@ std::string dataPath(const std::string& relative);
   }
 bool dataRequired();
 
-// The four real maps in ../shared/data/maps.
+// The four real maps in the data folder's maps/.
 std::vector<std::string> realMapNames();
 // The real maps a test should run on: all four, or the comma-separated subset of them named by
-// SURFRONT_TEST_MAPS (scripts/sanitize and scripts/tsan run their instrumented suites on fewer maps,
-// several times slower per map; the plain suite always runs all four). A name that is not a real map
-// fails the test.
+// SURFRONT_TEST_MAPS (scripts/sanitize and scripts/tsan run their instrumented, slower suites on fewer
+// maps; the plain suite always runs all four). A name that is not a real map fails the test.
 std::vector<std::string> selectedRealMapNames();
 bool realMapSelected(const std::string& name);
 // The number of random rays per real map for the ray-cast agreement tests: `full`, or

@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 
 #include <surfront/core/error.h>
+#include <surfront/core/timing.h>
 #include <surfront/io/world_loader.h>
 #include <surfront/sim/world.h>
 #include "test_utils.h"
@@ -744,7 +745,7 @@ TEST(SdfWorld, ErrorsNameFileAndElement) {
 World loadTimed(const std::string& path, const std::string& label) {
   const auto t0 = std::chrono::steady_clock::now();
   World w = loadWorld(path);
-  const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  const double ms = msSince(t0);
   const Eigen::Vector3d s = w.bounds().sizes();
   std::cout << label << ": " << s.x() << " x " << s.y() << " x " << s.z() << " m, bounds (" << w.bounds().min().transpose()
             << ") .. (" << w.bounds().max().transpose() << "), " << w.mesh.size() << " triangles, floor_z "

@@ -17,6 +17,8 @@
 
 namespace surfront {
 
+// OctoMap's castRay on the Visibility scene (see the top of this file). Its queries are const and
+// may run on several threads at once while the store and the scene stay unchanged.
 class EmbreeRayCaster {
  public:
   // Keeps references to both; `visibility` must be the scene of `store` (kept up to date).
@@ -30,6 +32,8 @@ class EmbreeRayCaster {
                              octomap::point3d& end, bool ignore_unknown_cells = false,
                              double max_range = -1.0) const;
 
+  // castRay on every query, in parallel; answer i is query i's. ParameterError as castRay, and naming
+  // the first ray whose origin or direction holds a NaN or an infinity.
   [[nodiscard]] std::vector<RayAnswer> castRays(std::span<const RayQuery> rays,
                                                 bool ignore_unknown_cells) const;
 

@@ -51,6 +51,7 @@ void checkRayArguments(const octomap::point3d& origin, const octomap::point3d& d
 [[nodiscard]] bool computeRayKeys(const Eigen::Vector3f& origin, const Eigen::Vector3f& end,
                                   double resolution, std::vector<Index3>* cells);
 
+// The same float coordinates in Eigen's and in OctoMap's point type.
 [[nodiscard]] inline Eigen::Vector3f toEigen(const octomap::point3d& p) {
   return Eigen::Vector3f(p.x(), p.y(), p.z());
 }

@@ -14,6 +14,7 @@
 #include <tbb/blocked_range.h>
 
 #include <surfront/core/parallel.h>
+#include <surfront/core/timing.h>
 #include <surfront/map/voxel_traversal.h>
 
 namespace surfront {
@@ -626,8 +627,8 @@ void Visibility::rebuild(const VoxelStore& store, std::vector<std::uint32_t> dir
       return;
     }
     // Every corner coordinate of the chunk from one table per axis, each entry computed from the
-    // integer corner in double as before, so quads sharing an edge share its coordinates bit for bit
-    // (watertight under robust traversal).
+    // integer corner in double and rounded to float once, so quads sharing an edge share its
+    // coordinates bit for bit (watertight under robust traversal).
     std::array<std::array<float, kChunkSide + 1>, 3> coord;
     for (int a = 0; a < 3; ++a) {
       for (int k = 0; k <= kChunkSide; ++k) {
@@ -700,8 +701,8 @@ void Visibility::rebuild(const VoxelStore& store, std::vector<std::uint32_t> dir
     stats_.excluded_chunks += c.excluded ? 1 : 0;
   }
   const auto t2 = std::chrono::steady_clock::now();
-  stats_.faces_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
-  stats_.build_ms = std::chrono::duration<double, std::milli>(t2 - t0).count();
+  stats_.faces_ms = msBetween(t0, t1);
+  stats_.build_ms = msBetween(t0, t2);
 }
 
 // --- Visibility: queries ----------------------------------------------------------------------------

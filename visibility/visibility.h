@@ -1,4 +1,4 @@
-// Visibility queries against the mapped surfaces (DESIGN.md §5): an Embree scene over the exposed
+// Visibility queries against the mapped surfaces (docs/design.md §5): an Embree scene over the exposed
 // faces of occupied voxels, one quad per face, one geometry per chunk of 4^3 blocks (32^3 voxels) so
 // that an edit rebuilds only the chunks it touched.
 #pragma once
@@ -36,17 +36,21 @@ class EmbreeError : public Error {
 class EmbreeDevice {
  public:
   // `config` is Embree's device configuration string ("" for defaults, e.g. "threads=2").
+  // Throws EmbreeError when Embree cannot create the device.
   explicit EmbreeDevice(const std::string& config = "");
   ~EmbreeDevice();
+  // Movable (the moved-from device owns nothing), not copyable.
   EmbreeDevice(const EmbreeDevice&) = delete;
   EmbreeDevice& operator=(const EmbreeDevice&) = delete;
   EmbreeDevice(EmbreeDevice&& other) noexcept;
   EmbreeDevice& operator=(EmbreeDevice&& other) noexcept;
 
+  // The Embree handle, for Embree calls the wrappers do not cover.
   [[nodiscard]] RTCDevice get() const { return device_; }
   // Throws EmbreeError naming `what` when Embree reported an error since the last check.
   void check(const char* what) const;
 
+  // The callback's record of the first error (guarded: Embree may report from its threads).
   struct ErrorState {
     std::mutex mutex;
     RTCError code = RTC_ERROR_NONE;
@@ -61,13 +65,16 @@ class EmbreeDevice {
 // Owns an RTCScene of a device that must outlive it.
 class EmbreeScene {
  public:
+  // An empty scene with these flags and build quality. Throws EmbreeError when Embree fails.
   EmbreeScene(const EmbreeDevice& device, RTCSceneFlags flags, RTCBuildQuality quality);
   ~EmbreeScene();
+  // Movable (the moved-from scene owns nothing), not copyable.
   EmbreeScene(const EmbreeScene&) = delete;
   EmbreeScene& operator=(const EmbreeScene&) = delete;
   EmbreeScene(EmbreeScene&& other) noexcept;
   EmbreeScene& operator=(EmbreeScene&& other) noexcept;
 
+  // The Embree handle, for Embree calls the wrappers do not cover.
   [[nodiscard]] RTCScene get() const { return scene_; }
   // rtcCommitScene; throws EmbreeError on failure.
   void commit();
@@ -77,16 +84,16 @@ class EmbreeScene {
   RTCScene scene_ = nullptr;
 };
 
+// How a Visibility scene is built: Embree's settings, and the parts of the map a caller's rays can
+// never meet, which the scene may leave out.
 struct VisibilityOptions {
   bool threaded = true;
-  // LOW: planners rebuild the scene every step (DESIGN.md §5). Not yet compared with MEDIUM on
-  // trace speed.
+  // LOW: planners rebuild the scene every step (docs/design.md §5).
   RTCBuildQuality build_quality = RTC_BUILD_QUALITY_LOW;
-  // A scene is built as one flat BVH over all quads: it traced 5-14% faster than Embree's two-level
-  // layout (RTC_SCENE_FLAG_DYNAMIC, one BVH per chunk under a top-level BVH) on gain rays, and built
-  // no slower (same instruction count; CPU times within the noise of a shared machine). true: the
-  // first update() moves the scene to the two-level layout (a one-off rebuild of every chunk), so
-  // that it and later updates rebuild only the dirty chunks' BVHs.
+  // A scene is built as one flat BVH over all quads: it traces gain rays faster than Embree's
+  // two-level layout (RTC_SCENE_FLAG_DYNAMIC, one BVH per chunk under a top-level BVH) and builds no
+  // slower. true: the first update() moves the scene to the two-level layout (a one-off rebuild of
+  // every chunk), so that it and later updates rebuild only the dirty chunks' BVHs.
   // false: the scene stays flat, and every update() rebuilds the whole BVH (the unchanged chunks'
   // faces are kept).
   bool incremental = true;
@@ -94,9 +101,9 @@ struct VisibilityOptions {
   // through the cracks between voxel faces.
   bool robust = true;
   // Merge the exposed faces of a chunk that lie on one face plane into maximal rectangles (greedy,
-  // row by row), one quad each: the BVH gets a fraction of the primitives (geb079: 357k faces, 131k
-  // quads) and builds faster. A hit's voxel is then the rectangle's voxel under the hit
-  // point. false: one quad per face, the reference the merged scene is tested against.
+  // row by row), one quad each: the BVH gets a fraction of the primitives and builds faster. A hit's
+  // voxel is then the rectangle's voxel under the hit point. false: one quad per face, the reference
+  // the merged scene is tested against.
   bool merge_faces = true;
   // When set, only the chunks it returns true for are built into the scene (a planner whose rays all
   // stay in one part of the map leaves the rest out; rays through a left-out chunk see nothing
@@ -131,17 +138,20 @@ struct VisibilityOptions {
 // Face of a voxel: 2 * axis + (1 for the + side).
 enum class VoxelFace : std::uint8_t { kMinusX, kPlusX, kMinusY, kPlusY, kMinusZ, kPlusZ };
 
+// Where a ray first met a surface.
 struct SurfaceHit {
   float distance = 0.0f;        // along the ray, in units of |direction|
   Index3 voxel = Index3::Zero();  // the occupied voxel whose face was hit
   VoxelFace face = VoxelFace::kMinusX;
 };
 
+// A closed segment [a, b], metres.
 struct LineSegment {
   Eigen::Vector3f a = Eigen::Vector3f::Zero();
   Eigen::Vector3f b = Eigen::Vector3f::Zero();
 };
 
+// The scene's size and the cost of its last build or update.
 struct VisibilityStats {
   std::size_t faces = 0;           // exposed faces in the scene
   std::size_t quads = 0;           // quads they make (faces when not merged)
@@ -152,6 +162,8 @@ struct VisibilityStats {
   double faces_ms = 0.0;           // of which face extraction and per-chunk geometries
 };
 
+// The scene (see the top of this file). Its queries are const and may run on several threads at once;
+// update() must not run alongside them.
 class Visibility {
  public:
   // A chunk is 2^kChunkBlockBits blocks per axis: 32^3 voxels, small enough that a one-block edit
@@ -159,7 +171,9 @@ class Visibility {
   static constexpr int kChunkBlockBits = 2;
   static constexpr int kChunkVoxelBits = kChunkBlockBits + kBlockBits;
 
-  // Builds the scene over the store's exposed faces.
+  // Builds the scene over the store's exposed faces (the store need not outlive it). Throws
+  // ParameterError for bad options (a callback's exceptions pass through), EmbreeError when Embree
+  // fails.
   explicit Visibility(const VoxelStore& store, const VisibilityOptions& options = {});
   // The same on a device shared with other scenes: creating a device starts Embree's thread pool
   // and costs more than building a small scene. Errors of all scenes on a device are reported
@@ -167,12 +181,15 @@ class Visibility {
   Visibility(std::shared_ptr<const EmbreeDevice> device, const VoxelStore& store,
              const VisibilityOptions& options = {});
   ~Visibility();
+  // Not copyable.
   Visibility(const Visibility&) = delete;
   Visibility& operator=(const Visibility&) = delete;
 
   // Brings the scene up to date with `store` (the store it was built from, edited since): rebuilds
   // the chunks holding a block changed since the last build or update, and the chunks beside them
-  // whose border faces that block's voxels cover or uncover.
+  // whose border faces that block's voxels cover or uncover. ParameterError for a store of another
+  // resolution; otherwise errors as the constructor's. An update whose options' callback throws (or
+  // returns a bad box) leaves the scene as it was, and the next update picks its changes up.
   void update(const VoxelStore& store);
 
   // True when a surface lies on the closed segment [a, b].
@@ -198,6 +215,7 @@ class Visibility {
   [[nodiscard]] std::vector<std::uint8_t> visible(std::span<const Eigen::Vector3f> points,
                                                   std::span<const Index3> targets) const;
 
+  // The store's resolution; the scene's statistics; the Embree scene itself.
   [[nodiscard]] double resolution() const { return resolution_m_; }
   [[nodiscard]] const VisibilityStats& stats() const { return stats_; }
   [[nodiscard]] RTCScene scene() const { return scene_.get(); }

@@ -23,8 +23,8 @@ NeighborIndex::NeighborIndex(const std::vector<Index3>& voxels, std::span<const 
   block_ids_.reserve(voxels.size() / 4 + 1);
   // Block ids in order of first appearance, so the index is a function of the list alone.
   // Lists grouped by block (the exposed order) mostly repeat the previous voxel's block. The blocks
-  // themselves (400 bytes each) are made once their number is known: growing the vector with them
-  // copied each one about twice, most of this loop's time.
+  // themselves (400 bytes each) are made once their number is known, so that no block is copied by
+  // a growing vector.
   std::uint64_t last_key = ~std::uint64_t{0};
   std::uint32_t last_id = 0;
   for (std::size_t i = 0; i < voxels.size(); ++i) {
@@ -88,8 +88,7 @@ NeighborIndex::NeighborIndex(const std::vector<Index3>& voxels, std::span<const 
           if (it != block_ids_.end()) b.neighbors[(dx + 1) + 3 * (dy + 1) + 9 * (dz + 1)] = static_cast<std::int32_t>(it->second);
         }
     // All rows of the block and its margin: each is three byte extracts from the plane's mask words,
-    // cheaper than finding out which rows the block's voxels read (measured: skipping the rows no
-    // voxel reads was slower).
+    // cheaper than finding out which rows the block's voxels read.
     for (int pz = 0; pz < kRows; ++pz) {
       const int lz = pz - 1, bz = (lz >> kBlockBits) + 1;
       std::uint64_t w[3][3];

@@ -11,12 +11,10 @@
 // trigonometric call; the other two roots follow from the quadratic left over, their separation from
 // the cubic's exact integer discriminant. Exact double roots come out exactly equal.
 //
-// Why not Eigen's SelfAdjointEigenSolver::computeDirect, which the kernels used before: on the 57,074
-// distinct 3^3 covariances of geb079.bt (and the 147,534 of fr_078_tidyup.bt) its float version has
-// eigenvalue errors up to 9.5e-5 of the largest and eigenvector errors up to 4.3e-4, and costs 135 ns
-// per matrix (values and one vector) on the 2-core dev box; this one is within 3e-14 of Eigen's
-// iterative double-precision solver, in both, and costs 75 ns (tests/test_sym_eigen3.cpp checks it
-// against that solver).
+// Why not Eigen's SelfAdjointEigenSolver::computeDirect: its float version's eigenvalue and
+// eigenvector errors on the real maps' covariances are far above float rounding, and it is slower;
+// this one agrees with Eigen's iterative double-precision solver to near double precision
+// (tests/test_sym_eigen3.cpp checks it against that solver).
 #pragma once
 
 #include <algorithm>
