@@ -12,9 +12,3 @@ endif()
 # The exact caster reproduces OctoMap's float and double arithmetic bit for bit. Its AVX-512 lanes are
 # compiled for an instruction set with fused multiply-adds: a * b + c must stay two roundings.
 set_property(SOURCE exact_ray_caster.cpp APPEND PROPERTY COMPILE_OPTIONS -ffp-contract=off)
-# The lanes instantiate map/voxel_traversal.h's DDA templates on AVX-512 vectors; GCC warns that such a
-# template, declared outside the AVX-512 region, would pass them differently if it were called. The
-# templates are always inlined into the lanes' loop, so no call is made.
-if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
-  set_property(SOURCE exact_ray_caster.cpp APPEND PROPERTY COMPILE_OPTIONS -Wno-psabi)
-endif()

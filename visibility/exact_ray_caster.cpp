@@ -254,46 +254,47 @@ bool ExactRayCaster::cast(const OriginCell& from, const Eigen::Vector3f& origin,
   const double max_range_sq = max_range * max_range;
   const double exact_range_from = range_set ? exactRangeFrom(max_range, res, origin, direction)
                                             : std::numeric_limits<double>::infinity();
-  auto stopAt = [&](bool hit) {
-    *end = octomapCentre(Index3(s.cx, s.cy, s.cz), res);
+  auto stopAt = [&](const detail::DdaRegisters<double, int>& at, bool hit) {
+    *end = octomapCentre(Index3(at.cx, at.cy, at.cz), res);
     return hit;
   };
   // In a block that cannot stop the ray, entered across a face, jump to the step that leaves it
   // (skipBlock). Not in the origin's block: rays leave it after a few cells on average, too few for
   // the jump to pay.
-  auto skipOpenBlock = [&] {
-    DdaState st{{s.tx, s.ty, s.tz}, {s.cx, s.cy, s.cz}};
+  auto skipOpenBlock = [&](detail::DdaRegisters<double, int>* at) {
+    DdaState st{{at->tx, at->ty, at->tz}, {at->cx, at->cy, at->cz}};
     int n_steps[3];
     for (int a = 0; a < 3; ++a) {
       const int l = st.cell[a] & (kBlockSide - 1);
       n_steps[a] = step[a] > 0 ? kBlockSide - 1 - l : (step[a] < 0 ? l : 0);
     }
     if (!skipBlock(&st, n_steps, t_delta, step, exact_range_from)) return;
-    s = {st.t[0], st.t[1], st.t[2], st.cell[0], st.cell[1], st.cell[2]};
-    local = localIndexOf(Index3(s.cx, s.cy, s.cz));
+    *at = {st.t[0], st.t[1], st.t[2], st.cell[0], st.cell[1], st.cell[2]};
+    local = localIndexOf(Index3(at->cx, at->cy, at->cz));
   };
   for (;;) {
-    const detail::DdaChoice<double> c = detail::ddaChoose(s);
+    detail::DdaChoice<double> c;
+    detail::ddaChoose(s, &c);
     const int axis = detail::axisOf(c);
     const int c_axis = c.on_x ? s.cx : (c.on_y ? s.cy : s.cz);
     const bool crosses = (c_axis & (kBlockSide - 1)) == exit_local[axis];
-    if (crosses && c_axis == key_limit[axis]) return stopAt(false);
+    if (crosses && c_axis == key_limit[axis]) return stopAt(s, false);
     detail::ddaAdvance(&s, c, k);
     if (c.t_enter >= exact_range_from &&
         octomapBeyondRange(octomapCentre(Index3(s.cx, s.cy, s.cz), res), origin, max_range_sq)) {
-      return stopAt(false);
+      return stopAt(s, false);
     }
     if (crosses) {
       const Index3 cell(s.cx, s.cy, s.cz);
       stops = stopsAt(slotAt(blockIndexOf(cell)));
       local = localIndexOf(cell);
-      if (stops.open) skipOpenBlock();
+      if (stops.open) skipOpenBlock(&s);
     } else {
       local += local_step[axis];
     }
     if (!stops.open) {
       const int stop = stops.at(local);
-      if (stop != 0) return stopAt(stop == 1);
+      if (stop != 0) return stopAt(s, stop == 1);
     }
   }
 }
@@ -363,6 +364,11 @@ const VoxelBlock kUnknownBlock{};
 // one 512-bit vector of doubles: more spill out of the registers. AVX2 alone has no 64-bit lane
 // products and conversions, which GCC would split into scalar operations.
 SURFRONT_TARGET_BEGIN("avx2,avx512f,avx512vl,avx512dq")
+// The DDA's templates again, declared in this region so that their lane instances are AVX-512 code
+// (map/octomap_dda.h).
+namespace dda {
+#include <surfront/map/octomap_dda.h>
+}  // namespace dda
 // exact_ray_caster.cpp is compiled with -ffp-contract=off (CMakeLists.txt): this target has fused
 // multiply-adds, and a contracted a * b + c changes OctoMap's roundings (the agreement tests fail).
 #include <surfront/visibility/internal/exact_ray_caster_lanes.inc>

@@ -161,7 +161,8 @@ void castGainRay(BlockCache& blocks, const Eigen::Vector3f& origin, const Index3
     entry_local[a] = dir[a] > 0.0f ? 0 : kBlockSide - 1;
   }
   for (;;) {
-    const detail::DdaChoice<double> c = detail::ddaChoose(s);
+    detail::DdaChoice<double> c;
+    detail::ddaChoose(s, &c);
     const int axis = detail::axisOf(c);
     if ((c.on_x ? s.cx : (c.on_y ? s.cy : s.cz)) == key_limit[axis]) return;  // would leave the key range
     detail::ddaAdvance(&s, c, k);

@@ -9,8 +9,8 @@
 // `out` receives the answers.
 template <bool kIgnoreUnknown, class Next>
 void runLanes(const LaneTable& table, double res, Next&& next, RayAnswer* out) {
-  detail::DdaRegisters<LaneD, LaneI> s;
-  detail::DdaIncrements<LaneD, LaneI> k;
+  dda::DdaRegisters<LaneD, LaneI> s;
+  dda::DdaIncrements<LaneD, LaneI> k;
   LaneD exact_from, range_sq;
   LaneI addr, active;
   LaneF ox, oy, oz;
@@ -50,9 +50,10 @@ void runLanes(const LaneTable& table, double res, Next&& next, RayAnswer* out) {
   const LaneI hi_x = LaneI{} + table.hi[0], hi_y = LaneI{} + table.hi[1], hi_z = LaneI{} + table.hi[2];
   while (live > 0) {
     // One step of every lane's DDA (the scalar loops' ddaChoose and ddaAdvance).
-    const detail::DdaChoice<LaneD> c = detail::ddaChoose(s);
+    dda::DdaChoice<LaneD> c;
+    dda::ddaChoose(s, &c);
     const LaneI px = s.cx, py = s.cy, pz = s.cz;  // the cell before the step, the end of a key-range stop
-    detail::ddaAdvance(&s, c, k);
+    dda::ddaAdvance(&s, c, k);
     const LaneI cx = s.cx, cy = s.cy, cz = s.cz;
     // One axis moved by one cell: the step crossed into another block where the moved coordinate's
     // bits above the block's differ, and left the key range where it lies outside it (the step
@@ -134,8 +135,8 @@ struct LaneCandidate {
 
 // castRay's DDA state at the origins of candidates [0, n), n <= kLanes, computed together:
 // octomapNormalized(direction) with the same operations in the same order lane by lane, then
-// detail::ddaInitAxis in the lanes. Writes the rays that move (a direction that normalises to zero does not) to `ready` in
-// order and returns how many.
+// dda::ddaInitAxis in the lanes. Writes the rays that move (a direction that normalises to zero does
+// not) to `ready` in order and returns how many.
 int initLanes(const LaneCandidate* candidates, int n, double res, LaneRay* ready) {
   using LaneI32 = std::int32_t __attribute__((vector_size(4 * kLanes)));
   LaneF d[3] = {};
@@ -161,7 +162,7 @@ int initLanes(const LaneCandidate* candidates, int n, double res, LaneRay* ready
   LaneI moving = LaneI{};
   for (int a = 0; a < 3; ++a) {
     const LaneF unit = normalise ? d[a] / len_f : d[a];
-    detail::ddaInitAxis<false>(cell[a], o[a], unit, res, &step[a], &t[a], &delta[a]);
+    dda::ddaInitAxis<false>(cell[a], o[a], unit, res, &step[a], &t[a], &delta[a]);
     moving |= step[a];
   }
   int m = 0;
