@@ -51,8 +51,15 @@ void printParamTable(const std::vector<ParamSpec<Params>>& table, const Params& 
   const int width = static_cast<int>(w);
   std::printf("%-*s %10s  %-7s %-22s %s\n", width, "parameter", "value", "unit", "range", "why the default");
   for (const auto& info : table) {
-    std::printf("%-*s %10g  %-7s %-22s %s\n", width, info.name.c_str(), info.get(values), info.unit.c_str(),
-                formatRange(info.min, info.max).c_str(), info.reason.c_str());
+    std::string range;
+    for (const std::string& c : info.choices) range += (range.empty() ? "" : "|") + c;
+    if (range.empty()) range = formatRange(info.min, info.max);
+    const double v = info.get(values);
+    char value[32];
+    std::snprintf(value, sizeof value, "%g", v);
+    std::printf("%-*s %10s  %-7s %-22s %s\n", width, info.name.c_str(),
+                info.choices.empty() ? value : paramText(v, info.choices).c_str(), info.unit.c_str(),
+                range.c_str(), info.reason.c_str());
   }
 }
 

@@ -30,7 +30,7 @@ Runner addDemoCommand(CLI::App& app) {
       "demo", "The built-in default, no file needed. First one surface frontier exploration mission in the\n"
               "built-in office (as `surfront explore --world office --method sf --seed 1`), written to\n"
               "OUT/mission/: summary.json, steps.csv, trajectory.csv, final_map.bt, map.png,\n"
-              "map_top.png, coverage_distance.png, coverage_time.png. Then the pipeline on a single map:\n"
+              "map_top.png, coverage_distance.png, coverage_time.png, gain.png. Then the pipeline on a single map:\n"
               "scans of a procedural room into a real OctoMap octree, written as OUT/demo_map.bt, loaded\n"
               "back, its info, the surface frontiers and the next best view from the scan pose:\n"
               "OUT/info.json, OUT/frontiers.json, OUT/frontiers.ply, OUT/views.json and OUT/views.png.");
@@ -54,7 +54,7 @@ Runner addDemoCommand(CLI::App& app) {
       const ExploreOutputs outs = runExploreToDir(world, mp, mdir, defaultCacheDir(), true, false);
       printMissionSummary(outs.summary);
       std::printf("wrote %s/: summary.json, steps.csv, trajectory.csv, final_map.bt, map.png, map_top.png,\n"
-                  "  coverage_distance.png, coverage_time.png\n\n",
+                  "  coverage_distance.png, coverage_time.png, gain.png\n\n",
                   mdir.c_str());
     }
     std::printf("building the demo map (procedural room, 22 simulated scans, %.2f m)\n", o->resolution);

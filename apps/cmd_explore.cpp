@@ -108,9 +108,12 @@ ExploreOutputs runExploreToDir(const World& world, const MissionParams& params, 
   MissionProgress progress;
   if (show_progress) {
     progress = [&, tty](const StepRecord& s, const MissionResult& r) {
-      std::fprintf(stderr, "%sstep %3d  coverage %5.1f%%  distance %6.1f m  time %6.0f s  %s %6.1f ms%s",
-                   tty ? "\r" : "", s.step, 100.0 * s.coverage, s.distance_m, s.time_s, methodName(r.method),
-                   s.detect.total_ms + s.plan.total_ms, tty ? "" : "\n");
+      // How far along: coverage of the observable surface, the targets still to visit and those given up.
+      std::fprintf(stderr,
+                   "%sstep %3d  coverage %5.1f%%  distance %6.1f m  time %6.0f s  targets %4zu left, %3zu given up"
+                   "  %s %6.1f ms%s",
+                   tty ? "\r" : "", s.step, 100.0 * s.coverage, s.distance_m, s.time_s, s.active_targets,
+                   r.unresolvable_count, methodName(r.method), s.detect.total_ms + s.plan.total_ms, tty ? "" : "\n");
       std::fflush(stderr);
     };
   }
@@ -165,16 +168,19 @@ Runner addExploreCommand(CLI::App& app) {
       "explore",
       "Run one exploration mission in a simulated world: a ground robot with the paper's RGB-D sensor\n"
       "(58 x 45 deg, 3.5 m) maps into a real OctoMap octree (0.1 m), starts with a full turn, then\n"
-      "repeats detect frontiers -> next best view -> drive there, scanning once a second, until no valid\n"
-      "view remains or a budget runs out. Writes summary.json, steps.csv, trajectory.csv,\n"
-      "final_map.bt, map.png (the final map and the trajectory), coverage_distance.png and\n"
-      "coverage_time.png into --out.");
+      "repeats detect frontiers -> next best view -> drive there, scanning once a second, until no\n"
+      "resolvable target has a valid view (termination complete; the step and time budgets are safety\n"
+      "limits). Writes summary.json, steps.csv, trajectory.csv, final_map.bt, map.png (the final map\n"
+      "and the trajectory), map_top.png, coverage_distance.png, coverage_time.png and gain.png\n"
+      "(predicted against realised gain per step) into --out.");
   sub->add_option("--world", o->world,
                   "office (16 x 8 m), workshop (12 x 15 m), tiny (4 x 3 m), or a file: a Gazebo .world/.sdf\n"
                   "or a mesh (OBJ, PLY, STL, DAE)")
       ->capture_default_str();
-  sub->add_option("--method", o->method, "sf: surface frontiers; ff: the free-space frontier baseline")
-      ->check(CLI::IsMember({"sf", "ff"}))
+  sub->add_option("--method", o->method,
+                  "sf: surface frontiers; ff: the free-space frontier baseline; oracle: the clairvoyant reference "
+                  "(knows the world: views chosen greedily by newly covered observable voxels, then toured)")
+      ->check(CLI::IsMember({"sf", "ff", "oracle"}))
       ->capture_default_str();
   sub->add_option("--seed", o->seed, "Seed of the view sampling and the sensor noise")->capture_default_str();
   sub->add_option("--out", o->out, "Output directory (created)")->capture_default_str();

@@ -1,4 +1,5 @@
 // The images of a mission: the final map with the trajectory (paper Fig. 10) and coverage plots.
+#include <cstdio>
 #include <string>
 #include <vector>
 
@@ -42,6 +43,24 @@ void writeMissionImages(const MissionResult& r, const Mapper& final_map, const W
   pt.x_label = "simulated time (s)";
   pt.series = {by_time};
   writeLinePlot(pt, out_dir + "/coverage_time.png");
+
+  // Predicted against realised gain per step: how well the information gain ranked the views.
+  PlotSeries gain{"", {}, {}, plotColour(0)};
+  gain.markers = true;
+  for (const StepRecord& st : r.steps) {
+    if (st.views == 0 || st.lookaround || st.approach) continue;
+    gain.x.push_back(st.predicted_gain);
+    gain.y.push_back(static_cast<double>(st.new_covered));
+  }
+  PlotSpec pg;
+  char title[160];
+  std::snprintf(title, sizeof title, "predicted and realised gain per step: %s (Spearman %.2f)", world.name.c_str(),
+                r.gain_rank_correlation);
+  pg.title = title;
+  pg.x_label = "predicted gain of the chosen view";
+  pg.y_label = "observable voxels newly covered";
+  pg.series = {gain};
+  writeLinePlot(pg, out_dir + "/gain.png");
 }
 
 }  // namespace surfront::cli

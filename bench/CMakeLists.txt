@@ -25,4 +25,5 @@ set_target_properties(sf_vs_ff PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BIN
 # The paper's simulated experiments (Table I, Fig. 6 / 7 data); scripts/reproduce runs it with the plots.
 add_executable(reproduce_paper reproduce_paper.cpp)
 target_link_libraries(reproduce_paper PRIVATE surfront)
+target_compile_definitions(reproduce_paper PRIVATE SURFRONT_DATA_DIR="${SURFRONT_DATA_DIR}")
 set_target_properties(reproduce_paper PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench/drivers)

@@ -14,6 +14,12 @@ std::string formatValue(double v) {
   return s.str();
 }
 
+std::string paramText(double v, const std::vector<std::string>& choices) {
+  const auto i = static_cast<std::size_t>(v);
+  if (!choices.empty() && v >= 0 && static_cast<double>(i) == v && i < choices.size()) return choices[i];
+  return formatValue(v);
+}
+
 std::string formatRange(double min, double max) {
   char text[64];
   std::snprintf(text, sizeof text, "[%g, %g]", min, max);
@@ -42,7 +48,16 @@ ParamAssignment splitParamAssignment(const std::string& assignment) {
   return {assignment.substr(0, eq), assignment.substr(eq + 1)};
 }
 
-double parseParamValue(const std::string& name, const std::string& unit, const std::string& text) {
+double parseParamValue(const std::string& name, const std::string& unit, const std::string& text,
+                       const std::vector<std::string>& choices) {
+  if (!choices.empty()) {
+    std::string names;
+    for (std::size_t i = 0; i < choices.size(); ++i) {
+      if (choices[i] == text) return static_cast<double>(i);
+      names += (i == 0 ? "" : "|") + choices[i];
+    }
+    throw ParameterError(name + ": expected one of " + names + ", got '" + text + "'");
+  }
   if (unit == "bool" && (text == "true" || text == "false")) return text == "true" ? 1.0 : 0.0;
   char* end = nullptr;
   const double v = std::strtod(text.c_str(), &end);

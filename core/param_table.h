@@ -22,6 +22,8 @@ struct ParamSpec {
   double min = 0.0;    // inclusive range
   double max = 0.0;
   bool integer = false;
+  // A parameter that takes one of these names (unit "choice"); its value is the name's index.
+  std::vector<std::string> choices;
   std::function<double(const Params&)> get;
   std::function<void(Params&, double)> set;
 };
@@ -43,9 +45,12 @@ struct ParamAssignment {
 };
 // Splits "name=value". Throws ParameterError naming the assignment when it has no '=' or no name.
 [[nodiscard]] ParamAssignment splitParamAssignment(const std::string& assignment);
-// Parses a value: a number (all of `text`); "true"/"false" too for unit "bool". Throws ParameterError
-// naming the parameter otherwise.
-[[nodiscard]] double parseParamValue(const std::string& name, const std::string& unit, const std::string& text);
+// Parses a value: a number (all of `text`); "true"/"false" too for unit "bool"; for a parameter with
+// `choices`, one of their names (its index). Throws ParameterError naming the parameter otherwise.
+[[nodiscard]] double parseParamValue(const std::string& name, const std::string& unit, const std::string& text,
+                                     const std::vector<std::string>& choices = {});
+// The value as --list-params and the outputs write it: the choice's name, else formatValue(v).
+[[nodiscard]] std::string paramText(double v, const std::vector<std::string>& choices);
 
 // checkParamValue with the name, unit, integer flag and range of `p`.
 template <class Params>
@@ -60,7 +65,7 @@ void applyParam(const std::vector<ParamSpec<Params>>& table, Params& params, con
   const ParamAssignment a = splitParamAssignment(assignment);
   for (const ParamSpec<Params>& p : table) {
     if (p.name != a.name) continue;
-    const double v = parseParamValue(p.name, p.unit, a.text);
+    const double v = parseParamValue(p.name, p.unit, a.text, p.choices);
     checkParam(p, v);
     p.set(params, v);
     return;
@@ -87,6 +92,23 @@ ParamSpec<Params> memberParam(std::string name, std::string unit, std::string re
   return p;
 }
 
+// The parameter that is the enum member `member` of Params, whose values 0, 1, ... are named `choices`.
+template <class Params, class E>
+ParamSpec<Params> choiceParam(std::string name, std::vector<std::string> choices, std::string reason,
+                              E Params::*member) {
+  ParamSpec<Params> p;
+  p.name = std::move(name);
+  p.unit = "choice";
+  p.reason = std::move(reason);
+  p.min = 0;
+  p.max = static_cast<double>(choices.size()) - 1;
+  p.integer = true;
+  p.choices = std::move(choices);
+  p.get = [member](const Params& q) { return static_cast<double>(q.*member); };
+  p.set = [member](Params& q, double v) { q.*member = static_cast<E>(static_cast<int>(v)); };
+  return p;
+}
+
 // A parameter of the part `member` of Outer, seen through Outer (e.g. a planner parameter in a
 // mission's parameters); same name, unit, range and reason.
 template <class Outer, class Inner>
@@ -98,6 +120,7 @@ ParamSpec<Outer> nestedParam(const ParamSpec<Inner>& inner, Inner Outer::*member
   p.min = inner.min;
   p.max = inner.max;
   p.integer = inner.integer;
+  p.choices = inner.choices;
   p.get = [get = inner.get, member](const Outer& q) { return get(q.*member); };
   p.set = [set = inner.set, member](Outer& q, double v) { set(q.*member, v); };
   return p;

@@ -1,6 +1,8 @@
 #include <surfront/io/mission_writers.h>
 
+#include <cmath>
 #include <cstdio>
+#include <map>
 #include <sstream>
 
 namespace surfront {
@@ -54,6 +56,29 @@ nlohmann::json missionSummaryJson(const MissionResult& r, const MissionParams& p
   if (!r.first_collision.empty()) j["first_collision"] = r.first_collision;
   j["aborted_paths"] = r.aborted_paths;
   j["exhausted_views"] = r.exhausted_views;
+  j["lookarounds"] = r.lookarounds;
+  j["approaches"] = r.approaches;
+  auto number = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
+  j["gain_rank_correlation"] = number(r.gain_rank_correlation);
+  j["longest_no_gain_m"] = r.longest_no_gain_m;
+  j["distance_after_95_m"] = number(r.distance_after_95_m);
+  nlohmann::json remaining = nlohmann::json::array();
+  for (const MissionResult::Remaining& t : r.remaining) {
+    nlohmann::json o{{"id", t.id}, {"p", {t.p.x(), t.p.y(), t.p.z()}}, {"reason", t.reason}};
+    if (t.site >= 0) o["site"] = t.site;
+    remaining.push_back(std::move(o));
+  }
+  j["remaining"] = std::move(remaining);
+  std::map<std::string, std::size_t> why;
+  for (const MissionResult::Remaining& t : r.remaining) ++why[t.reason];
+  j["remaining_by_reason"] = why;
+  nlohmann::json sites = nlohmann::json::array();
+  for (std::size_t i = 0; i < r.unresolvable_sites.size(); ++i) {
+    const TargetSite& s = r.unresolvable_sites[i];
+    sites.push_back({{"id", s.id}, {"p", {s.p.x(), s.p.y(), s.p.z()}}, {"attempts", s.attempts},
+                     {"steps", s.steps}, {"given_up_at_step", s.marked_step}, {"reason", r.unresolvable_reasons[i]}});
+  }
+  j["unresolvable_sites"] = std::move(sites);
   j["observable_voxels"] = r.observable;
   j["landmarks"] = nlohmann::json::array();
   for (const auto& l : r.landmarks) {
@@ -98,6 +123,12 @@ nlohmann::json missionSummaryJson(const MissionResult& r, const MissionParams& p
                             {"angular_speed_radps", p.nbv.angular_speed_radps},
                             {"safety_margin_m", p.safety_margin_m}}},
                  {"gamma", p.nbv.gamma},
+                 {"gain", p.nbv.gain == NbvGain::kPaper ? "paper" : "probes"},
+                 {"mode", p.nbv.mode == NbvMode::kGreedy ? "greedy" : "tour"},
+                 {"min_gain", p.nbv.min_gain},
+                 {"lifecycle", {{"max_attempts", p.lifecycle.max_attempts},
+                                {"radius_m", p.lifecycle.radius_m},
+                                {"revealed_fraction", p.lifecycle.revealed_fraction}}},
                  {"max_steps", p.max_steps},
                  {"max_time_s", p.max_time_s}};
   return j;
@@ -109,7 +140,9 @@ std::string missionStepsCsv(const MissionResult& r, const MissionParams& p) {
   const std::vector<std::string> mine = stageNames(r, false);
   const std::vector<std::string> theirs = p.compare_detectors ? stageNames(r, true) : std::vector<std::string>{};
   o << "step,time_s,distance_m,coverage,occupied,free,exposed,views,utility,info,cost_m,goal_x,goal_y,goal_yaw,"
-       "changed,map_ms,plan_ms,plan_sampling_ms,plan_utility_ms";
+       "changed,map_ms,plan_ms,plan_sampling_ms,plan_utility_ms,plan_tour_ms,"
+       "predicted_gain,predicted_cells,realised_cells,new_covered,target,seen_targets,"
+       "active_targets,out_of_reach,unresolvable,viewless,newly_unresolvable,tour_cost_m,lookaround,approach";
   auto header = [&](const char* m, const std::vector<std::string>& names) {
     o << ',' << m << "_total_ms," << m << "_frontier_voxels," << m << "_targets";
     for (const auto& n : names) o << ',' << m << '_' << n << "_ms";
@@ -123,6 +156,18 @@ std::string missionStepsCsv(const MissionResult& r, const MissionParams& p) {
                   s.step, s.time_s, s.distance_m, s.coverage, s.occupied, s.free, s.exposed, s.views, s.utility, s.info,
                   s.cost_m, s.goal.x(), s.goal.y(), s.goal.z(), s.changed, s.map_ms, s.plan.total_ms,
                   s.plan.sampling_ms, s.plan.utility_ms);
+    o << buf;
+    auto list = [](const std::vector<std::uint32_t>& v) {
+      std::string t;
+      for (std::uint32_t x : v) t += (t.empty() ? "" : ";") + std::to_string(x);
+      return t;
+    };
+    std::snprintf(buf, sizeof buf, ",%.3f,%.4f,%zu,%zu,%zu,%u,", s.plan.tour_ms, s.predicted_gain, s.predicted_cells,
+                  s.realised_cells, s.new_covered, s.target);
+    o << buf << list(s.seen_targets);
+    std::snprintf(buf, sizeof buf, ",%zu,%zu,%zu,%zu,", s.active_targets, s.out_of_reach, s.unresolvable, s.viewless);
+    o << buf << list(s.newly_unresolvable);
+    std::snprintf(buf, sizeof buf, ",%.3f,%d,%d", s.tour_cost_m, s.lookaround ? 1 : 0, s.approach ? 1 : 0);
     o << buf;
     appendDetector(o, s.detect, mine);
     if (p.compare_detectors) appendDetector(o, s.other, theirs);

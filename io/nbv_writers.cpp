@@ -39,7 +39,13 @@ nlohmann::json nbvResultJson(const NbvResult& r, const std::vector<ViewTarget>& 
                      {"sampling", t.sampling_ms}, {"utility", t.utility_ms}, {"total", t.total_ms}};
   j["counts"] = {{"targets", r.targets}, {"views", r.views.size()}, {"ground_cells", r.ground.cellCount()}};
   nlohmann::json ps;
-  for (const NbvParamInfo& p : nbvParamInfo()) ps[p.name] = p.get(params);
+  for (const NbvParamInfo& p : nbvParamInfo()) {
+    if (p.choices.empty()) {
+      ps[p.name] = p.get(params);
+    } else {
+      ps[p.name] = paramText(p.get(params), p.choices);
+    }
+  }
   j["params"] = std::move(ps);
   return j;
 }

@@ -182,6 +182,12 @@ bool estimateFloorZIn(const VoxelStore& store, const Index3& lo, const Index3& h
 
 }  // namespace
 
+std::pair<int, int> bandLayers(double floor_z_m, double step_height_m, double robot_height_m, double resolution_m) {
+  // The tolerance keeps a bound that is a multiple of the resolution from flipping with rounding.
+  return {static_cast<int>(std::floor((floor_z_m + step_height_m) / resolution_m + 1e-9)),
+          static_cast<int>(std::floor((floor_z_m + robot_height_m) / resolution_m + 1e-9))};
+}
+
 bool estimateFloorZ(const VoxelStore& store, double* floor_z_m) {
   Index3 lo, hi;
   if (!knownBoundsFast(store, &lo, &hi)) return false;
@@ -202,22 +208,30 @@ GroundMap::GroundMap(const VoxelStore& store, const GroundMapParams& params, boo
   width_ = hi.x() - lo.x() + 3;
   height_ = hi.y() - lo.y() + 3;
   const double res = resolution_m_;
-  // Band voxels by centre height; the tolerance keeps a bound that is a multiple of the resolution
-  // from flipping with rounding.
-  const int z_lo = static_cast<int>(std::ceil((floor_z_m_ + params.step_height_m) / res - 0.5 - 1e-9));
-  const int z_hi = static_cast<int>(std::floor((floor_z_m_ + params.robot_height_m) / res - 0.5 + 1e-9));
+  const auto [z_lo, z_hi] = bandLayers(floor_z_m_, params.step_height_m, params.robot_height_m, res);
   const int band = std::max(0, z_hi - z_lo + 1);
   const std::size_t n = static_cast<std::size_t>(width_) * height_;
   std::vector<std::uint8_t> obstacle(n, 0);
   std::vector<std::uint16_t> free_count(n, 0);
+  // The floor voxel layer: the one holding the floor surface, or just below it when the surface lies
+  // on a layer boundary (a return is mapped into the surface it hit).
+  const int z_floor = static_cast<int>(std::floor(floor_z_m_ / res - 1e-6));
+  std::vector<std::uint8_t> floor_seen(params.seen_floor_traversable ? n : 0, 0);
   const int bz_lo = z_lo >> kBlockBits, bz_hi = z_hi >> kBlockBits;
   // Blocks of one column at different z write the same cells: atomic updates keep it exact. Word by
   // word: mask word lz is the block's slice at z = lz, bit lx + 8 ly.
   store.forEachBlock(
       [&](const VoxelBlock& b, std::size_t) {
-        if (band == 0 || b.index.z() < bz_lo || b.index.z() > bz_hi) return;
         const int cx0 = b.index.x() * kBlockSide - origin_.x();
         const int cy0 = b.index.y() * kBlockSide - origin_.y();
+        if (!floor_seen.empty() && b.index.z() == (z_floor >> kBlockBits)) {
+          // Each cell of the layer belongs to this block alone.
+          for (std::uint64_t m = b.occupied.words[z_floor & (kBlockSide - 1)]; m != 0; m &= m - 1) {
+            const int bit = std::countr_zero(m);
+            floor_seen[static_cast<std::size_t>(cy0 + (bit >> 3)) * width_ + (cx0 + (bit & 7))] = 1;
+          }
+        }
+        if (band == 0 || b.index.z() < bz_lo || b.index.z() > bz_hi) return;
         for (int lz = 0; lz < kBlockSide; ++lz) {
           const int z = b.index.z() * kBlockSide + lz;
           if (z < z_lo || z > z_hi) continue;
@@ -240,6 +254,7 @@ GroundMap::GroundMap(const VoxelStore& store, const GroundMapParams& params, boo
     // Every band voxel known Free: a column with an Unknown voxel may hide a table top or a shelf.
     if (obstacle[i]) cells_[i] = static_cast<std::uint8_t>(GroundCell::kObstacle);
     else if (band > 0 && free_count[i] == band) cells_[i] = static_cast<std::uint8_t>(GroundCell::kTraversable);
+    else if (band > 0 && !floor_seen.empty() && floor_seen[i]) cells_[i] = static_cast<std::uint8_t>(GroundCell::kTraversable);
   }
   dist2_ = squaredDistanceTransform(obstacle, width_, height_, threaded);
   if (unknown_clearance_m_ > 0.0) {

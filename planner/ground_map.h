@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -23,13 +24,19 @@ struct GroundMapParams {
   double floor_z_m = 0.0;
   // Real maps do not sit at z = 0: take the floor from the map's dominant horizontal occupied layer.
   bool estimate_floor = true;
-  // Band voxels are those whose centre lies in [floor + step, floor + robot height].
+  // The robot's band: the voxel layers that overlap (floor + step, floor + robot height] (bandLayers).
   double step_height_m = 0.1;
   double robot_height_m = 0.6;
   // C_free also keeps this far (cell centre to cell centre, metres) from Unknown cells: a column whose
   // band was never fully seen may hide an obstacle (a crate face the sensor drove past sideways).
   // 0 disables it; paths never enter Unknown cells either way.
   double unknown_clearance_m = 0.0;
+  // A column whose band was not fully seen is still traversable when its floor voxel was seen
+  // occupied and no band voxel is occupied: the rays that reached that floor found nothing standing on
+  // it (an obstacle there would have hidden the floor). The sensor sees the floor farther away than the
+  // band above it (the band's lowest layer only within about 70% of the range), so without this the
+  // ground the robot may drive on trails the floor it has seen by metres.
+  bool seen_floor_traversable = true;
   // The exploration region (x, y, metres): cells whose centre lies outside this closed box are never
   // in C_free. Empty (the default) is unbounded.
   Eigen::AlignedBox2d region;
@@ -37,6 +44,13 @@ struct GroundMapParams {
 
 // Throws ParameterError naming the parameter.
 void validateGroundMapParams(const GroundMapParams& params);
+
+// The voxel layers (z indices, inclusive) of the robot's band over a floor at floor_z_m: from the first
+// whose top lies above floor + step to the last whose bottom lies at or below floor + robot height. A
+// layer that only touches the robot's top counts: geometry there (a table's underside at the robot's
+// height) meets its housing. Empty (first > last) when the band is thinner than a layer's reach.
+[[nodiscard]] std::pair<int, int> bandLayers(double floor_z_m, double step_height_m, double robot_height_m,
+                                             double resolution_m);
 
 // The floor height estimated from the store: the top of the z layer holding the most occupied voxels
 // whose upper face neighbour is known Free (a floor seen from above; a ceiling has free space below it,

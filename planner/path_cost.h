@@ -4,6 +4,7 @@
 
 #include <cstdint>
 #include <limits>
+#include <span>
 #include <vector>
 
 #include <Eigen/Core>
@@ -43,5 +44,14 @@ class PathCostField {
   std::vector<double> cost_;
   std::vector<std::int32_t> parent_;  // linear index of the predecessor; -1 at the start / unreached
 };
+
+// The path costs between every pair of `cells`, for a tour over them (planner/tour.h): the n x n
+// row-major matrix whose entry i * n + j is PathCostField(ground, cells[i], radius_m).cost(cells[j]),
+// metres, +infinity where unreachable; the diagonal is 0. Like the field's, a row's start need not be in
+// C_free (it can leave a cell no path enters, so the matrix is then asymmetric) and a row whose start is
+// outside the grid is +infinity off the diagonal. One Dijkstra per row, the rows in parallel when
+// `threaded`; the same matrix for any thread count.
+[[nodiscard]] std::vector<double> pathCostMatrix(const GroundMap& ground, std::span<const Eigen::Vector2i> cells,
+                                                 double radius_m, bool threaded = true);
 
 }  // namespace surfront

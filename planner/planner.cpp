@@ -9,12 +9,14 @@
 #include <numbers>
 #include <optional>
 #include <sstream>
+#include <unordered_map>
 
 
 #include <surfront/core/error.h>
 #include <surfront/core/parallel.h>
 #include <surfront/core/timing.h>
 #include <surfront/planner/path_cost.h>
+#include <surfront/planner/tour.h>
 #include <surfront/visibility/ray_gain.h>
 #include <surfront/visibility/visibility.h>
 
@@ -70,6 +72,10 @@ std::vector<NbvParamInfo> buildNbvInfo() {
   v.push_back(param("ground.unknown_clearance_m", "m",
                     "0.2 m: no path beside a never-seen face (0.3 m strands the robot in ragged maps; 0: off)",
                     0, 100, &P::unknown_clearance_m));
+  v.push_back(param("ground.seen_floor", "bool",
+                    "true: a column whose floor was seen with nothing on it is traversable though its band was not "
+                    "all seen (the sensor sees the floor metres farther than the band above it)",
+                    0, 1, &P::seen_floor_traversable));
   v.push_back(param("sampling.n_q", "count", "50: the paper's value", 1, 1e6, &S::n_q));
   v.push_back(param("sampling.n_w", "count", "100: the paper's value", 1, 1e6, &S::n_w));
   v.push_back(param("sampling.n_w_test", "count", "10: the paper's value (ray casts per frontier)", 1, 1e6,
@@ -80,9 +86,43 @@ std::vector<NbvParamInfo> buildNbvInfo() {
                     1e-3, 100, &S::sigma_m));
   v.push_back(param("sampling.r_min_m", "m", "0.5 m: an RGB-D sensor's minimum range", 0, 1000, &S::r_min_m));
   v.push_back(param("sampling.r_max_m", "m", "3.5 m: the sensor's range", 1e-3, 1000, &S::r_max_m));
+  v.push_back(param("sampling.feasible_distance", "bool",
+                    "true: l only where the target is in range and in the vertical FOV (a floor target is below it "
+                    "nearer than 1.3 m); false: all of [r_min, r_max], the paper's",
+                    0, 1, &S::feasible_distance));
   v.push_back(param("utility.gamma", "1", "0.35: the paper's value", 0, 1, &P::gamma));
   v.push_back(param("ff.ray_spacing_rad", "rad", "2 deg: rays 0.12 m apart at 3.5 m, about one voxel", 1e-4, std::numbers::pi,
                     &P::ray_spacing_rad));
+  v.push_back(choiceParam<P>("planner.gain", {"paper", "probes"},
+                             "probes: the Unknown cells beyond the frontiers a view's rays reach, which a view that "
+                             "grazes a frontier does not (paper: Eq. 1's visible frontier length)",
+                             &P::gain));
+  v.push_back(choiceParam<P>("planner.mode", {"greedy", "tour"},
+                             "tour: the first stop of a tour over the target clusters, so none near the robot is "
+                             "left for a long trip back (greedy: the best U, the paper's)",
+                             &P::mode));
+  v.push_back(param("planner.min_gain", "cells", "4: a view predicted to reveal fewer cells is not worth the trip", 0,
+                    1e9, &P::min_gain));
+  v.push_back(param("planner.tour_cluster_radius_m", "m",
+                    "1 m: targets one view can see together (a third of the sensor's range) are one stop", 1e-3, 1e3,
+                    &P::tour_cluster_radius_m));
+  auto probe = [&](std::string name, std::string unit, std::string reason, double min, double max, auto member) {
+    v.push_back(nestedParam(memberParam<ProbeGainParams>(std::move(name), std::move(unit), std::move(reason), min,
+                                                         max, member),
+                            &P::probe));
+  };
+  probe("gain.depth_m", "m", "0.4 m: the continuation one look at a frontier maps at the sensor's range", 1e-3, 10,
+        &ProbeGainParams::depth_m);
+  probe("gain.across", "count", "3: probes at the middle and both ends of a representative's piece", 1, 64,
+        &ProbeGainParams::across);
+  probe("gain.max_incidence_rad", "rad", "80 deg: a ray more grazing than this returns too few points to map a surface",
+        1e-3, std::numbers::pi / 2, &ProbeGainParams::max_incidence_rad);
+  probe("gain.max_unknown_m", "m",
+        "3.5 m, the range: the Unknown space a ray crosses is mostly free (0.3 m left most frontiers without a view)", 0, 100,
+        &ProbeGainParams::max_unknown_m);
+  probe("gain.open_weight", "1",
+        "0.3: a probe with no mapped surface behind it may be open air, whose ray returns nothing and maps nothing",
+        0, 1, &ProbeGainParams::open_weight);
   v.push_back(param("robot.linear_speed_mps", "m/s", "0.5 m/s: a Pioneer-like ground robot (used by mission loops)",
                     1e-3, 100, &P::linear_speed_mps));
   v.push_back(param("robot.angular_speed_radps", "rad/s",
@@ -219,8 +259,109 @@ std::unique_ptr<Visibility> plannerScene(const NbvSetup::State& s, double offset
   return std::make_unique<Visibility>(store, vo);
 }
 
+// NbvResult::approaches: per target without a view, the reachable C_free cell nearest to it.
+std::vector<NbvResult::Approach> approaches(const NbvSetup::State& s, const std::vector<ViewTarget>& targets,
+                                            const std::vector<std::uint32_t>& viewless) {
+  const GroundMap& g = s.ground;
+  const double radius = s.params.sampler.robot_radius_m;
+  std::vector<Eigen::Vector2i> cells;
+  for (int cy = 0; cy < g.height(); ++cy) {
+    for (int cx = 0; cx < g.width(); ++cx) {
+      if (s.paths.reachable(cx, cy) && g.inCFree(cx, cy, radius)) cells.emplace_back(cx, cy);
+    }
+  }
+  std::vector<NbvResult::Approach> out;
+  if (cells.empty()) return out;
+  std::unordered_map<std::uint32_t, std::size_t> index_of;
+  for (std::size_t i = 0; i < targets.size(); ++i) index_of.emplace(targets[i].id, i);
+  for (std::uint32_t id : viewless) {
+    const ViewTarget& t = targets[index_of.at(id)];
+    double best = std::numeric_limits<double>::infinity();
+    Eigen::Vector2i at = cells.front();
+    for (const Eigen::Vector2i& c : cells) {
+      const double d2 = (g.cellCentre(c.x(), c.y()) - t.p.head<2>()).squaredNorm();
+      if (d2 < best) {
+        best = d2;
+        at = c;
+      }
+    }
+    NbvResult::Approach a;
+    a.target_id = id;
+    a.target_p = t.p;
+    const Eigen::Vector2d xy = g.cellCentre(at.x(), at.y());
+    const Eigen::Vector2d to = t.p.head<2>() - xy;
+    a.pose.position_m = Eigen::Vector3d(xy.x(), xy.y(), g.floorZ() + s.params.sampler.sensor_height_m);
+    a.pose.yaw_rad = to.squaredNorm() > 0 ? std::atan2(to.y(), to.x()) : s.pose.yaw_rad;
+    a.cost_m = s.paths.cost(at.x(), at.y());
+    a.distance_m = std::sqrt(best);
+    out.push_back(a);
+  }
+  std::stable_sort(out.begin(), out.end(),
+                   [](const NbvResult::Approach& a, const NbvResult::Approach& b) { return a.cost_m < b.cost_m; });
+  constexpr std::size_t kMaxApproaches = 32;
+  if (out.size() > kMaxApproaches) out.resize(kMaxApproaches);
+  for (NbvResult::Approach& a : out) {
+    const Eigen::Vector2i c = g.cellOf(a.pose.position_m.x(), a.pose.position_m.y());
+    a.path = s.paths.path(c.x(), c.y());
+  }
+  return out;
+}
+
+// kTour: clusters the targets (planner.tour_cluster_radius_m), takes each cluster's best view (the
+// largest gain, then the better utility, then the lower index), orders them into an open tour from the
+// robot over path costs plus turning, and returns the index (into `valid`) of its first stop. Fills
+// r->tour and r->tour_cost_m.
+std::size_t tourFirst(const NbvSetup::State& s, const std::vector<ViewTarget>& targets,
+                      const std::vector<ScoredView>& valid, NbvResult* r) {
+  const NbvParams& params = s.params;
+  std::vector<Eigen::Vector3d> points;
+  points.reserve(targets.size());
+  for (const ViewTarget& t : targets) points.push_back(t.p);
+  const std::vector<int> cluster = clusterPoints(points, params.tour_cluster_radius_m);
+  const int clusters = cluster.empty() ? 0 : *std::max_element(cluster.begin(), cluster.end()) + 1;
+  std::vector<std::ptrdiff_t> best(static_cast<std::size_t>(clusters), -1);
+  auto better = [&](std::size_t a, std::size_t b) {
+    if (valid[a].info_raw != valid[b].info_raw) return valid[a].info_raw > valid[b].info_raw;
+    return valid[a].utility > valid[b].utility;
+  };
+  for (std::size_t i = 0; i < valid.size(); ++i) {
+    std::ptrdiff_t& b = best[static_cast<std::size_t>(cluster[valid[i].target])];
+    if (b < 0 || better(i, static_cast<std::size_t>(b))) b = static_cast<std::ptrdiff_t>(i);
+  }
+  std::vector<std::size_t> stops;
+  for (std::ptrdiff_t b : best)
+    if (b >= 0) stops.push_back(static_cast<std::size_t>(b));
+  if (stops.size() == 1) {
+    r->tour = {valid[stops[0]].pose};
+    r->tour_cost_m = valid[stops[0]].cost_m;
+    return stops[0];
+  }
+  const GroundMap& g = s.ground;
+  std::vector<Eigen::Vector2i> cells{s.paths.start()};
+  std::vector<double> yaws{s.pose.yaw_rad};
+  for (std::size_t i : stops) {
+    cells.push_back(g.cellOf(valid[i].pose.position_m.x(), valid[i].pose.position_m.y()));
+    yaws.push_back(valid[i].pose.yaw_rad);
+  }
+  const std::vector<double> path = pathCostMatrix(g, cells, params.sampler.robot_radius_m, s.threaded);
+  // Turning in place costs the distance the robot would have driven meanwhile.
+  const double turn_m_per_rad = params.linear_speed_mps / params.angular_speed_radps;
+  const std::size_t n = cells.size();
+  std::vector<double> cost(n * n, 0.0);
+  for (std::size_t i = 0; i < n; ++i) {
+    for (std::size_t j = 0; j < n; ++j) {
+      if (i == j) continue;
+      cost[i * n + j] = path[i * n + j] + turn_m_per_rad * std::abs(std::remainder(yaws[j] - yaws[i], 2.0 * std::numbers::pi));
+    }
+  }
+  const TourResult tour = solveOpenTour(cost, static_cast<int>(stops.size()));
+  r->tour_cost_m = tour.cost;
+  for (int k : tour.order) r->tour.push_back(valid[stops[static_cast<std::size_t>(k)]].pose);
+  return stops[static_cast<std::size_t>(tour.order.front())];
+}
+
 NbvResult plan(NbvSetup::State& s, const std::vector<ViewTarget>& targets, std::uint64_t seed,
-               std::vector<ViewSample>* samples, const GainFn& gain) {
+               std::vector<ViewSample>* samples, const GainFn& gain, const ProbeGain* probe) {
   using Clock = std::chrono::steady_clock;
   const auto start = Clock::now();
   const VoxelStore& store = *s.store;
@@ -266,38 +407,141 @@ NbvResult plan(NbvSetup::State& s, const std::vector<ViewTarget>& targets, std::
   const Eigen::Vector3d& x = s.pose.position_m;
   auto t = Clock::now();
   const GroundViewSampler sampler(g, paths, visibility, params.sampler, threaded);
-  const std::vector<SampledView> sampled = sampler.sample(targets, x, seed, samples);
-  r.timings.sampling_ms = msSince(t);
-  if (sampled.empty()) {
+  const SensorModel& sensor = params.sampler.sensor;
+  const bool probes = probe != nullptr;
+  // kPaper: the representatives each view sees (Eq. 1); the probe gain and the baseline's ray-cast gain
+  // replace I.
+  const TargetGrid in_range(probes ? std::vector<ViewTarget>{} : targets, sensor.range_m);
+  // Alg. 1 in batches: each takes the targets not yet processed, in ascending distance, until n_q
+  // views. Greedy stops at the first batch with a valid view (the paper's plan, whenever its one batch
+  // has one); the tour wants a view for every target it can get, so it goes on until every target is
+  // processed. Only when no target has a valid view is the plan empty.
+  const std::vector<std::uint32_t> order = GroundViewSampler::order(targets, x);
+  std::vector<std::uint8_t> has_view(targets.size(), 0);
+  std::size_t processed = 0;  // targets of `order` processed so far
+  std::size_t sampled_total = 0, low_gain = 0;
+  double best_gain = 0.0;
+  std::vector<ScoredView> valid;
+  std::vector<std::vector<std::uint32_t>> valid_seen;
+  double sampling_ms = 0.0, scoring_ms = 0.0;
+  for (std::uint64_t batch = 0; processed < order.size(); ++batch) {
+    auto t_batch = Clock::now();
+    std::vector<ViewTarget> rest;
+    for (std::size_t k = processed; k < order.size(); ++k) rest.push_back(targets[order[k]]);
+    std::vector<ViewSample> batch_samples;
+    const std::uint64_t batch_seed = batch == 0 ? seed : seed ^ (0x9E3779B97F4A7C15ULL * batch);
+    const std::vector<SampledView> sampled =
+        sampler.sample(rest, x, batch_seed, samples != nullptr ? &batch_samples : nullptr);
+    if (samples != nullptr) {
+      for (ViewSample& vs : batch_samples) {
+        vs.target = order[processed + vs.target];
+        samples->push_back(vs);
+      }
+    }
+    // `rest` is in ascending distance already, so Alg. 1 took it in order: every target of it when it
+    // found fewer than n_q views, else those up to the last one with a view.
+    std::size_t took = rest.size();
+    if (sampled.size() >= static_cast<std::size_t>(params.sampler.n_q)) {
+      took = 0;
+      for (const SampledView& sv : sampled) took = std::max<std::size_t>(took, sv.target + 1);
+    }
+    sampling_ms += msSince(t_batch);
+    t_batch = Clock::now();
+    std::vector<ScoredView> scored(sampled.size());
+    auto score = [&](std::size_t i) {
+      ScoredView& sv = scored[i];
+      sv.pose = sampled[i].pose;
+      sv.target = order[processed + sampled[i].target];
+      if (!probes) {
+        sv.visible = visibleTargets(sv.pose, targets, in_range, sensor, visibility);
+        sv.info_raw = visibleLength(sv.visible, targets);
+      }
+      const Eigen::Vector2i c = g.cellOf(sv.pose.position_m.x(), sv.pose.position_m.y());
+      sv.cost_m = paths.cost(c.x(), c.y());
+    };
+    if (threaded) parallelFor(std::size_t{0}, scored.size(), score);
+    else for (std::size_t i = 0; i < scored.size(); ++i) score(i);
+    std::vector<SensorPose> poses;
+    for (const auto& sv : scored) poses.push_back(sv.pose);
+    std::vector<std::vector<std::uint32_t>> seen;
+    if (probes) {
+      const std::vector<double> gains = probe->gains(poses, &seen, threaded);
+      for (std::size_t i = 0; i < scored.size(); ++i) {
+        scored[i].info_raw = gains[i];
+        // The targets whose probes it sees.
+        std::vector<std::uint32_t>& vis = scored[i].visible;
+        for (std::uint32_t c : seen[i]) {
+          for (std::uint32_t ti : probe->targetsOf(c)) vis.push_back(ti);
+        }
+        std::sort(vis.begin(), vis.end());
+        vis.erase(std::unique(vis.begin(), vis.end()), vis.end());
+      }
+    } else if (gain) {
+      const std::vector<double> gains = gain(poses);
+      for (std::size_t i = 0; i < scored.size(); ++i) scored[i].info_raw = gains[i];
+    }
+    // Views predicted to reveal too little are not valid (the probe and ray-cast gains count cells).
+    const bool filter = (probes || gain) && params.min_gain > 0.0;
+    for (std::size_t i = 0; i < scored.size(); ++i) {
+      best_gain = std::max(best_gain, scored[i].info_raw);
+      if (filter && scored[i].info_raw < params.min_gain) {
+        ++low_gain;
+        continue;
+      }
+      has_view[scored[i].target] = 1;
+      valid.push_back(std::move(scored[i]));
+      valid_seen.push_back(probes ? std::move(seen[i]) : std::vector<std::uint32_t>{});
+    }
+    scoring_ms += msSince(t_batch);
+    sampled_total += sampled.size();
+    processed += took;
+    if (took == 0) break;  // cannot happen (n_q >= 1), but never loop without progress
+    if (params.mode == NbvMode::kGreedy && !valid.empty()) break;
+  }
+  r.timings.sampling_ms = sampling_ms;
+  r.low_gain_views = low_gain;
+  for (std::size_t k = 0; k < processed; ++k)
+    if (!has_view[order[k]]) r.viewless.push_back(targets[order[k]].id);
+  std::sort(r.viewless.begin(), r.viewless.end());
+  if (sampled_total == 0) {
     r.reason = "no reachable view: none of the " + std::to_string(targets.size()) +
                " frontier targets has a sampled view in C_free reachable from the pose";
+  } else if (valid.empty()) {
+    r.reason = "no view worth a trip: the best of the " + std::to_string(sampled_total) +
+               " views sampled for the " + std::to_string(targets.size()) + " targets is predicted to reveal " +
+               formatValue(best_gain) + " cells, below planner.min_gain (" + formatValue(params.min_gain) + ")";
+  }
+  t = Clock::now();
+  if (valid.empty()) {
+    r.approaches = approaches(s, targets, r.viewless);
+    r.timings.utility_ms = scoring_ms;
     finish();
     return r;
   }
-
-  t = Clock::now();
-  std::vector<ScoredView> scored(sampled.size());
-  const SensorModel& sensor = params.sampler.sensor;
-  const TargetGrid in_range(targets, sensor.range_m);
-  auto score = [&](std::size_t i) {
-    ScoredView& sv = scored[i];
-    sv.pose = sampled[i].pose;
-    sv.target = sampled[i].target;
-    sv.visible = visibleTargets(sv.pose, targets, in_range, sensor, visibility);
-    sv.info_raw = visibleLength(sv.visible, targets);
-    const Eigen::Vector2i c = g.cellOf(sv.pose.position_m.x(), sv.pose.position_m.y());
-    sv.cost_m = paths.cost(c.x(), c.y());
-  };
-  if (threaded) parallelFor(std::size_t{0}, scored.size(), score);
-  else for (std::size_t i = 0; i < scored.size(); ++i) score(i);
-  if (gain) {
-    std::vector<SensorPose> poses;
-    for (const auto& sv : scored) poses.push_back(sv.pose);
-    const std::vector<double> gains = gain(poses);
-    for (std::size_t i = 0; i < scored.size(); ++i) scored[i].info_raw = gains[i];
+  // Ranked best first; the seen probes follow their views.
+  std::vector<std::size_t> rank(valid.size());
+  for (std::size_t i = 0; i < rank.size(); ++i) rank[i] = i;
+  {
+    std::vector<ScoredView> tagged = valid;
+    for (std::size_t i = 0; i < tagged.size(); ++i) tagged[i].target = static_cast<std::uint32_t>(i);
+    rankViews(tagged, params.gamma);
+    for (std::size_t i = 0; i < tagged.size(); ++i) {
+      rank[i] = tagged[i].target;
+      valid[rank[i]].info = tagged[i].info;
+      valid[rank[i]].cost = tagged[i].cost;
+      valid[rank[i]].utility = tagged[i].utility;
+    }
   }
-  rankViews(scored, params.gamma);
-  for (const ScoredView& sv : scored) {
+  r.timings.utility_ms = scoring_ms + msSince(t);
+  if (params.mode == NbvMode::kTour && valid.size() > 1) {
+    const auto t_tour = Clock::now();
+    const std::size_t first = tourFirst(s, targets, valid, &r);
+    // The tour's first stop leads, the rest keep their rank.
+    std::stable_partition(rank.begin(), rank.end(), [&](std::size_t i) { return i == first; });
+    r.timings.tour_ms = msSince(t_tour);
+  }
+  for (std::size_t i : rank) {
+    const ScoredView& sv = valid[i];
     NbvView v;
     v.pose = sv.pose;
     v.target_id = targets[sv.target].id;
@@ -306,12 +550,12 @@ NbvResult plan(NbvSetup::State& s, const std::vector<ViewTarget>& targets, std::
     v.utility = sv.utility;
     v.info_raw = sv.info_raw;
     v.cost_m = sv.cost_m;
-    for (std::uint32_t i : sv.visible) v.visible.push_back(targets[i].id);
+    for (std::uint32_t k : sv.visible) v.visible.push_back(targets[k].id);
+    for (std::uint32_t c : valid_seen[i]) v.seen_cells.push_back(probe->probes()[c]);
     r.views.push_back(std::move(v));
   }
   const Eigen::Vector2i best = g.cellOf(r.views[0].pose.position_m.x(), r.views[0].pose.position_m.y());
   r.path = paths.path(best.x(), best.y());
-  r.timings.utility_ms = msSince(t);
   finish();
   return r;
 }
@@ -345,6 +589,7 @@ void NbvParams::validate() const {
     throw ParameterError("robot.height_m: " + formatValue(robot_height_m) + " m must be above robot.step_height_m (" +
                          formatValue(step_height_m) + " m)");
   }
+  probe.validate();
 }
 
 GroundMapParams NbvParams::ground() const {
@@ -352,6 +597,7 @@ GroundMapParams NbvParams::ground() const {
   g.floor_z_m = floor_z_m;
   g.estimate_floor = estimate_floor;
   g.unknown_clearance_m = unknown_clearance_m;
+  g.seen_floor_traversable = seen_floor_traversable;
   g.step_height_m = step_height_m;
   g.robot_height_m = robot_height_m;
   g.region = region;
@@ -380,6 +626,8 @@ std::vector<ViewTarget> representativeTargets(const VoxelStore& store, const std
     }
     t.view_dir = -r.s;
     t.length_m = r.length;
+    t.normal = r.n;
+    t.tangent = r.f_grad;
     out.push_back(t);
   }
   return out;
@@ -397,6 +645,7 @@ std::vector<ViewTarget> patchTargets(const std::vector<FrontierPatch>& patches) 
     t.voxel = p.voxels[0];
     t.view_dir = -p.n;
     t.length_m = 0.0;  // unused: the baseline's gain is the ray-cast Unknown count
+    t.normal = p.n;
     out.push_back(t);
   }
   return out;
@@ -472,7 +721,10 @@ NbvResult planNextBestView(NbvSetup&& setup, const FrontierResult& frontiers, st
                            std::vector<ViewSample>* samples) {
   const std::unique_ptr<NbvSetup::State> state = std::move(setup.state_);
   NbvSetup::State& s = consume(state.get());
-  return plan(s, representativeTargets(*s.store, frontiers.representatives), seed, samples, nullptr);
+  const std::vector<ViewTarget> targets = representativeTargets(*s.store, frontiers.representatives);
+  if (s.params.gain == NbvGain::kPaper) return plan(s, targets, seed, samples, nullptr, nullptr);
+  const ProbeGain probe(*s.store, targets, s.params.sampler.sensor, s.params.probe);
+  return plan(s, targets, seed, samples, nullptr, &probe);
 }
 
 NbvResult planNextBestView(NbvSetup&& setup, const std::vector<FrontierPatch>& patches, std::uint64_t seed,
@@ -490,7 +742,7 @@ NbvResult planNextBestView(NbvSetup&& setup, const std::vector<FrontierPatch>& p
     const std::vector<std::uint64_t> g = rayCastGains(*s.store, poses, rg, s.threaded);
     return std::vector<double>(g.begin(), g.end());
   };
-  return plan(s, patchTargets(patches), seed, samples, gain);
+  return plan(s, patchTargets(patches), seed, samples, gain, nullptr);
 }
 
 NbvResult planNextBestView(const VoxelStore& store, const FrontierResult& frontiers, const RobotPose& pose,

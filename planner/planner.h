@@ -18,6 +18,7 @@
 #include <surfront/kernels/pipeline.h>
 #include <surfront/map/voxel_store.h>
 #include <surfront/planner/ground_map.h>
+#include <surfront/planner/view_gain.h>
 #include <surfront/planner/view_sampler.h>
 #include <surfront/planner/view_utility.h>
 
@@ -26,6 +27,17 @@ namespace surfront {
 // The robot's pose: the position of its sensor (z is used for the distance order of Alg. 1 only; the
 // views are sampled at the floor plus sensor_height_m) and its heading.
 using RobotPose = SensorPose;
+
+// How the surface frontier method measures a view's information gain I. kPaper: the length of the
+// frontier representatives it sees (the paper's Eq. 1). kProbes: the Unknown cells beyond the frontiers,
+// where their surfaces continue, that its rays reach (view_gain.h). The free-space baseline always
+// counts the Unknown voxels its rays reach (rayCastGain).
+enum class NbvGain { kPaper, kProbes };
+
+// How the next view is chosen among the valid ones. kGreedy: the best utility U (the paper's). kTour:
+// the first stop of a short open tour from the robot over the clusters of targets, each visited at
+// its cluster's best view (planner/tour.h), so no cluster near the robot is left behind for later.
+enum class NbvMode { kGreedy, kTour };
 
 // Every sensor, robot, sampling and utility parameter. Defaults and the reasons for them are in
 // nbvParamInfo() (and `surfront nbv --list-params`).
@@ -38,8 +50,17 @@ struct NbvParams {
   double floor_z_m = 0.0;
   bool estimate_floor = true;
   double unknown_clearance_m = 0.2;
+  bool seen_floor_traversable = true;
   double gamma = 0.35;
   double ray_spacing_rad = 2.0 * std::numbers::pi / 180.0;
+  NbvGain gain = NbvGain::kProbes;
+  ProbeGainParams probe;
+  // A view is valid only when its predicted gain reaches this: probe cells (kProbes), Unknown voxels
+  // (the baseline's gain); 0 keeps every view that sees a target (kPaper always does).
+  double min_gain = 4.0;
+  NbvMode mode = NbvMode::kTour;
+  // kTour: targets within this distance of a cluster's first target join it.
+  double tour_cluster_radius_m = 1.0;
   // The robot's speeds (docs/design.md §6, Pioneer-like). The planner does not use them; a mission loop
   // turns paths and turns into time with them.
   double linear_speed_mps = 0.5;
@@ -73,6 +94,8 @@ struct NbvView {
   double info_raw = 0.0;         // visible frontier length (sf, m) or Unknown voxel count (ff)
   double cost_m = 0.0;           // path length
   std::vector<std::uint32_t> visible;  // ids of the representatives (patches) it sees
+  // kProbes: the probe cells it is predicted to see (view_gain.h), ascending by probe id.
+  std::vector<Index3> seen_cells;
 };
 
 // Wall time of each part of a plan.
@@ -82,6 +105,7 @@ struct NbvTimings {
   double path_ms = 0.0;        // Dijkstra
   double sampling_ms = 0.0;    // Alg. 1
   double utility_ms = 0.0;     // I, C, U and the ranking
+  double tour_ms = 0.0;        // kTour: the clusters, their path costs and the tour
   double total_ms = 0.0;       // the plan's wall time, its setup's included
 };
 
@@ -95,6 +119,27 @@ struct NbvResult {
   std::size_t targets = 0;            // representatives or patches considered
   std::size_t scene_quads = 0;        // faces in the visibility scene
   std::size_t scene_chunks = 0;       // of the map's chunks, those built into the scene
+  std::size_t low_gain_views = 0;     // sampled views left out for a gain below min_gain
+  // Ids of the targets no valid view was found for (none sampled in reachable C_free, or all below
+  // min_gain), ascending.
+  std::vector<std::uint32_t> viewless;
+  // kTour: the tour's stops (the best view first), each its cluster's best view, and its length in
+  // path metres plus turning (NbvParams::linear_speed_mps / angular_speed_radps metres per radian).
+  std::vector<SensorPose> tour;
+  double tour_cost_m = 0.0;
+  // When no view is valid: for each target without a view, the reachable cell of C_free nearest to it
+  // (in x, y) and a pose there facing it, cheapest path first. Driving there and looking around maps
+  // the ground between the robot's known free space and the target, which is what keeps the target's
+  // views out of reach (a gap between shelves, a floor seen only from afar).
+  struct Approach {
+    std::uint32_t target_id = 0;
+    Eigen::Vector3d target_p = Eigen::Vector3d::Zero();
+    SensorPose pose;
+    double cost_m = 0.0;      // path length to the pose
+    double distance_m = 0.0;  // from the pose to the target, in x, y
+    std::vector<Eigen::Vector2d> path;  // cell centres from the robot to the pose
+  };
+  std::vector<Approach> approaches;
 };
 
 // Surface frontier method: targets are the representatives (view_dir -s, weight `length`; seen when

@@ -231,12 +231,26 @@ std::vector<SampledView> GroundViewSampler::sample(const std::vector<ViewTarget>
       // The mean of unit vectors within +-fov_h/2 of to_f stays within it; the sum's scale is irrelevant.
       return sum.squaredNorm() > 0 ? std::atan2(sum.y(), sum.x()) : az_f;
     };
+    // The horizontal distances at which f is in range and in the vertical field of view: with
+    // feasible_distance, the draws' l in [r_min, r_max] is mapped onto them, so that no test is spent
+    // where f cannot be seen (a floor target nearer than about 1.3 m, the top of a wall farther than
+    // the range allows).
+    double l_lo = P.r_min_m, l_hi = P.r_max_m;
+    if (P.feasible_distance) {
+      const double dz = std::abs(f.p.z() - z);
+      const double range2 = P.sensor.range_m * P.sensor.range_m - dz * dz;
+      l_lo = std::max(P.r_min_m, dz / std::tan(0.5 * P.sensor.fov_v_rad));
+      l_hi = std::min(P.r_max_m, range2 > 0 ? std::sqrt(range2) : -1.0);
+      if (!(l_lo <= l_hi)) return out;  // f cannot be in view from the floor at any distance
+    }
+    const double l_scale = P.r_max_m > P.r_min_m ? (l_hi - l_lo) / (P.r_max_m - P.r_min_m) : 0.0;
     int tests = 0;
     for (std::size_t k = 0; k < n_w && tests < P.n_w_test; ++k) {
       const double a = base + draws[k].theta;
+      const double l = l_lo + (draws[k].l - P.r_min_m) * l_scale;
       ViewSample s;
       s.target = ti;
-      s.w = Eigen::Vector3d(f.p.x() + draws[k].l * std::cos(a), f.p.y() + draws[k].l * std::sin(a), z);
+      s.w = Eigen::Vector3d(f.p.x() + l * std::cos(a), f.p.y() + l * std::sin(a), z);
       const Eigen::Vector2i c = ground_->cellOf(s.w.x(), s.w.y());
       if (!roomy(c.x(), c.y())) {
         s.outcome = ViewSample::Outcome::kTooClose;

@@ -35,6 +35,11 @@ struct ViewTarget {
   Eigen::Vector3d view_dir = Eigen::Vector3d::Zero();  // unit, from the target toward where to view it
                                                        // from (-s, or the patch's -n); zero: any side
   double length_m = 0.0;                           // frontier length it stands for (info gain weight)
+  // The surface it lies on, for the probe gain (view_gain.h): its unit normal toward the open side
+  // (a representative's n, a patch's n toward the unknown) and, for a representative, the unit contour
+  // tangent f_grad. Zero where unknown.
+  Eigen::Vector3d normal = Eigen::Vector3d::Zero();
+  Eigen::Vector3d tangent = Eigen::Vector3d::Zero();
 };
 
 // The checks of a target from a sensor position, each one of the utility's "visible" conditions.
@@ -116,6 +121,9 @@ struct GroundSamplerParams {
   double sigma_m = 0.5;          // the yaw's neighbour weights: exp(-d^2 / (2 sigma^2)), d <= 3 sigma
   double r_min_m = 0.5;          // samples at distances in [r_min, r_max] from the target
   double r_max_m = 3.5;
+  // Draw l only from the part of [r_min, r_max] at which the target is in range and in the vertical
+  // field of view from the sensor's height (the paper draws from all of it).
+  bool feasible_distance = true;
 };
 
 // Alg. 1 for a robot on the ground map's floor: w = f_xy + l R(theta) unit(dir_xy) at the sensor's

@@ -191,6 +191,10 @@ RgbCanvas renderLinePlot(const PlotSpec& spec) {
       any = true;
       const double x = l.px(ser.x[i]), y = l.py(ser.y[i]);
       drawn.push_back({x, y});
+      if (ser.markers) {
+        c.disc(x, y, 2.5 * s, ser.colour);
+        continue;
+      }
       const bool prev = i > 0 && usable(ser.x[i - 1], ser.y[i - 1]);
       const bool next = i + 1 < n && usable(ser.x[i + 1], ser.y[i + 1]);
       if (next) {

@@ -17,6 +17,7 @@ struct PlotSeries {
   std::string name;  // legend entry; "" leaves the series out of the legend
   std::vector<double> x, y;  // points (x[i], y[i]); NaN or infinite values break the line there
   Rgb colour = {31, 100, 190};
+  bool markers = false;      // a dot at every point and no line (a scatter plot)
 };
 
 // A whole plot: labels, series, axis ranges and image size.

@@ -2,7 +2,7 @@
 """Plots of the paper reproduction (bench/reproduce_paper): Fig. 6 (detection time per decision step,
 both detectors on the same maps, the surface pipeline split by stage) and Fig. 7 (frontier counts per
 decision step), one PNG each per world, from DIR/fig67_<world>/steps.csv; and coverage against
-distance for every Table I mission, from DIR/<world>_<method>_<seed>/trajectory.csv.
+distance for every Table I mission, from DIR/<world>_<config>_<seed>/trajectory.csv.
 
     plot_paper.py DIR
 """
@@ -66,15 +66,25 @@ def fig7(rows, world, out):
     plt.close(fig)
 
 
+COLOURS = {"sf-greedy": "tab:cyan", "sf-tour": "tab:blue", "ff-greedy": "tab:orange", "ff-tour": "tab:red",
+           "oracle": "black"}
+
+
 def coverage(root, world, out):
     fig, ax = plt.subplots(figsize=(8, 4.5))
+    labelled = set()
     for path in sorted(glob.glob(os.path.join(root, f"{world}_*_*", "trajectory.csv"))):
         name = os.path.basename(os.path.dirname(path))
-        method = name.split("_")[-2]
+        parts = name[len(world) + 1:].rsplit("_", 1)
+        if len(parts) != 2 or parts[0] not in COLOURS:
+            continue
+        config = parts[0]
         rows = read_csv(path)
         ax.plot([float(r["distance_m"]) for r in rows], [100 * float(r["coverage"]) for r in rows],
-                color="tab:blue" if method == "sf" else "tab:red", alpha=0.7, lw=1,
-                label=method.upper() if name.endswith("_1") else None)
+                color=COLOURS[config], alpha=0.7, lw=1.5 if config == "oracle" else 1,
+                label=None if config in labelled else config)
+        labelled.add(config)
+    ax.axhline(95, color="grey", lw=0.8, ls="--")
     ax.set_xlabel("distance travelled (m)")
     ax.set_ylabel("coverage of the observable surface (%)")
     ax.set_ylim(0, 100)
@@ -97,8 +107,15 @@ def main():
             continue
         fig6(rows, world, os.path.join(root, f"fig6_{world}.png"))
         fig7(rows, world, os.path.join(root, f"fig7_{world}.png"))
-        coverage(root, world, os.path.join(root, f"coverage_{world}.png"))
-        print(f"plots for {world} in {root}")
+        print(f"Fig. 6 and 7 of {world} in {root}")
+    table = os.path.join(root, "table_i.json")
+    if os.path.exists(table):
+        import json
+        with open(table) as f:
+            worlds = sorted({row["world"] for row in json.load(f)["rows"]})
+        for world in worlds:
+            coverage(root, world, os.path.join(root, f"coverage_{world}.png"))
+            print(f"coverage plot of {world} in {root}")
 
 
 if __name__ == "__main__":

@@ -67,7 +67,8 @@ IntegrateStats Mapper::integrate(const DepthScan& scan, double range_m) {
   return stats;
 }
 
-std::size_t Mapper::clearCylinder(const Eigen::Vector2d& centre, double radius_m, double z_lo_m, double z_hi_m) {
+std::size_t Mapper::clearCylinder(const Eigen::Vector2d& centre, double radius_m, double z_lo_m, double z_hi_m,
+                                  const std::function<bool(const Eigen::Vector2d&)>& column) {
   const double r = options_.resolution_m;
   const int n = static_cast<int>(std::ceil(radius_m / r));
   const Index3 c = store_.indexOf(Eigen::Vector3d(centre.x(), centre.y(), z_lo_m));
@@ -81,6 +82,7 @@ std::size_t Mapper::clearCylinder(const Eigen::Vector2d& centre, double radius_m
         const Index3 v(c.x() + dx, c.y() + dy, z);
         const Eigen::Vector3d p = store_.centre(v);
         if ((p.head<2>() - centre).squaredNorm() > radius_m * radius_m) continue;
+        if (column && !column(p.head<2>())) continue;
         const octomap::OcTreeKey k(static_cast<octomap::key_type>(v.x() + kOctomapKeyOffset),
                                    static_cast<octomap::key_type>(v.y() + kOctomapKeyOffset),
                                    static_cast<octomap::key_type>(v.z() + kOctomapKeyOffset));

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -51,9 +52,10 @@ class Mapper {
   IntegrateStats integrate(const DepthScan& scan, double range_m);
   // Marks the vertical cylinder of the robot's body free (its own volume cannot be occupied): the
   // footprint clearing a mapping stack does under a ground robot, which a sensor cannot see. The
-  // voxels whose centre lies within radius_m of `centre` and in [z_lo_m, z_hi_m]; returns the number
-  // of store voxels that changed.
-  std::size_t clearCylinder(const Eigen::Vector2d& centre, double radius_m, double z_lo_m, double z_hi_m);
+  // voxels whose centre lies within radius_m of `centre` and in [z_lo_m, z_hi_m], and, when `column`
+  // is given, in the columns whose centre it accepts; returns the number of store voxels that changed.
+  std::size_t clearCylinder(const Eigen::Vector2d& centre, double radius_m, double z_lo_m, double z_hi_m,
+                            const std::function<bool(const Eigen::Vector2d&)>& column = {});
   // Refreshes the store's exposed voxels (and neighbour table) after the edits above.
   void refresh(bool threaded = true) { store_.refreshExposed(threaded); }
 

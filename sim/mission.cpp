@@ -3,9 +3,11 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <optional>
 #include <sstream>
+#include <unordered_map>
 
 #include <surfront/core/error.h>
 #include <surfront/core/parallel.h>
@@ -32,12 +34,65 @@ std::uint64_t stepSeed(std::uint64_t seed, std::uint64_t step) {
 
 std::size_t countVoxels(const VoxelSet& s) { return s.voxels.size(); }
 
+// Ranks from 1, ties given their mean rank.
+std::vector<double> ranks(const std::vector<double>& v) {
+  std::vector<std::size_t> order(v.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::stable_sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return v[a] < v[b]; });
+  std::vector<double> r(v.size());
+  for (std::size_t i = 0; i < order.size();) {
+    std::size_t j = i;
+    while (j + 1 < order.size() && v[order[j + 1]] == v[order[i]]) ++j;
+    const double mean = 0.5 * static_cast<double>(i + j) + 1.0;
+    for (std::size_t k = i; k <= j; ++k) r[order[k]] = mean;
+    i = j + 1;
+  }
+  return r;
+}
+
+}  // namespace
+
+double spearman(const std::vector<double>& x, const std::vector<double>& y) {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  if (x.size() != y.size() || x.size() < 3) return nan;
+  const std::vector<double> rx = ranks(x), ry = ranks(y);
+  const double n = static_cast<double>(x.size());
+  const double mean = 0.5 * (n + 1.0);
+  double sxy = 0, sxx = 0, syy = 0;
+  for (std::size_t i = 0; i < rx.size(); ++i) {
+    sxy += (rx[i] - mean) * (ry[i] - mean);
+    sxx += (rx[i] - mean) * (rx[i] - mean);
+    syy += (ry[i] - mean) * (ry[i] - mean);
+  }
+  if (!(sxx > 0 && syy > 0)) return nan;
+  return sxy / std::sqrt(sxx * syy);
+}
+
+double longestNoGain(const std::vector<TrajectoryPoint>& trajectory, double rise, double until) {
+  // Two pointers over the scans, whose coverage never falls: for each start i, the farthest scan j
+  // before coverage reaches `until` whose coverage is less than `rise` above i's.
+  double longest = 0.0;
+  std::size_t j = 0;
+  for (std::size_t i = 0; i < trajectory.size(); ++i) {
+    if (trajectory[i].coverage >= until) break;
+    j = std::max(j, i);
+    while (j + 1 < trajectory.size() && trajectory[j + 1].coverage < until &&
+           trajectory[j + 1].coverage - trajectory[i].coverage < rise) {
+      ++j;
+    }
+    longest = std::max(longest, trajectory[j].distance_m - trajectory[i].distance_m);
+  }
+  return longest;
+}
+
+namespace {
+
 // One mission's state: the robot, the simulated clock and the map.
 class Runner {
  public:
   Runner(const World& world, const WorldTracer& tracer, const GroundTruth& truth, const MissionParams& p)
       : world_(world), tracer_(tracer), truth_(truth), p_(p), mapper_(MapperOptions{p.resolution_m, p.clear_max_range}),
-        spec_(p.sensor()) {
+        spec_(p.sensor()), lifecycle_(p.lifecycle) {
     result_.world = world.name;
     result_.method = p.method;
     result_.seed = p.seed;
@@ -45,8 +100,11 @@ class Runner {
     result_.sensor_height_m = p.nbv.sampler.sensor_height_m;
     xy_ = world.start;
     yaw_ = world.start_yaw;
-    band_lo_ = world.floor_z + p.nbv.step_height_m;
-    band_hi_ = world.floor_z + p.nbv.robot_height_m;
+    // The centres of the first and last layer of the ground map's band, for clearing the robot's
+    // footprint layer by layer.
+    const auto [z_lo, z_hi] = bandLayers(world.floor_z, p.nbv.step_height_m, p.nbv.robot_height_m, p.resolution_m);
+    band_lo_ = (z_lo + 0.5) * p.resolution_m;
+    band_hi_ = (z_hi + 0.5) * p.resolution_m;
     plan_radius_ = p.nbv.sampler.robot_radius_m + p.safety_margin_m;
   }
 
@@ -54,9 +112,12 @@ class Runner {
     checkCollision(xy_);
     // The area the robot is placed in is known free, as exploration planners assume at the start
     // (the sensor cannot see the band below it within about a metre): the robot's band is cleared
-    // within start_clear_radius_m, never farther than the world's true clearance there.
-    const double start_r = std::min(p_.start_clear_radius_m, truth_.clearance(xy_) - 0.05);
-    if (start_r > p_.nbv.sampler.robot_radius_m) mapper_.clearCylinder(xy_, start_r, band_lo_, band_hi_);
+    // within start_clear_radius_m, in the columns the world leaves free (whose whole cell is clear of
+    // its geometry), so that a start in a corridor knows the corridor around it too.
+    const double cell_half_diagonal = 0.5 * std::sqrt(2.0) * p_.resolution_m;
+    mapper_.clearCylinder(xy_, p_.start_clear_radius_m, band_lo_, band_hi_, [&](const Eigen::Vector2d& c) {
+      return truth_.clearance(c) > cell_half_diagonal;
+    });
     scan();
     // The mission starts with one full turn in place.
     rotateBy(2 * std::numbers::pi);
@@ -71,7 +132,7 @@ class Runner {
         break;
       }
       StepRecord rec;
-      if (!decide(step, rec)) break;
+      if (!(p_.method == ExploreMethod::kOracle ? visitOracleView(step, rec) : decide(step, rec))) break;
       result_.steps.push_back(rec);
       if (progress) progress(result_.steps.back(), result_);
       quiet_steps = rec.changed < p_.min_change ? quiet_steps + 1 : 0;
@@ -91,6 +152,26 @@ class Runner {
     }
     result_.distance_m = dist_;
     result_.time_s = t_;
+    std::vector<double> predicted, realised;
+    for (const StepRecord& st : result_.steps) {
+      if (st.views == 0) continue;  // the last decision, which found nothing to do
+      predicted.push_back(st.predicted_gain);
+      realised.push_back(static_cast<double>(st.new_covered));
+    }
+    result_.gain_rank_correlation = spearman(predicted, realised);
+    result_.longest_no_gain_m = longestNoGain(result_.trajectory, 0.01, 0.95);
+    result_.distance_after_95_m = std::numeric_limits<double>::quiet_NaN();
+    for (const TrajectoryPoint& tp : result_.trajectory) {
+      if (tp.coverage >= 0.95) {
+        result_.distance_after_95_m = dist_ - tp.distance_m;
+        break;
+      }
+    }
+    for (const TargetSite& site : lifecycle_.sites()) {
+      if (!site.unresolvable) continue;
+      result_.unresolvable_sites.push_back(site);
+      result_.unresolvable_reasons.push_back(lifecycle_.reason(site));
+    }
     result_.compute_s = compute_ms_ / 1000.0;
     if (final_map != nullptr) *final_map = std::move(mapper_);
     return std::move(result_);
@@ -170,6 +251,7 @@ class Runner {
     const double res = store.resolution();
     const double r = plan_radius_ - 0.75 * res;
     const int n = static_cast<int>(std::ceil(r / res)) + 1;
+    // The ground map's band layers.
     const int z_lo = store.indexOf(Eigen::Vector3d(0, 0, band_lo_)).z();
     const int z_hi = store.indexOf(Eigen::Vector3d(0, 0, band_hi_)).z();
     for (std::size_t i = 0; i + 1 < rest.size(); ++i) {
@@ -183,8 +265,6 @@ class Runner {
             const Eigen::Vector3d cc = store.centre(Index3(c.x() + dx, c.y() + dy, 0));
             if ((cc.head<2>() - q).squaredNorm() >= r * r) continue;
             for (int z = z_lo; z <= z_hi; ++z) {
-              const double zc = (z + 0.5) * res;
-              if (zc < band_lo_ || zc > band_hi_) continue;
               if (acc.occupied(Index3(c.x() + dx, c.y() + dy, z))) return true;
             }
           }
@@ -196,7 +276,9 @@ class Runner {
 
   // Drives along the waypoints (the first is the robot's position), turning in place at each corner.
   // Returns false when a scan on the way showed the rest of the path blocked.
-  bool follow(const std::vector<Eigen::Vector2d>& waypoints) {
+  bool followUnchecked(const std::vector<Eigen::Vector2d>& waypoints) { return follow(waypoints, false); }
+
+  bool follow(const std::vector<Eigen::Vector2d>& waypoints, bool check_blocked = true) {
     for (std::size_t i = 1; i < waypoints.size(); ++i) {
       const Eigen::Vector2d a = xy_, b = waypoints[i];
       const double len = (b - a).norm();
@@ -212,6 +294,7 @@ class Runner {
         dist_ = d0 + s;
       };
       auto still_clear = [&] {
+        if (!check_blocked) return true;
         std::vector<Eigen::Vector2d> rest{xy_};
         rest.insert(rest.end(), waypoints.begin() + static_cast<std::ptrdiff_t>(i), waypoints.end());
         return !blocked(rest);
@@ -222,7 +305,8 @@ class Runner {
     return true;
   }
 
-  bool decide(int step, StepRecord& rec) {
+  // Brings the store up to date and records the decision's step, clock, distance, coverage and map.
+  const VoxelStore& beginStep(int step, StepRecord& rec) {
     mapper_.refresh(p_.threaded);
     const VoxelStore& store = mapper_.store();
     rec.step = step;
@@ -232,8 +316,71 @@ class Runner {
     rec.occupied = store.occupiedCount();
     rec.free = store.freeCount();
     rec.exposed = store.exposedVoxels().size();
+    return store;
+  }
+
+  // Runs `act` (the robot's motion and scans for one step) and records what it did to the map: voxels
+  // changed, observable voxels newly covered, the mapping time. The store is up to date afterwards.
+  template <class Act>
+  void measure(StepRecord& rec, Act&& act) {
+    step_changed_ = 0;
+    step_map_ms_ = 0.0;
+    const std::size_t covered_before = truth_.coveredCount(mapper_.store());
+    act();
+    rec.changed = step_changed_;
+    mapper_.refresh(p_.threaded);
+    const std::size_t covered_after = truth_.coveredCount(mapper_.store());
+    rec.new_covered = covered_after > covered_before ? covered_after - covered_before : 0;
+    rec.map_ms = step_map_ms_;
+  }
+
+  // --method oracle: drives to the next view of the clairvoyant tour (planned at the first step) and
+  // looks from it. The mission completes when the goal coverage is reached or the tour ends.
+  bool visitOracleView(int step, StepRecord& rec) {
+    const VoxelStore& store = beginStep(step, rec);
+    if (!oracle_) {
+      const auto t0 = Clock::now();
+      oracle_ = planOracle(world_, tracer_, truth_, spec_, p_.nbv.sampler.sensor_height_m, p_.oracle, p_.threaded);
+      rec.plan.total_ms = msSince(t0);
+      compute_ms_ += rec.plan.total_ms;
+    }
+    if (rec.coverage >= p_.oracle.coverage_goal) {
+      finish("complete", "the oracle reached its goal coverage " + formatValue(p_.oracle.coverage_goal));
+      result_.steps.push_back(rec);
+      return false;
+    }
+    if (next_oracle_view_ >= oracle_->views.size()) {
+      finish("complete", "the oracle's tour of " + std::to_string(oracle_->views.size()) +
+                             " views ended (predicted coverage " + formatValue(oracle_->predicted_coverage) + ")");
+      result_.steps.push_back(rec);
+      return false;
+    }
+    const OracleView& v = oracle_->views[next_oracle_view_++];
+    rec.views = oracle_->views.size() - next_oracle_view_ + 1;
+    rec.predicted_gain = static_cast<double>(v.new_voxels);
+    rec.goal = Eigen::Vector3d(v.xy.x(), v.xy.y(), v.yaw_rad);
+    const std::vector<Eigen::Vector2d> path = oraclePath(truth_, xy_, v.xy);
+    rec.cost_m = 0.0;
+    for (std::size_t i = 1; i < path.size(); ++i) rec.cost_m += (path[i] - path[i - 1]).norm();
+    measure(rec, [&] {
+      // The oracle knows the world: its path runs through free space, so the map is not asked whether
+      // it is blocked.
+      if (!path.empty() && followUnchecked(path)) {
+        rotateTo(v.yaw_rad);
+        scan();
+        next_scan_ = t_ + p_.scan_interval_s;
+      } else {
+        ++result_.aborted_paths;
+      }
+    });
+    return true;
+  }
+
+  bool decide(int step, StepRecord& rec) {
+    const VoxelStore& store = beginStep(step, rec);
 
     NbvParams np = p_.nbv;
+    np.probe.no_return_clears = p_.clear_max_range;
     np.sampler.robot_radius_m = plan_radius_;
     np.estimate_floor = false;
     np.floor_z_m = world_.floor_z;
@@ -291,21 +438,53 @@ class Runner {
     const double reach = p_.nbv.sampler.sensor.range_m * std::sin(p_.nbv.sampler.sensor.fov_v_rad / 2);
     const double res = store.resolution();
     // q is the centre of the voxel beyond the frontier: resolvable when part of it is within reach.
-    auto resolvable = [&](const Eigen::Vector3d& q) { return std::abs(q.z() - zs) - 0.5 * res <= reach; };
-    const double look = res;
-    // Targets near one that a view was chosen for and that its scans left unchanged are dropped too
-    // (both methods alike): a frontier the planner deems visible but the sensor cannot resolve, e.g.
-    // in a corner or at a grazing angle, would otherwise be chosen again and again.
-    auto exhausted = [&](const Eigen::Vector3d& q) {
-      for (const auto& e : exhausted_) {
-        if ((e - q).squaredNorm() <= p_.exhausted_radius_m * p_.exhausted_radius_m) return true;
+    auto in_reach = [&](const Eigen::Vector3d& q) { return std::abs(q.z() - zs) - 0.5 * res <= reach; };
+    // The detector's targets: ids, positions, and the point beyond each on its unknown side.
+    std::vector<std::uint32_t> ids;
+    std::unordered_map<std::uint32_t, std::size_t> index_of;
+    std::vector<Eigen::Vector3d> where, beyond;
+    if (surface) {
+      for (const Representative& r : sf.representatives) {
+        ids.push_back(r.id);
+        where.push_back(r.p);
+        beyond.push_back(r.p + res * r.s);
       }
-      return false;
-    };
-    std::erase_if(sf.representatives,
-                  [&](const Representative& r) { return !resolvable(r.p + look * r.s) || exhausted(r.p); });
-    std::erase_if(ff.patches, [&](const FrontierPatch& f) { return !resolvable(f.p + look * f.n) || exhausted(f.p); });
-    rec.detect.targets = p_.method == ExploreMethod::kSurface ? sf.representatives.size() : ff.patches.size();
+    } else {
+      for (const FrontierPatch& f : ff.patches) {
+        ids.push_back(f.id);
+        where.push_back(f.p);
+        beyond.push_back(f.p + res * f.n);
+      }
+    }
+    for (std::size_t k = 0; k < ids.size(); ++k) index_of.emplace(ids[k], k);
+    // Settle the last step's attempts, then leave out the targets out of reach or at a site given up.
+    const std::vector<std::int64_t> site_of = lifecycle_.update(where, store, step);
+    for (const TargetSite& site : lifecycle_.sites()) {
+      if (site.unresolvable && site.marked_step == step) rec.newly_unresolvable.push_back(site.id);
+    }
+    result_.unresolvable_count += rec.newly_unresolvable.size();
+    std::vector<std::uint8_t> drop(ids.size(), 0);
+    std::vector<MissionResult::Remaining> left_out;
+    for (std::size_t k = 0; k < ids.size(); ++k) {
+      MissionResult::Remaining rem{ids[k], where[k], "", -1};
+      if (!in_reach(beyond[k])) {
+        rem.reason = "out_of_reach";
+        ++rec.out_of_reach;
+      } else if (site_of[k] >= 0) {
+        rem.reason = "unresolvable";
+        rem.site = site_of[k];
+        ++rec.unresolvable;
+      } else {
+        continue;
+      }
+      drop[k] = 1;
+      left_out.push_back(rem);
+    }
+    auto dropped = [&](std::uint32_t id) { return drop[index_of.at(id)] != 0; };
+    std::erase_if(sf.representatives, [&](const Representative& r) { return dropped(r.id); });
+    std::erase_if(ff.patches, [&](const FrontierPatch& f) { return dropped(f.id); });
+    rec.active_targets = surface ? sf.representatives.size() : ff.patches.size();
+    rec.detect.targets = rec.active_targets;
 
     const auto t0 = Clock::now();
     NbvResult plan = surface ? planNextBestView(std::move(*setup), sf, seed)
@@ -315,46 +494,100 @@ class Runner {
     rec.plan.visibility_ms = scene_ms;  // the kept scene's build or update
     rec.plan.total_ms += scene_ms;
     rec.views = plan.views.size();
+    rec.viewless = plan.viewless.size();
+    rec.tour_cost_m = plan.tour_cost_m;
+    // What would remain if the mission ended here.
+    result_.remaining = left_out;
+    for (std::uint32_t id : plan.viewless) result_.remaining.push_back({id, where[index_of.at(id)], "no_valid_view", -1});
+    std::sort(result_.remaining.begin(), result_.remaining.end(),
+              [](const MissionResult::Remaining& a, const MissionResult::Remaining& b) { return a.id < b.id; });
     if (plan.views.empty()) {
-      finish("no_valid_view", plan.reason.empty() ? "the planner found no valid view" : plan.reason);
+      // Before giving up, look around once from here: the map near the robot (a door frame, the floor
+      // of a narrow passage) may be what keeps the views out of reach, and one turn maps it afresh.
+      if (!(last_lookaround_xy_ - xy_).allFinite() || (last_lookaround_xy_ - xy_).norm() > p_.lookaround_distance_m) {
+        last_lookaround_xy_ = xy_;
+        rec.lookaround = true;
+        measure(rec, [&] { rotateBy(2 * std::numbers::pi); });
+        ++result_.lookarounds;
+        return true;
+      }
+      // Then drive toward a target no view can be found for, to the reachable spot nearest to it, and
+      // look around there: once per region (targets within lookaround_distance_m of one approached
+      // before are not approached again).
+      for (const NbvResult::Approach& a : p_.approach_targets ? plan.approaches : std::vector<NbvResult::Approach>{}) {
+        if ((a.pose.position_m.head<2>() - xy_).norm() <= p_.lookaround_distance_m) continue;
+        bool done = false;
+        for (const Eigen::Vector3d& q : approached_) {
+          done = done || (q - a.target_p).norm() <= p_.lookaround_distance_m;
+        }
+        if (done) continue;
+        approached_.push_back(a.target_p);
+        rec.approach = true;
+        rec.target = a.target_id;
+        rec.cost_m = a.cost_m;
+        rec.goal = Eigen::Vector3d(a.pose.position_m.x(), a.pose.position_m.y(), a.pose.yaw_rad);
+        std::vector<Eigen::Vector2d> path = a.path;
+        if (path.empty() || (path.back() - a.pose.position_m.head<2>()).norm() > 1e-9) {
+          path.push_back(a.pose.position_m.head<2>());
+        }
+        measure(rec, [&] {
+          if (follow(shortcutPath(plan.ground, xy_, path, plan_radius_))) {
+            last_lookaround_xy_ = xy_;
+            rotateBy(2 * std::numbers::pi);
+          } else {
+            ++result_.aborted_paths;
+          }
+        });
+        ++result_.approaches;
+        return true;
+      }
+      finish("complete", plan.reason.empty() ? "no resolvable target has a valid reachable view" : plan.reason);
       result_.steps.push_back(rec);
       return false;
     }
     const NbvView& best = plan.views.front();
     rec.utility = best.utility;
     rec.info = best.info_raw;
+    rec.predicted_gain = best.info_raw;
     rec.cost_m = best.cost_m;
+    rec.target = best.target_id;
+    rec.seen_targets = best.visible;
+    rec.predicted_cells = best.seen_cells.size();
     rec.goal = Eigen::Vector3d(best.pose.position_m.x(), best.pose.position_m.y(), best.pose.yaw_rad);
 
-    step_changed_ = 0;
-    step_map_ms_ = 0.0;
     std::vector<Eigen::Vector2d> path = plan.path;
     if (path.empty() || (path.back() - best.pose.position_m.head<2>()).norm() > 1e-9) {
       path.push_back(best.pose.position_m.head<2>());
     }
     const std::vector<Eigen::Vector2d> waypoints = shortcutPath(plan.ground, xy_, path, plan_radius_);
-    if (follow(waypoints)) {
-      rotateTo(best.pose.yaw_rad);
-      // Always look once from the view itself.
-      scan();
-      next_scan_ = t_ + p_.scan_interval_s;
-    } else {
-      ++result_.aborted_paths;
-    }
-    rec.changed = step_changed_;
-    if (rec.changed < p_.min_change) {
-      for (std::uint32_t id : best.visible) {
-        if (p_.method == ExploreMethod::kSurface) {
-          for (const auto& r : sf.representatives)
-            if (r.id == id) exhausted_.push_back(r.p);
-        } else {
-          for (const auto& f : ff.patches)
-            if (f.id == id) exhausted_.push_back(f.p);
-        }
+    bool reached = false;
+    measure(rec, [&] {
+      reached = follow(waypoints);
+      if (reached) {
+        rotateTo(best.pose.yaw_rad);
+        // Always look once from the view itself.
+        scan();
+        next_scan_ = t_ + p_.scan_interval_s;
+      } else {
+        ++result_.aborted_paths;
       }
-      ++result_.exhausted_views;
+    });
+    const VoxelStore& after = mapper_.store();
+    for (const Index3& c : best.seen_cells) rec.realised_cells += after.state(c) != VoxelState::kUnknown ? 1 : 0;
+    if (rec.changed < p_.min_change) ++result_.exhausted_views;
+    // The targets this view was to resolve, each with the cells it was predicted to see near it.
+    std::vector<TargetAttempt> attempts;
+    const double near = p_.lifecycle.radius_m + p_.nbv.probe.depth_m + res;
+    for (std::uint32_t id : best.visible) {
+      TargetAttempt a;
+      a.p = where[index_of.at(id)];
+      for (const Index3& c : best.seen_cells) {
+        if ((after.centre(c) - a.p).squaredNorm() <= near * near) a.cells.push_back(c);
+      }
+      attempts.push_back(std::move(a));
     }
-    rec.map_ms = step_map_ms_;
+    // A view the robot did not reach (its path was found blocked on the way) attempted nothing.
+    if (reached) lifecycle_.attempted(attempts, step);
     return true;
   }
 
@@ -371,7 +604,13 @@ class Runner {
   double band_lo_ = 0.0, band_hi_ = 0.0, plan_radius_ = 0.0;
   double compute_ms_ = 0.0, step_map_ms_ = 0.0;
   std::size_t step_changed_ = 0;
-  std::vector<Eigen::Vector3d> exhausted_;
+  TargetLifecycle lifecycle_;
+  std::optional<OraclePlan> oracle_;  // --method oracle: the tour, planned at the first step
+  std::size_t next_oracle_view_ = 0;
+  // Targets approached because no view was valid (NbvResult::approaches).
+  std::vector<Eigen::Vector3d> approached_;
+  // Where the robot last looked around because no view was valid (NaN: never).
+  Eigen::Vector2d last_lookaround_xy_ = Eigen::Vector2d::Constant(std::numeric_limits<double>::quiet_NaN());
   std::unique_ptr<Visibility> scene_;  // over mapper_.store(), updated before each decision
 };
 
@@ -396,20 +635,52 @@ std::vector<MissionParamInfo> buildMissionInfo() {
                   &P::scan_interval_s));
   v.push_back(own("mission.safety_margin_m", "m", "0.1 m: one voxel of room between the body and mapped obstacles",
                   0, 1, &P::safety_margin_m));
-  v.push_back(own("mission.max_steps", "count", "200 decision steps: a budget no mission here needs", 0, 1e6,
+  v.push_back(own("mission.max_steps", "count",
+                  "1000 decision steps: a safety limit; missions end by themselves (complete) long before", 0, 1e6,
                   &P::max_steps));
-  v.push_back(own("mission.max_time_s", "s", "3600 s simulated: the budget of a long indoor mission", 0, 1e7,
+  v.push_back(own("mission.max_time_s", "s", "14400 s simulated (4 h): a safety limit, as max_steps", 0, 1e7,
                   &P::max_time_s));
   v.push_back(own("mission.no_progress_steps", "count", "8 steps in a row without map change end the mission", 1,
                   1e6, &P::no_progress_steps));
   v.push_back(own("mission.min_change", "voxels", "20 voxels: less is sensor jitter, not progress", 0, 1e9,
                   &P::min_change));
+  v.push_back(own("mission.lookaround_distance_m", "m",
+                  "1 m: with no valid view, the robot turns once in place before the mission completes, unless it "
+                  "did so within this distance",
+                  0, 1e6, &P::lookaround_distance_m));
+  v.push_back(own("mission.approach_targets", "bool",
+                  "false: with no valid view, the mission completes; true: first the robot drives toward a target it has no view of (costly: few such trips pay)",
+                  0, 1, &P::approach_targets));
   v.push_back(own("mission.start_clear_radius_m", "m",
                   "1 m: the sensor's blind band around the start is taken as free (as NBVP does)", 0, 10,
                   &P::start_clear_radius_m));
-  v.push_back(own("mission.exhausted_radius_m", "m",
-                  "0.2 m: targets this near one a fruitless view was chosen for are dropped", 0, 10,
-                  &P::exhausted_radius_m));
+  auto oracle = [&](std::string name, std::string unit, std::string reason, double min, double max, auto member) {
+    v.push_back(nestedParam(memberParam<OracleParams>(std::move(name), std::move(unit), std::move(reason), min, max,
+                                                      member),
+                            &P::oracle));
+  };
+  oracle("oracle.coverage_goal", "1", "0.95: the coverage the methods' distances are compared at", 1e-6, 1,
+         &OracleParams::coverage_goal);
+  oracle("oracle.position_spacing_m", "m", "0.25 m: candidate positions a fraction of the sensor's range apart", 0.01,
+         100, &OracleParams::position_spacing_m);
+  oracle("oracle.yaws", "count", "12: candidate headings 30 deg apart, half the sensor's horizontal FOV", 1, 360,
+         &OracleParams::yaws);
+  oracle("oracle.pixel_stride", "count", "2: every other pixel row and column, a quarter of the rays to cast", 1, 4096,
+         &OracleParams::pixel_stride);
+  auto life = [&](std::string name, std::string unit, std::string reason, double min, double max, auto member) {
+    v.push_back(nestedParam(memberParam<LifecycleParams>(std::move(name), std::move(unit), std::move(reason), min,
+                                                         max, member),
+                            &P::lifecycle));
+  };
+  life("lifecycle.max_attempts", "count",
+       "2 views chosen for a target that leave it a frontier: a third look from where the planner can put the robot "
+       "is no likelier to map it",
+       1, 1e6, &LifecycleParams::max_attempts);
+  life("lifecycle.radius_m", "m", "0.3 m: a frontier resolved by a view moves on by more than this", 1e-3, 100,
+       &LifecycleParams::radius_m);
+  life("lifecycle.revealed_fraction", "1",
+       "0.5: a view that mapped half the cells it was predicted to see for a target made progress on it", 0, 1,
+       &LifecycleParams::revealed_fraction);
   for (const auto& s : nbvParamInfo()) v.push_back(nestedParam(s, &P::nbv));
   for (const auto& s : pipelineParamInfo()) v.push_back(nestedParam(s, &P::pipeline));
   MissionParamInfo radius;
@@ -435,17 +706,31 @@ void setMissionParam(MissionParams& params, const std::string& assignment) {
   applyParam(missionParamInfo(), params, assignment, "surfront explore --list-params");
 }
 
-const char* methodName(ExploreMethod m) { return m == ExploreMethod::kSurface ? "sf" : "ff"; }
+const char* methodName(ExploreMethod m) {
+  switch (m) {
+    case ExploreMethod::kSurface:
+      return "sf";
+    case ExploreMethod::kFreeSpace:
+      return "ff";
+    case ExploreMethod::kOracle:
+      return "oracle";
+  }
+  return "?";
+}
 
 ExploreMethod parseMethod(const std::string& name) {
   if (name == "sf") return ExploreMethod::kSurface;
   if (name == "ff") return ExploreMethod::kFreeSpace;
-  throw ParameterError("method must be 'sf' (surface frontiers) or 'ff' (free-space frontiers), not '" + name + "'");
+  if (name == "oracle") return ExploreMethod::kOracle;
+  throw ParameterError("method must be 'sf' (surface frontiers), 'ff' (free-space frontiers) or 'oracle' (the "
+                       "clairvoyant reference), not '" + name + "'");
 }
 
 void MissionParams::validate() const {
   checkAllParams(missionParamInfo(), *this);
   nbv.validate();
+  lifecycle.validate();
+  oracle.validate();
   Pipeline check(pipeline);
   (void)check;
   sensor().validate();

@@ -79,14 +79,17 @@ TEST(GroundMap, EstimatesTheFloorFromTheDominantLayer) {
 
 TEST(GroundMap, ClassifiesTheHeightBand) {
   VoxelStore s = roomFloor();
-  // Floor at 0.1 m; band = voxel centres in [0.2, 0.7]: z indices 2..6.
-  s.setState(Index3(10, 20, 1), VoxelState::kOccupied);  // centre 0.15: below the step, drivable
-  s.setState(Index3(12, 20, 2), VoxelState::kOccupied);  // centre 0.25: obstacle
-  s.setState(Index3(14, 20, 6), VoxelState::kOccupied);  // centre 0.65: obstacle (robot height 0.6)
-  s.setState(Index3(16, 20, 7), VoxelState::kOccupied);  // centre 0.75: overhang above the robot
+  // Floor at 0.1 m; the band is the layers overlapping (0.2, 0.7]: z indices 2..7 (layer 7, [0.7, 0.8),
+  // touches the robot's top at 0.7).
+  s.setState(Index3(10, 20, 1), VoxelState::kOccupied);  // [0.1, 0.2): below the step, drivable
+  s.setState(Index3(12, 20, 2), VoxelState::kOccupied);  // [0.2, 0.3): obstacle
+  s.setState(Index3(14, 20, 7), VoxelState::kOccupied);  // [0.7, 0.8): obstacle, at the robot's top
+  s.setState(Index3(16, 20, 8), VoxelState::kOccupied);  // [0.8, 0.9): overhang above the robot
   s.setState(Index3(18, 20, 4), VoxelState::kUnknown);   // a hole in the band: not known free
   s.refreshExposed();
-  const GroundMap g(s, GroundMapParams{});
+  GroundMapParams band_only;
+  band_only.seen_floor_traversable = false;
+  const GroundMap g(s, band_only);
   auto at = [&](int x, int y) {
     const Eigen::Vector2i c = g.cellOf((x + 0.5) * 0.1, (y + 0.5) * 0.1);
     return g.cell(c.x(), c.y());
@@ -103,6 +106,48 @@ TEST(GroundMap, ClassifiesTheHeightBand) {
   EXPECT_EQ(g.width(), 42);
   EXPECT_EQ(g.height(), 42);
   EXPECT_EQ(g.cell(0, 0), GroundCell::kUnknown);
+  // With seen floors: the hole, and the rim whose floor was seen but whose band was not, are
+  // traversable; obstacles and columns without a floor stay what they were.
+  const GroundMap seen(s, GroundMapParams{});
+  auto seen_at = [&](int x, int y) {
+    const Eigen::Vector2i c = seen.cellOf((x + 0.5) * 0.1, (y + 0.5) * 0.1);
+    return seen.cell(c.x(), c.y());
+  };
+  EXPECT_EQ(seen_at(18, 20), GroundCell::kTraversable);
+  EXPECT_EQ(seen_at(1, 20), GroundCell::kTraversable);
+  EXPECT_EQ(seen_at(20, 38), GroundCell::kTraversable);
+  EXPECT_EQ(seen_at(12, 20), GroundCell::kObstacle);
+  EXPECT_EQ(seen_at(14, 20), GroundCell::kObstacle);
+  EXPECT_EQ(seen.cell(0, 0), GroundCell::kUnknown);  // the margin: no floor
+}
+
+TEST(GroundMap, SeenFloorWithAnUnseenBandIsTraversableOnlyWithoutAnObstacle) {
+  // Floor at 0.1 m seen everywhere, the band known free only over x < 20: beyond it the sensor saw
+  // the floor but not the band above it (farther than the band's lowest layer reaches).
+  VoxelStore s(0.1);
+  s.fillBox(Index3(0, 0, 0), Index3(39, 9, 0), VoxelState::kOccupied);
+  s.fillBox(Index3(0, 0, 1), Index3(19, 9, 8), VoxelState::kFree);
+  s.setState(Index3(30, 5, 3), VoxelState::kOccupied);  // something in the unseen band
+  s.fillBox(Index3(35, 0, 0), Index3(36, 9, 0), VoxelState::kUnknown);  // floor never seen there
+  s.refreshExposed();
+  GroundMapParams p;
+  p.estimate_floor = false;
+  p.floor_z_m = 0.1;
+  const GroundMap g(s, p);
+  p.seen_floor_traversable = false;
+  const GroundMap strict(s, p);
+  auto at = [](const GroundMap& m, int x, int y) {
+    const Eigen::Vector2i c = m.cellOf((x + 0.5) * 0.1, (y + 0.5) * 0.1);
+    return m.cell(c.x(), c.y());
+  };
+  for (int x = 0; x < 40; ++x) {
+    const GroundCell want = x == 30 ? GroundCell::kObstacle
+                                    : (x == 35 || x == 36 ? GroundCell::kUnknown : GroundCell::kTraversable);
+    EXPECT_EQ(at(g, x, 5), want) << x;
+    EXPECT_EQ(at(strict, x, 5), x < 20 ? GroundCell::kTraversable
+                                       : (x == 30 ? GroundCell::kObstacle : GroundCell::kUnknown))
+        << x;
+  }
 }
 
 TEST(GroundMap, ClearanceAndCFree) {
@@ -130,8 +175,11 @@ TEST(GroundMap, UnknownClearanceKeepsTheRobotAwayFromUnseenColumns) {
   s.refreshExposed();
   GroundMapParams p;
   p.unknown_clearance_m = 0.3;
+  p.seen_floor_traversable = false;  // the band rule alone: the crate column's floor is in the store
   const GroundMap g(s, p);
-  const GroundMap lax(s, GroundMapParams{});  // 0: obstacles only
+  GroundMapParams lax_params;
+  lax_params.seen_floor_traversable = false;
+  const GroundMap lax(s, lax_params);  // 0: obstacles only
   for (int x = 12; x <= 28; ++x) {
     const Eigen::Vector2i c = g.cellOf((x + 0.5) * 0.1, 1.15);  // the row y = 11
     EXPECT_EQ(g.cell(c.x(), c.y()), x == 20 ? GroundCell::kUnknown : GroundCell::kTraversable) << x;
@@ -205,15 +253,20 @@ ReferenceGround referenceGround(const VoxelStore& s, const GroundMapParams& p) {
     for (int x = r.lo.x() - 1; x <= r.hi.x() + 1; ++x) {
       bool obstacle = false, all_free = true, any = false;
       for (int z = r.lo.z() - 2; z <= r.hi.z() + 2; ++z) {
-        const double c = (z + 0.5) * res;
-        if (c < floor + p.step_height_m - 1e-9 * res || c > floor + p.robot_height_m + 1e-9 * res) continue;
+        // The layer overlaps (floor + step, floor + robot height].
+        if (!((z + 1) * res > floor + p.step_height_m + 1e-9 * res) || z * res > floor + p.robot_height_m + 1e-9 * res) {
+          continue;
+        }
         any = true;
         const VoxelState st = s.state(Index3(x, y, z));
         obstacle |= st == VoxelState::kOccupied;
         all_free &= st == VoxelState::kFree;
       }
+      // The floor voxel: the one whose top is the floor surface.
+      const int zf = static_cast<int>(std::floor(floor / res - 1e-6));
+      const bool floor_seen = p.seen_floor_traversable && s.state(Index3(x, y, zf)) == VoxelState::kOccupied;
       r.cells.push_back(obstacle ? GroundCell::kObstacle
-                                 : (any && all_free ? GroundCell::kTraversable : GroundCell::kUnknown));
+                                 : (any && (all_free || floor_seen) ? GroundCell::kTraversable : GroundCell::kUnknown));
     }
   }
   return r;
@@ -241,9 +294,11 @@ TEST(GroundMap, WordLevelPassesEqualVoxelByVoxelReferences) {
       s.setState(a, static_cast<VoxelState>(rng() % 3));
     }
     s.refreshExposed();
-    for (bool estimate : {true, false}) {
+    for (int variant = 0; variant < 4; ++variant) {
+      const bool estimate = variant % 2 == 0;
       GroundMapParams p;
       p.estimate_floor = estimate;
+      p.seen_floor_traversable = variant < 2;
       p.floor_z_m = (fz + 1) * 0.1;
       const ReferenceGround ref = referenceGround(s, p);
       double z = 0;
