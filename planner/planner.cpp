@@ -103,6 +103,9 @@ std::vector<NbvParamInfo> buildNbvInfo() {
                              &P::mode));
   v.push_back(param("planner.min_gain", "cells", "4: a view predicted to reveal fewer cells is not worth the trip", 0,
                     1e9, &P::min_gain));
+  v.push_back(param("planner.min_gain_per_m", "cells/m",
+                    "0.5 per metre: the tail of a mission otherwise drives across the map for a few cells", 0, 1e9,
+                    &P::min_gain_per_m));
   v.push_back(param("planner.tour_cluster_radius_m", "m",
                     "1 m: targets one view can see together (a third of the sensor's range) are one stop", 1e-3, 1e3,
                     &P::tour_cluster_radius_m));
@@ -481,10 +484,11 @@ NbvResult plan(NbvSetup::State& s, const std::vector<ViewTarget>& targets, std::
       for (std::size_t i = 0; i < scored.size(); ++i) scored[i].info_raw = gains[i];
     }
     // Views predicted to reveal too little are not valid (the probe and ray-cast gains count cells).
-    const bool filter = (probes || gain) && params.min_gain > 0.0;
+    const bool filter = (probes || gain) && (params.min_gain > 0.0 || params.min_gain_per_m > 0.0);
     for (std::size_t i = 0; i < scored.size(); ++i) {
       best_gain = std::max(best_gain, scored[i].info_raw);
-      if (filter && scored[i].info_raw < params.min_gain) {
+      if (filter && (scored[i].info_raw < params.min_gain ||
+                     scored[i].info_raw < params.min_gain_per_m * scored[i].cost_m)) {
         ++low_gain;
         continue;
       }
@@ -507,9 +511,10 @@ NbvResult plan(NbvSetup::State& s, const std::vector<ViewTarget>& targets, std::
     r.reason = "no reachable view: none of the " + std::to_string(targets.size()) +
                " frontier targets has a sampled view in C_free reachable from the pose";
   } else if (valid.empty()) {
-    r.reason = "no view worth a trip: the best of the " + std::to_string(sampled_total) +
-               " views sampled for the " + std::to_string(targets.size()) + " targets is predicted to reveal " +
-               formatValue(best_gain) + " cells, below planner.min_gain (" + formatValue(params.min_gain) + ")";
+    r.reason = "no view worth a trip: of the " + std::to_string(sampled_total) + " views sampled for the " +
+               std::to_string(targets.size()) + " targets the best is predicted to reveal " + formatValue(best_gain) +
+               " cells, and none reveals planner.min_gain (" + formatValue(params.min_gain) +
+               ") cells and planner.min_gain_per_m (" + formatValue(params.min_gain_per_m) + ") per metre of its path";
   }
   t = Clock::now();
   if (valid.empty()) {

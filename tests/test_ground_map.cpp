@@ -5,6 +5,7 @@
 #include <limits>
 #include <map>
 #include <random>
+#include <utility>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -338,6 +339,79 @@ TEST(GroundMap, RegionLimitsCFree) {
   EXPECT_GT(inside, 0);
   p.region = Eigen::AlignedBox2d(Eigen::Vector2d(0, 0), Eigen::Vector2d(std::numeric_limits<double>::infinity(), 1));
   EXPECT_THROW(validateGroundMapParams(p), ParameterError);
+}
+
+
+// bandLayers on known heights: the layers that overlap (floor + step, floor + robot height]. A bound on
+// a layer boundary: the layer whose bottom touches the robot's top counts, the layer whose top is the
+// step's height does not (for floors on and off the grid, negative ones, and another resolution); a
+// bound a little off a boundary moves the band by one layer. Then random heights against the
+// definition. Guards: the band taken by voxel centres (the old rule: 0.6 m would end at layer 5), an
+// inclusive step (layer 0 counted), and rounding flipping a bound that is a multiple of the
+// resolution (0.3 / 0.1 is 2.9999999999999996).
+TEST(BandLayers, KnownHeightsAndBoundsOnLayerBoundaries) {
+  using Band = std::pair<int, int>;
+  EXPECT_EQ(bandLayers(0.0, 0.1, 0.6, 0.1), (Band{1, 6}));    // [0.1, 0.2) .. [0.6, 0.7)
+  EXPECT_EQ(bandLayers(0.1, 0.1, 0.6, 0.1), (Band{2, 7}));
+  EXPECT_EQ(bandLayers(-0.3, 0.1, 0.6, 0.1), (Band{-2, 3}));  // (-0.2, 0.3]
+  EXPECT_EQ(bandLayers(0.0, 0.1, 0.6, 0.05), (Band{2, 12}));
+  EXPECT_EQ(bandLayers(0.0, 0.2, 0.3, 0.1), (Band{2, 3}));
+  // Bounds inside layers.
+  EXPECT_EQ(bandLayers(0.05, 0.1, 0.6, 0.1), (Band{1, 6}));   // (0.15, 0.65]
+  EXPECT_EQ(bandLayers(0.0, 0.12, 0.57, 0.1), (Band{1, 5}));
+  EXPECT_EQ(bandLayers(0.0, 0.12, 0.15, 0.1), (Band{1, 1}));  // a band thinner than a layer: one layer
+  // Just off the boundaries.
+  EXPECT_EQ(bandLayers(0.0, 0.0999, 0.6, 0.1), (Band{0, 6}));  // layer 0's top (0.1) is above the step
+  EXPECT_EQ(bandLayers(0.0, 0.1001, 0.6, 0.1), (Band{1, 6}));
+  EXPECT_EQ(bandLayers(0.0, 0.1, 0.5999, 0.1), (Band{1, 5}));  // layer 6's bottom (0.6) is above the top
+  EXPECT_EQ(bandLayers(0.0, 0.1, 0.6001, 0.1), (Band{1, 6}));
+
+  // Random heights, away from the boundaries (where the definition needs the tolerance).
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  int checked = 0;
+  for (int i = 0; i < 2000; ++i) {
+    const double res = 0.02 + 0.2 * u(rng), floor = -2.0 + 4.0 * u(rng);
+    const double step = 0.3 * u(rng), height = step + 0.01 + 1.5 * u(rng);
+    const double a = (floor + step) / res, b = (floor + height) / res;
+    if (std::abs(a - std::round(a)) < 1e-6 || std::abs(b - std::round(b)) < 1e-6) continue;
+    int first = static_cast<int>(std::floor(a)) - 3;
+    while (!((first + 1) * res > floor + step)) ++first;
+    int last = static_cast<int>(std::floor(b)) + 3;
+    while (last * res > floor + height) --last;
+    EXPECT_EQ(bandLayers(floor, step, height, res), (Band{first, last})) << floor << " " << step << " " << height;
+    ++checked;
+  }
+  EXPECT_GT(checked, 1900);
+}
+
+// The ground map classifies with those layers: with the floor surface at 0 m, an occupied voxel in
+// layer 0 (below the step) leaves its column drivable, one in layer 6 (touching the robot's top at
+// 0.6 m) is an obstacle, one in layer 7 an overhang the robot passes under. Guards: the map and
+// bandLayers disagreeing on the band.
+TEST(BandLayers, GroundMapUsesThem) {
+  VoxelStore s(0.1);
+  s.fillBox(Index3(0, 0, -1), Index3(9, 9, -1), VoxelState::kOccupied);
+  s.fillBox(Index3(0, 0, 0), Index3(9, 9, 9), VoxelState::kFree);
+  s.setState(Index3(2, 5, 0), VoxelState::kOccupied);
+  s.setState(Index3(4, 5, 6), VoxelState::kOccupied);
+  s.setState(Index3(6, 5, 7), VoxelState::kOccupied);
+  s.refreshExposed();
+  GroundMapParams p;
+  p.estimate_floor = false;
+  p.floor_z_m = 0.0;
+  p.step_height_m = 0.1;
+  p.robot_height_m = 0.6;
+  p.seen_floor_traversable = false;
+  const GroundMap g(s, p);
+  auto at = [&](int x, int y) {
+    const Eigen::Vector2i c = g.cellOf((x + 0.5) * 0.1, (y + 0.5) * 0.1);
+    return g.cell(c.x(), c.y());
+  };
+  EXPECT_EQ(at(2, 5), GroundCell::kTraversable);
+  EXPECT_EQ(at(4, 5), GroundCell::kObstacle);
+  EXPECT_EQ(at(6, 5), GroundCell::kTraversable);
+  EXPECT_EQ(at(8, 5), GroundCell::kTraversable);
 }
 
 }  // namespace

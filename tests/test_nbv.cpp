@@ -7,6 +7,8 @@
 #include <map>
 #include <numbers>
 #include <set>
+#include <sstream>
+#include <utility>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -848,6 +850,341 @@ TEST(NbvCli, BadPoseExitsTwoWithOneLine) {
   }
   const auto bad_set = test::run(test::cliPath() + " nbv " + map + " --pose 0,0,0.5,0 --set utility.gamma=2");
   EXPECT_EQ(bad_set.status, 2);
+}
+
+
+// ---- the probe gain's planner rules: planner.min_gain, Alg. 1 in batches, the tour, approaches ----
+
+// A floor whose edges at x = x_hi (voxel x_hi - 1 is the last known) and, when x_lo > -30, at x = x_lo
+// border Unknown space: the floor layer beyond them and everything above it is Unknown, as a sensor that
+// has not looked there leaves it. Free above the known floor up to 2 m.
+VoxelStore edgeFloor(int x_lo = -30, int x_hi = 20) {
+  VoxelStore s(kRes);
+  s.fillBox(Index3(x_lo, -30, 0), Index3(x_hi - 1, 30, 0), VoxelState::kOccupied);
+  s.fillBox(Index3(x_lo, -30, 1), Index3(x_hi - 1, 30, 20), VoxelState::kFree);
+  s.refreshExposed();
+  return s;
+}
+
+// A representative on a floor voxel: normal up, tangent along y, 0.5 m of frontier.
+Representative floorRep(std::uint32_t id, const Index3& voxel, const Eigen::Vector3d& s) {
+  Representative r = rep(id, voxel, s, Eigen::Vector3d(0, 0, 1));
+  r.f_grad = Eigen::Vector3d(0, 1, 0);
+  return r;
+}
+
+// Sets every planner.min_gain* bound of the table: planner.min_gain, and any per-metre companion of it
+// (planner.min_gain_per_m, where the planner has one), so that a test's validity rule is min_gain
+// alone.
+void setMinGain(NbvParams& p, double min_gain) {
+  for (const NbvParamInfo& info : nbvParamInfo()) {
+    if (info.name.starts_with("planner.min_gain")) info.set(p, info.name == "planner.min_gain" ? min_gain : 0.0);
+  }
+}
+
+// The probe planner, with every parameter the tests below depend on set here.
+NbvParams probeParams(NbvMode mode = NbvMode::kGreedy) {
+  NbvParams p;
+  p.gain = NbvGain::kProbes;
+  p.mode = mode;
+  p.gamma = 0.35;
+  setMinGain(p, 1.0);
+  p.tour_cluster_radius_m = 1.0;
+  p.probe.depth_m = 0.4;
+  p.probe.across = 3;
+  p.probe.max_incidence_rad = 80.0 * std::numbers::pi / 180.0;
+  p.probe.max_unknown_m = 3.5;
+  p.probe.open_weight = 1.0;
+  p.sampler.n_q = 50;
+  p.sampler.n_w = 100;
+  p.sampler.n_w_test = 50;
+  // Views 1.3 to 2.3 m from a floor target: nearer, it is below the vertical field of view; farther,
+  // the rays meet the floor beyond it too grazing (80 degrees) to count.
+  p.sampler.r_min_m = 1.3;
+  p.sampler.r_max_m = 2.3;
+  p.sampler.theta_b_rad = std::numbers::pi / 3;
+  p.sampler.sensor_height_m = 0.5;
+  p.sampler.robot_radius_m = 0.3;
+  p.unknown_clearance_m = 0.2;
+  return p;
+}
+
+// planner.min_gain: views predicted to reveal fewer probe cells are not valid. At the best view's gain
+// the best view stays (the bound is inclusive); above it no view is left, and the plan says so,
+// naming the parameter, with every target in `viewless` and an approach for it. Guards: min_gain not
+// applied to the probe gain, applied with > instead of <, and viewless not filled when all views fail.
+TEST(NbvPlanner, MinGainAboveEveryViewLeavesNoValidView) {
+  const VoxelStore store = edgeFloor();
+  FrontierResult f;
+  f.representatives = {floorRep(4, Index3(19, -3, 0), Eigen::Vector3d(1, 0, 0)),
+                       floorRep(9, Index3(19, 3, 0), Eigen::Vector3d(1, 0, 0))};
+  NbvParams params = probeParams();
+  setMinGain(params, 0.0);
+  const RobotPose pose = poseAt(0.05, 0.05);
+  const NbvResult all = planNextBestView(store, f, pose, params, 7);
+  ASSERT_FALSE(all.views.empty()) << all.reason;
+  double best = 0;
+  for (const NbvView& v : all.views) best = std::max(best, v.info_raw);
+  ASSERT_GT(best, 1.0);
+  EXPECT_TRUE(all.approaches.empty());
+
+  setMinGain(params, best);
+  const NbvResult at = planNextBestView(store, f, pose, params, 7);
+  ASSERT_FALSE(at.views.empty()) << at.reason;
+  for (const NbvView& v : at.views) EXPECT_GE(v.info_raw, best);
+
+  setMinGain(params, best + 0.5);
+  const NbvResult none = planNextBestView(store, f, pose, params, 7);
+  EXPECT_TRUE(none.views.empty());
+  EXPECT_TRUE(none.path.empty());
+  EXPECT_NE(none.reason.find("planner.min_gain"), std::string::npos) << none.reason;
+  EXPECT_EQ(none.viewless, (std::vector<std::uint32_t>{4, 9}));
+  EXPECT_GE(none.low_gain_views, all.views.size());
+  std::set<std::uint32_t> approached;
+  for (const NbvResult::Approach& a : none.approaches) approached.insert(a.target_id);
+  EXPECT_EQ(approached, (std::set<std::uint32_t>{4, 9}));
+}
+
+// Alg. 1 runs in batches until a valid view: with n_q = 1 the first batch holds only the near target,
+// whose one view faces away from the far target's probes and has none of its own to see (its s points
+// into the known floor), so it is below min_gain; greedy mode then samples the far target, whose view
+// is valid. With min_gain 0 the near target's view is the plan, so the near target did get a view.
+// Guards: Alg. 1 run once (greedy would end with no valid view), a batch re-sampling the targets of
+// the last one, and the near target missing from viewless.
+TEST(NbvPlanner, LaterBatchFindsAFarViewWhenTheNearTargetHasNoValidView) {
+  const VoxelStore store = edgeFloor();
+  FrontierResult f;
+  f.representatives = {floorRep(1, Index3(19, 0, 0), Eigen::Vector3d(1, 0, 0)),     // far: probes beyond the edge
+                       floorRep(2, Index3(-5, 0, 0), Eigen::Vector3d(-1, 0, 0))};   // near: none
+  NbvParams params = probeParams(NbvMode::kGreedy);
+  params.sampler.n_q = 1;
+  params.sampler.theta_b_rad = 0.5;
+  const RobotPose pose = poseAt(0.05, 0.05);
+  for (std::uint64_t seed : {1, 2, 3}) {
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    const NbvResult r = planNextBestView(store, f, pose, params, seed);
+    ASSERT_EQ(r.views.size(), 1U) << r.reason;
+    EXPECT_EQ(r.views[0].target_id, 1U);
+    EXPECT_GE(r.views[0].info_raw, params.min_gain);
+    EXPECT_EQ(r.viewless, std::vector<std::uint32_t>{2});
+    EXPECT_GE(r.low_gain_views, 1U);
+    EXPECT_FALSE(r.path.empty());
+    NbvParams any = params;
+    setMinGain(any, 0.0);
+    const NbvResult first = planNextBestView(store, f, pose, any, seed);
+    ASSERT_EQ(first.views.size(), 1U) << first.reason;
+    EXPECT_EQ(first.views[0].target_id, 2U);
+    EXPECT_EQ(first.views[0].info_raw, 0.0);
+  }
+}
+
+// Tour mode: two clusters of targets (three 0.3 m apart on each of two floor edges 4 m apart) give a
+// tour of two stops, each the best view (the largest gain) of its cluster, and the plan's first view
+// is the tour's first stop. Guards: clusters merged or split (a stop per target), a stop that is not
+// its cluster's best view, and the first view left at the best utility instead of the tour's start.
+TEST(NbvPlanner, TourHasOneStopPerClusterAndStartsAtTheFirstView) {
+  const VoxelStore store = edgeFloor(-20, 20);  // edges at x = -2.0 and x = 2.0
+  FrontierResult f;
+  for (int k = 0; k < 3; ++k) {
+    f.representatives.push_back(floorRep(10 + k, Index3(19, 3 * k - 3, 0), Eigen::Vector3d(1, 0, 0)));
+    f.representatives.push_back(floorRep(20 + k, Index3(-20, 3 * k - 3, 0), Eigen::Vector3d(-1, 0, 0)));
+  }
+  auto cluster = [](std::uint32_t id) { return id < 20 ? 0 : 1; };
+  const NbvParams params = probeParams(NbvMode::kTour);
+  for (std::uint64_t seed : {1, 4}) {
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    const RobotPose pose = poseAt(0.55, 0.05, seed == 1 ? 0.0 : std::numbers::pi);
+    const NbvResult r = planNextBestView(store, f, pose, params, seed);
+    ASSERT_FALSE(r.views.empty()) << r.reason;
+    ASSERT_EQ(r.tour.size(), 2U);
+    EXPECT_GT(r.tour_cost_m, 0.0);
+    EXPECT_EQ(r.views[0].pose.position_m, r.tour[0].position_m);
+    EXPECT_EQ(r.views[0].pose.yaw_rad, r.tour[0].yaw_rad);
+    std::set<int> stop_clusters;
+    for (const SensorPose& stop : r.tour) {
+      const auto it = std::find_if(r.views.begin(), r.views.end(), [&](const NbvView& v) {
+        return v.pose.position_m == stop.position_m && v.pose.yaw_rad == stop.yaw_rad;
+      });
+      ASSERT_NE(it, r.views.end()) << "a stop that is none of the views";
+      stop_clusters.insert(cluster(it->target_id));
+      for (const NbvView& v : r.views) {
+        if (cluster(v.target_id) == cluster(it->target_id)) {
+          EXPECT_LE(v.info_raw, it->info_raw);
+        }
+      }
+    }
+    EXPECT_EQ(stop_clusters, (std::set<int>{0, 1}));
+    // Greedy on the same scene: no tour.
+    const NbvResult g = planNextBestView(store, f, pose, probeParams(NbvMode::kGreedy), seed);
+    EXPECT_TRUE(g.tour.empty());
+  }
+}
+
+// When no view is valid, each target without one gets an approach: the reachable C_free cell nearest
+// to it in x, y (checked against every cell of the ground map), a pose there at the sensor's height
+// facing it, its path cost and a path from the robot ending there, cheapest first. A plan with a view
+// has none. Guards: an unreachable or non-C_free cell chosen (the pen's outside is nearer), the
+// nearest cell by path cost instead of distance, the yaw facing away, and the order.
+TEST(NbvPlanner, ApproachesPointAtTheReachableCellsNearestTheTargets) {
+  // The robot is shut in a 1.8 m square pen; the targets lie outside it, east and south-west.
+  VoxelStore store = openFloor(Index3(-40, -40, 0), Index3(40, 40, 0));
+  store.fillBox(Index3(-10, -10, 1), Index3(10, 10, 10), VoxelState::kOccupied);
+  store.fillBox(Index3(-9, -9, 1), Index3(9, 9, 10), VoxelState::kFree);
+  store.refreshExposed();
+  FrontierResult f;
+  f.representatives.push_back(rep(5, Index3(30, 2, 0), Eigen::Vector3d(-1, 0, 0), Eigen::Vector3d(0, 0, 1)));
+  f.representatives.push_back(rep(6, Index3(-25, -33, 0), Eigen::Vector3d(0, 1, 0), Eigen::Vector3d(0, 0, 1)));
+  NbvParams params = paperParams();
+  params.sampler.robot_radius_m = 0.3;
+  params.sampler.sensor_height_m = 0.5;
+  const RobotPose pose = poseAt(-0.35, 0.25);
+  const NbvResult r = planNextBestView(store, f, pose, params);
+  ASSERT_TRUE(r.views.empty());
+  EXPECT_EQ(r.viewless, (std::vector<std::uint32_t>{5, 6}));
+  ASSERT_EQ(r.approaches.size(), 2U);
+  const GroundMap& g = r.ground;
+  const PathCostField paths(g, g.cellOf(pose.position_m.x(), pose.position_m.y()), params.sampler.robot_radius_m);
+  const std::vector<ViewTarget> targets = representativeTargets(store, f.representatives);
+  for (std::size_t i = 0; i < r.approaches.size(); ++i) {
+    const NbvResult::Approach& a = r.approaches[i];
+    SCOPED_TRACE("target " + std::to_string(a.target_id));
+    const ViewTarget& t = targets[a.target_id == 5 ? 0 : 1];
+    EXPECT_EQ(a.target_p, t.p);
+    const Eigen::Vector2i c = g.cellOf(a.pose.position_m.x(), a.pose.position_m.y());
+    ASSERT_TRUE(g.inside(c.x(), c.y()));
+    EXPECT_TRUE(paths.reachable(c.x(), c.y()));
+    EXPECT_TRUE(g.inCFree(c.x(), c.y(), params.sampler.robot_radius_m));
+    EXPECT_EQ(a.pose.position_m.head<2>(), g.cellCentre(c.x(), c.y()));
+    EXPECT_NEAR(a.pose.position_m.z(), g.floorZ() + params.sampler.sensor_height_m, 1e-12);
+    EXPECT_NEAR(a.distance_m, (a.pose.position_m.head<2>() - t.p.head<2>()).norm(), 1e-9);
+    EXPECT_DOUBLE_EQ(a.cost_m, paths.cost(c.x(), c.y()));
+    const Eigen::Vector2d to = t.p.head<2>() - a.pose.position_m.head<2>();
+    EXPECT_NEAR(std::remainder(a.pose.yaw_rad - std::atan2(to.y(), to.x()), 2 * std::numbers::pi), 0.0, 1e-9);
+    ASSERT_FALSE(a.path.empty());
+    EXPECT_EQ(g.cellOf(a.path.back().x(), a.path.back().y()), c);
+    // No reachable C_free cell lies nearer the target.
+    for (int cy = 0; cy < g.height(); ++cy)
+      for (int cx = 0; cx < g.width(); ++cx)
+        if (paths.reachable(cx, cy) && g.inCFree(cx, cy, params.sampler.robot_radius_m)) {
+          EXPECT_GE((g.cellCentre(cx, cy) - t.p.head<2>()).norm(), a.distance_m - 1e-9) << cx << " " << cy;
+        }
+    // In the pen: not outside, where the nearest traversable cells lie.
+    EXPECT_LT(a.pose.position_m.head<2>().cwiseAbs().maxCoeff(), 0.9);
+    if (i > 0) {
+      EXPECT_LE(r.approaches[i - 1].cost_m, a.cost_m);
+    }
+  }
+  // The east target's cell is at the pen's east side, the south-west one's at its south-west corner.
+  for (const NbvResult::Approach& a : r.approaches) {
+    if (a.target_id == 5) {
+      EXPECT_GT(a.pose.position_m.x(), 0.3);
+    } else {
+      EXPECT_LT(a.pose.position_m.x(), -0.3);
+      EXPECT_LT(a.pose.position_m.y(), -0.3);
+    }
+  }
+  // A plan with views has no approaches.
+  CornerScene corner;
+  NbvParams wide = paperParams();
+  wide.sampler.n_w = 1000;
+  wide.sampler.n_w_test = 1000;
+  const NbvResult seen = planNextBestView(corner.store, corner.frontiers, poseAt(0.5, -1.0), wide, 3);
+  ASSERT_FALSE(seen.views.empty()) << seen.reason;
+  EXPECT_TRUE(seen.approaches.empty());
+}
+
+// planner.gain and planner.mode are choices: set by name, listed by name, a bad name an error listing
+// the names. Guards: a choice parsed as a number, the names swapped (gain=paper setting kProbes), and
+// an error message without the choices.
+TEST(NbvParams, ChoiceParametersTakeAndPrintNames) {
+  NbvParams p;
+  setNbvParam(p, "planner.gain=paper");
+  EXPECT_EQ(p.gain, NbvGain::kPaper);
+  setNbvParam(p, "planner.gain=probes");
+  EXPECT_EQ(p.gain, NbvGain::kProbes);
+  setNbvParam(p, "planner.mode=greedy");
+  EXPECT_EQ(p.mode, NbvMode::kGreedy);
+  setNbvParam(p, "planner.mode=tour");
+  EXPECT_EQ(p.mode, NbvMode::kTour);
+  struct Bad {
+    const char* assignment;
+    const char* names;
+  };
+  for (const Bad& b : {Bad{"planner.gain=best", "paper|probes"}, Bad{"planner.gain=1", "paper|probes"},
+                       Bad{"planner.gain=", "paper|probes"}, Bad{"planner.mode=random", "greedy|tour"},
+                       Bad{"planner.mode=Greedy", "greedy|tour"}}) {
+    try {
+      setNbvParam(p, b.assignment);
+      ADD_FAILURE() << "no error for " << b.assignment;
+    } catch (const ParameterError& e) {
+      const std::string what = e.what();
+      EXPECT_NE(what.find(std::string(b.assignment).substr(0, 12)), std::string::npos) << what;
+      EXPECT_NE(what.find(b.names), std::string::npos) << what;
+    }
+  }
+  EXPECT_EQ(p.mode, NbvMode::kTour);  // a failed assignment leaves the value
+  // The table: unit "choice", the names, and the value as the index of the name.
+  for (const NbvParamInfo& info : nbvParamInfo()) {
+    if (info.name != "planner.gain" && info.name != "planner.mode") continue;
+    EXPECT_EQ(info.unit, "choice");
+    const std::vector<std::string> want = info.name == "planner.gain" ? std::vector<std::string>{"paper", "probes"}
+                                                                      : std::vector<std::string>{"greedy", "tour"};
+    EXPECT_EQ(info.choices, want);
+    NbvParams q;
+    setNbvParam(q, info.name + "=" + want[1]);
+    EXPECT_EQ(info.get(q), 1.0);
+    EXPECT_EQ(paramText(info.get(q), info.choices), want[1]);
+    setNbvParam(q, info.name + "=" + want[0]);
+    EXPECT_EQ(paramText(info.get(q), info.choices), want[0]);
+  }
+  const std::vector<std::string> names{"a", "b"};
+  EXPECT_EQ(paramText(0, names), "a");
+  EXPECT_EQ(paramText(1, names), "b");
+  EXPECT_EQ(paramText(2, names), "2");      // not a choice's index: the number
+  EXPECT_EQ(paramText(0.5, names), "0.5");
+  EXPECT_EQ(paramText(1, {}), "1");
+}
+
+// `surfront nbv --list-params` prints the choices and the value set by name; a bad name exits 2 with
+// one line naming the choices. Guards: the value printed as its index, the range printed as numbers.
+TEST(NbvCli, ListParamsPrintsChoiceNames) {
+  auto line = [](const std::string& out, const std::string& name) {
+    std::istringstream in(out);
+    for (std::string l; std::getline(in, l);) {
+      std::istringstream words(l);
+      std::string first;
+      words >> first;
+      if (first == name) return l;
+    }
+    return std::string();
+  };
+  auto words = [](const std::string& l) {
+    std::istringstream in(l);
+    std::vector<std::string> w;
+    for (std::string x; in >> x;) w.push_back(x);
+    return w;
+  };
+  for (const auto& [gain, mode] : {std::pair<std::string, std::string>{"paper", "greedy"}, {"probes", "tour"}}) {
+    const auto r = test::run(test::cliPath() + " nbv --set planner.gain=" + gain + " --set planner.mode=" + mode +
+                             " --list-params");
+    ASSERT_EQ(r.status, 0) << r.err;
+    const std::vector<std::string> g = words(line(r.out, "planner.gain"));
+    ASSERT_GE(g.size(), 4U) << r.out;
+    EXPECT_EQ(g[1], gain);
+    EXPECT_EQ(g[2], "choice");
+    EXPECT_EQ(g[3], "paper|probes");
+    const std::vector<std::string> m = words(line(r.out, "planner.mode"));
+    ASSERT_GE(m.size(), 4U) << r.out;
+    EXPECT_EQ(m[1], mode);
+    EXPECT_EQ(m[3], "greedy|tour");
+  }
+  const auto bad = test::run(test::cliPath() + " nbv --set planner.gain=bogus --list-params");
+  EXPECT_EQ(bad.status, 2);
+  EXPECT_EQ(std::count(bad.err.begin(), bad.err.end(), '\n'), 1) << bad.err;
+  EXPECT_NE(bad.err.find("paper|probes"), std::string::npos) << bad.err;
+  const auto ex = test::run(test::cliPath() + " explore --list-params");
+  ASSERT_EQ(ex.status, 0) << ex.err;
+  EXPECT_EQ(words(line(ex.out, "planner.gain"))[3], "paper|probes");
 }
 
 }  // namespace

@@ -1,8 +1,14 @@
 // The simulator: depth sensor against analytic scenes, the mapper following OctoMap, ground truth,
 // and whole missions in the tiny world (coverage, collisions, determinism, monotone coverage).
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <numbers>
+#include <map>
 #include <set>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
@@ -294,6 +300,271 @@ TEST(ShortcutPath, StraightLineInOpenSpace) {
   const auto w = shortcutPath(ground, Eigen::Vector2d(0.52, 0.53), path, 0.3);
   ASSERT_EQ(w.size(), 2u);
   EXPECT_EQ(w.back(), path.back());
+}
+
+
+// ---- missions that end by themselves, their metrics, and the oracle ----
+
+// A tiny-world mission with every parameter the tests below depend on set here: the method, the
+// probe gain and the tour for sf, the lifecycle, and the safety limits, so generous that a mission
+// that stops at one has not completed.
+MissionParams tinyParams(ExploreMethod method, std::uint64_t seed) {
+  MissionParams p;
+  p.method = method;
+  p.seed = seed;
+  p.nbv.gain = NbvGain::kProbes;
+  p.nbv.mode = NbvMode::kTour;
+  p.lifecycle.max_attempts = 2;
+  p.lifecycle.radius_m = 0.3;
+  p.lifecycle.revealed_fraction = 0.5;
+  p.oracle.coverage_goal = 0.9;
+  p.max_steps = 1000;
+  p.max_time_s = 14400.0;
+  p.no_progress_steps = 8;
+  p.min_change = 20;
+  return p;
+}
+
+// The tiny world, its tracer and ground truth, made once for the tests below.
+struct Tiny {
+  World world = makeTinyWorld();
+  WorldTracer tracer{world.mesh};
+  GroundTruth truth{world, tracer, tinyParams(ExploreMethod::kSurface, 1).groundTruth()};
+};
+const Tiny& tiny() {
+  static const Tiny t;
+  return t;
+}
+
+// A mission on the tiny world with at most `threads` TBB threads.
+MissionResult tinyRun(const MissionParams& p, int threads) {
+  tbb::global_control limit(tbb::global_control::max_allowed_parallelism, static_cast<std::size_t>(threads));
+  const Tiny& t = tiny();
+  return runMission(t.world, t.tracer, t.truth, p);
+}
+
+// The missions several tests look at, run once: sf (probes, tour) and the oracle, at 2 threads.
+const MissionResult& surfaceMission() {
+  static const MissionResult r = tinyRun(tinyParams(ExploreMethod::kSurface, 5), 2);
+  return r;
+}
+const MissionResult& oracleMission() {
+  static const MissionResult r = tinyRun(tinyParams(ExploreMethod::kOracle, 5), 2);
+  return r;
+}
+
+// A surface mission ends by itself: "complete" (no resolvable target has a valid reachable view), not
+// a safety limit, and every target it leaves has a reason that says why it was not visited; the
+// given-up sites are listed with their reasons, and the targets left at one name it. Guards: a
+// mission that never completes (ending on max_steps or no_progress), a remaining target without a
+// known reason, and the sites' count and list disagreeing.
+TEST(MissionEnd, SurfaceMissionCompletesWithOnlyUnvisitableTargetsLeft) {
+  const MissionResult& r = surfaceMission();
+  EXPECT_EQ(r.termination, "complete") << r.termination_detail;
+  EXPECT_EQ(r.collisions, 0U) << r.first_collision;
+  ASSERT_FALSE(r.steps.empty());
+  EXPECT_EQ(r.steps.back().views, 0U);  // the decision that found nothing to do
+  EXPECT_EQ(r.unresolvable_count, r.unresolvable_sites.size());
+  EXPECT_EQ(r.unresolvable_reasons.size(), r.unresolvable_sites.size());
+  std::set<std::int64_t> sites;
+  for (const TargetSite& s : r.unresolvable_sites) {
+    EXPECT_TRUE(s.unresolvable);
+    EXPECT_GE(s.attempts, 2);
+    EXPECT_EQ(s.steps.size(), static_cast<std::size_t>(s.attempts));
+    EXPECT_GE(s.marked_step, 0);
+    sites.insert(s.id);
+  }
+  std::size_t newly = 0;
+  for (const StepRecord& st : r.steps) newly += st.newly_unresolvable.size();
+  EXPECT_EQ(newly, r.unresolvable_count);
+  const std::set<std::string> reasons{"out_of_reach", "unresolvable", "no_valid_view"};
+  for (std::size_t i = 0; i < r.remaining.size(); ++i) {
+    const MissionResult::Remaining& t = r.remaining[i];
+    EXPECT_TRUE(reasons.count(t.reason)) << "target " << t.id << ": '" << t.reason << "'";
+    if (t.reason == "unresolvable") {
+      EXPECT_TRUE(sites.count(t.site)) << "target " << t.id << " at site " << t.site;
+    } else {
+      EXPECT_EQ(t.site, -1) << t.id;
+    }
+    if (i > 0) {
+      EXPECT_LT(r.remaining[i - 1].id, t.id);  // ascending ids, each once
+    }
+  }
+  // The last decision's counts are those of the remaining targets.
+  const StepRecord& last = r.steps.back();
+  std::map<std::string, std::size_t> by_reason;
+  for (const MissionResult::Remaining& t : r.remaining) ++by_reason[t.reason];
+  EXPECT_EQ(by_reason["out_of_reach"], last.out_of_reach);
+  EXPECT_EQ(by_reason["unresolvable"], last.unresolvable);
+  EXPECT_EQ(by_reason["no_valid_view"], last.viewless);
+}
+
+// The oracle drives its tour until coverage reaches its goal (0.9 here) and completes. Guards: the
+// goal not checked (the whole tour driven), the mission ended on a safety limit, and the oracle's
+// steps not recorded.
+TEST(MissionEnd, OracleReachesItsGoalAndCompletes) {
+  const MissionResult& r = oracleMission();
+  EXPECT_EQ(r.method, ExploreMethod::kOracle);
+  EXPECT_EQ(r.termination, "complete") << r.termination_detail;
+  EXPECT_GE(r.coverage, 0.9);
+  EXPECT_EQ(r.collisions, 0U) << r.first_collision;
+  ASSERT_GE(r.steps.size(), 2U);
+  // Each step before the last was taken below the goal; the last found it reached.
+  for (std::size_t i = 0; i + 1 < r.steps.size(); ++i) {
+    EXPECT_LT(r.steps[i].coverage, 0.9) << "step " << i;
+    EXPECT_GT(r.steps[i].predicted_gain, 0.0) << "step " << i;
+  }
+  EXPECT_GE(r.steps.back().coverage, 0.9);
+  EXPECT_GT(r.distance_m, 0.0);
+}
+
+// Spearman's rank correlation on known series. Guards: ranks without the ties' mean rank, the sign,
+// and the NaN cases (too short, no variation, lengths that differ).
+TEST(MissionMetrics, SpearmanOnKnownSeries) {
+  EXPECT_DOUBLE_EQ(spearman({1, 2, 3, 4}, {10, 20, 30, 40}), 1.0);
+  EXPECT_DOUBLE_EQ(spearman({1, 2, 3, 4, 5}, {1, 4, 9, 16, 1000}), 1.0);  // ranks, not values
+  EXPECT_DOUBLE_EQ(spearman({1, 2, 3, 4}, {4, 3, 2, 1}), -1.0);
+  EXPECT_NEAR(spearman({1, 2, 3, 4, 5}, {2, 1, 4, 3, 5}), 0.8, 1e-12);  // 1 - 6 * 4 / (5 * 24)
+  // Ties at their mean rank: x ranks 1, 2.5, 2.5, 4 against 1..4, 4.5 / sqrt(4.5 * 5).
+  EXPECT_NEAR(spearman({1, 2, 2, 3}, {1, 2, 3, 4}), 4.5 / std::sqrt(22.5), 1e-12);
+  EXPECT_NEAR(spearman({3, 1, 2}, {30, 10, 20}), 1.0, 1e-12);  // order of the pairs does not matter
+  EXPECT_TRUE(std::isnan(spearman({1, 2}, {1, 2})));
+  EXPECT_TRUE(std::isnan(spearman({}, {})));
+  EXPECT_TRUE(std::isnan(spearman({1, 1, 1, 1}, {1, 2, 3, 4})));
+  EXPECT_TRUE(std::isnan(spearman({1, 2, 3, 4}, {5, 5, 5, 5})));
+  EXPECT_TRUE(std::isnan(spearman({1, 2, 3}, {1, 2, 3, 4})));
+}
+
+std::vector<TrajectoryPoint> trajectoryOf(const std::vector<std::pair<double, double>>& distance_coverage) {
+  std::vector<TrajectoryPoint> t;
+  for (const auto& [d, c] : distance_coverage) {
+    TrajectoryPoint p;
+    p.distance_m = d;
+    p.coverage = c;
+    t.push_back(p);
+  }
+  return t;
+}
+
+// longestNoGain on a hand-made trajectory: the longest stretch over which coverage rose by less than
+// `rise`, among the scans before coverage reached `until`; the 30 m after 95% do not count. Guards:
+// stretches after `until` counted, the rise compared with <= (0.02 -> 0.029 is less than 0.01), and a
+// stretch measured to the first scan that breaks it instead of the last that does not.
+TEST(MissionMetrics, LongestNoGainOnAHandMadeTrajectory) {
+  const std::vector<TrajectoryPoint> t = trajectoryOf({{0, 0.0},
+                                                       {1, 0.005},
+                                                       {2, 0.009},
+                                                       {3, 0.02},
+                                                       {4, 0.02},
+                                                       {5, 0.02},
+                                                       {6, 0.025},
+                                                       {8, 0.029},
+                                                       {9, 0.5},
+                                                       {10, 0.96},
+                                                       {20, 0.96},
+                                                       {40, 0.965}});
+  EXPECT_DOUBLE_EQ(longestNoGain(t, 0.01, 0.95), 5.0);  // 3 m to 8 m
+  EXPECT_DOUBLE_EQ(longestNoGain(t, 0.01, 1.0), 30.0);  // 10 m to 40 m, now before `until`
+  EXPECT_DOUBLE_EQ(longestNoGain(t, 0.5, 0.95), 8.0);   // 0 (or 1) m to 8 (or 9) m: below 0.95 only
+  EXPECT_DOUBLE_EQ(longestNoGain(t, 0.001, 0.95), 1.0);  // 3 to 4 m, 4 to 5 m: equal coverage
+  EXPECT_DOUBLE_EQ(longestNoGain(t, 0.01, 0.0), 0.0);    // the first scan is already there
+  EXPECT_DOUBLE_EQ(longestNoGain({}, 0.01, 0.95), 0.0);
+  EXPECT_DOUBLE_EQ(longestNoGain(trajectoryOf({{3, 0.1}}), 0.01, 0.95), 0.0);
+}
+
+// A mission's metrics, recomputed from its steps and scans: the rank correlation over the steps that
+// chose a view, the longest stretch without a percentage point of coverage before 95% (by brute force
+// over every pair of scans), and the distance after the first scan at 95%. Guards: a metric computed
+// from other steps (the final one, look-arounds) or another trajectory, and a wrong reference point
+// for the distance after 95%.
+void expectMetricsConsistent(const MissionResult& r) {
+  std::vector<double> predicted, realised;
+  for (const StepRecord& st : r.steps) {
+    if (st.views == 0) continue;
+    predicted.push_back(st.predicted_gain);
+    realised.push_back(static_cast<double>(st.new_covered));
+  }
+  const double rho = spearman(predicted, realised);
+  if (std::isnan(rho)) {
+    EXPECT_TRUE(std::isnan(r.gain_rank_correlation));
+  } else {
+    EXPECT_DOUBLE_EQ(r.gain_rank_correlation, rho);
+    EXPECT_LE(std::abs(rho), 1.0);
+  }
+  const std::vector<TrajectoryPoint>& t = r.trajectory;
+  ASSERT_FALSE(t.empty());
+  std::size_t until = t.size();
+  for (std::size_t i = 0; i < t.size(); ++i) {
+    if (t[i].coverage >= 0.95) {
+      until = i;
+      break;
+    }
+  }
+  double longest = 0;
+  for (std::size_t i = 0; i < until; ++i)
+    for (std::size_t j = i; j < until; ++j)
+      if (t[j].coverage - t[i].coverage < 0.01) longest = std::max(longest, t[j].distance_m - t[i].distance_m);
+  EXPECT_DOUBLE_EQ(r.longest_no_gain_m, longest);
+  if (until == t.size()) {
+    EXPECT_TRUE(std::isnan(r.distance_after_95_m));
+  } else {
+    EXPECT_DOUBLE_EQ(r.distance_after_95_m, r.distance_m - t[until].distance_m);
+    EXPECT_GE(r.distance_after_95_m, 0.0);
+  }
+  EXPECT_GE(r.distance_m, t.back().distance_m);
+}
+
+TEST(MissionMetrics, MetricsAreConsistentWithStepsAndTrajectory) {
+  {
+    SCOPED_TRACE("sf");
+    const MissionResult& r = surfaceMission();
+    expectMetricsConsistent(r);
+    std::size_t chose = 0;
+    for (const StepRecord& st : r.steps) chose += st.views > 0 ? 1 : 0;
+    EXPECT_GE(chose, 3U);  // enough steps for a correlation
+    EXPECT_FALSE(std::isnan(r.gain_rank_correlation));
+  }
+  {
+    SCOPED_TRACE("oracle");
+    expectMetricsConsistent(oracleMission());
+  }
+}
+
+void expectSameMission(const MissionResult& a, const MissionResult& b) {
+  ASSERT_EQ(a.trajectory.size(), b.trajectory.size());
+  for (std::size_t i = 0; i < a.trajectory.size(); ++i) {
+    ASSERT_EQ(a.trajectory[i].pose, b.trajectory[i].pose) << "scan " << i;
+    ASSERT_EQ(a.trajectory[i].coverage, b.trajectory[i].coverage) << "scan " << i;
+  }
+  ASSERT_EQ(a.steps.size(), b.steps.size());
+  for (std::size_t i = 0; i < a.steps.size(); ++i) {
+    EXPECT_EQ(a.steps[i].predicted_gain, b.steps[i].predicted_gain) << "step " << i;
+    EXPECT_EQ(a.steps[i].seen_targets, b.steps[i].seen_targets) << "step " << i;
+    EXPECT_EQ(a.steps[i].tour_cost_m, b.steps[i].tour_cost_m) << "step " << i;
+  }
+  EXPECT_EQ(a.distance_m, b.distance_m);
+  EXPECT_EQ(a.termination, b.termination);
+  EXPECT_EQ(a.remaining.size(), b.remaining.size());
+  EXPECT_EQ(a.unresolvable_count, b.unresolvable_count);
+}
+
+// The same seed gives the same mission with one thread and two: sf with the tour and the probe gain
+// (whose clusters, tours and gains run in parallel), and the oracle (whose candidate poses and tour
+// costs do). Guards: a parallel reduction whose result depends on the split, and a tour or cover
+// whose ties are broken by the order threads finish in.
+TEST(MissionDeterminism, TourProbesAndOracleAtOneAndTwoThreads) {
+  {
+    SCOPED_TRACE("sf, tour, probes");
+    const MissionResult one = tinyRun(tinyParams(ExploreMethod::kSurface, 5), 1);
+    expectSameMission(surfaceMission(), one);
+    double tour = 0;
+    for (const StepRecord& st : one.steps) tour += st.tour_cost_m;
+    EXPECT_GT(tour, 0.0);  // the tour did run
+  }
+  {
+    SCOPED_TRACE("oracle");
+    expectSameMission(oracleMission(), tinyRun(tinyParams(ExploreMethod::kOracle, 5), 1));
+  }
 }
 
 }  // namespace
