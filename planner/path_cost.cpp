@@ -22,9 +22,11 @@ std::vector<std::uint8_t> cFreeMask(const GroundMap& ground, double radius_m) {
 
 // PathCostField's Dijkstra from the cell of linear index s over the cells with free[i] != 0: `cost`
 // (+infinity everywhere on entry) receives the costs, `parent` (-1 everywhere; null when not wanted)
-// the predecessors.
+// the predecessors. With `wanted` (per cell, nonzero for the cells whose costs are needed, `n_wanted`
+// of them) it stops once all of those are settled: their costs are final, other cells' may be too high.
 void costsFrom(const GroundMap& ground, const std::vector<std::uint8_t>& free, std::int32_t s,
-               std::vector<double>& cost, std::int32_t* parent) {
+               std::vector<double>& cost, std::int32_t* parent, const std::vector<std::uint8_t>* wanted = nullptr,
+               std::size_t n_wanted = 0) {
   const int w = ground.width(), h = ground.height();
   const double res = ground.resolution(), diag = std::sqrt(2.0) * res;
   using Entry = std::pair<double, std::int32_t>;
@@ -35,6 +37,7 @@ void costsFrom(const GroundMap& ground, const std::vector<std::uint8_t>& free, s
     const auto [c, i] = queue.top();
     queue.pop();
     if (c > cost[i]) continue;
+    if (wanted != nullptr && (*wanted)[i] && --n_wanted == 0) return;
     const int x = i % w, y = i / w;
     for (int dy = -1; dy <= 1; ++dy) {
       for (int dx = -1; dx <= 1; ++dx) {
@@ -89,12 +92,21 @@ std::vector<double> pathCostMatrix(const GroundMap& ground, std::span<const Eige
   std::vector<double> matrix(n * n, std::numeric_limits<double>::infinity());
   if (n == 0) return matrix;
   const std::vector<std::uint8_t> free = cFreeMask(ground, radius_m);
+  // Each row's Dijkstra stops once every reachable cell of the list is settled.
+  std::vector<std::uint8_t> wanted(ground.cellCount(), 0);
+  std::size_t n_wanted = 0;
+  for (const Eigen::Vector2i& c : cells) {
+    if (!ground.inside(c.x(), c.y())) continue;
+    std::uint8_t& w = wanted[ground.linear(c.x(), c.y())];
+    n_wanted += w == 0 ? 1 : 0;
+    w = 1;
+  }
   auto row = [&](std::size_t i) {
     double* out = matrix.data() + i * n;
     out[i] = 0.0;
     if (!ground.inside(cells[i].x(), cells[i].y())) return;
     std::vector<double> cost(ground.cellCount(), std::numeric_limits<double>::infinity());
-    costsFrom(ground, free, ground.linear(cells[i].x(), cells[i].y()), cost, nullptr);
+    costsFrom(ground, free, ground.linear(cells[i].x(), cells[i].y()), cost, nullptr, &wanted, n_wanted);
     for (std::size_t j = 0; j < n; ++j) {
       const Eigen::Vector2i& c = cells[j];
       if (j != i && ground.inside(c.x(), c.y())) out[j] = cost[ground.linear(c.x(), c.y())];

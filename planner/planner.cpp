@@ -101,7 +101,7 @@ std::vector<NbvParamInfo> buildNbvInfo() {
                              "tour: the first stop of a tour over the target clusters, so none near the robot is "
                              "left for a long trip back (greedy: the best U, the paper's)",
                              &P::mode));
-  v.push_back(param("planner.min_gain", "cells", "4: a view predicted to reveal fewer cells is not worth the trip", 0,
+  v.push_back(param("planner.min_gain", "cells", "3: a view predicted to reveal fewer cells is not worth the trip; the last percent of a room needs views of 3 or 4", 0,
                     1e9, &P::min_gain));
   v.push_back(param("planner.min_gain_per_m", "cells/m",
                     "0.5 per metre: the tail of a mission otherwise drives across the map for a few cells", 0, 1e9,

@@ -57,7 +57,7 @@ struct NbvParams {
   ProbeGainParams probe;
   // A view is valid only when its predicted gain reaches this: probe cells (kProbes), Unknown voxels
   // (the baseline's gain); 0 keeps every view that sees a target (kPaper always does).
-  double min_gain = 4.0;
+  double min_gain = 3.0;
   // ... and at least this much per metre of its path: a view that reveals a few cells across the map
   // is not worth the trip (0: no limit).
   double min_gain_per_m = 0.5;

@@ -29,7 +29,7 @@ void ProbeGainParams::validate() const {
 
 ProbeGain::ProbeGain(const VoxelStore& store, const std::vector<ViewTarget>& targets, const SensorModel& sensor,
                      const ProbeGainParams& params)
-    : store_(&store), targets_(&targets), sensor_(sensor), params_(params) {
+    : store_(&store), targets_(&targets), sensor_(sensor), params_(params), caster_(store) {
   params.validate();
   const double res = store.resolution();
   const int steps = std::max(1, static_cast<int>(std::lround(params.depth_m / res)));
@@ -158,7 +158,7 @@ std::vector<double> ProbeGain::gains(std::span<const SensorPose> poses, std::vec
       ray_of.emplace_back(i, p);
     }
   }
-  const ExactRayCaster caster(*store_);
+  const ExactRayCaster& caster = caster_;
   const std::vector<RayAnswer> a = caster.castRays(first, false);
   // 3. Where the Unknown run before the face is short enough (or there is none), the same ray ignoring
   // Unknown cells: an occupied cell on the way hides the probe.

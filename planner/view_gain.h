@@ -12,6 +12,7 @@
 
 #include <surfront/map/voxel_store.h>
 #include <surfront/planner/view_sampler.h>
+#include <surfront/visibility/exact_ray_caster.h>
 
 namespace surfront {
 
@@ -76,6 +77,7 @@ class ProbeGain {
   std::vector<Eigen::Vector3d> probe_normal_;  // the normal of the surface the probe continues
   std::vector<std::uint32_t> target_begin_, target_probes_;  // CSR: target -> probes
   std::vector<std::uint32_t> probe_begin_, probe_targets_;   // CSR: probe -> targets
+  ExactRayCaster caster_;  // over store_, made once for every gains() call
 };
 
 }  // namespace surfront

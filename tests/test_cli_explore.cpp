@@ -1,6 +1,8 @@
 // `surfront explore` (and the demo's mission) run as a child process on the tiny world.
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
+#include <string>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -149,6 +151,91 @@ TEST(CliExplore, ListParamsAndHelp) {
   const auto h = run(cli() + " explore --help");
   EXPECT_EQ(h.status, 0);
   EXPECT_NE(h.out.find("--clear-max-range"), std::string::npos);
+}
+
+
+// The header row of a CSV, split at its commas.
+std::vector<std::string> csvHeader(const std::string& csv) {
+  std::vector<std::string> names;
+  std::string cell;
+  for (char c : csv.substr(0, csv.find('\n'))) {
+    if (c == ',') {
+      names.push_back(cell);
+      cell.clear();
+    } else {
+      cell += c;
+    }
+  }
+  names.push_back(cell);
+  return names;
+}
+
+// The outputs of a finished mission: gain.png, the summary's exploration keys (the metrics, what
+// remains and why, the sites given up) and steps.csv's per-step gain columns, each row as long as the
+// header. With `--cache-dir ""` nothing is cached. Guards: gain.png or a key left out of the writers,
+// a remaining target without its reason, and rows out of step with the header.
+TEST(CliExplore, MissionWritesGainPlotMetricsAndStepColumns) {
+  test::TempDir d;
+  const std::string out = d.file("run");
+  const auto r = run(cli() + " explore --world tiny --out " + out + " --no-progress --cache-dir \"\"");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_TRUE(isPng(out + "/gain.png"));
+  const auto s = nlohmann::json::parse(readFile(out + "/summary.json"));
+  for (const char* k : {"gain_rank_correlation", "longest_no_gain_m", "distance_after_95_m", "remaining",
+                        "unresolvable_sites"}) {
+    EXPECT_TRUE(s.contains(k)) << k;
+  }
+  // The metrics are numbers, or null where they are undefined (NaN).
+  for (const char* k : {"gain_rank_correlation", "distance_after_95_m"}) {
+    EXPECT_TRUE(s[k].is_number() || s[k].is_null()) << k << ": " << s[k];
+  }
+  EXPECT_TRUE(s["longest_no_gain_m"].is_number());
+  EXPECT_GE(s["longest_no_gain_m"].get<double>(), 0.0);
+  ASSERT_TRUE(s["remaining"].is_array());
+  for (const auto& t : s["remaining"]) {
+    ASSERT_TRUE(t.contains("reason")) << t;
+    const std::string why = t["reason"];
+    EXPECT_TRUE(why == "out_of_reach" || why == "unresolvable" || why == "no_valid_view") << why;
+    EXPECT_EQ(t["p"].size(), 3U);
+    EXPECT_EQ(t.contains("site"), why == "unresolvable") << t;
+  }
+  ASSERT_TRUE(s["unresolvable_sites"].is_array());
+  for (const auto& site : s["unresolvable_sites"]) {
+    for (const char* k : {"id", "p", "attempts", "steps", "given_up_at_step", "reason"}) {
+      EXPECT_TRUE(site.contains(k)) << k << " in " << site;
+    }
+  }
+  const std::string steps = readFile(out + "/steps.csv");
+  const std::vector<std::string> header = csvHeader(steps);
+  for (const char* c : {"predicted_gain", "realised_cells", "new_covered", "seen_targets"}) {
+    EXPECT_EQ(std::count(header.begin(), header.end(), c), 1) << c;
+  }
+  EXPECT_EQ(lineCount(steps), s["steps"].get<int>() + 1);
+  std::size_t pos = steps.find('\n') + 1;
+  for (int row = 0; pos < steps.size(); ++row) {
+    const std::size_t end = steps.find('\n', pos);
+    EXPECT_EQ(csvHeader(steps.substr(pos, end - pos)).size(), header.size()) << "row " << row;
+    pos = end + 1;
+  }
+}
+
+// --method oracle runs the clairvoyant reference: it completes (its goal or its tour's end) and says
+// it was the oracle; --method bogus is a usage error (exit 2) in one line. Guards: the option's check
+// or the method's parse dropping "oracle", and a bad method running a mission anyway.
+TEST(CliExplore, OracleMethodRunsAndABadMethodExitsTwo) {
+  test::TempDir d;
+  const auto r = run(cli() + " explore --world tiny --method oracle --out " + d.file("oracle") +
+                     " --no-progress --cache-dir \"\" --set oracle.coverage_goal=0.9");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const auto s = nlohmann::json::parse(readFile(d.file("oracle") + "/summary.json"));
+  EXPECT_EQ(s["method"], "oracle");
+  EXPECT_EQ(s["termination"], "complete");
+  EXPECT_GE(s["coverage"].get<double>(), 0.9);
+  EXPECT_TRUE(isPng(d.file("oracle") + "/gain.png"));
+  const auto bad = run(cli() + " explore --world tiny --method bogus --out " + d.file("bogus") + " --cache-dir \"\"");
+  EXPECT_EQ(bad.status, 2) << bad.err;
+  EXPECT_EQ(lineCount(bad.err), 1) << bad.err;
+  EXPECT_FALSE(std::filesystem::exists(d.file("bogus") + "/summary.json"));
 }
 
 }  // namespace

@@ -873,13 +873,10 @@ Representative floorRep(std::uint32_t id, const Index3& voxel, const Eigen::Vect
   return r;
 }
 
-// Sets every planner.min_gain* bound of the table: planner.min_gain, and any per-metre companion of it
-// (planner.min_gain_per_m, where the planner has one), so that a test's validity rule is min_gain
-// alone.
+// planner.min_gain as a test's only validity rule: planner.min_gain_per_m off.
 void setMinGain(NbvParams& p, double min_gain) {
-  for (const NbvParamInfo& info : nbvParamInfo()) {
-    if (info.name.starts_with("planner.min_gain")) info.set(p, info.name == "planner.min_gain" ? min_gain : 0.0);
-  }
+  p.min_gain = min_gain;
+  p.min_gain_per_m = 0.0;
 }
 
 // The probe planner, with every parameter the tests below depend on set here.
@@ -1184,7 +1181,9 @@ TEST(NbvCli, ListParamsPrintsChoiceNames) {
   EXPECT_NE(bad.err.find("paper|probes"), std::string::npos) << bad.err;
   const auto ex = test::run(test::cliPath() + " explore --list-params");
   ASSERT_EQ(ex.status, 0) << ex.err;
-  EXPECT_EQ(words(line(ex.out, "planner.gain"))[3], "paper|probes");
+  const std::vector<std::string> e = words(line(ex.out, "planner.gain"));
+  ASSERT_GE(e.size(), 4U) << ex.out;
+  EXPECT_EQ(e[3], "paper|probes");
 }
 
 }  // namespace

@@ -353,6 +353,55 @@ TEST(Plot, DegenerateInputsDoNotCrash) {
   EXPECT_THROW((void)renderLinePlot(bad), ParameterError);
 }
 
+// A series with markers draws a dot at each point and no line between them: against an image without
+// the series (the same fixed axes), the pixels it changes all lie within a dot's radius of a point, and
+// the middles of the segments a line would draw stay untouched; the same series without markers
+// changes those middles. Guards: markers ignored (a line drawn), markers drawn beside the line, and
+// dots drawn off their points.
+TEST(Plot, MarkersDrawDotsAndNoLine) {
+  const Rgb red = {200, 0, 0};
+  auto spec = [&](std::vector<double> x, std::vector<double> y, bool markers) {
+    PlotSpec p = oneSeries("markers", PlotSeries{"", std::move(x), std::move(y), red});
+    p.series[0].markers = markers;
+    p.x_range = std::make_pair(0.0, 4.0);
+    p.y_range = std::make_pair(0.0, 1.0);
+    return p;
+  };
+  const std::vector<double> xs{0.5, 1.5, 2.5, 3.5}, ys{0.2, 0.8, 0.2, 0.8};
+  const PlotSpec dots = spec(xs, ys, true);
+  const PlotLayout l = plotLayout(dots);
+  const RgbCanvas with_dots = renderLinePlot(dots);
+  const RgbCanvas with_line = renderLinePlot(spec(xs, ys, false));
+  const RgbCanvas blank = renderLinePlot(spec({100.0}, {100.0}, true));  // its one point outside the axes
+  const double radius = 2.5 * std::max(1, std::min(dots.width / 640, dots.height / 400)) + 1.0;
+  int changed_by_dots = 0, changed_by_line = 0;
+  for (int y = 0; y < blank.height(); ++y) {
+    for (int x = 0; x < blank.width(); ++x) {
+      changed_by_line += with_line.pixel(x, y) != blank.pixel(x, y);
+      if (with_dots.pixel(x, y) == blank.pixel(x, y)) continue;
+      ++changed_by_dots;
+      double nearest = 1e9;
+      for (std::size_t i = 0; i < xs.size(); ++i) {
+        nearest = std::min(nearest, std::hypot(x + 0.5 - l.px(xs[i]), y + 0.5 - l.py(ys[i])));
+      }
+      EXPECT_LE(nearest, radius) << "pixel " << x << ", " << y << " changed away from every point";
+    }
+  }
+  for (std::size_t i = 0; i < xs.size(); ++i) {
+    const int px = static_cast<int>(std::floor(l.px(xs[i]))), py = static_cast<int>(std::floor(l.py(ys[i])));
+    EXPECT_EQ(with_dots.pixel(px, py), red) << "point " << i;
+    EXPECT_EQ(with_line.pixel(px, py), red) << "point " << i;
+    if (i + 1 < xs.size()) {
+      const double mx = 0.5 * (xs[i] + xs[i + 1]), my = 0.5 * (ys[i] + ys[i + 1]);
+      const int qx = static_cast<int>(std::floor(l.px(mx))), qy = static_cast<int>(std::floor(l.py(my)));
+      EXPECT_EQ(with_line.pixel(qx, qy), red) << "segment " << i;
+      EXPECT_EQ(with_dots.pixel(qx, qy), blank.pixel(qx, qy)) << "segment " << i;
+    }
+  }
+  EXPECT_GE(changed_by_dots, 4 * 9);  // each dot a few pixels across
+  EXPECT_LT(changed_by_dots, changed_by_line / 2);
+}
+
 TEST(Plot, WritesAPng) {
   test::TempDir d;
   writeLinePlot(coverageSpec(), d.file("coverage.png"));

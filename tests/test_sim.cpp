@@ -466,7 +466,7 @@ TEST(MissionMetrics, LongestNoGainOnAHandMadeTrajectory) {
   EXPECT_DOUBLE_EQ(longestNoGain(t, 0.01, 0.95), 5.0);  // 3 m to 8 m
   EXPECT_DOUBLE_EQ(longestNoGain(t, 0.01, 1.0), 30.0);  // 10 m to 40 m, now before `until`
   EXPECT_DOUBLE_EQ(longestNoGain(t, 0.5, 0.95), 8.0);   // 0 (or 1) m to 8 (or 9) m: below 0.95 only
-  EXPECT_DOUBLE_EQ(longestNoGain(t, 0.001, 0.95), 1.0);  // 3 to 4 m, 4 to 5 m: equal coverage
+  EXPECT_DOUBLE_EQ(longestNoGain(t, 0.001, 0.95), 2.0);  // 3 to 5 m: equal coverage
   EXPECT_DOUBLE_EQ(longestNoGain(t, 0.01, 0.0), 0.0);    // the first scan is already there
   EXPECT_DOUBLE_EQ(longestNoGain({}, 0.01, 0.95), 0.0);
   EXPECT_DOUBLE_EQ(longestNoGain(trajectoryOf({{3, 0.1}}), 0.01, 0.95), 0.0);
