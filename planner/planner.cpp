@@ -121,7 +121,7 @@ std::vector<NbvParamInfo> buildNbvInfo() {
   probe("gain.max_incidence_rad", "rad", "80 deg: a ray more grazing than this returns too few points to map a surface",
         1e-3, std::numbers::pi / 2, &ProbeGainParams::max_incidence_rad);
   probe("gain.max_unknown_m", "m",
-        "3.5 m, the range: the Unknown space a ray crosses is mostly free (0.3 m left most frontiers without a view)", 0, 100,
+        "3.5 m, the range: the Unknown space between a view and a frontier is mostly free", 0, 100,
         &ProbeGainParams::max_unknown_m);
   probe("gain.open_weight", "1",
         "0.3: a probe with no mapped surface behind it may be open air, whose ray returns nothing and maps nothing",
