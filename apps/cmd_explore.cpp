@@ -60,7 +60,7 @@ WorldStart parseStart(const std::string& text) {
 }  // namespace
 
 World resolveWorld(const std::string& name, const std::vector<std::string>& models_paths,
-                   const std::optional<std::string>& start) {
+                   const std::optional<std::string>& start, bool add_floor) {
   for (const auto& b : builtinWorldNames()) {
     if (b == name) {
       World w = builtinWorld(name);
@@ -83,7 +83,14 @@ World resolveWorld(const std::string& name, const std::vector<std::string>& mode
   // A ground robot drives on the floor and its sensor must see it: keep the ground plane (as a slab).
   lo.skip_ground_plane = false;
   if (start) lo.start = parseStart(*start);
-  return loadWorld(name, lo);
+  lo.add_floor = add_floor;
+  World w = loadWorld(name, lo);
+  if (!w.has_floor) {
+    throw IoError(name, "the world has no floor (no horizontal surface under a quarter of its footprint in its "
+                        "lowest 0.5 m): the sensor would map no ground to drive on; add a ground plane or floor to "
+                        "the world, or pass --add-floor");
+  }
+  return w;
 }
 
 ExploreOutputs runExploreToDir(const World& world, const MissionParams& params, const std::string& out_dir,
@@ -161,6 +168,7 @@ Runner addExploreCommand(CLI::App& app) {
     bool list_params = false;
     bool json = false;
     bool no_progress = false;
+    bool add_floor = false;
     CommonOptions common;
   };
   auto o = std::make_shared<Opts>();
@@ -200,6 +208,9 @@ Runner addExploreCommand(CLI::App& app) {
   sub->add_flag("--list-params", o->list_params, "List every parameter with its default, unit, range and reason");
   sub->add_flag("--json", o->json, "Print summary.json to stdout instead of the table");
   sub->add_flag("--no-progress", o->no_progress, "No progress line on stderr");
+  sub->add_flag("--add-floor", o->add_floor,
+                "A world file without a floor (a mesh of walls and furniture) gets a floor slab at its lowest "
+                "point; without it such a world is an error");
   addCommonOptions(*sub, o->common);
   return [o]() {
     MissionParams params;
@@ -216,7 +227,7 @@ Runner addExploreCommand(CLI::App& app) {
     }
     params.validate();
     auto threads = applyThreads(o->common);
-    const World world = resolveWorld(o->world, o->models_paths, o->start);
+    const World world = resolveWorld(o->world, o->models_paths, o->start, o->add_floor);
     const ExploreOutputs outs = runExploreToDir(world, params, o->out, o->cache_dir, !o->no_progress && !o->json,
                                                 o->json);
     if (o->json) {

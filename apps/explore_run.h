@@ -20,9 +20,11 @@ struct ExploreOutputs {
 // Where the observable-surface ground truth is cached: $SURFRONT_CACHE_DIR, else
 // $XDG_CACHE_HOME/surfront, else ~/.cache/surfront ("" when none is set).
 [[nodiscard]] std::string defaultCacheDir();
-// A built-in world by name, or a world file (models paths for model://); `start` is "x,y[,yaw]".
+// A built-in world by name, or a world file (models paths for model://); `start` is "x,y[,yaw]";
+// `add_floor` adds a floor slab to a world file that has none. Throws IoError naming the file when it
+// has no floor and add_floor is false: the sensor would map no ground for the robot to drive on.
 [[nodiscard]] World resolveWorld(const std::string& name, const std::vector<std::string>& models_paths,
-                                 const std::optional<std::string>& start);
+                                 const std::optional<std::string>& start, bool add_floor = false);
 // Runs the mission and writes summary.json, steps.csv, trajectory.csv, final_map.bt and the images
 // into out_dir (created).
 ExploreOutputs runExploreToDir(const World& world, const MissionParams& params, const std::string& out_dir,

@@ -121,7 +121,7 @@ TriangleMesh loadMesh(const std::string& path) {
 namespace {
 
 // Highest large horizontal surface in the lowest 0.5 m: the top of a floor slab, or the floor plane.
-double estimateFloorZ(const TriangleMesh& mesh, const Eigen::AlignedBox3d& bounds) {
+std::optional<double> estimateFloorZ(const TriangleMesh& mesh, const Eigen::AlignedBox3d& bounds) {
   const double z0 = bounds.min().z();
   constexpr double kBand = 0.5, kBin = 0.01;
   const Eigen::Vector3d ext = bounds.sizes();
@@ -142,7 +142,7 @@ double estimateFloorZ(const TriangleMesh& mesh, const Eigen::AlignedBox3d& bound
   for (std::size_t i = area.size(); i-- > 0;) {
     if (footprint > 0.0 && area[i] >= 0.25 * footprint) return area_z[i] / area[i];
   }
-  return z0;
+  return std::nullopt;
 }
 
 // Whether `p` is inside a closed solid: the first surface straight above it faces up, so it is seen
@@ -175,7 +175,17 @@ bool insideSolid(const TriangleMesh& mesh, const Eigen::Vector3d& p) {
 void finishWorld(World& w, const Eigen::AlignedBox3d& region_bounds, const WorldLoadOptions& options) {
   const Eigen::AlignedBox3d bounds = w.mesh.bounds();
   w.region = Eigen::AlignedBox2d(region_bounds.min().head<2>(), region_bounds.max().head<2>());
-  w.floor_z = options.floor_z ? *options.floor_z : estimateFloorZ(w.mesh, bounds);
+  const std::optional<double> found = estimateFloorZ(w.mesh, bounds);
+  w.has_floor = found.has_value();
+  w.floor_z = options.floor_z ? *options.floor_z : found.value_or(bounds.min().z());
+  if (options.add_floor && !w.has_floor) {
+    // A slab 0.02 m thick with its top at floor_z, over the geometry's footprint grown by 1 m.
+    const Eigen::Vector2d lo = bounds.min().head<2>() - Eigen::Vector2d::Ones(), hi = bounds.max().head<2>() + Eigen::Vector2d::Ones();
+    Eigen::Isometry3d at = Eigen::Isometry3d::Identity();
+    at.translation() << 0.5 * (lo + hi), w.floor_z - 0.01;
+    w.mesh.append(makeBoxMesh(Eigen::Vector3d(hi.x() - lo.x(), hi.y() - lo.y(), 0.02)), at);
+    w.has_floor = true;
+  }
   if (options.start) {
     w.start = Eigen::Vector2d(options.start->x, options.start->y);
     w.start_yaw = options.start->yaw;

@@ -55,6 +55,9 @@ struct WorldLoadOptions {
   std::optional<WorldStart> start;
   // Floor height; by default estimated from the mesh (see loadWorld).
   std::optional<double> floor_z;
+  // Add a floor: a 0.02 m slab just under floor_z (by default the mesh's lowest point) over the xy
+  // bounds of the geometry grown by 1 m, for a mesh without one (World::has_floor).
+  bool add_floor = false;
   // Drop every <plane> (see "Planes" above).
   bool skip_ground_plane = true;
   // SDF links: their <visual> shapes rather than their <collision> shapes (which are what a link
@@ -72,7 +75,8 @@ struct WorldLoadOptions {
 
 // A world from a file: .world or .sdf (any case) is read as SDF, anything else as a mesh. The region
 // is the xy bounds of the geometry. Defaults: floor_z is the highest large horizontal surface in the
-// lowest 0.5 m of the mesh (a floor slab's top face), else the mesh's min z; the start is the point
+// lowest 0.5 m of the mesh (a floor slab's top face; has_floor), else the mesh's min z (has_floor false
+// unless add_floor); the start is the point
 // nearest the bounds' centre, searched outwards on a 0.1 m grid, that has 0.4 m of clearance (a 0.3 m
 // robot plus 0.1 m) from floor_z + 0.05 to floor_z + 1.5 m, else the centre itself.
 [[nodiscard]] World loadWorld(const std::string& path, const WorldLoadOptions& options = {});

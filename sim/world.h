@@ -46,6 +46,9 @@ struct World {
   std::string name;
   TriangleMesh mesh;
   double floor_z = 0.0;            // height of the floor surface the robot drives on
+  // Whether the mesh has a floor there (a horizontal surface under the region) for the sensor to map;
+  // a mesh of walls and furniture alone does not, and a mission on it maps no ground to drive on.
+  bool has_floor = true;
   Eigen::Vector2d start{0.0, 0.0}; // robot start on the floor (x, y); must have clearance
   double start_yaw = 0.0;
   // The region a mission explores (x, y); the robot plans only inside it. Defaults to the mesh bounds.
