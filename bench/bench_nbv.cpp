@@ -3,7 +3,10 @@
 // the benchmark's time; each part is a counter (ms per decision), planner_ms all of them but the
 // detection. NbvDecision/<sf|ff>/ is decideNextBestView (ground map, path cost and scene built while
 // the detection runs); NbvDecision/<sf|ff>_sequential/ is the baseline in the same binary: the
-// detection, then planNextBestView.
+// detection, then planNextBestView. These run the paper's planner (planner.gain=paper,
+// planner.mode=greedy, Alg. 1 over [r_min, r_max]). NbvDecision/<sf|ff>_probes_tour/ is
+// decideNextBestView with the defaults: the probe gain (sf), the views' worth limits, Alg. 1 in batches
+// over every target and the tour.
 //
 // Frozen inputs, do not modify or the numbers are not comparable: the maps, the seed, and the poses,
 // found once by taking, on a 15-cell lattice of the default ground map, the C_free cell with at least
@@ -50,7 +53,17 @@ enum class Mode {
 // (its `scene`), as a mission loop that keeps one and update()s it after each map change would; on
 // these static maps its per-decision cost is then nil, so that variant shows the decision without the
 // scene build, not the cost of a mission step's update.
-void decision(benchmark::State& state, const Case& c, bool surface, Mode mode, bool kept_scene) {
+// The paper's planner, which the decide / sequential / kept-scene cases time.
+NbvParams paperParams() {
+  NbvParams p;
+  p.gain = NbvGain::kPaper;
+  p.mode = NbvMode::kGreedy;
+  p.sampler.feasible_distance = false;
+  return p;
+}
+
+void decision(benchmark::State& state, const Case& c, bool surface, Mode mode, bool kept_scene,
+              const NbvParams& params) {
   const VoxelStore* s = loaded(c.map);
   if (s == nullptr) {
     state.SkipWithError(("cannot read " + mapPath(c.map)).c_str());
@@ -65,23 +78,24 @@ void decision(benchmark::State& state, const Case& c, bool surface, Mode mode, b
     NbvResult r;
     if (mode == Mode::kDecide) {
       NbvDecision d = decideNextBestView(*s, c.pose, surface ? NbvMethod::kSurface : NbvMethod::kFreeSpace,
-                                         NbvParams{}, kSeed, true, {}, {}, scene.get());
+                                         params, kSeed, true, {}, {}, scene.get());
       detection += d.detection_ms;
       r = std::move(d.plan);
     } else if (surface) {
       const FrontierResult fr = Pipeline().run(*s);
       detection += fr.total_ms;
-      r = planNextBestView(*s, fr, c.pose, NbvParams{}, kSeed, nullptr, true, scene.get());
+      r = planNextBestView(*s, fr, c.pose, params, kSeed, nullptr, true, scene.get());
     } else {
       const FreeSpaceResult fr = runFreeSpacePipeline(*s);
       detection += fr.total_ms;
-      r = planNextBestView(*s, fr.patches, c.pose, NbvParams{}, kSeed, nullptr, true, scene.get());
+      r = planNextBestView(*s, fr.patches, c.pose, params, kSeed, nullptr, true, scene.get());
     }
     sum.ground_ms += r.timings.ground_ms;
     sum.path_ms += r.timings.path_ms;
     sum.visibility_ms += r.timings.visibility_ms;
     sum.sampling_ms += r.timings.sampling_ms;
     sum.utility_ms += r.timings.utility_ms;
+    sum.tour_ms += r.timings.tour_ms;
     sum.total_ms += r.timings.total_ms;
     views = r.views.size();
     targets = r.targets;
@@ -95,6 +109,7 @@ void decision(benchmark::State& state, const Case& c, bool surface, Mode mode, b
   state.counters["visibility_ms"] = sum.visibility_ms / n;
   state.counters["sampling_ms"] = sum.sampling_ms / n;
   state.counters["utility_ms"] = sum.utility_ms / n;
+  state.counters["tour_ms"] = sum.tour_ms / n;
   // Everything but the detection, summed; with kDecide the ground map, paths and scene ran during
   // the detection, so detection_ms + planner_ms exceeds the decision's time.
   state.counters["planner_ms"] = sum.total_ms / n;
@@ -117,11 +132,18 @@ void registerAll() {
           const std::string impl = std::string(surface ? "sf" : "ff") +
                                    (mode == Mode::kSequential ? "_sequential" : "") + (kept ? "_kept_scene" : "");
           auto* b = benchmark::RegisterBenchmark(("NbvDecision/" + impl + "/" + tag).c_str(), decision, c, surface,
-                                                 mode, kept);
+                                                 mode, kept, paperParams());
           b->UseRealTime()->Unit(benchmark::kMillisecond);
           if (quick) b->Iterations(1);
         }
       }
+    }
+    for (const bool surface : {true, false}) {
+      const std::string impl = std::string(surface ? "sf" : "ff") + "_probes_tour";
+      auto* b = benchmark::RegisterBenchmark(("NbvDecision/" + impl + "/" + tag).c_str(), decision, c, surface,
+                                             Mode::kDecide, false, NbvParams{});
+      b->UseRealTime()->Unit(benchmark::kMillisecond);
+      if (quick) b->Iterations(1);
     }
   }
 }

@@ -22,7 +22,7 @@ nlohmann::json nbvResultJson(const NbvResult& r, const std::vector<ViewTarget>& 
     const NbvView& v = r.views[i];
     nlohmann::json o{{"position", jsonVec3(v.pose.position_m)}, {"yaw", v.pose.yaw_rad}, {"I", v.info},
                      {"C", v.cost}, {"U", v.utility}, {"I_raw", v.info_raw}, {"cost_m", v.cost_m},
-                     {"target", v.target_id}, {"visible", v.visible}};
+                     {"target", v.target_id}, {"visible", v.visible}, {"seen_cells", v.seen_cells.size()}};
     if (i == 0) {
       nlohmann::json path = nlohmann::json::array();
       for (const auto& p : r.path) path.push_back({p.x(), p.y()});
@@ -36,8 +36,14 @@ nlohmann::json nbvResultJson(const NbvResult& r, const std::vector<ViewTarget>& 
   j["representatives"] = std::move(reps);
   const NbvTimings& t = r.timings;
   j["timings_ms"] = {{"ground", t.ground_ms}, {"path_cost", t.path_ms}, {"visibility_build", t.visibility_ms},
-                     {"sampling", t.sampling_ms}, {"utility", t.utility_ms}, {"total", t.total_ms}};
-  j["counts"] = {{"targets", r.targets}, {"views", r.views.size()}, {"ground_cells", r.ground.cellCount()}};
+                     {"sampling", t.sampling_ms}, {"utility", t.utility_ms}, {"tour", t.tour_ms}, {"total", t.total_ms}};
+  j["counts"] = {{"targets", r.targets}, {"views", r.views.size()}, {"ground_cells", r.ground.cellCount()},
+                 {"low_gain_views", r.low_gain_views}};
+  j["viewless"] = r.viewless;
+  nlohmann::json tour = nlohmann::json::array();
+  for (const SensorPose& t : r.tour) tour.push_back({{"position", jsonVec3(t.position_m)}, {"yaw", t.yaw_rad}});
+  j["tour"] = std::move(tour);
+  j["tour_cost_m"] = r.tour_cost_m;
   nlohmann::json ps;
   for (const NbvParamInfo& p : nbvParamInfo()) {
     if (p.choices.empty()) {

@@ -35,6 +35,12 @@ RgbCanvas renderNbv(const NbvResult& r, const std::vector<ViewTarget>& targets, 
            std::max(2.0, 0.5 * s));
   }
   for (const ViewTarget& t : targets) c.disc(px(t.p.x()), py(t.p.y()), std::max(2.0, 0.8 * s), {220, 30, 30});
+  // The tour (planner.mode=tour): its stops in order, joined by thin purple lines from the robot.
+  for (std::size_t i = 0; i < r.tour.size(); ++i) {
+    const Eigen::Vector3d& a = i == 0 ? pose.position_m : r.tour[i - 1].position_m;
+    const Eigen::Vector3d& b = r.tour[i].position_m;
+    c.line(px(a.x()), py(a.y()), px(b.x()), py(b.y()), {150, 60, 190}, std::max(1.0, 0.25 * s));
+  }
   for (std::size_t i = 1; i < r.views.size(); ++i) arrow(r.views[i].pose, 0.4, {40, 90, 220}, std::max(1.0, 0.3 * s), std::max(4.0, 1.5 * s));
   if (!r.views.empty()) arrow(r.views[0].pose, 0.9, {20, 170, 40}, std::max(2.0, 0.8 * s), std::max(8.0, 3.0 * s));
   c.disc(px(pose.position_m.x()), py(pose.position_m.y()), std::max(3.0, 1.5 * s), {0, 0, 0});

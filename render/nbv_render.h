@@ -9,8 +9,8 @@
 namespace surfront {
 
 // Top-down render: ground map (obstacle dark, traversable light, unknown grey), targets (red dots),
-// candidate views (small blue arrows), the best view (large green arrow), the path (orange) and the
-// robot (black). About 1200 pixels on the long side, at most 8 pixels per cell.
+// candidate views (small blue arrows), the best view (large green arrow), the path (orange), the tour's
+// stops in order (thin purple lines) and the robot (black). About 1200 pixels on the long side, at most 8 pixels per cell.
 [[nodiscard]] RgbCanvas renderNbv(const NbvResult& result, const std::vector<ViewTarget>& targets,
                                   const RobotPose& pose);
 
