@@ -45,7 +45,7 @@ ProbeGain::ProbeGain(const VoxelStore& store, const std::vector<ViewTarget>& tar
       // Offsets across the piece, centred on p and spread evenly over its length.
       std::vector<double> offsets{0.0};
       if (t.tangent.squaredNorm() > 0.0 && t.length_m >= 2.0 * res) {
-        const int m = std::min(params.across, std::max(1, static_cast<int>(t.length_m / res)));
+        const int m = std::min(params.across, std::max(1, static_cast<int>(t.length_m / res + 1e-9)));
         offsets.clear();
         for (int j = 0; j < m; ++j) offsets.push_back((j + 0.5) / m * t.length_m - 0.5 * t.length_m);
       }

@@ -404,14 +404,13 @@ TEST(BandLayers, GroundMapUsesThem) {
   p.robot_height_m = 0.6;
   p.seen_floor_traversable = false;
   const GroundMap g(s, p);
-  auto at = [&](int x, int y) {
-    const Eigen::Vector2i c = g.cellOf((x + 0.5) * 0.1, (y + 0.5) * 0.1);
-    return g.cell(c.x(), c.y());
-  };
-  EXPECT_EQ(at(2, 5), GroundCell::kTraversable);
-  EXPECT_EQ(at(4, 5), GroundCell::kObstacle);
-  EXPECT_EQ(at(6, 5), GroundCell::kTraversable);
-  EXPECT_EQ(at(8, 5), GroundCell::kTraversable);
+  // The columns x = 2, 4, 6 and 8 of row y = 5.
+  const std::vector<GroundCell> want{GroundCell::kTraversable, GroundCell::kObstacle, GroundCell::kTraversable,
+                                     GroundCell::kTraversable};
+  for (int k = 0; k < 4; ++k) {
+    const Eigen::Vector2i c = g.cellOf(0.25 + 0.2 * k, 0.55);
+    EXPECT_EQ(g.cell(c.x(), c.y()), want[static_cast<std::size_t>(k)]) << "x = " << 2 + 2 * k;
+  }
 }
 
 }  // namespace

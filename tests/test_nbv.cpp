@@ -22,6 +22,7 @@
 #include <surfront/map/octomap_io.h>
 #include <surfront/map/voxel_traversal.h>
 #include <surfront/planner/path_cost.h>
+#include "probe_scenes.h"
 #include "test_utils.h"
 
 namespace surfront {
@@ -170,12 +171,19 @@ TEST(Nbv, NoFrontierGivesAnEmptyResultWithAReason) {
   EXPECT_FALSE(ff.reason.empty());
 }
 
-TEST(Nbv, NoReachableViewGivesAnEmptyResultWithAReason) {
-  // The robot is shut in a 1.6 m square pen; the frontier lies outside it, viewed from outside.
+// A floor over voxels x, y in [-40, 40] with the robot's pen on it: walls one voxel thick round the
+// square of voxels [-9, 9] (x, y in [-0.9, 1.0) m), Free inside.
+VoxelStore penScene() {
   VoxelStore store = openFloor(Index3(-40, -40, 0), Index3(40, 40, 0));
   store.fillBox(Index3(-10, -10, 1), Index3(10, 10, 10), VoxelState::kOccupied);
   store.fillBox(Index3(-9, -9, 1), Index3(9, 9, 10), VoxelState::kFree);
   store.refreshExposed();
+  return store;
+}
+
+TEST(Nbv, NoReachableViewGivesAnEmptyResultWithAReason) {
+  // The robot is shut in its pen; the frontier lies outside it, viewed from outside.
+  const VoxelStore store = penScene();
   FrontierResult f;
   f.representatives.push_back(rep(0, Index3(30, 0, 0), Eigen::Vector3d(-1, 0, 0), Eigen::Vector3d(0, 0, 1)));
   const NbvResult r = planNextBestView(store, f, poseAt(0.05, 0.05), paperParams());
@@ -855,56 +863,11 @@ TEST(NbvCli, BadPoseExitsTwoWithOneLine) {
 
 // ---- the probe gain's planner rules: planner.min_gain, Alg. 1 in batches, the tour, approaches ----
 
-// A floor whose edges at x = x_hi (voxel x_hi - 1 is the last known) and, when x_lo > -30, at x = x_lo
-// border Unknown space: the floor layer beyond them and everything above it is Unknown, as a sensor that
-// has not looked there leaves it. Free above the known floor up to 2 m.
-VoxelStore edgeFloor(int x_lo = -30, int x_hi = 20) {
-  VoxelStore s(kRes);
-  s.fillBox(Index3(x_lo, -30, 0), Index3(x_hi - 1, 30, 0), VoxelState::kOccupied);
-  s.fillBox(Index3(x_lo, -30, 1), Index3(x_hi - 1, 30, 20), VoxelState::kFree);
-  s.refreshExposed();
-  return s;
-}
+using test::edgeFloor;
+using test::floorRep;
 
-// A representative on a floor voxel: normal up, tangent along y, 0.5 m of frontier.
-Representative floorRep(std::uint32_t id, const Index3& voxel, const Eigen::Vector3d& s) {
-  Representative r = rep(id, voxel, s, Eigen::Vector3d(0, 0, 1));
-  r.f_grad = Eigen::Vector3d(0, 1, 0);
-  return r;
-}
-
-// planner.min_gain as a test's only validity rule: planner.min_gain_per_m off.
-void setMinGain(NbvParams& p, double min_gain) {
-  p.min_gain = min_gain;
-  p.min_gain_per_m = 0.0;
-}
-
-// The probe planner, with every parameter the tests below depend on set here.
-NbvParams probeParams(NbvMode mode = NbvMode::kGreedy) {
-  NbvParams p;
-  p.gain = NbvGain::kProbes;
-  p.mode = mode;
-  p.gamma = 0.35;
-  setMinGain(p, 1.0);
-  p.tour_cluster_radius_m = 1.0;
-  p.probe.depth_m = 0.4;
-  p.probe.across = 3;
-  p.probe.max_incidence_rad = 80.0 * std::numbers::pi / 180.0;
-  p.probe.max_unknown_m = 3.5;
-  p.probe.open_weight = 1.0;
-  p.sampler.n_q = 50;
-  p.sampler.n_w = 100;
-  p.sampler.n_w_test = 50;
-  // Views 1.3 to 2.3 m from a floor target: nearer, it is below the vertical field of view; farther,
-  // the rays meet the floor beyond it too grazing (80 degrees) to count.
-  p.sampler.r_min_m = 1.3;
-  p.sampler.r_max_m = 2.3;
-  p.sampler.theta_b_rad = std::numbers::pi / 3;
-  p.sampler.sensor_height_m = 0.5;
-  p.sampler.robot_radius_m = 0.3;
-  p.unknown_clearance_m = 0.2;
-  return p;
-}
+// The probe planner of tests/probe_scenes.h.
+NbvParams probeParams(NbvMode mode = NbvMode::kGreedy) { return test::probePlannerParams(mode); }
 
 // planner.min_gain: views predicted to reveal fewer probe cells are not valid. At the best view's gain
 // the best view stays (the bound is inclusive); above it no view is left, and the plan says so,
@@ -916,7 +879,7 @@ TEST(NbvPlanner, MinGainAboveEveryViewLeavesNoValidView) {
   f.representatives = {floorRep(4, Index3(19, -3, 0), Eigen::Vector3d(1, 0, 0)),
                        floorRep(9, Index3(19, 3, 0), Eigen::Vector3d(1, 0, 0))};
   NbvParams params = probeParams();
-  setMinGain(params, 0.0);
+  params.min_gain = 0.0;
   const RobotPose pose = poseAt(0.05, 0.05);
   const NbvResult all = planNextBestView(store, f, pose, params, 7);
   ASSERT_FALSE(all.views.empty()) << all.reason;
@@ -925,12 +888,12 @@ TEST(NbvPlanner, MinGainAboveEveryViewLeavesNoValidView) {
   ASSERT_GT(best, 1.0);
   EXPECT_TRUE(all.approaches.empty());
 
-  setMinGain(params, best);
+  params.min_gain = best;
   const NbvResult at = planNextBestView(store, f, pose, params, 7);
   ASSERT_FALSE(at.views.empty()) << at.reason;
   for (const NbvView& v : at.views) EXPECT_GE(v.info_raw, best);
 
-  setMinGain(params, best + 0.5);
+  params.min_gain = best + 0.5;
   const NbvResult none = planNextBestView(store, f, pose, params, 7);
   EXPECT_TRUE(none.views.empty());
   EXPECT_TRUE(none.path.empty());
@@ -967,7 +930,7 @@ TEST(NbvPlanner, LaterBatchFindsAFarViewWhenTheNearTargetHasNoValidView) {
     EXPECT_GE(r.low_gain_views, 1U);
     EXPECT_FALSE(r.path.empty());
     NbvParams any = params;
-    setMinGain(any, 0.0);
+    any.min_gain = 0.0;
     const NbvResult first = planNextBestView(store, f, pose, any, seed);
     ASSERT_EQ(first.views.size(), 1U) << first.reason;
     EXPECT_EQ(first.views[0].target_id, 2U);
@@ -980,7 +943,7 @@ TEST(NbvPlanner, LaterBatchFindsAFarViewWhenTheNearTargetHasNoValidView) {
 // is the tour's first stop. Guards: clusters merged or split (a stop per target), a stop that is not
 // its cluster's best view, and the first view left at the best utility instead of the tour's start.
 TEST(NbvPlanner, TourHasOneStopPerClusterAndStartsAtTheFirstView) {
-  const VoxelStore store = edgeFloor(-20, 20);  // edges at x = -2.0 and x = 2.0
+  const VoxelStore store = edgeFloor(-20, 19);  // edges at x = -2.0 and x = 2.0
   FrontierResult f;
   for (int k = 0; k < 3; ++k) {
     f.representatives.push_back(floorRep(10 + k, Index3(19, 3 * k - 3, 0), Eigen::Vector3d(1, 0, 0)));
@@ -1023,11 +986,8 @@ TEST(NbvPlanner, TourHasOneStopPerClusterAndStartsAtTheFirstView) {
 // has none. Guards: an unreachable or non-C_free cell chosen (the pen's outside is nearer), the
 // nearest cell by path cost instead of distance, the yaw facing away, and the order.
 TEST(NbvPlanner, ApproachesPointAtTheReachableCellsNearestTheTargets) {
-  // The robot is shut in a 1.8 m square pen; the targets lie outside it, east and south-west.
-  VoxelStore store = openFloor(Index3(-40, -40, 0), Index3(40, 40, 0));
-  store.fillBox(Index3(-10, -10, 1), Index3(10, 10, 10), VoxelState::kOccupied);
-  store.fillBox(Index3(-9, -9, 1), Index3(9, 9, 10), VoxelState::kFree);
-  store.refreshExposed();
+  // The robot is shut in its pen; the targets lie outside it, east and south-west.
+  const VoxelStore store = penScene();
   FrontierResult f;
   f.representatives.push_back(rep(5, Index3(30, 2, 0), Eigen::Vector3d(-1, 0, 0), Eigen::Vector3d(0, 0, 1)));
   f.representatives.push_back(rep(6, Index3(-25, -33, 0), Eigen::Vector3d(0, 1, 0), Eigen::Vector3d(0, 0, 1)));
@@ -1133,6 +1093,31 @@ TEST(NbvParams, ChoiceParametersTakeAndPrintNames) {
     EXPECT_EQ(paramText(info.get(q), info.choices), want[1]);
     setNbvParam(q, info.name + "=" + want[0]);
     EXPECT_EQ(paramText(info.get(q), info.choices), want[0]);
+  }
+  // choiceParam on its own: an enum member named by three choices.
+  struct Toy {
+    enum class Shape { kDot, kLine, kBox } shape = Shape::kDot;
+  };
+  const std::vector<ParamSpec<Toy>> table{
+      choiceParam<Toy>("toy.shape", {"dot", "line", "box"}, "dot: the simplest", &Toy::shape)};
+  EXPECT_EQ(table[0].unit, "choice");
+  EXPECT_TRUE(table[0].integer);
+  EXPECT_EQ(table[0].min, 0.0);
+  EXPECT_EQ(table[0].max, 2.0);
+  Toy toy;
+  applyParam(table, toy, "toy.shape=box", "toy --list");
+  EXPECT_EQ(toy.shape, Toy::Shape::kBox);
+  EXPECT_EQ(table[0].get(toy), 2.0);
+  applyParam(table, toy, "toy.shape=line", "toy --list");
+  EXPECT_EQ(toy.shape, Toy::Shape::kLine);
+  EXPECT_THROW(applyParam(table, toy, "toy.shape=2", "toy --list"), ParameterError);
+  EXPECT_EQ(parseParamValue("toy.shape", "choice", "line", table[0].choices), 1.0);
+  try {
+    (void)parseParamValue("toy.shape", "choice", "cube", table[0].choices);
+    ADD_FAILURE() << "no error";
+  } catch (const ParameterError& e) {
+    EXPECT_NE(std::string(e.what()).find("toy.shape"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("dot|line|box"), std::string::npos) << e.what();
   }
   const std::vector<std::string> names{"a", "b"};
   EXPECT_EQ(paramText(0, names), "a");
