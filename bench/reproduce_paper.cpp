@@ -132,7 +132,12 @@ World resolveWorld(const std::string& name, const std::string& data) {
   if (!std::filesystem::exists(path)) {
     throw IoError(path, "--worlds: '" + name + "' is neither a built-in world nor a world file (see --data)");
   }
-  World w = loadWorld(path, WorldLoadOptions{});
+  // As `surfront explore` loads it: a ground robot drives on the floor and its sensor must see it, so
+  // the ground plane is kept (as a slab).
+  WorldLoadOptions options;
+  options.skip_ground_plane = false;
+  World w = loadWorld(path, options);
+  if (!w.has_floor) throw IoError(path, "--worlds: the world has no floor for the robot to drive on");
   w.name = name;
   return w;
 }

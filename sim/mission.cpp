@@ -481,8 +481,12 @@ class Runner {
       left_out.push_back(rem);
     }
     auto dropped = [&](std::uint32_t id) { return drop[index_of.at(id)] != 0; };
-    std::erase_if(sf.representatives, [&](const Representative& r) { return dropped(r.id); });
-    std::erase_if(ff.patches, [&](const FrontierPatch& f) { return dropped(f.id); });
+    // Only the mission's own method's targets: with compare_detectors the other's were detected too.
+    if (surface) {
+      std::erase_if(sf.representatives, [&](const Representative& r) { return dropped(r.id); });
+    } else {
+      std::erase_if(ff.patches, [&](const FrontierPatch& f) { return dropped(f.id); });
+    }
     rec.active_targets = surface ? sf.representatives.size() : ff.patches.size();
     rec.detect.targets = rec.active_targets;
 

@@ -231,6 +231,28 @@ MissionResult tinyMission(ExploreMethod method, std::uint64_t seed, bool threade
   return runMission(world, tracer, truth, p);
 }
 
+// compare_detectors runs the other method's detector on every step's map too; its targets must not
+// be mistaken for the mission's own (they have ids of their own).
+TEST(Mission, CompareDetectorsLeavesTheMissionsOwnTargetsAlone) {
+  const World world = makeTinyWorld();
+  const WorldTracer tracer(world.mesh);
+  for (ExploreMethod m : {ExploreMethod::kSurface, ExploreMethod::kFreeSpace}) {
+    SCOPED_TRACE(methodName(m));
+    MissionParams p;
+    p.method = m;
+    p.max_steps = 6;
+    const GroundTruth truth(world, tracer, p.groundTruth());
+    const MissionResult plain = runMission(world, tracer, truth, p);
+    p.compare_detectors = true;
+    const MissionResult compared = runMission(world, tracer, truth, p);
+    ASSERT_EQ(plain.trajectory.size(), compared.trajectory.size());
+    for (std::size_t i = 0; i < plain.trajectory.size(); ++i) {
+      EXPECT_EQ(plain.trajectory[i].pose, compared.trajectory[i].pose) << "scan " << i;
+    }
+    for (const StepRecord& st : compared.steps) EXPECT_FALSE(st.other.stages.empty()) << "step " << st.step;
+  }
+}
+
 TEST(Mission, TinyWorldIsCoveredWithoutCollision) {
   for (ExploreMethod m : {ExploreMethod::kSurface, ExploreMethod::kFreeSpace}) {
     const MissionResult r = tinyMission(m, 1);
