@@ -208,7 +208,9 @@ GroundMap::GroundMap(const VoxelStore& store, const GroundMapParams& params, boo
   width_ = hi.x() - lo.x() + 3;
   height_ = hi.y() - lo.y() + 3;
   const double res = resolution_m_;
-  const auto [z_lo, z_hi] = bandLayers(floor_z_m_, params.step_height_m, params.robot_height_m, res);
+  // Plain ints, not a structured binding: the lambda below captures them (clang 14 cannot).
+  const std::pair<int, int> layers = bandLayers(floor_z_m_, params.step_height_m, params.robot_height_m, res);
+  const int z_lo = layers.first, z_hi = layers.second;
   const int band = std::max(0, z_hi - z_lo + 1);
   const std::size_t n = static_cast<std::size_t>(width_) * height_;
   std::vector<std::uint8_t> obstacle(n, 0);

@@ -337,7 +337,7 @@ class Runner {
   // --method oracle: drives to the next view of the clairvoyant tour (planned at the first step) and
   // looks from it. The mission completes when the goal coverage is reached or the tour ends.
   bool visitOracleView(int step, StepRecord& rec) {
-    const VoxelStore& store = beginStep(step, rec);
+    beginStep(step, rec);
     if (!oracle_) {
       const auto t0 = Clock::now();
       oracle_ = planOracle(world_, tracer_, truth_, spec_, p_.nbv.sampler.sensor_height_m, p_.oracle, p_.threaded);
