@@ -35,6 +35,7 @@ endfunction()
 
 surfront_add_test(test_voxel_store)
 surfront_add_test(test_octomap_io)
+surfront_add_test(test_octree_insert)
 surfront_add_test(test_cli)
 add_dependencies(test_cli surfront_cli)
 surfront_add_test(test_pipeline)

@@ -1,0 +1,506 @@
+#include <surfront/map/octree_insert.h>
+
+#include <algorithm>
+#include <array>
+#include <bit>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <memory>
+#include <new>
+#include <numeric>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <Eigen/Core>
+#include <tbb/task_arena.h>
+
+#include <surfront/core/error.h>
+#include <surfront/core/parallel.h>
+#include <surfront/map/voxel_traversal.h>
+
+namespace surfront {
+namespace {
+
+// Points per task: a thousand rays of some tens of cells each.
+constexpr std::size_t kChunkPoints = 1024;
+
+// The bit grid is cut into super-bricks of 64^3 voxels aligned to multiples of 64 in key space, so
+// that each is one octree node at depth 10; inside one, bit i of the free (or occupied) words is
+// the voxel of 18-bit Morton code i. Super-bricks taken in Morton order then give the keys in the
+// tree's depth-first order without a sort.
+constexpr int kSuperBits = 6;
+constexpr std::size_t kSuperWords = (std::size_t{1} << (3 * kSuperBits)) / 64;  // per bit plane
+constexpr std::size_t kSuperBytes = 2 * kSuperWords * sizeof(std::uint64_t);    // free + occupied
+constexpr int kKeyCount = 2 * kOctomapKeyOffset;                                // keys per axis
+// kAutomatic takes the grid while its words are at most this many times the cells the rays cross:
+// zeroing and scanning a grid word costs a small fraction of sorting a key into a list.
+constexpr std::uint64_t kGridWordsPerCell = 16;
+
+// Bits 0..15 of v spread to bits 0, 3, 6, ..., 45 (and back): one axis of a Morton code.
+[[nodiscard]] constexpr std::uint64_t spreadBits(std::uint64_t v) {
+  v &= 0xffff;
+  v = (v | (v << 16)) & 0x0000ff0000ffULL;
+  v = (v | (v << 8)) & 0x00f00f00f00fULL;
+  v = (v | (v << 4)) & 0x0c30c30c30c3ULL;
+  v = (v | (v << 2)) & 0x249249249249ULL;
+  return v;
+}
+[[nodiscard]] constexpr std::uint32_t compactBits(std::uint64_t v) {
+  v &= 0x249249249249ULL;
+  v = (v | (v >> 2)) & 0x0c30c30c30c3ULL;
+  v = (v | (v >> 4)) & 0x00f00f00f00fULL;
+  v = (v | (v >> 8)) & 0x0000ff0000ffULL;
+  v = (v | (v >> 16)) & 0xffff;
+  return static_cast<std::uint32_t>(v);
+}
+static_assert(compactBits(spreadBits(0xffff)) == 0xffff &&
+              compactBits(spreadBits(0x8421)) == 0x8421);
+
+// Morton code of a key, x in the lowest bit of each triple: OctoMap's child index (computeChildIdx)
+// at every depth, so increasing codes are the tree's depth-first order.
+[[nodiscard]] std::uint64_t mortonOf(std::uint32_t kx, std::uint32_t ky, std::uint32_t kz) {
+  return spreadBits(kx) | (spreadBits(ky) << 1) | (spreadBits(kz) << 2);
+}
+[[nodiscard]] octomap::OcTreeKey keyOfMorton(std::uint64_t m) {
+  return octomap::OcTreeKey(static_cast<octomap::key_type>(compactBits(m)),
+                            static_cast<octomap::key_type>(compactBits(m >> 1)),
+                            static_cast<octomap::key_type>(compactBits(m >> 2)));
+}
+
+// The 18-bit Morton code of a voxel inside its super-brick, from 6-bit coordinates.
+constexpr std::array<std::uint32_t, 64> kSpread6 = [] {
+  std::array<std::uint32_t, 64> t{};
+  for (std::uint64_t i = 0; i < 64; ++i) t[i] = static_cast<std::uint32_t>(spreadBits(i));
+  return t;
+}();
+
+[[nodiscard]] Eigen::Vector3f toVector(const octomap::point3d& p) {
+  return Eigen::Vector3f(p.x(), p.y(), p.z());
+}
+
+// A voxel index as OctoMap's key coordinates, in [0, 65536) on each axis.
+[[nodiscard]] std::array<std::uint32_t, 3> keyCoords(const Index3& c) {
+  return {static_cast<std::uint32_t>(c.x() + kOctomapKeyOffset),
+          static_cast<std::uint32_t>(c.y() + kOctomapKeyOffset),
+          static_cast<std::uint32_t>(c.z() + kOctomapKeyOffset)};
+}
+
+// One point's part of computeUpdate: the end of its free ray and whether that end is an occupied
+// measurement (the point itself) or the ray cut at max_range. OctoMap's expressions: the norm with
+// float products and sum (octomapNorm), the direction divided by its float-rounded norm, and the
+// new end origin + direction * float(max_range) in float.
+struct RayPlan {
+  Eigen::Vector3f end;
+  bool occupied = false;
+};
+
+[[nodiscard]] RayPlan planRay(const Eigen::Vector3f& p, const Eigen::Vector3f& origin,
+                              double max_range) {
+  const Eigen::Vector3f d(p.x() - origin.x(), p.y() - origin.y(), p.z() - origin.z());
+  if (max_range < 0.0 || octomapNorm(d) <= max_range) return {p, true};
+  const Eigen::Vector3f dir = octomapNormalized(d);
+  const auto r = static_cast<float>(max_range);
+  return {
+      Eigen::Vector3f(origin.x() + dir.x() * r, origin.y() + dir.y() * r, origin.z() + dir.z() * r),
+      false};
+}
+
+std::string pointText(const octomap::point3d& p) {
+  char buf[96];
+  std::snprintf(buf, sizeof buf, "(%.9g, %.9g, %.9g)", static_cast<double>(p.x()),
+                static_cast<double>(p.y()), static_cast<double>(p.z()));
+  return buf;
+}
+
+// True when the float is an infinity or a NaN: its exponent bits are all set.
+[[nodiscard]] bool nonFinite(float v) {
+  constexpr std::uint32_t kExponent = 0x7f800000u;
+  return (std::bit_cast<std::uint32_t>(v) & kExponent) == kExponent;
+}
+
+void checkArguments(double resolution, const octomap::Pointcloud& cloud,
+                    const octomap::point3d& origin, double max_range) {
+  if (!(resolution > 0.0) || !std::isfinite(resolution)) {
+    throw ParameterError("insertPointCloud: resolution " + std::to_string(resolution) +
+                         " is not a positive number");
+  }
+  if (std::isnan(max_range)) throw ParameterError("insertPointCloud: max_range is NaN");
+  if (nonFinite(origin.x()) || nonFinite(origin.y()) || nonFinite(origin.z())) {
+    throw ParameterError("insertPointCloud: origin " + pointText(origin) +
+                         " is not finite (OctoMap's result is undefined for it)");
+  }
+  // One pass without branches; only when it finds something are the points searched for the first.
+  bool bad = false;
+  for (const octomap::point3d& p : cloud) {
+    bad |= nonFinite(p.x()) | nonFinite(p.y()) | nonFinite(p.z());
+  }
+  if (!bad) return;
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    const octomap::point3d& p = cloud[i];
+    if (nonFinite(p.x()) || nonFinite(p.y()) || nonFinite(p.z())) {
+      throw ParameterError("insertPointCloud: point " + std::to_string(i) + " " + pointText(p) +
+                           " is not finite (OctoMap's result is undefined for it)");
+    }
+  }
+}
+
+// f(i) for every chunk i in [0, n), in parallel when `threaded`.
+template <class F>
+void forChunks(std::size_t n, bool threaded, const F& f) {
+  if (threaded && n > 1) {
+    parallelFor(std::size_t{0}, n, f);
+  } else {
+    for (std::size_t i = 0; i < n; ++i) f(i);
+  }
+}
+
+// The box of the keys one chunk of points touches, and the cells its rays cross at most.
+struct ChunkBox {
+  std::array<std::uint32_t, 3> lo{kKeyCount, kKeyCount, kKeyCount};
+  std::array<std::uint32_t, 3> hi{0, 0, 0};
+  std::uint64_t cells = 0;
+
+  void add(const std::array<std::uint32_t, 3>& k) {
+    for (int a = 0; a < 3; ++a) {
+      lo[a] = std::min(lo[a], k[a]);
+      hi[a] = std::max(hi[a], k[a]);
+    }
+  }
+  void add(const ChunkBox& o) {
+    for (int a = 0; a < 3; ++a) {
+      lo[a] = std::min(lo[a], o.lo[a]);
+      hi[a] = std::max(hi[a], o.hi[a]);
+    }
+    cells += o.cells;
+  }
+  [[nodiscard]] bool empty() const { return lo[0] > hi[0]; }
+};
+
+// The bit grid over a box of super-bricks, one copy per thread of the arena so that the rays' tasks
+// write without atomics or sharing cache lines (a key is marked in the grid if any copy has it).
+// No copies when there is no grid: every key then goes to the sorted lists.
+struct BitGrid {
+  using Words = std::unique_ptr<std::uint64_t[], decltype(&std::free)>;
+  // One thread's copy; `used` says whether that thread marked anything in it.
+  struct alignas(64) Copy {
+    Words words{nullptr, &std::free};
+    bool used = false;
+  };
+
+  std::array<std::uint32_t, 3> lo{0, 0, 0};  // first super-brick, in key coordinates >> kSuperBits
+  std::array<std::uint32_t, 3> n{0, 0, 0};   // super-bricks per axis
+  std::vector<Copy> copies;
+
+  [[nodiscard]] std::size_t superBricks() const {
+    return static_cast<std::size_t>(n[0]) * n[1] * n[2];
+  }
+};
+
+// A key list entry: the Morton code shifted up by one, the low bit set for an occupied key, so that
+// in a sorted list a key's occupied entry follows its free one.
+[[nodiscard]] std::uint64_t listCode(const std::array<std::uint32_t, 3>& k, bool occupied) {
+  return (mortonOf(k[0], k[1], k[2]) << 1) | static_cast<std::uint64_t>(occupied);
+}
+
+// Sorts a key list and keeps one entry per key, the occupied one where there are both.
+void sortUnique(std::vector<std::uint64_t>* codes) {
+  std::sort(codes->begin(), codes->end());
+  std::size_t out = 0;
+  for (std::size_t i = 0; i < codes->size(); ++i) {
+    const std::uint64_t c = (*codes)[i];
+    if (out > 0 && ((*codes)[out - 1] >> 1) == (c >> 1)) {
+      (*codes)[out - 1] = c;  // the later entry is the larger: occupied over free
+    } else {
+      (*codes)[out++] = c;
+    }
+  }
+  codes->resize(out);
+}
+
+// The union of two sorted unique key lists, occupied over free.
+[[nodiscard]] std::vector<std::uint64_t> mergeUnique(const std::vector<std::uint64_t>& a,
+                                                     const std::vector<std::uint64_t>& b) {
+  std::vector<std::uint64_t> out;
+  out.reserve(a.size() + b.size());
+  std::size_t i = 0, j = 0;
+  while (i < a.size() && j < b.size()) {
+    const std::uint64_t ka = a[i] >> 1, kb = b[j] >> 1;
+    if (ka < kb) {
+      out.push_back(a[i++]);
+    } else if (kb < ka) {
+      out.push_back(b[j++]);
+    } else {
+      out.push_back(std::max(a[i++], b[j++]));
+    }
+  }
+  out.insert(out.end(), a.begin() + static_cast<std::ptrdiff_t>(i), a.end());
+  out.insert(out.end(), b.begin() + static_cast<std::ptrdiff_t>(j), b.end());
+  return out;
+}
+
+// Merges the chunks' sorted lists pairwise, in parallel rounds, into one.
+[[nodiscard]] std::vector<std::uint64_t> mergeLists(std::vector<std::vector<std::uint64_t>> lists,
+                                                    bool threaded) {
+  std::erase_if(lists, [](const std::vector<std::uint64_t>& l) { return l.empty(); });
+  if (lists.empty()) return {};
+  while (lists.size() > 1) {
+    std::vector<std::vector<std::uint64_t>> next((lists.size() + 1) / 2);
+    forChunks(next.size(), threaded, [&](std::size_t i) {
+      next[i] = 2 * i + 1 < lists.size() ? mergeUnique(lists[2 * i], lists[2 * i + 1])
+                                         : std::move(lists[2 * i]);
+    });
+    lists = std::move(next);
+  }
+  return std::move(lists.front());
+}
+
+// Marks one chunk's keys: in the calling thread's copy of the grid when inside it, else in the
+// chunk's list.
+class KeyMarker {
+ public:
+  // A grid of n super-bricks from lo; n zero (and words null) for none.
+  KeyMarker(const std::array<std::uint32_t, 3>& lo, const std::array<std::uint32_t, 3>& n,
+            std::uint64_t* words, std::vector<std::uint64_t>* list)
+      : lo_(lo), n_(n), words_(words), list_(list) {}
+
+  void mark(const std::array<std::uint32_t, 3>& k, bool occupied) {
+    const std::uint32_t sx = (k[0] >> kSuperBits) - lo_[0];
+    const std::uint32_t sy = (k[1] >> kSuperBits) - lo_[1];
+    const std::uint32_t sz = (k[2] >> kSuperBits) - lo_[2];
+    // Unsigned wrap-around makes a key below the box fail the test too.
+    if (sx >= n_[0] || sy >= n_[1] || sz >= n_[2]) {
+      list_->push_back(listCode(k, occupied));
+      return;
+    }
+    constexpr std::uint32_t kMask = (1u << kSuperBits) - 1;
+    const std::uint32_t local =
+        kSpread6[k[0] & kMask] | (kSpread6[k[1] & kMask] << 1) | (kSpread6[k[2] & kMask] << 2);
+    const std::size_t super = (static_cast<std::size_t>(sz) * n_[1] + sy) * n_[0] + sx;
+    words_[super * 2 * kSuperWords + (occupied ? kSuperWords : 0) + (local >> 6)] |=
+        std::uint64_t{1} << (local & 63);
+  }
+
+ private:
+  std::array<std::uint32_t, 3> lo_, n_;
+  std::uint64_t* words_;
+  std::vector<std::uint64_t>* list_;
+};
+
+// Traverses the rays of points [begin, end) and marks their keys.
+void markChunk(const octomap::Pointcloud& cloud, std::size_t begin, std::size_t end,
+               const Eigen::Vector3f& origin, bool origin_in_range, double resolution,
+               double max_range, KeyMarker& marker) {
+  for (std::size_t i = begin; i < end; ++i) {
+    const Eigen::Vector3f p = toVector(cloud[i]);
+    const RayPlan plan = planRay(p, origin, max_range);
+    if (origin_in_range) {
+      (void)traverseRayKeys(origin, plan.end, resolution, [&](const Index3& c) {
+        marker.mark(keyCoords(c), false);
+        return true;
+      });
+    }
+    Index3 c;
+    if (plan.occupied && octomapIndexChecked(p, resolution, &c)) marker.mark(keyCoords(c), true);
+  }
+}
+
+}  // namespace
+
+std::vector<KeyUpdate> computeScanUpdates(double resolution, const octomap::Pointcloud& cloud,
+                                          const octomap::point3d& origin_point, double max_range,
+                                          bool threaded, KeyDedup dedup) {
+  checkArguments(resolution, cloud, origin_point, max_range);
+  const Eigen::Vector3f origin = toVector(origin_point);
+  Index3 origin_cell;
+  const bool origin_in_range = octomapIndexChecked(origin, resolution, &origin_cell);
+  const std::size_t chunks = (cloud.size() + kChunkPoints - 1) / kChunkPoints;
+
+  // The box of the keys and the number of cells the rays cross at most (their L1 key lengths).
+  std::vector<ChunkBox> boxes(chunks);
+  forChunks(chunks, threaded, [&](std::size_t chunk) {
+    ChunkBox box;
+    const std::size_t end = std::min(cloud.size(), (chunk + 1) * kChunkPoints);
+    for (std::size_t i = chunk * kChunkPoints; i < end; ++i) {
+      const Eigen::Vector3f p = toVector(cloud[i]);
+      const RayPlan plan = planRay(p, origin, max_range);
+      Index3 c;
+      if (!octomapIndexChecked(plan.end, resolution, &c)) continue;
+      if (origin_in_range) {
+        box.cells += static_cast<std::uint64_t>((c - origin_cell).cwiseAbs().sum()) + 1;
+      }
+      if (origin_in_range || plan.occupied) box.add(keyCoords(c));
+      box.cells += plan.occupied ? 1 : 0;
+    }
+    boxes[chunk] = box;
+  });
+  ChunkBox all;
+  for (const ChunkBox& b : boxes) all.add(b);
+  if (all.empty()) return {};
+  if (origin_in_range) all.add(keyCoords(origin_cell));
+
+  // The grid over the box grown by a voxel (float rounding can take a ray a cell past its end's
+  // box), rounded out to super-bricks. When that is more than the grid may take, the grid keeps the
+  // part around the origin, where the rays crowd together, and the keys outside it go to the lists.
+  const bool parallel = threaded && chunks > 1;
+  const auto threads = static_cast<std::size_t>(std::max(1, tbb::this_task_arena::max_concurrency()));
+  const std::size_t copies = parallel ? std::min(chunks, threads) : 1;
+  BitGrid grid;
+  if (dedup != KeyDedup::kSparse) {
+    const std::uint64_t cap = kMaxDenseBytes / kSuperBytes / copies;
+    const std::uint64_t budget =
+        dedup == KeyDedup::kDense
+            ? cap
+            : std::min(cap, kGridWordsPerCell * all.cells / (2 * kSuperWords * copies));
+    std::array<std::uint32_t, 3> lo{}, hi{}, centre{};
+    for (int a = 0; a < 3; ++a) {
+      lo[a] = (all.lo[a] == 0 ? 0 : all.lo[a] - 1) >> kSuperBits;
+      hi[a] = std::min<std::uint32_t>(all.hi[a] + 1, kKeyCount - 1) >> kSuperBits;
+      const std::uint32_t o = origin_in_range ? keyCoords(origin_cell)[a] >> kSuperBits : lo[a];
+      centre[a] = std::clamp(o, lo[a], hi[a]);
+    }
+    const auto count = [&] {
+      std::uint64_t c = 1;
+      for (int a = 0; a < 3; ++a) c *= hi[a] - lo[a] + 1;
+      return c;
+    };
+    // Shrinks the longest axis (the first of equals) on its side farther from the centre.
+    while (budget > 0 && count() > budget) {
+      int a = 0;
+      for (int b = 1; b < 3; ++b) {
+        if (hi[b] - lo[b] > hi[a] - lo[a]) a = b;
+      }
+      if (hi[a] - centre[a] >= centre[a] - lo[a]) {
+        --hi[a];
+      } else {
+        ++lo[a];
+      }
+    }
+    if (budget > 0) {
+      grid.lo = lo;
+      for (int a = 0; a < 3; ++a) grid.n[a] = hi[a] - lo[a] + 1;
+      grid.copies.resize(copies);
+    }
+  }
+  const std::size_t grid_words = grid.superBricks() * 2 * kSuperWords;
+
+  // The rays, chunk by chunk, each thread marking its copy of the grid (allocated on its first
+  // chunk; calloc, so pages no ray reaches are never written); each chunk's keys outside the grid
+  // are sorted and made unique.
+  std::vector<std::vector<std::uint64_t>> lists(chunks);
+  forChunks(chunks, threaded, [&](std::size_t chunk) {
+    std::uint64_t* words = nullptr;
+    if (!grid.copies.empty()) {
+      const int thread = parallel ? tbb::this_task_arena::current_thread_index() : 0;
+      if (thread >= 0 && static_cast<std::size_t>(thread) < copies) {
+        BitGrid::Copy& copy = grid.copies[static_cast<std::size_t>(thread)];
+        if (!copy.words) {
+          copy.words.reset(
+              static_cast<std::uint64_t*>(std::calloc(grid_words, sizeof(std::uint64_t))));
+          if (!copy.words) throw std::bad_alloc();
+        }
+        copy.used = true;
+        words = copy.words.get();
+      }
+    }
+    // Without a copy of the grid (none, or a thread index outside the arena's range), to the lists.
+    KeyMarker marker(grid.lo, words != nullptr ? grid.n : std::array<std::uint32_t, 3>{0, 0, 0},
+                     words, &lists[chunk]);
+    const std::size_t begin = chunk * kChunkPoints;
+    const std::size_t end = std::min(cloud.size(), begin + kChunkPoints);
+    markChunk(cloud, begin, end, origin, origin_in_range, resolution, max_range, marker);
+    sortUnique(&lists[chunk]);
+  });
+  const std::vector<std::uint64_t> listed = mergeLists(std::move(lists), threaded);
+  std::vector<const std::uint64_t*> used;
+  for (const BitGrid::Copy& c : grid.copies) {
+    if (c.used) used.push_back(c.words.get());
+  }
+
+  // The grid's keys in Morton order: super-bricks by the Morton code of their position, inside each
+  // the bits in order, each word the union of the copies'. Counted first, then written at their
+  // offsets, in parallel.
+  std::vector<std::size_t> supers(used.empty() ? 0 : grid.superBricks());
+  std::iota(supers.begin(), supers.end(), std::size_t{0});
+  const auto superCoords = [&](std::size_t s) {
+    return std::array<std::uint32_t, 3>{
+        grid.lo[0] + static_cast<std::uint32_t>(s % grid.n[0]),
+        grid.lo[1] + static_cast<std::uint32_t>((s / grid.n[0]) % grid.n[1]),
+        grid.lo[2] +
+            static_cast<std::uint32_t>(s / (static_cast<std::size_t>(grid.n[0]) * grid.n[1]))};
+  };
+  std::sort(supers.begin(), supers.end(), [&](std::size_t a, std::size_t b) {
+    const auto ca = superCoords(a), cb = superCoords(b);
+    return mortonOf(ca[0], ca[1], ca[2]) < mortonOf(cb[0], cb[1], cb[2]);
+  });
+  // Word j of plane `plane` (0 free, 1 occupied) of super-brick s, over all copies.
+  const auto word = [&](std::size_t s, std::size_t plane, std::size_t j) {
+    const std::size_t at = (s * 2 + plane) * kSuperWords + j;
+    std::uint64_t w = 0;
+    for (const std::uint64_t* c : used) w |= c[at];
+    return w;
+  };
+  std::vector<std::size_t> offsets(supers.size() + 1, 0);
+  forChunks(supers.size(), threaded, [&](std::size_t i) {
+    std::size_t count = 0;
+    for (std::size_t j = 0; j < kSuperWords; ++j) {
+      count +=
+          static_cast<std::size_t>(std::popcount(word(supers[i], 0, j) | word(supers[i], 1, j)));
+    }
+    offsets[i + 1] = count;
+  });
+  std::partial_sum(offsets.begin(), offsets.end(), offsets.begin());
+  std::vector<KeyUpdate> gridded(offsets.back());
+  forChunks(supers.size(), threaded, [&](std::size_t i) {
+    const auto sc = superCoords(supers[i]);
+    const std::uint64_t base =
+        mortonOf(sc[0] << kSuperBits, sc[1] << kSuperBits, sc[2] << kSuperBits);
+    KeyUpdate* out = gridded.data() + offsets[i];
+    for (std::size_t j = 0; j < kSuperWords; ++j) {
+      const std::uint64_t occupied = word(supers[i], 1, j);
+      for (std::uint64_t bits = word(supers[i], 0, j) | occupied; bits != 0; bits &= bits - 1) {
+        const int b = std::countr_zero(bits);
+        out->key = keyOfMorton(base | (j << 6) | static_cast<std::uint64_t>(b));
+        out->occupied = ((occupied >> b) & 1U) != 0;
+        ++out;
+      }
+    }
+  });
+  if (listed.empty()) return gridded;
+
+  // Keys outside the grid (all of them without one): merged in Morton order with the grid's. The
+  // two never share a key.
+  std::vector<KeyUpdate> out;
+  out.reserve(gridded.size() + listed.size());
+  std::size_t g = 0;
+  for (const std::uint64_t code : listed) {
+    const std::uint64_t m = code >> 1;
+    while (g < gridded.size()) {
+      const octomap::OcTreeKey& k = gridded[g].key;
+      if (mortonOf(k[0], k[1], k[2]) > m) break;
+      out.push_back(gridded[g++]);
+    }
+    out.push_back(KeyUpdate{keyOfMorton(m), (code & 1U) != 0});
+  }
+  out.insert(out.end(), gridded.begin() + static_cast<std::ptrdiff_t>(g), gridded.end());
+  return out;
+}
+
+void applyScanUpdates(octomap::OcTree& tree, std::span<const KeyUpdate> updates) {
+  for (const KeyUpdate& u : updates) tree.updateNode(u.key, u.occupied, false);
+}
+
+void insertPointCloud(octomap::OcTree& tree, const octomap::Pointcloud& cloud,
+                      const octomap::point3d& origin, double max_range, bool threaded) {
+  if (tree.bbxSet()) {
+    checkArguments(tree.getResolution(), cloud, origin, max_range);
+    tree.insertPointCloud(cloud, origin, max_range, false, false);
+    return;
+  }
+  const std::vector<KeyUpdate> updates =
+      computeScanUpdates(tree.getResolution(), cloud, origin, max_range, threaded);
+  applyScanUpdates(tree, updates);
+}
+
+}  // namespace surfront
