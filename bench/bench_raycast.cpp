@@ -34,6 +34,11 @@
 //                                   faces_ms: the part spent on faces and per-chunk geometries).
 //   SceneUpdate/<scene>/<map>_t<n>: update() after toggling one voxel of one block (items: updates;
 //                                   first_update_ms: the one-off first update, see VisibilityOptions).
+//   CasterUpdate/<impl>/<map>_t1:   the exact caster after toggling one voxel of one block (the
+//                                   SceneUpdate edit). update: ExactRayCaster::update on the caster
+//                                   made before the edit (counters: blocks_read, its return;
+//                                   dense_table); baseline_construct: a new ExactRayCaster on the
+//                                   edited store instead. Both serial, so t1 only.
 //   EmbreeDevice/create: rtcNewDevice + rtcReleaseDevice, which the scene builds above exclude.
 //
 // Inputs are frozen (fixed seeds, fixed counts): do not modify them, or the figures stop being
@@ -46,6 +51,7 @@
 #include <optional>
 #include <random>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <benchmark/benchmark.h>
@@ -406,6 +412,34 @@ void sceneUpdate(benchmark::State& state, const std::string& map, const std::str
   state.counters["rebuilt_chunks"] = static_cast<double>(rebuilt);
 }
 
+// The exact caster brought up to date after a one-voxel edit: update() on the caster made before it,
+// or (fresh) a new caster on the edited store.
+void casterUpdate(benchmark::State& state, const std::string& map, bool fresh) {
+  // Its own copy of the store, so the edits do not touch the frozen inputs of the other cases.
+  const Loaded& l = loaded(map);
+  VoxelStore store = *l.store;
+  std::optional<ExactRayCaster> caster(std::in_place, store);
+  const Index3 v = l.store->exposedVoxels()[l.store->exposedVoxels().size() / 2];
+  bool occupied = true;
+  std::size_t read = 0;
+  for (auto _ : state) {
+    state.PauseTiming();
+    occupied = !occupied;
+    store.setState(v, occupied ? VoxelState::kOccupied : VoxelState::kFree);
+    if (fresh) caster.reset();  // the old caster's release is not part of the new one's cost
+    state.ResumeTiming();
+    if (fresh) {
+      caster.emplace(store);
+    } else {
+      read = caster->update();
+    }
+    benchmark::DoNotOptimize(&*caster);
+  }
+  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations()));
+  if (!fresh) state.counters["blocks_read"] = static_cast<double>(read);
+  state.counters["dense_table"] = caster->denseBlockTable();
+}
+
 void deviceCreate(benchmark::State& state) {
   for (auto _ : state) {
     const EmbreeDevice device;
@@ -458,6 +492,15 @@ int main(int argc, char** argv) {
                                                map, impl, t);
         v->UseRealTime()->Unit(benchmark::kMillisecond);
         if (quick) v->Iterations(2);
+      }
+      if (t == 1) {
+        for (const auto& [name, fresh] :
+             {std::pair{"baseline_construct", true}, std::pair{"update", false}}) {
+          auto* cu = benchmark::RegisterBenchmark(
+              ("CasterUpdate/" + std::string(name) + "/" + tag + ts).c_str(), casterUpdate, map, fresh);
+          cu->UseRealTime()->Unit(benchmark::kMicrosecond);
+          if (quick) cu->Iterations(20);
+        }
       }
       for (const auto& [variant, options] : sceneVariants()) {
         auto* sb = benchmark::RegisterBenchmark(

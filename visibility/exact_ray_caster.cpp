@@ -59,29 +59,116 @@ ExactRayCaster::ExactRayCaster(const VoxelStore& store, RayLanes lanes)
     throw ParameterError("ExactRayCaster: this CPU has no AVX-512 (F, VL, DQ) for RayLanes::kAvx512");
   }
   constexpr int kBig = std::numeric_limits<int>::max();
-  lo_ = Index3::Constant(kBig);
-  hi_ = Index3::Constant(-kBig);
+  blocks_lo_ = Index3::Constant(kBig);
+  blocks_hi_ = Index3::Constant(-kBig);
   flags_.resize(store.blockCount());
   for (std::size_t s = 0; s < store.blockCount(); ++s) {
     const VoxelBlock& b = store.block(s);
-    lo_ = lo_.cwiseMin(b.index);
-    hi_ = hi_.cwiseMax(b.index);
+    blocks_lo_ = blocks_lo_.cwiseMin(b.index);
+    blocks_hi_ = blocks_hi_.cwiseMax(b.index);
     flags_[s] = blockFlags(b);
   }
+  lo_ = blocks_lo_;
+  hi_ = blocks_hi_;
   if (store.blockCount() == 0) return;
-  // A dense table of the blocks' box costs 4 bytes per block index in it: kept when the box holds at
-  // most 8 indices per block of the store, plus 64k (indoor maps' boxes are a few indices per block).
-  const Index3 n = hi_ - lo_ + Index3::Ones();
+  if (denseTableFits(blocks_lo_, blocks_hi_)) placeTable(blocks_lo_, blocks_hi_);
+}
+
+bool ExactRayCaster::denseTableFits(const Index3& lo, const Index3& hi) const {
+  // A dense table of a box costs 4 bytes per block index in it: kept when the box holds at most 8
+  // indices per block of the store, plus 64k (indoor maps' boxes are a few indices per block).
+  const Index3 n = hi - lo + Index3::Ones();
   const double cells = static_cast<double>(n.x()) * n.y() * n.z();
-  if (cells > 8.0 * static_cast<double>(store.blockCount()) + 65536.0) return;
+  return cells <= 8.0 * static_cast<double>(store_->blockCount()) + 65536.0;
+}
+
+void ExactRayCaster::placeTable(const Index3& lo, const Index3& hi) {
+  lo_ = lo;
+  hi_ = hi;
+  const Index3 n = hi - lo + Index3::Ones();
   grid_nx_ = n.x();
   grid_nxy_ = n.x() * n.y();
-  grid_.assign(static_cast<std::size_t>(cells), -1);
-  for (std::size_t s = 0; s < store.blockCount(); ++s) {
-    const Index3 d = store.block(s).index - lo_;
+  grid_.assign(static_cast<std::size_t>(n.x()) * n.y() * n.z(), -1);
+  enterBlocks(0, store_->blockCount());
+}
+
+void ExactRayCaster::enterBlocks(std::size_t begin, std::size_t end) {
+  for (std::size_t s = begin; s < end; ++s) {
+    const Index3 d = store_->block(s).index - lo_;
     grid_[static_cast<std::size_t>(d.x() + grid_nx_ * d.y() + grid_nxy_ * d.z())] =
         static_cast<std::int32_t>(s);
   }
+}
+
+std::size_t ExactRayCaster::update() {
+  const VoxelStore& store = *store_;
+  const std::size_t old_count = flags_.size();
+  const std::size_t count = store.blockCount();
+  if (store.version() == version_ && count == old_count) return 0;
+  // An edit stamps every block it appends, so the appended slots are the tail of the changed ones.
+  // A store that fails this (or whose version went back) was assigned over: index it again.
+  std::vector<std::size_t> changed;
+  bool edited = store.version() > version_ && count >= old_count;
+  if (edited) {
+    changed = store.changedSince(version_);
+    const std::size_t added = count - old_count;
+    edited = changed.size() >= added && (added == 0 || changed[changed.size() - added] == old_count);
+  }
+  if (!edited) {
+    *this = ExactRayCaster(store, lanes_ ? RayLanes::kAvx512 : RayLanes::kScalar);
+    return count;
+  }
+  version_ = store.version();
+  // Changed blocks keep their slots: only their flags change. The table holds slots, not pointers.
+  flags_.resize(count);
+  for (const std::size_t s : changed) flags_[s] = blockFlags(store.block(s));
+  if (count == old_count) return changed.size();
+  for (std::size_t s = old_count; s < count; ++s) {
+    blocks_lo_ = blocks_lo_.cwiseMin(store.block(s).index);
+    blocks_hi_ = blocks_hi_.cwiseMax(store.block(s).index);
+  }
+  if (!grid_.empty() && (blocks_lo_.array() >= lo_.array()).all() &&
+      (blocks_hi_.array() <= hi_.array()).all()) {
+    enterBlocks(old_count, count);
+    return changed.size();
+  }
+  // The new blocks' box is the one a new caster would judge: too sparse, the hash map.
+  if (!denseTableFits(blocks_lo_, blocks_hi_)) {
+    grid_ = {};
+    grid_nx_ = grid_nxy_ = 0;
+    lo_ = blocks_lo_;
+    hi_ = blocks_hi_;
+    return changed.size();
+  }
+  // Else a table over it, with room on the sides the blocks grew past (half the box's extent on that
+  // axis, within the key range) and the old table's room on the others, so that a map growing
+  // outwards makes a new table a few times, not at every update; without room where the box with it
+  // would be too sparse.
+  Index3 lo = blocks_lo_, hi = blocks_hi_;
+  if (old_count > 0) {
+    constexpr int kFirstBlock = kMinVoxelIndex >> kBlockBits;
+    constexpr int kLastBlock = kMaxVoxelIndex >> kBlockBits;
+    const Index3 room = ((blocks_hi_ - blocks_lo_) / 2).cwiseMax(Index3::Ones());
+    const bool table = !grid_.empty();
+    for (int a = 0; a < 3; ++a) {
+      if (blocks_lo_[a] < lo_[a]) {
+        lo[a] = std::min(blocks_lo_[a], std::max(blocks_lo_[a] - room[a], kFirstBlock));
+      } else if (table) {
+        lo[a] = lo_[a];
+      }
+      if (blocks_hi_[a] > hi_[a]) {
+        hi[a] = std::max(blocks_hi_[a], std::min(blocks_hi_[a] + room[a], kLastBlock));
+      } else if (table) {
+        hi[a] = hi_[a];
+      }
+    }
+    if (!denseTableFits(lo, hi)) {
+      lo = blocks_lo_;
+      hi = blocks_hi_;
+    }
+  }
+  placeTable(lo, hi);
+  return changed.size();
 }
 
 [[gnu::always_inline]] inline std::int32_t ExactRayCaster::slotAt(const Index3& b) const {
@@ -304,7 +391,7 @@ void ExactRayCaster::checkCurrent() const {
   // and the table's slots index its blocks.
   if (store_->version() != version_ || store_->blockCount() != flags_.size()) {
     throw std::logic_error(
-        "ExactRayCaster: the store was edited after the caster was made; make a new caster");
+        "ExactRayCaster: the store was edited after the caster was made or updated; call update()");
   }
 }
 
