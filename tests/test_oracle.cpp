@@ -382,9 +382,10 @@ TEST(Oracle, BadParametersAreErrors) {
       {with([](OracleParams& p) { p.yaws = 0; }), "yaws"},
       {with([](OracleParams& p) { p.pixel_stride = 0; }), "pixel_stride"},
   };
-  for (const auto& [p, field] : bad) {
-    expectParameterError([&] { p.validate(); }, field);
-    expectParameterError([&] { (void)tinyPlan(p); }, field);
+  for (const auto& entry : bad) {
+    const OracleParams& p = entry.first;
+    expectParameterError([&] { p.validate(); }, entry.second);
+    expectParameterError([&] { (void)tinyPlan(p); }, entry.second);
   }
   OracleParams{}.validate();
 
