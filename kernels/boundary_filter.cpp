@@ -6,6 +6,7 @@
 #include <string>
 
 #include <surfront/core/error.h>
+#include <surfront/kernels/internal/stage_reuse.h>
 #include <surfront/kernels/internal/surface_index.h>
 #include <surfront/kernels/internal/sym_eigen3.h>
 
@@ -298,10 +299,9 @@ class BoundaryOp {
   PaddedRows edge_;
 };
 
-}  // namespace
-
-VoxelSet filterBoundary(const VoxelStore& store, const SurfaceNormals& normals, const VoxelSet& edges,
-                        const BoundaryParams& params, bool threaded) {
+VoxelSet boundaryImpl(const VoxelStore& store, const SurfaceNormals& normals, const VoxelSet& edges,
+                      const BoundaryParams& params, const SlotIndex* previous, const StageReuse& reuse,
+                      bool threaded) {
   params.validate();
   checkNormalsMatch(store, normals, "filterBoundary");
   if (edges.normals.size() != edges.voxels.size()) {
@@ -311,8 +311,27 @@ VoxelSet filterBoundary(const VoxelStore& store, const SurfaceNormals& normals, 
   const SlotIndex& exposed = exposedSlots(store, normals, &own, threaded);
   const SlotIndex edge_index(store, edges.voxels, threaded);
   std::vector<std::uint8_t> flags(edges.voxels.size(), 0);
-  store.forEachBlock(BoundaryOp(store, exposed, normals, edge_index, params, flags.data()), threaded, 4);
+  const BoundaryOp op(store, exposed, normals, edge_index, params, flags.data());
+  if (previous == nullptr) {
+    store.forEachBlock(op, threaded, 4);
+  } else {
+    auto copy = [&](std::size_t slot) { carryFlags(edge_index, *previous, slot, flags.data()); };
+    store.forEachBlock(ReuseOp<BoundaryOp, decltype(copy)>{op, copy, reuse}, threaded, 4);
+  }
   return selectVoxels(edges.voxels, edges.normals, flags, threaded);
+}
+
+}  // namespace
+
+VoxelSet filterBoundary(const VoxelStore& store, const SurfaceNormals& normals, const VoxelSet& edges,
+                        const BoundaryParams& params, bool threaded) {
+  return boundaryImpl(store, normals, edges, params, nullptr, {}, threaded);
+}
+
+VoxelSet filterBoundaryReusing(const VoxelStore& store, const SurfaceNormals& normals, const VoxelSet& edges,
+                               const BoundaryParams& params, const SlotIndex& previous_frontier,
+                               const StageReuse& reuse, bool threaded) {
+  return boundaryImpl(store, normals, edges, params, &previous_frontier, reuse, threaded);
 }
 
 }  // namespace surfront

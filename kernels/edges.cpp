@@ -7,6 +7,7 @@
 #include <string>
 
 #include <surfront/core/error.h>
+#include <surfront/kernels/internal/stage_reuse.h>
 #include <surfront/kernels/internal/surface_index.h>
 
 #if defined(__SSE2__)
@@ -372,18 +373,34 @@ class EdgeOp {
   std::uint64_t call_;
 };
 
-}  // namespace
-
-VoxelSet detectEdges(const VoxelStore& store, const SurfaceNormals& normals, const EdgeParams& params,
-                     bool threaded) {
+VoxelSet edgesImpl(const VoxelStore& store, const SurfaceNormals& normals, const EdgeParams& params,
+                   const SlotIndex* previous, const StageReuse& reuse, bool threaded) {
   params.validate();
   checkNormalsMatch(store, normals, "detectEdges");
   SlotIndex own;
   const SlotIndex& exposed = exposedSlots(store, normals, &own, threaded);
   std::vector<std::uint8_t> flags(normals.voxels.size(), 0);
   const std::uint64_t call = newKernelCall();
-  store.forEachBlock(EdgeOp(store, exposed, normals, params, flags.data(), call), threaded, 4);
+  const EdgeOp op(store, exposed, normals, params, flags.data(), call);
+  if (previous == nullptr) {
+    store.forEachBlock(op, threaded, 4);
+  } else {
+    auto copy = [&](std::size_t slot) { carryFlags(exposed, *previous, slot, flags.data()); };
+    store.forEachBlock(ReuseOp<EdgeOp, decltype(copy)>{op, copy, reuse}, threaded, 4);
+  }
   return selectVoxels(normals.voxels, normals.normals, flags, threaded);
+}
+
+}  // namespace
+
+VoxelSet detectEdges(const VoxelStore& store, const SurfaceNormals& normals, const EdgeParams& params,
+                     bool threaded) {
+  return edgesImpl(store, normals, params, nullptr, {}, threaded);
+}
+
+VoxelSet detectEdgesReusing(const VoxelStore& store, const SurfaceNormals& normals, const EdgeParams& params,
+                            const SlotIndex& previous_edges, const StageReuse& reuse, bool threaded) {
+  return edgesImpl(store, normals, params, &previous_edges, reuse, threaded);
 }
 
 }  // namespace surfront

@@ -13,6 +13,7 @@
 
 #include <surfront/core/error.h>
 #include <surfront/core/parallel.h>
+#include <surfront/kernels/internal/stage_reuse.h>
 #include <surfront/kernels/internal/surface_index.h>
 #include <surfront/kernels/internal/sym_eigen3.h>
 
@@ -357,9 +358,8 @@ class NormalOp {
   std::uint64_t call_;
 };
 
-}  // namespace
-
-SurfaceNormals computeNormals(const VoxelStore& store, const NormalParams& params, bool threaded) {
+SurfaceNormals normalsImpl(const VoxelStore& store, const NormalParams& params, const SurfaceNormals* previous,
+                           const StageReuse& reuse, bool threaded) {
   params.validate();
   SurfaceNormals out;
   // A copy of the exposed list (a few MB on large maps), in parallel ranges.
@@ -375,15 +375,37 @@ SurfaceNormals computeNormals(const VoxelStore& store, const NormalParams& param
   out.index = ExposedIndex(store, out.voxels, threaded);
   const SlotIndex& exposed = out.index.slots();
   const std::uint64_t call = newKernelCall();
-  auto fit = [&] {
-    if (params.radius_vox == 1) {
-      store.forEachBlock(NormalOp<1>(store, exposed, out.normals.data(), out.valid.data(), call), threaded, 4);
+  // A slot kept from the previous run has the same exposed voxels, so its range copies over.
+  auto copy = [&](std::size_t slot) {
+    const SlotIndex& before = previous->index.slots();
+    const std::uint32_t from = before.begin(slot), to = exposed.begin(slot), n = exposed.count(slot);
+    std::copy_n(previous->normals.begin() + from, n, out.normals.begin() + to);
+    std::copy_n(previous->valid.begin() + from, n, out.valid.begin() + to);
+  };
+  auto run = [&](auto op) {
+    if (previous == nullptr) {
+      store.forEachBlock(op, threaded, 4);
     } else {
-      store.forEachBlock(NormalOp<2>(store, exposed, out.normals.data(), out.valid.data(), call), threaded, 4);
+      store.forEachBlock(ReuseOp<decltype(op), decltype(copy)>{op, copy, reuse}, threaded, 4);
     }
   };
-  fit();
+  if (params.radius_vox == 1) {
+    run(NormalOp<1>(store, exposed, out.normals.data(), out.valid.data(), call));
+  } else {
+    run(NormalOp<2>(store, exposed, out.normals.data(), out.valid.data(), call));
+  }
   return out;
+}
+
+}  // namespace
+
+SurfaceNormals computeNormals(const VoxelStore& store, const NormalParams& params, bool threaded) {
+  return normalsImpl(store, params, nullptr, {}, threaded);
+}
+
+SurfaceNormals computeNormalsReusing(const VoxelStore& store, const NormalParams& params,
+                                     const SurfaceNormals& previous, const StageReuse& reuse, bool threaded) {
+  return normalsImpl(store, params, &previous, reuse, threaded);
 }
 
 }  // namespace surfront

@@ -49,6 +49,8 @@ class SlotIndex {
   [[nodiscard]] std::uint32_t begin(std::size_t slot) const { return word_begin_[slot][0]; }
   [[nodiscard]] bool empty(std::size_t slot) const { return count_[slot] == 0; }
   [[nodiscard]] std::uint32_t count(std::size_t slot) const { return count_[slot]; }
+  // The number of slots it covers (the store's block count when it was built).
+  [[nodiscard]] std::size_t slotCount() const { return masks_.size(); }
   // The slot of a block of the store the index was built for (b must not be nullptr).
   [[nodiscard]] std::size_t slotOf(const VoxelBlock* b) const {
     return static_cast<std::size_t>(b - base_);
@@ -77,6 +79,9 @@ class SlotIndex {
       return word_begin[w] + static_cast<std::uint32_t>(bitCount(mask->words[w] & below));
     }
   };
+  // The view of the listed voxels of the block in `slot` (< slotCount()); usable after the store's
+  // blocks moved (an edit), as it does not go through a block pointer.
+  [[nodiscard]] BlockView viewOfSlot(std::size_t slot) const { return {&masks_[slot], word_begin_[slot].data()}; }
   // The view of block b's listed voxels; b may be nullptr (a view that finds nothing).
   [[nodiscard]] BlockView view(const VoxelBlock* b) const {
     if (b == nullptr) return {};

@@ -135,45 +135,95 @@ BlockNeighborhood VoxelStore::fromTable(std::size_t slot) const {
 }
 
 void VoxelStore::refreshExposed(bool threaded) {
-  // The neighbour table first (neighborhood() below falls back to hash lookups while it is stale).
+  // Incremental when the last refresh saw a prefix of today's slots (blocks are only appended): only
+  // the blocks edited since, and their face neighbours, can change exposure. Otherwise every block.
+  const std::size_t old_count = exposed_masks_.size();
+  const bool incremental = old_count > 0 && neighbor_slots_.size() == old_count && old_count <= blocks_.size();
+  if (!incremental) {
+    neighbor_slots_.clear();
+    exposed_masks_.clear();
+  }
+  if (incremental && old_count == blocks_.size() && exposed_version_ == version_) return;  // no edit since
+  const std::size_t first_new = incremental ? old_count : 0;
+
+  // The neighbour table: rows of the new blocks by hash lookups, and the new blocks entered in the
+  // rows of their neighbours (neighborhood() below falls back to hash lookups while it is stale).
   neighbor_slots_.resize(blocks_.size());
+  auto fill_row = [&](std::size_t slot) {
+    auto& t = neighbor_slots_[slot];
+    const Index3 c = blocks_[slot].index;
+    for (int dz = -1; dz <= 1; ++dz)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const int i = (dx + 1) + 3 * (dy + 1) + 9 * (dz + 1);
+          t[i] = (i == 13) ? static_cast<std::int32_t>(slot)
+                           : static_cast<std::int32_t>(findSlot(c + Index3(dx, dy, dz)));
+        }
+  };
+  if (!incremental) {
+    forEachBlock([&](const VoxelBlock&, std::size_t slot) { fill_row(slot); }, threaded, 64);
+  } else {
+    for (std::size_t s = first_new; s < blocks_.size(); ++s) fill_row(s);
+    for (std::size_t s = first_new; s < blocks_.size(); ++s)
+      for (int i = 0; i < 27; ++i) {
+        const std::int32_t n = neighbor_slots_[s][static_cast<std::size_t>(i)];
+        if (n >= 0 && static_cast<std::size_t>(n) < first_new)
+          neighbor_slots_[static_cast<std::size_t>(n)][static_cast<std::size_t>(26 - i)] = static_cast<std::int32_t>(s);
+      }
+  }
+
+  // The exposed voxels of a block: occupied with a face neighbour that is not.
+  exposed_masks_.resize(blocks_.size());
+  auto exposed_of = [&](std::size_t slot) {
+    const VoxelBlock& b = blocks_[slot];
+    BlockMask out;
+    if (b.occupied.any()) {
+      const BlockNeighborhood nb = fromTable(slot);
+      b.occupied.forEachSet([&](int l) {
+        const Index3 p = localCoords(l);
+        for (int i = 0; i < 6; ++i) {
+          const auto& o = kNeighborOffsets[i];
+          if (!nb.occupied(p.x() + o[0], p.y() + o[1], p.z() + o[2])) {
+            out.set(l);
+            return;
+          }
+        }
+      });
+    }
+    exposed_masks_[slot] = out;
+  };
+  if (!incremental) {
+    forEachBlock([&](const VoxelBlock&, std::size_t slot) { exposed_of(slot); }, threaded, 8);
+  } else {
+    // The edited blocks and their six face neighbours (table indices 4, 10, 12, 14, 16, 22), once each.
+    std::vector<std::size_t> dirty;
+    for (std::size_t s = 0; s < blocks_.size(); ++s) {
+      if (blocks_[s].version <= exposed_version_) continue;
+      dirty.push_back(s);
+      for (int i : {4, 10, 12, 14, 16, 22}) {
+        const std::int32_t n = neighbor_slots_[s][static_cast<std::size_t>(i)];
+        if (n >= 0) dirty.push_back(static_cast<std::size_t>(n));
+      }
+    }
+    std::sort(dirty.begin(), dirty.end());
+    dirty.erase(std::unique(dirty.begin(), dirty.end()), dirty.end());
+    forRanges(dirty.size(), 32, threaded && dirty.size() > 64, [&](std::size_t first, std::size_t last) {
+      for (std::size_t i = first; i < last; ++i) exposed_of(dirty[i]);
+    });
+  }
+
+  // The list: each block's exposed voxels in local order, blocks in slot order, so it does not depend
+  // on the thread count or on how the masks were brought up to date.
+  std::vector<std::size_t> offset(blocks_.size() + 1, 0);
+  for (std::size_t s = 0; s < blocks_.size(); ++s)
+    offset[s + 1] = offset[s] + static_cast<std::size_t>(exposed_masks_[s].count());
+  exposed_.resize(offset.back());
   forEachBlock(
       [&](const VoxelBlock& b, std::size_t slot) {
-        auto& t = neighbor_slots_[slot];
-        for (int dz = -1; dz <= 1; ++dz)
-          for (int dy = -1; dy <= 1; ++dy)
-            for (int dx = -1; dx <= 1; ++dx) {
-              const int i = (dx + 1) + 3 * (dy + 1) + 9 * (dz + 1);
-              t[i] = (i == 13) ? static_cast<std::int32_t>(slot)
-                               : static_cast<std::int32_t>(findSlot(b.index + Index3(dx, dy, dz)));
-            }
+        std::size_t i = offset[slot];
+        exposed_masks_[slot].forEachSet([&](int l) { exposed_[i++] = b.voxelIndex(l); });
       },
       threaded, 64);
-  // Per block, the exposed voxels in local order; concatenated in slot order, so the result does not
-  // depend on the thread count.
-  std::vector<std::vector<Index3>> per_block(blocks_.size());
-  forEachBlock(
-      [&](const VoxelBlock& b, std::size_t slot) {
-        if (!b.occupied.any()) return;
-        const BlockNeighborhood nb = fromTable(slot);
-        auto& out = per_block[slot];
-        b.occupied.forEachSet([&](int l) {
-          const Index3 p = localCoords(l);
-          for (int i = 0; i < 6; ++i) {
-            const auto& o = kNeighborOffsets[i];
-            if (!nb.occupied(p.x() + o[0], p.y() + o[1], p.z() + o[2])) {
-              out.push_back(b.voxelIndex(l));
-              return;
-            }
-          }
-        });
-      },
-      threaded, 8);
-  std::size_t total = 0;
-  for (const auto& v : per_block) total += v.size();
-  exposed_.clear();
-  exposed_.reserve(total);
-  for (const auto& v : per_block) exposed_.insert(exposed_.end(), v.begin(), v.end());
   exposed_version_ = version_;
 }
 
@@ -200,7 +250,7 @@ std::size_t VoxelStore::memoryBytes() const {
   // robin_map stores the pair plus a small bucket header per bucket.
   constexpr std::size_t kBucketBytes = sizeof(std::uint64_t) + sizeof(std::uint32_t) + 8;
   return blocks_.capacity() * sizeof(VoxelBlock) + slots_.bucket_count() * kBucketBytes +
-         exposed_.capacity() * sizeof(Index3) + neighbor_slots_.capacity() * sizeof(neighbor_slots_[0]) +
+         exposed_.capacity() * sizeof(Index3) + exposed_masks_.capacity() * sizeof(BlockMask) + neighbor_slots_.capacity() * sizeof(neighbor_slots_[0]) +
          sizeof(*this);
 }
 

@@ -269,8 +269,13 @@ class VoxelStore {
   [[nodiscard]] std::vector<std::size_t> changedSince(std::uint64_t version) const;
 
   // Exposed occupied voxels: occupied with at least one face neighbour not occupied. Kept sorted by
-  // (block slot, local index); recomputed (in parallel) by refreshExposed(), which conversion calls.
+  // (block slot, local index); brought up to date by refreshExposed(), which conversion calls. After
+  // the first refresh, a refresh redoes only the blocks edited since the last one and their face
+  // neighbours (plus a pass over the per-block masks to write the list); the list is the same as a
+  // refresh of every block would give.
   void refreshExposed(bool threaded = true);
+  // The mask of block `slot`'s exposed voxels. Requires exposedUpToDate().
+  [[nodiscard]] const BlockMask& exposedMask(std::size_t slot) const { return exposed_masks_[slot]; }
   // Whether the exposed list reflects the last edit.
   [[nodiscard]] bool exposedUpToDate() const { return exposed_version_ == version_; }
   // Throws std::logic_error when the store was edited after the last refreshExposed().
@@ -320,6 +325,7 @@ class VoxelStore {
   tsl::robin_map<std::uint64_t, std::uint32_t, BlockKeyHash> slots_;
   std::uint64_t version_ = 0;
   std::vector<Index3> exposed_;
+  std::vector<BlockMask> exposed_masks_;  // per slot, as of exposed_version_
   std::uint64_t exposed_version_ = 0;
   // Per block, the slots of its 27 neighbours (-1: absent), built by refreshExposed and valid while
   // exposed_version_ == version_; saves the 26 hash lookups of each neighborhood() call.

@@ -138,6 +138,37 @@ TEST(VoxelStore, ExposedIdenticalForOneAndTwoThreads) {
   EXPECT_EQ(a.exposedVoxels(), b.exposedVoxels());
 }
 
+// A refresh after edits redoes only the edited blocks and their neighbours: its list and neighbour
+// table equal those of a first refresh of the same blocks (a store that adopts them, same slots), over
+// rounds of edits that add blocks, remove occupancy and fill boxes, for 1 and 2 threads.
+TEST(VoxelStore, IncrementalRefreshEqualsFullRefresh) {
+  for (int threads : {1, 2}) {
+    tbb::task_arena(threads).execute([&] {
+      VoxelStore s = randomScene(21, 20000, 30);
+      std::mt19937 rng(7);
+      std::uniform_int_distribution<int> c(-45, 45), st(0, 2), len(0, 6);
+      for (int round = 0; round < 12; ++round) {
+        for (int i = 0; i < 300 * (round % 4 + 1); ++i)
+          s.setState(Index3(c(rng), c(rng), c(rng)), static_cast<VoxelState>(st(rng)));
+        const Index3 lo(c(rng), c(rng), c(rng));
+        s.fillBox(lo, lo + Index3(len(rng), len(rng), len(rng)), static_cast<VoxelState>(st(rng)));
+        if (round == 5) s.setState(Index3(4000, -3000, 200), VoxelState::kOccupied);  // a lone far block
+        s.refreshExposed();
+        VoxelStore full(s.resolution());
+        full.adoptBlocks(s.blocks());
+        full.refreshExposed();
+        ASSERT_EQ(s.exposedVoxels(), full.exposedVoxels()) << "round " << round;
+        ASSERT_EQ(s.exposedVoxels(), test::referenceExposed(s)) << "round " << round;
+        ASSERT_TRUE(s.neighborTableReady());
+        for (std::size_t slot = 0; slot < s.blockCount(); ++slot) {
+          ASSERT_TRUE(s.exposedMask(slot) == full.exposedMask(slot)) << "slot " << slot;
+          for (int i = 0; i < 27; ++i) ASSERT_EQ(s.neighborSlot(slot, i), full.neighborSlot(slot, i));
+        }
+      }
+    });
+  }
+}
+
 TEST(VoxelStore, ForEachBlockVisitsEveryBlockOnce) {
   const VoxelStore s = randomScene(9);
   std::vector<int> visits(s.blockCount(), 0);

@@ -1,0 +1,542 @@
+#include <surfront/kernels/frontier_tracker.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <numeric>
+#include <stdexcept>
+
+#include <tsl/robin_map.h>
+#include <tsl/robin_set.h>
+
+#include <surfront/core/timing.h>
+#include <surfront/kernels/internal/stage_reuse.h>
+
+namespace surfront {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+// How far, in blocks, a change of the store reaches into each stage's output (docs/design.md §3.8).
+struct BlockHalos {
+  int normals = 1, edges = 1, boundary = 1, representatives = 1;
+};
+
+BlockHalos blockHalos(const PipelineParams& p, double resolution_m) {
+  auto blocks = [](int voxels) { return std::max(1, (voxels + kBlockSide - 1) / kBlockSide); };
+  // A normal reads the (2r + 1)^3 cube; being exposed reads the six faces.
+  const int normals = std::max(1, p.normals.radius_vox);
+  // An edge reads its 26 neighbours' occupancy and their normals.
+  const int edges = 1 + normals;
+  // The boundary filter reads the Unknown faces, the edge voxels of the axis cube and, along each
+  // trace, the normals of the voxels it steps on and the exposed neighbours it chooses from. A step
+  // moves at least one voxel and a trace stops once it has run d_thickness (in float), one step spare.
+  const double d_vox = static_cast<float>(p.boundary.d_thickness_m / resolution_m);
+  const int steps = static_cast<int>(std::ceil(d_vox)) + 1;
+  const int boundary = std::max({1 + normals, p.boundary.edge_axis_radius_vox + edges, steps + normals, steps + 2});
+  // A representative probes up to probe_distance plus one voxel along n from a contour voxel's centre.
+  const int probe_steps = std::max(1, static_cast<int>(std::lround(p.representatives.probe_distance_m / resolution_m)));
+  const int representatives = probe_steps + 2;
+  return {blocks(normals), blocks(edges), blocks(boundary), blocks(representatives)};
+}
+
+// Per slot, 1 for the blocks within `rings` blocks of a seed slot.
+std::vector<std::uint8_t> dilateSlots(const VoxelStore& store, const std::vector<std::size_t>& seeds, int rings) {
+  std::vector<std::uint8_t> mark(store.blockCount(), 0);
+  if (rings == 1) {
+    for (const std::size_t s : seeds)
+      for (int i = 0; i < 27; ++i) {
+        const std::int32_t n = store.neighborSlot(s, i);
+        if (n >= 0) mark[static_cast<std::size_t>(n)] = 1;
+      }
+    return mark;
+  }
+  // Wider halos cross absent blocks, which the neighbour table does not: look the box up.
+  for (const std::size_t s : seeds) {
+    const Index3 c = store.block(s).index;
+    for (int dz = -rings; dz <= rings; ++dz)
+      for (int dy = -rings; dy <= rings; ++dy)
+        for (int dx = -rings; dx <= rings; ++dx) {
+          const std::int64_t n = store.findSlot(c + Index3(dx, dy, dz));
+          if (n >= 0) mark[static_cast<std::size_t>(n)] = 1;
+        }
+  }
+  return mark;
+}
+
+// Sparse per-slot masks.
+using SlotMasks = tsl::robin_map<std::uint32_t, BlockMask>;
+
+bool testIn(const SlotMasks& m, std::size_t slot, int local) {
+  const auto it = m.find(static_cast<std::uint32_t>(slot));
+  return it != m.end() && it->second.test(local);
+}
+
+// The neighbour of voxel `local` of block `slot` at offset k (kNeighborOffsets): its block's slot
+// (-1 when absent) and local index.
+std::int32_t neighborOf(const VoxelStore& store, std::size_t slot, int local, int k, int* out_local) {
+  const Index3 p = localCoords(local);
+  const auto& o = kNeighborOffsets[static_cast<std::size_t>(k)];
+  const int x = p.x() + o[0], y = p.y() + o[1], z = p.z() + o[2];
+  const int i = ((x >> kBlockBits) + 1) + 3 * ((y >> kBlockBits) + 1) + 9 * ((z >> kBlockBits) + 1);
+  *out_local = localIndex(x & 7, y & 7, z & 7);
+  return store.neighborSlot(slot, i);
+}
+
+// Voxels bucketed in cubic cells, for the ones within a squared distance of a voxel.
+class VoxelGrid {
+ public:
+  VoxelGrid(const std::vector<Index3>& voxels, int cell) : voxels_(&voxels), cell_(cell) {
+    std::vector<std::pair<std::uint64_t, std::uint32_t>> keyed(voxels.size());
+    for (std::size_t i = 0; i < voxels.size(); ++i) keyed[i] = {keyOf(cellOf(voxels[i])), static_cast<std::uint32_t>(i)};
+    std::sort(keyed.begin(), keyed.end());
+    order_.resize(keyed.size());
+    for (std::size_t i = 0; i < keyed.size(); ++i) {
+      order_[i] = keyed[i].second;
+      auto [it, fresh] = cells_.try_emplace(keyed[i].first, static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(i + 1));
+      if (!fresh) it.value().second = static_cast<std::uint32_t>(i + 1);
+    }
+  }
+
+  // Calls f(index) for every voxel within squared voxel distance reach2 of v.
+  template <class F>
+  void near(const Index3& v, double reach2, F&& f) const {
+    const Index3 c = cellOf(v);
+    for (int dz = -1; dz <= 1; ++dz)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const auto it = cells_.find(keyOf(c + Index3(dx, dy, dz)));
+          if (it == cells_.end()) continue;
+          for (std::uint32_t k = it->second.first; k < it->second.second; ++k) {
+            const std::uint32_t i = order_[k];
+            if (static_cast<double>(((*voxels_)[i] - v).squaredNorm()) <= reach2) f(i);
+          }
+        }
+  }
+
+ private:
+  [[nodiscard]] Index3 cellOf(const Index3& v) const {
+    auto fdiv = [this](int a) { return a >= 0 ? a / cell_ : -((-a + cell_ - 1) / cell_); };
+    return Index3(fdiv(v.x()), fdiv(v.y()), fdiv(v.z()));
+  }
+  [[nodiscard]] static std::uint64_t keyOf(const Index3& c) { return packBlockIndex(c); }
+
+  const std::vector<Index3>* voxels_;
+  int cell_;
+  std::vector<std::uint32_t> order_;
+  tsl::robin_map<std::uint64_t, std::pair<std::uint32_t, std::uint32_t>, BlockKeyHash> cells_;
+};
+
+// The thinned voxels (indices into `voxels`) linked to a seed voxel, transitively, where linked is
+// within squared voxel distance reach2.
+std::vector<std::uint32_t> clustersNear(const std::vector<Index3>& voxels, const VoxelGrid& grid,
+                                        const std::vector<Index3>& seeds, double reach2) {
+  std::vector<std::uint8_t> seen(voxels.size(), 0);
+  std::vector<std::uint32_t> out;
+  auto visit = [&](std::uint32_t i) {
+    if (seen[i]) return;
+    seen[i] = 1;
+    out.push_back(i);
+  };
+  for (const Index3& s : seeds) grid.near(s, reach2, visit);
+  for (std::size_t k = 0; k < out.size(); ++k) grid.near(voxels[out[k]], reach2, visit);
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+// Contours in the order extractContours returns them: voxel sequences lexicographically, then open
+// before closed.
+bool contourLess(const Contour& a, const Contour& b) {
+  const std::size_t n = std::min(a.voxels.size(), b.voxels.size());
+  for (std::size_t i = 0; i < n; ++i)
+    if (a.voxels[i] != b.voxels[i]) return lexLess(a.voxels[i], b.voxels[i]);
+  if (a.voxels.size() != b.voxels.size()) return a.voxels.size() < b.voxels.size();
+  return !a.closed && b.closed;
+}
+
+// Every field but the position fields (id, segment).
+bool sameRepresentative(const Representative& a, const Representative& b) {
+  return a.p == b.p && a.length == b.length && a.parent_length == b.parent_length && a.corner_1 == b.corner_1 &&
+         a.corner_2 == b.corner_2 && a.parent_corner_1 == b.parent_corner_1 &&
+         a.parent_corner_2 == b.parent_corner_2 && a.f_grad == b.f_grad && a.n == b.n && a.s == b.s &&
+         a.is_floor == b.is_floor;
+}
+
+std::uint64_t pointKey(const Eigen::Vector3d& p) {
+  // Representatives sit on voxel centres; the key need only be equal for equal points.
+  const Eigen::Vector3i q(static_cast<int>(std::floor(p.x() * 64.0)), static_cast<int>(std::floor(p.y() * 64.0)),
+                          static_cast<int>(std::floor(p.z() * 64.0)));
+  return (static_cast<std::uint64_t>(static_cast<std::uint32_t>(q.x())) * 0x9E3779B97F4A7C15ULL) ^
+         (static_cast<std::uint64_t>(static_cast<std::uint32_t>(q.y())) * 0xC2B2AE3D27D4EB4FULL) ^
+         static_cast<std::uint64_t>(static_cast<std::uint32_t>(q.z()));
+}
+
+}  // namespace
+
+SurfaceFrontierTracker::SurfaceFrontierTracker(const PipelineParams& params) : pipeline_(params) {}
+
+void SurfaceFrontierTracker::reset() {
+  result_ = FrontierResult{};
+  ids_.clear();
+  parts_.clear();
+  store_ = nullptr;
+  version_ = 0;
+  block_count_ = 0;
+  edge_index_ = SlotIndex();
+  frontier_index_ = SlotIndex();
+  thinned_masks_.clear();
+}
+
+std::vector<SurfaceFrontierTracker::ContourPart> SurfaceFrontierTracker::partsOf(
+    const std::vector<Contour>& contours, const std::vector<Segment>& segments,
+    const std::vector<Representative>& reps) {
+  std::vector<ContourPart> parts(contours.size());
+  std::vector<std::uint32_t> local_segment(segments.size());
+  for (std::size_t i = 0; i < segments.size(); ++i) {
+    ContourPart& part = parts[segments[i].contour];
+    local_segment[i] = static_cast<std::uint32_t>(part.segments.size());
+    Segment s = segments[i];
+    s.contour = 0;
+    part.segments.push_back(s);
+  }
+  for (const Representative& r : reps) {
+    ContourPart& part = parts[segments[r.segment].contour];
+    Representative q = r;
+    q.segment = local_segment[r.segment];
+    q.id = 0;
+    part.representatives.push_back(q);
+  }
+  return parts;
+}
+
+void SurfaceFrontierTracker::assemble(std::vector<Contour> contours, std::vector<ContourPart> parts) {
+  std::vector<std::uint32_t> order(contours.size());
+  std::iota(order.begin(), order.end(), 0u);
+  std::stable_sort(order.begin(), order.end(),
+                   [&](std::uint32_t a, std::uint32_t b) { return contourLess(contours[a], contours[b]); });
+  result_.contours.clear();
+  result_.segments.clear();
+  result_.representatives.clear();
+  ids_.clear();
+  parts_.clear();
+  result_.contours.reserve(contours.size());
+  parts_.reserve(contours.size());
+  for (const std::uint32_t c : order) {
+    const auto contour_index = static_cast<std::uint32_t>(result_.contours.size());
+    const auto first_segment = static_cast<std::uint32_t>(result_.segments.size());
+    for (Segment s : parts[c].segments) {
+      s.contour = contour_index;
+      result_.segments.push_back(s);
+    }
+    for (std::size_t k = 0; k < parts[c].representatives.size(); ++k) {
+      Representative r = parts[c].representatives[k];
+      r.segment += first_segment;
+      r.id = static_cast<std::uint32_t>(result_.representatives.size());
+      result_.representatives.push_back(r);
+      ids_.push_back(parts[c].ids[k]);
+    }
+    result_.contours.push_back(std::move(contours[c]));
+    parts_.push_back(std::move(parts[c]));
+  }
+}
+
+FrontierUpdate SurfaceFrontierTracker::runFull(const VoxelStore& store, bool threaded) {
+  FrontierUpdate up;
+  up.full = true;
+  up.changed_blocks = store.blockCount();
+  up.recomputed_blocks = store.blockCount();
+  for (const std::uint64_t id : ids_) up.removed.push_back(id);
+  std::sort(up.removed.begin(), up.removed.end());
+
+  FrontierResult r = pipeline_.run(store, threaded);
+  up.stages = r.stages;
+  up.total_ms = r.total_ms;
+  std::vector<ContourPart> parts = partsOf(r.contours, r.segments, r.representatives);
+  for (ContourPart& part : parts)
+    for (std::size_t k = 0; k < part.representatives.size(); ++k) {
+      part.ids.push_back(next_id_);
+      up.added.push_back(next_id_++);
+    }
+  up.rethinned_voxels = r.frontier.voxels.size();
+  up.recomputed_contours = r.contours.size();
+  result_ = std::move(r);
+  std::vector<Contour> contours = std::move(result_.contours);
+  assemble(std::move(contours), std::move(parts));
+
+  edge_index_ = SlotIndex(store, result_.edges.voxels, threaded);
+  frontier_index_ = SlotIndex(store, result_.frontier.voxels, threaded);
+  thinned_masks_.assign(store.blockCount(), BlockMask{});
+  for (const Index3& v : result_.thinned.voxels)
+    thinned_masks_[static_cast<std::size_t>(store.findSlot(blockIndexOf(v)))].set(localIndexOf(v));
+  store_ = &store;
+  version_ = store.version();
+  block_count_ = store.blockCount();
+  return up;
+}
+
+FrontierUpdate SurfaceFrontierTracker::update(const VoxelStore& store, bool threaded) {
+  (void)store.exposedVoxels();  // std::logic_error when stale
+  const bool follows = store_ == &store && store.blockCount() >= block_count_ && store.version() >= version_ &&
+                       result_.normals.voxels.size() == result_.normals.valid.size();
+  if (!follows) return runFull(store, threaded);
+
+  FrontierUpdate up;
+  const auto start = Clock::now();
+  auto t = start;
+  auto record = [&](const char* name, std::size_t count) {
+    const auto now = Clock::now();
+    up.stages.push_back({name, count, msBetween(t, now)});
+    t = now;
+  };
+  const PipelineParams& p = pipeline_.params();
+  const double res = store.resolution();
+  const std::vector<std::size_t> changed = store.changedSince(version_);
+  up.changed_blocks = changed.size();
+  const BlockHalos halo = blockHalos(p, res);
+
+  // 1-3: the stencil stages on the blocks within their halos of a change.
+  const std::vector<std::uint8_t> dirty_n = dilateSlots(store, changed, halo.normals);
+  const std::vector<std::uint8_t> dirty_e = dilateSlots(store, changed, halo.edges);
+  const std::vector<std::uint8_t> dirty_b = dilateSlots(store, changed, halo.boundary);
+  up.recomputed_blocks = static_cast<std::size_t>(std::count(dirty_b.begin(), dirty_b.end(), 1));
+  SurfaceNormals normals = computeNormalsReusing(store, p.normals, result_.normals, {&dirty_n}, threaded);
+  record("normals", normals.voxels.size());
+  VoxelSet edges = detectEdgesReusing(store, normals, p.edges, edge_index_, {&dirty_e}, threaded);
+  record("edges", edges.voxels.size());
+  VoxelSet frontier = filterBoundaryReusing(store, normals, edges, p.boundary, frontier_index_, {&dirty_b}, threaded);
+  record("boundary", frontier.voxels.size());
+  SlotIndex frontier_index(store, frontier.voxels, threaded);
+
+  // 4: the frontier voxels whose membership or normal changed (only in blocks the filter redid), and
+  // the components that hold or touch one, thinned again.
+  SlotMasks delta_f;
+  for (std::size_t s = 0; s < dirty_b.size(); ++s) {
+    if (!dirty_b[s]) continue;
+    const bool had = s < frontier_index_.slotCount();
+    const BlockMask before = had ? frontier_index_.mask(s) : BlockMask{};
+    const BlockMask& now = frontier_index.mask(s);
+    BlockMask d;
+    for (int w = 0; w < kMaskWords; ++w) d.words[w] = before.words[w] ^ now.words[w];
+    if (had) {
+      const SlotIndex::BlockView was = frontier_index_.viewOfSlot(s), is = frontier_index.viewOfSlot(s);
+      BlockMask both;
+      for (int w = 0; w < kMaskWords; ++w) both.words[w] = before.words[w] & now.words[w];
+      both.forEachSet([&](int l) {
+        if (result_.frontier.normals[was.position(l)] != frontier.normals[is.position(l)]) d.set(l);
+      });
+    }
+    if (d.any()) delta_f.emplace(static_cast<std::uint32_t>(s), d);
+  }
+  SlotMasks component;
+  std::vector<std::pair<std::uint32_t, std::uint16_t>> queue;
+  auto enter = [&](std::size_t slot, int local) {
+    if (!frontier_index.mask(slot).test(local)) return;
+    BlockMask& m = component[static_cast<std::uint32_t>(slot)];
+    if (m.test(local)) return;
+    m.set(local);
+    queue.emplace_back(static_cast<std::uint32_t>(slot), static_cast<std::uint16_t>(local));
+  };
+  auto enterNeighbours = [&](std::size_t slot, int local) {
+    for (int k = 0; k < 26; ++k) {
+      int nl = 0;
+      const std::int32_t ns = neighborOf(store, slot, local, k, &nl);
+      if (ns >= 0) enter(static_cast<std::size_t>(ns), nl);
+    }
+  };
+  for (const auto& [slot, mask] : delta_f)
+    mask.forEachSet([&](int l) {
+      enter(slot, l);
+      enterNeighbours(slot, l);
+    });
+  for (std::size_t k = 0; k < queue.size(); ++k) enterNeighbours(queue[k].first, queue[k].second);
+  std::vector<std::uint32_t> component_slots;
+  for (const auto& [slot, mask] : component) component_slots.push_back(slot);
+  std::sort(component_slots.begin(), component_slots.end());
+  VoxelSet to_thin;
+  for (const std::uint32_t s : component_slots) {
+    const SlotIndex::BlockView view = frontier_index.viewOfSlot(s);
+    component.at(s).forEachSet([&](int l) {
+      to_thin.voxels.push_back(store.block(s).voxelIndex(l));
+      to_thin.normals.push_back(frontier.normals[view.position(l)]);
+    });
+  }
+  up.rethinned_voxels = to_thin.voxels.size();
+  const VoxelSet thinned_part = thinFrontier(to_thin, p.thinning, threaded);
+  SlotMasks thinned_now;
+  for (const Index3& v : thinned_part.voxels)
+    thinned_now[static_cast<std::uint32_t>(store.findSlot(blockIndexOf(v)))].set(localIndexOf(v));
+  // The thinned voxels that changed (appeared, went, or changed their normal).
+  std::vector<Index3> delta_t;
+  auto was_thinned = [&](std::size_t s, int l) { return s < thinned_masks_.size() && thinned_masks_[s].test(l); };
+  for (const auto& [slot, mask] : component)
+    mask.forEachSet([&](int l) {
+      const bool was = was_thinned(slot, l), is = testIn(thinned_now, slot, l);
+      if (was != is || (was && testIn(delta_f, slot, l))) delta_t.push_back(store.block(slot).voxelIndex(l));
+    });
+  for (const auto& [slot, mask] : delta_f)
+    mask.forEachSet([&](int l) {
+      if (!frontier_index.mask(slot).test(l) && was_thinned(slot, l)) delta_t.push_back(store.block(slot).voxelIndex(l));
+    });
+  thinned_masks_.resize(store.blockCount());
+  for (const auto& [slot, mask] : delta_f)
+    mask.forEachSet([&](int l) { thinned_masks_[slot].reset(l); });
+  for (const auto& [slot, mask] : component) {
+    const auto it = thinned_now.find(slot);
+    mask.forEachSet([&](int l) {
+      if (it != thinned_now.end() && it->second.test(l)) {
+        thinned_masks_[slot].set(l);
+      } else {
+        thinned_masks_[slot].reset(l);
+      }
+    });
+  }
+  VoxelSet thinned;
+  for (std::size_t s = 0; s < frontier_index.slotCount(); ++s) {
+    if (frontier_index.empty(s)) continue;
+    const SlotIndex::BlockView view = frontier_index.viewOfSlot(s);
+    thinned_masks_[s].forEachSet([&](int l) {
+      thinned.voxels.push_back(store.block(s).voxelIndex(l));
+      thinned.normals.push_back(frontier.normals[view.position(l)]);
+    });
+  }
+  record("thinning", thinned.voxels.size());
+
+  // 5-7: contours of the clusters near a changed thinned voxel extracted again; representatives
+  // redone for them and for kept contours whose probes reach a changed block.
+  std::vector<Contour> contours;
+  std::vector<ContourPart> parts;
+  std::vector<Contour> fresh;
+  std::vector<std::uint8_t> kept(result_.contours.size(), 1);
+  if (!delta_t.empty()) {
+    const double reach_vox = p.contours.d_merge_m / res;
+    const double reach2 = std::max(3.0, reach_vox * reach_vox * (1.0 + 1e-9));
+    const int cell = std::max(1, static_cast<int>(std::ceil(std::sqrt(reach2))));
+    const VoxelGrid old_grid(result_.thinned.voxels, cell), new_grid(thinned.voxels, cell);
+    const std::vector<std::uint32_t> old_near = clustersNear(result_.thinned.voxels, old_grid, delta_t, reach2);
+    const std::vector<std::uint32_t> new_near = clustersNear(thinned.voxels, new_grid, delta_t, reach2);
+    tsl::robin_set<std::uint64_t, BlockKeyHash> old_set;
+    for (const std::uint32_t i : old_near) old_set.insert(packVoxelIndex(result_.thinned.voxels[i]));
+    for (std::size_t c = 0; c < result_.contours.size(); ++c)
+      if (old_set.contains(packVoxelIndex(result_.contours[c].voxels.front()))) kept[c] = 0;
+    VoxelSet part;
+    for (const std::uint32_t i : new_near) {
+      part.voxels.push_back(thinned.voxels[i]);
+      part.normals.push_back(thinned.normals[i]);
+    }
+    fresh = extractContours(part, res, p.contours);
+  }
+  record("contours", result_.contours.size() - static_cast<std::size_t>(std::count(kept.begin(), kept.end(), 0)) +
+                         fresh.size());
+  const std::vector<Segment> fresh_segments = segmentContours(fresh, res, p.segmentation);
+  record("segmentation", fresh_segments.size());
+
+  const std::vector<std::uint8_t> dirty_r = dilateSlots(store, changed, halo.representatives);
+  std::vector<std::uint64_t> added, removed;
+  // The representatives of removed contours, by point, for new ones equal to them to keep their ids.
+  tsl::robin_map<std::uint64_t, std::vector<std::pair<Representative, std::uint64_t>>> pool;
+  for (std::size_t c = 0; c < result_.contours.size(); ++c) {
+    if (kept[c]) continue;
+    for (std::size_t k = 0; k < parts_[c].representatives.size(); ++k)
+      pool[pointKey(parts_[c].representatives[k].p)].emplace_back(parts_[c].representatives[k], parts_[c].ids[k]);
+  }
+  auto take_id = [&](const Representative& r) {
+    const auto it = pool.find(pointKey(r.p));
+    if (it != pool.end()) {
+      auto& v = it.value();
+      for (std::size_t k = 0; k < v.size(); ++k)
+        if (sameRepresentative(v[k].first, r)) {
+          const std::uint64_t id = v[k].second;
+          v.erase(v.begin() + static_cast<std::ptrdiff_t>(k));
+          return id;
+        }
+    }
+    added.push_back(next_id_);
+    return next_id_++;
+  };
+  for (std::size_t c = 0; c < result_.contours.size(); ++c) {
+    if (!kept[c]) continue;
+    const Contour& contour = result_.contours[c];
+    ContourPart part = std::move(parts_[c]);
+    bool probes_changed = false;
+    std::int64_t last_block = -2;
+    Index3 last_index = Index3::Constant(INT32_MIN);
+    for (const Index3& v : contour.voxels) {
+      const Index3 b = blockIndexOf(v);
+      if (b != last_index) {
+        last_index = b;
+        last_block = store.findSlot(b);
+      }
+      if (last_block >= 0 && dirty_r[static_cast<std::size_t>(last_block)]) {
+        probes_changed = true;
+        break;
+      }
+    }
+    if (probes_changed) {
+      ++up.recomputed_contours;
+      std::vector<Representative> reps = makeRepresentatives(store, {contour}, part.segments, p.representatives);
+      std::vector<std::uint64_t> ids(reps.size());
+      std::vector<std::uint8_t> used(part.representatives.size(), 0);
+      for (std::size_t k = 0; k < reps.size(); ++k) {
+        reps[k].id = 0;
+        std::size_t match = part.representatives.size();
+        for (std::size_t j = 0; j < part.representatives.size(); ++j)
+          if (!used[j] && part.representatives[j].segment == reps[k].segment &&
+              sameRepresentative(part.representatives[j], reps[k])) {
+            match = j;
+            break;
+          }
+        if (match < part.representatives.size()) {
+          used[match] = 1;
+          ids[k] = part.ids[match];
+        } else {
+          added.push_back(next_id_);
+          ids[k] = next_id_++;
+        }
+      }
+      for (std::size_t j = 0; j < used.size(); ++j)
+        if (!used[j]) removed.push_back(part.ids[j]);
+      part.representatives = std::move(reps);
+      part.ids = std::move(ids);
+    }
+    contours.push_back(contour);
+    parts.push_back(std::move(part));
+  }
+  {
+    const std::vector<Representative> reps = makeRepresentatives(store, fresh, fresh_segments, p.representatives);
+    std::vector<ContourPart> fresh_parts = partsOf(fresh, fresh_segments, reps);
+    up.recomputed_contours += fresh.size();
+    for (std::size_t c = 0; c < fresh.size(); ++c) {
+      for (const Representative& r : fresh_parts[c].representatives) fresh_parts[c].ids.push_back(take_id(r));
+      contours.push_back(std::move(fresh[c]));
+      parts.push_back(std::move(fresh_parts[c]));
+    }
+  }
+  for (const auto& [key, left] : pool)
+    for (const auto& entry : left) removed.push_back(entry.second);
+
+  result_.normals = std::move(normals);
+  result_.edges = std::move(edges);
+  result_.frontier = std::move(frontier);
+  result_.thinned = std::move(thinned);
+  assemble(std::move(contours), std::move(parts));
+  record("representatives", result_.representatives.size());
+  // The stage records count the stage's whole output, as Pipeline::run's do.
+  up.stages[3].count = result_.thinned.voxels.size();
+  up.stages[4].count = result_.contours.size();
+  up.stages[5].count = result_.segments.size();
+  result_.stages = up.stages;
+  up.total_ms = msSince(start);
+  result_.total_ms = up.total_ms;
+
+  std::sort(added.begin(), added.end());
+  std::sort(removed.begin(), removed.end());
+  up.added = std::move(added);
+  up.removed = std::move(removed);
+  edge_index_ = SlotIndex(store, result_.edges.voxels, threaded);
+  frontier_index_ = std::move(frontier_index);
+  version_ = store.version();
+  block_count_ = store.blockCount();
+  return up;
+}
+
+}  // namespace surfront
