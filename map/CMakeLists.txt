@@ -1,6 +1,6 @@
 # The voxel block store, its conversion from and to OctoMap trees and files, OctoMap's DDA.
 surfront_add_layer(map
-  SOURCES octomap_io.cpp octree_insert.cpp voxel_store.cpp
+  SOURCES live_map.cpp octomap_io.cpp octree_insert.cpp voxel_store.cpp
   LAYERS core
   PUBLIC octomap octomath Eigen3::Eigen tsl::robin_map)
 surfront_fuzzed_sources(octomap_io.cpp voxel_store.cpp)

@@ -1,7 +1,7 @@
-// Mapping in the simulator (docs/design.md §7): a real octomap::OcTree fed with insertPointCloud, and a
-// VoxelStore that follows it. OctoMap's change detection gives the leaves whose state changed in each
-// update, and only those are written into the store, so the cost of following the tree is the size
-// of the change, not of the map.
+// Mapping in the simulator (docs/design.md §7): the depth scans made into point clouds and inserted
+// into a LiveMap (map/live_map.h): a real octomap::OcTree, filled as OctoMap's insertPointCloud fills
+// it, and a VoxelStore that follows it through OctoMap's change detection, so that the cost of
+// following the tree is the size of the change, not of the map.
 #pragma once
 
 #include <cstdint>
@@ -12,6 +12,7 @@
 #include <Eigen/Core>
 #include <octomap/OcTree.h>
 
+#include <surfront/map/live_map.h>
 #include <surfront/map/voxel_store.h>
 #include <surfront/sim/depth_sensor.h>
 
@@ -30,8 +31,8 @@ struct IntegrateStats {
   std::size_t points = 0;        // returns inserted
   std::size_t cleared_rays = 0;  // no-return rays that cleared free space
   std::size_t changed = 0;       // leaves whose state changed (store voxels written)
-  double insert_ms = 0.0;        // OctoMap's insertPointCloud
-  double sync_ms = 0.0;          // writing the change into the store
+  double insert_ms = 0.0;        // surfront::insertPointCloud (OctoMap's tree, keys in parallel)
+  double sync_ms = 0.0;          // writing the change into the store and refreshing its exposed voxels
 };
 
 // The simulator's map: the OctoMap tree and the store that follows it. Not thread-safe: one mission
@@ -43,12 +44,12 @@ class Mapper {
 
   // The options it was made with; the OctoMap tree.
   [[nodiscard]] const MapperOptions& options() const { return options_; }
-  [[nodiscard]] const octomap::OcTree& tree() const { return *tree_; }
-  // The store follows the tree after every integrate()/clearCylinder(); its exposed list is refreshed
-  // by refresh().
-  [[nodiscard]] const VoxelStore& store() const { return store_; }
+  [[nodiscard]] const octomap::OcTree& tree() const { return live_.tree(); }
+  // The store follows the tree, its exposed voxels refreshed, after every integrate()/clearCylinder().
+  [[nodiscard]] const VoxelStore& store() const { return live_.store(); }
+  [[nodiscard]] const LiveMap& liveMap() const { return live_; }
 
-  // Inserts a scan with insertPointCloud(cloud, origin, range) and writes the change into the store.
+  // Inserts a scan with insertPointCloud(cloud, origin, range) and brings the store up to date.
   IntegrateStats integrate(const DepthScan& scan, double range_m);
   // Marks the vertical cylinder of the robot's body free (its own volume cannot be occupied): the
   // footprint clearing a mapping stack does under a ground robot, which a sensor cannot see. The
@@ -56,18 +57,16 @@ class Mapper {
   // is given, in the columns whose centre it accepts; returns the number of store voxels that changed.
   std::size_t clearCylinder(const Eigen::Vector2d& centre, double radius_m, double z_lo_m, double z_hi_m,
                             const std::function<bool(const Eigen::Vector2d&)>& column = {});
-  // Refreshes the store's exposed voxels (and neighbour table) after the edits above.
-  void refresh(bool threaded = true) { store_.refreshExposed(threaded); }
+  // Brings the store up to date with edits of the tree since the last sync (none after the calls
+  // above, which sync themselves).
+  void refresh(bool threaded = true) { (void)live_.sync(threaded); }
 
   // The map as a .bt file (maximum-likelihood occupancy, as OctoMap writes it), written atomically.
   void writeBt(const std::string& path) const;
 
  private:
-  std::size_t syncChanges();
-
   MapperOptions options_;
-  std::unique_ptr<octomap::OcTree> tree_;
-  VoxelStore store_;
+  LiveMap live_;
 };
 
 }  // namespace surfront
