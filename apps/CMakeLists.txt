@@ -1,4 +1,4 @@
-add_executable(surfront_cli main.cpp cli_common.cpp cmd_info.cpp cmd_demo.cpp cmd_frontiers.cpp cmd_raycast.cpp cmd_nbv.cpp cmd_render.cpp cmd_explore.cpp explore_images.cpp)
+add_executable(surfront_cli main.cpp cli_common.cpp cmd_info.cpp cmd_demo.cpp cmd_frontiers.cpp cmd_raycast.cpp cmd_nbv.cpp cmd_render.cpp cmd_explore.cpp cmd_live.cpp explore_images.cpp)
 target_link_libraries(surfront_cli PRIVATE surfront CLI11::CLI11 nlohmann_json::nlohmann_json)
 target_compile_options(surfront_cli PRIVATE -Wall -Wextra -Wpedantic)
 if(SURFRONT_UNITY_BUILD)

@@ -17,6 +17,7 @@
 #include <surfront/core/error.h>
 #include <surfront/core/timing.h>
 #include <surfront/io/mission_writers.h>
+#include <surfront/io/scan_graph.h>
 #include <surfront/io/world_loader.h>
 
 namespace surfront::cli {
@@ -134,6 +135,19 @@ ExploreOutputs runExploreToDir(const World& world, const MissionParams& params, 
   writeFileAtomic((dir / "steps.csv").string(), missionStepsCsv(outs.result, params));
   writeFileAtomic((dir / "trajectory.csv").string(), missionTrajectoryCsv(outs.result));
   final_map.writeBt((dir / "final_map.bt").string());
+  if (params.record_scans) {
+    // Each cloud in its sensor's frame, the sensor at its origin with the world's axes.
+    std::vector<SensorScan> scans;
+    scans.reserve(final_map.recordedScans().size());
+    for (const RecordedScan& r : final_map.recordedScans()) {
+      SensorScan s;
+      s.pose = octomap::pose6d(r.origin, octomath::Quaternion());
+      s.cloud.reserve(r.cloud.size());
+      for (const octomap::point3d& p : r.cloud) s.cloud.push_back(p - r.origin);
+      scans.push_back(std::move(s));
+    }
+    writeScanGraph(scans, (dir / "scans.graph").string());
+  }
   writeMissionImages(outs.result, final_map, world, out_dir);
   return outs;
 }
@@ -169,6 +183,7 @@ Runner addExploreCommand(CLI::App& app) {
     bool json = false;
     bool no_progress = false;
     bool add_floor = false;
+    bool scans_graph = false;
     CommonOptions common;
   };
   auto o = std::make_shared<Opts>();
@@ -211,9 +226,13 @@ Runner addExploreCommand(CLI::App& app) {
   sub->add_flag("--add-floor", o->add_floor,
                 "A world file without a floor (a mesh of walls and furniture) gets a floor slab at its lowest "
                 "point; without it such a world is an error");
+  sub->add_flag("--scans-graph", o->scans_graph,
+                "Also write scans.graph: every scan the robot inserted, as an OctoMap scan graph (replay it\n"
+                "with surfront live --graph DIR/scans.graph --max-range 3.5, or OctoMap's graph2tree)");
   addCommonOptions(*sub, o->common);
   return [o]() {
     MissionParams params;
+    params.record_scans = o->scans_graph;
     params.method = parseMethod(o->method);
     params.seed = o->seed;
     for (const auto& s : o->sets) setMissionParam(params, s);

@@ -16,5 +16,6 @@ Runner addRaycastCommand(CLI::App& app);
 Runner addNbvCommand(CLI::App& app);
 Runner addRenderCommand(CLI::App& app);
 Runner addExploreCommand(CLI::App& app);
+Runner addLiveCommand(CLI::App& app);
 
 }  // namespace surfront::cli

@@ -27,6 +27,7 @@ int main(int argc, char** argv) {
   add(cli::addNbvCommand(app));
   add(cli::addRenderCommand(app));
   add(cli::addExploreCommand(app));
+  add(cli::addLiveCommand(app));
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {

@@ -274,6 +274,64 @@ FrontierUpdate SurfaceFrontierTracker::runFull(const VoxelStore& store, bool thr
   return up;
 }
 
+std::string frontierDifference(const FrontierResult& a, const FrontierResult& b) {
+  auto sets = [](const VoxelSet& x, const VoxelSet& y, const char* what) -> std::string {
+    if (x.voxels.size() != y.voxels.size()) {
+      return std::string(what) + ": " + std::to_string(x.voxels.size()) + " voxels against " +
+             std::to_string(y.voxels.size());
+    }
+    if (x.voxels != y.voxels) return std::string(what) + ": other voxels";
+    if (x.normals != y.normals) return std::string(what) + ": other normals";
+    return {};
+  };
+  if (a.normals.voxels != b.normals.voxels || a.normals.normals != b.normals.normals ||
+      a.normals.valid != b.normals.valid) {
+    return "normals differ";
+  }
+  for (const std::string& d : {sets(a.edges, b.edges, "edges"), sets(a.frontier, b.frontier, "frontier"),
+                               sets(a.thinned, b.thinned, "thinned")}) {
+    if (!d.empty()) return d;
+  }
+  if (a.contours.size() != b.contours.size()) {
+    return "contours: " + std::to_string(a.contours.size()) + " against " + std::to_string(b.contours.size());
+  }
+  for (std::size_t c = 0; c < a.contours.size(); ++c) {
+    const Contour &x = a.contours[c], &y = b.contours[c];
+    if (x.voxels != y.voxels || x.normals != y.normals || x.closed != y.closed || x.length_m != y.length_m) {
+      return "contour " + std::to_string(c) + " differs";
+    }
+  }
+  if (a.segments.size() != b.segments.size()) {
+    return "segments: " + std::to_string(a.segments.size()) + " against " + std::to_string(b.segments.size());
+  }
+  for (std::size_t i = 0; i < a.segments.size(); ++i) {
+    const Segment &x = a.segments[i], &y = b.segments[i];
+    if (x.contour != y.contour || x.begin != y.begin || x.end != y.end || x.length_m != y.length_m) {
+      return "segment " + std::to_string(i) + " differs";
+    }
+  }
+  if (a.representatives.size() != b.representatives.size()) {
+    return "representatives: " + std::to_string(a.representatives.size()) + " against " +
+           std::to_string(b.representatives.size());
+  }
+  for (std::size_t i = 0; i < a.representatives.size(); ++i) {
+    const Representative &x = a.representatives[i], &y = b.representatives[i];
+    const bool same = x.id == y.id && x.segment == y.segment && x.p == y.p && x.length == y.length &&
+                      x.parent_length == y.parent_length && x.corner_1 == y.corner_1 && x.corner_2 == y.corner_2 &&
+                      x.parent_corner_1 == y.parent_corner_1 && x.parent_corner_2 == y.parent_corner_2 &&
+                      x.f_grad == y.f_grad && x.n == y.n && x.s == y.s && x.is_floor == y.is_floor;
+    if (!same) return "representative " + std::to_string(i) + " differs";
+  }
+  if (a.stages.size() != b.stages.size()) return "the stage lists differ";
+  for (std::size_t k = 0; k < a.stages.size(); ++k) {
+    if (a.stages[k].name != b.stages[k].name || a.stages[k].count != b.stages[k].count) {
+      return "stage " + a.stages[k].name + ": count " + std::to_string(a.stages[k].count) + " against " +
+             std::to_string(b.stages[k].count);
+    }
+  }
+  return {};
+}
+
 FrontierUpdate SurfaceFrontierTracker::update(const VoxelStore& store, bool threaded) {
   (void)store.exposedVoxels();  // std::logic_error when stale
   const bool follows = store_ == &store && store.blockCount() >= block_count_ && store.version() >= version_ &&

@@ -16,6 +16,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include <surfront/kernels/frontier_types.h>
@@ -41,6 +42,12 @@ struct FrontierUpdate {
   std::vector<StageRecord> stages;  // the seven stages' times and output counts, as Pipeline::run's
   double total_ms = 0.0;
 };
+
+// The first difference between two frontier results, stage by stage (the normals, edges, frontier
+// and thinned voxels with their normals, the contours, segments and representatives field for field,
+// the stages' names and counts; times aside), as a short description; empty when they are equal.
+// `surfront live --compare-full` checks SurfaceFrontierTracker against Pipeline::run with it.
+[[nodiscard]] std::string frontierDifference(const FrontierResult& a, const FrontierResult& b);
 
 // Follows one VoxelStore (the object given to the first update) through its edits. Not thread-safe;
 // the stages run in parallel when `threaded`, and the result is the same for any thread count.

@@ -43,6 +43,7 @@ IntegrateStats Mapper::integrate(const DepthScan& scan, double range_m) {
     }
   }
   const InsertStats in = live_.insertPointCloud(cloud, toPoint(scan.origin), range_m);
+  if (options_.record_scans) recorded_.push_back({std::move(cloud), toPoint(scan.origin), range_m});
   stats.insert_ms = in.insert_ms;
   stats.changed = in.sync.changed_voxels;
   stats.sync_ms = in.sync.sync_ms + in.sync.refresh_ms;

@@ -8,9 +8,11 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include <Eigen/Core>
 #include <octomap/OcTree.h>
+#include <octomap/Pointcloud.h>
 
 #include <surfront/map/live_map.h>
 #include <surfront/map/voxel_store.h>
@@ -24,6 +26,15 @@ struct MapperOptions {
   // OctoMap's behaviour (the paper's): a ray without a return clears nothing. When set, such rays
   // clear free space up to the sensor range (OctoMap's own max-range handling of insertPointCloud).
   bool clear_max_range = false;
+  // Keep every inserted cloud (recordedScans), e.g. to replay the mission's scans as a scan graph.
+  bool record_scans = false;
+};
+
+// A scan as integrate() inserted it: the cloud (world frame), its origin and the range it was cut at.
+struct RecordedScan {
+  octomap::Pointcloud cloud;
+  octomap::point3d origin;
+  double range_m = 0.0;
 };
 
 // What one integrate() did, and its wall times.
@@ -48,6 +59,8 @@ class Mapper {
   // The store follows the tree, its exposed voxels refreshed, after every integrate()/clearCylinder().
   [[nodiscard]] const VoxelStore& store() const { return live_.store(); }
   [[nodiscard]] const LiveMap& liveMap() const { return live_; }
+  // The scans integrate() inserted, in order, when options().record_scans; empty otherwise.
+  [[nodiscard]] const std::vector<RecordedScan>& recordedScans() const { return recorded_; }
 
   // Inserts a scan with insertPointCloud(cloud, origin, range) and brings the store up to date.
   IntegrateStats integrate(const DepthScan& scan, double range_m);
@@ -67,6 +80,7 @@ class Mapper {
  private:
   MapperOptions options_;
   LiveMap live_;
+  std::vector<RecordedScan> recorded_;
 };
 
 }  // namespace surfront

@@ -12,6 +12,7 @@
 #include <surfront/core/error.h>
 #include <surfront/core/parallel.h>
 #include <surfront/core/timing.h>
+#include <surfront/kernels/frontier_tracker.h>
 #include <surfront/visibility/visibility.h>
 
 namespace surfront {
@@ -91,8 +92,8 @@ namespace {
 class Runner {
  public:
   Runner(const World& world, const WorldTracer& tracer, const GroundTruth& truth, const MissionParams& p)
-      : world_(world), tracer_(tracer), truth_(truth), p_(p), mapper_(MapperOptions{p.resolution_m, p.clear_max_range}),
-        spec_(p.sensor()), lifecycle_(p.lifecycle) {
+      : world_(world), tracer_(tracer), truth_(truth), p_(p), mapper_(MapperOptions{p.resolution_m, p.clear_max_range, p.record_scans}),
+        spec_(p.sensor()), lifecycle_(p.lifecycle), sf_tracker_(p.pipeline) {
     result_.world = world.name;
     result_.method = p.method;
     result_.seed = p.seed;
@@ -392,9 +393,11 @@ class Runner {
     FreeSpaceResult ff;
     const bool surface = p_.method == ExploreMethod::kSurface;
     auto detectSf = [&](DetectorRecord& d) {
-      sf = Pipeline(p_.pipeline).run(store, p_.threaded);
-      d.total_ms = sf.total_ms;
-      d.stages = sf.stages;
+      // Incremental: only what the step's scans changed is redone; the result is Pipeline::run's.
+      const FrontierUpdate up = sf_tracker_.update(store, p_.threaded);
+      sf = sf_tracker_.result();
+      d.total_ms = up.total_ms;
+      d.stages = up.stages;
       d.frontier_voxels = countVoxels(sf.frontier);
       d.targets = sf.representatives.size();
     };
@@ -616,6 +619,7 @@ class Runner {
   // Where the robot last looked around because no view was valid (NaN: never).
   Eigen::Vector2d last_lookaround_xy_ = Eigen::Vector2d::Constant(std::numeric_limits<double>::quiet_NaN());
   std::unique_ptr<Visibility> scene_;  // over mapper_.store(), updated before each decision
+  SurfaceFrontierTracker sf_tracker_;  // the surface frontiers of mapper_.store(), step by step
 };
 
 template <class T>

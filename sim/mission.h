@@ -50,6 +50,7 @@ struct MissionParams {
   double range_noise_m = 0.0;
   double resolution_m = 0.1;      // the paper's map resolution
   bool clear_max_range = false;   // OctoMap's default: no-return rays clear nothing
+  bool record_scans = false;      // keep every inserted scan (Mapper::recordedScans; explore --scans-graph)
   double scan_interval_s = 1.0;   // simulated seconds between scans while moving
   // The planner's C_free uses robot_radius + safety_margin, so that voxelisation and unseen space
   // beside a path do not bring the real body into contact with the world.
