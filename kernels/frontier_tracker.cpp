@@ -337,6 +337,13 @@ FrontierUpdate SurfaceFrontierTracker::update(const VoxelStore& store, bool thre
   const bool follows = store_ == &store && store.blockCount() >= block_count_ && store.version() >= version_ &&
                        result_.normals.voxels.size() == result_.normals.valid.size();
   if (!follows) return runFull(store, threaded);
+  if (store.version() == version_ && store.blockCount() == block_count_) {
+    // Not edited since: the result stands (the stages with their counts, no time spent).
+    FrontierUpdate up;
+    up.stages = result_.stages;
+    for (StageRecord& r : up.stages) r.ms = 0.0;
+    return up;
+  }
 
   FrontierUpdate up;
   const auto start = Clock::now();
