@@ -16,6 +16,7 @@ surfront_add_benchmark(bench_raycast)
 surfront_add_benchmark(bench_pipeline)
 surfront_add_benchmark(bench_nbv)
 surfront_add_benchmark(bench_insert)
+surfront_add_benchmark(bench_live)
 
 # Experiment drivers (plain programs writing CSV for the plots in scripts/).
 add_executable(sf_vs_ff sf_vs_ff.cpp)

@@ -1,0 +1,149 @@
+// The live map's per-scan cost against the full recompute, same binary, same scans.
+//   LiveUpdate/baseline_full/<case>: per scan, LiveMap::sync after the insertion and Pipeline::run on
+//                                    the store (what a caller without the tracker does).
+//   LiveUpdate/incremental/<case>:   per scan, LiveMap::sync and SurfaceFrontierTracker::update.
+//   Both replay the same scans into a fresh LiveMap each iteration; only the sync and the frontier
+//   step are timed (the insertion, the same in both, is not). Items are scans; counters:
+//   update_ms (mean per scan), changed_voxels (mean per scan), final_full_ms (Pipeline::run on the
+//   final map, once), representatives (at the end).
+//   <case>: office_mission (tiny_mission in short mode): the scans of an office mission (sf, seed 1, the mission's defaults:
+//           160 x 120 depth images, 3.5 m, 0.1 m map), recorded by the mapper.
+//   FarGrowth/incremental/rooms_<n>: n mapped rooms 20 m apart, one small box 20 m from all of them
+//           revealed and forgotten in turn; per iteration refreshExposed + the tracker's update. The
+//           cost should not grow with n (the map), only with the edit.
+//
+// Inputs are frozen (fixed seed, fixed worlds). SURFRONT_BENCH_SHORT=1 replays the tiny world's
+// mission and two iterations per case, so CI runs the binary in seconds.
+#include <chrono>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <benchmark/benchmark.h>
+
+#include "bench_common.h"
+#include <surfront/core/timing.h>
+#include <surfront/kernels/frontier_tracker.h>
+#include <surfront/kernels/pipeline.h>
+#include <surfront/map/live_map.h>
+#include <surfront/map/octree_insert.h>
+#include <surfront/sim/ground_truth.h>
+#include <surfront/sim/mapper.h>
+#include <surfront/sim/mission.h>
+#include <surfront/sim/world.h>
+
+namespace {
+
+using namespace surfront;
+using surfront::bench::shortMode;
+
+const std::vector<RecordedScan>& missionScans() {
+  static const std::vector<RecordedScan> scans = [] {
+    const World world = builtinWorld(shortMode() ? "tiny" : "office");
+    const WorldTracer tracer(world.mesh);
+    MissionParams p;
+    p.seed = 1;
+    p.record_scans = true;
+    const GroundTruth truth(world, tracer, p.groundTruth());
+    Mapper map;
+    (void)runMission(world, tracer, truth, p, {}, &map);
+    return map.recordedScans();
+  }();
+  return scans;
+}
+
+void liveUpdate(benchmark::State& state, bool incremental) {
+  const std::vector<RecordedScan>& scans = missionScans();
+  const Pipeline pipeline;
+  double update_ms = 0.0, changed = 0.0, final_full_ms = 0.0;
+  std::size_t reps = 0;
+  for (auto _ : state) {
+    LiveMap live(0.1);
+    SurfaceFrontierTracker tracker;
+    double ms = 0.0;
+    for (const RecordedScan& s : scans) {
+      state.PauseTiming();
+      // The insertion without its sync: the same in both cases, not timed.
+      surfront::insertPointCloud(live.tree(), s.cloud, s.origin, s.range_m);
+      state.ResumeTiming();
+      const auto t0 = std::chrono::steady_clock::now();
+      const SyncStats st = live.sync();
+      if (incremental) {
+        (void)tracker.update(live.store());
+        reps = tracker.result().representatives.size();
+      } else {
+        const FrontierResult r = pipeline.run(live.store());
+        reps = r.representatives.size();
+        benchmark::DoNotOptimize(r.frontier.voxels.data());
+      }
+      ms += msSince(t0);
+      changed += static_cast<double>(st.changed_voxels);
+    }
+    update_ms += ms;
+    state.PauseTiming();
+    if (final_full_ms == 0.0) final_full_ms = pipeline.run(live.store()).total_ms;
+    state.ResumeTiming();
+  }
+  const double n = static_cast<double>(state.iterations() * scans.size());
+  state.SetItemsProcessed(static_cast<std::int64_t>(n));
+  state.counters["update_ms"] = update_ms / n;
+  state.counters["changed_voxels"] = changed / n;
+  state.counters["final_full_ms"] = final_full_ms;
+  state.counters["representatives"] = static_cast<double>(reps);
+}
+
+// A mapped room at x0: a floor, two walls, a table; the rest of its box free, Unknown around.
+void addRoom(VoxelStore* s, int x0) {
+  s->fillBox(Index3(x0, 0, 1), Index3(x0 + 59, 49, 24), VoxelState::kFree);
+  s->fillBox(Index3(x0, 0, 0), Index3(x0 + 59, 49, 0), VoxelState::kOccupied);
+  s->fillBox(Index3(x0, 49, 0), Index3(x0 + 59, 49, 24), VoxelState::kOccupied);
+  s->fillBox(Index3(x0, 0, 0), Index3(x0, 49, 24), VoxelState::kOccupied);
+  s->fillBox(Index3(x0 + 20, 20, 7), Index3(x0 + 35, 30, 8), VoxelState::kOccupied);
+}
+
+void farGrowth(benchmark::State& state, int rooms) {
+  VoxelStore store(0.1);
+  for (int r = 0; r < rooms; ++r) addRoom(&store, 200 * r);
+  store.refreshExposed();
+  SurfaceFrontierTracker tracker;
+  (void)tracker.update(store);
+  // 20 m beyond the last room: a patch of floor with free space above, revealed then forgotten.
+  const Index3 lo(200 * rooms, 0, 0), hi = lo + Index3(9, 9, 6);
+  bool shown = false;
+  for (auto _ : state) {
+    state.PauseTiming();
+    shown = !shown;
+    store.fillBox(lo + Index3(0, 0, 1), hi, shown ? VoxelState::kFree : VoxelState::kUnknown);
+    store.fillBox(lo, Index3(hi.x(), hi.y(), lo.z()), shown ? VoxelState::kOccupied : VoxelState::kUnknown);
+    state.ResumeTiming();
+    store.refreshExposed();
+    benchmark::DoNotOptimize(tracker.update(store).changed_blocks);
+  }
+  state.counters["exposed_voxels"] = static_cast<double>(store.exposedVoxels().size());
+  state.counters["blocks"] = static_cast<double>(store.blockCount());
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  benchmark::Initialize(&argc, argv);
+  if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  const bool quick = shortMode();
+  for (const bool inc : {false, true}) {
+    auto* b = benchmark::RegisterBenchmark(
+        (std::string("LiveUpdate/") + (inc ? "incremental" : "baseline_full") +
+         (quick ? "/tiny_mission" : "/office_mission"))
+            .c_str(),
+        liveUpdate, inc);
+    b->UseRealTime()->Unit(benchmark::kMillisecond)->Iterations(quick ? 1 : 3);
+  }
+  for (const int rooms : {1, 4, 16}) {
+    auto* b = benchmark::RegisterBenchmark(("FarGrowth/incremental/rooms_" + std::to_string(rooms)).c_str(),
+                                           farGrowth, rooms);
+    b->UseRealTime()->Unit(benchmark::kMillisecond);
+    if (quick) b->Iterations(4);
+  }
+  benchmark::RunSpecifiedBenchmarks();
+  benchmark::Shutdown();
+  return 0;
+}
