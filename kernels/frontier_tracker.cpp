@@ -67,6 +67,15 @@ std::vector<std::uint8_t> dilateSlots(const VoxelStore& store, const std::vector
 // Sparse per-slot masks.
 using SlotMasks = tsl::robin_map<std::uint32_t, BlockMask>;
 
+// Calls f(slot, local) for every voxel of the masks (slots in the map's order).
+template <class F>
+void forEachVoxel(const SlotMasks& m, F&& f) {
+  for (const auto& entry : m) {
+    const std::uint32_t slot = entry.first;
+    entry.second.forEachSet([&](int l) { f(slot, l); });
+  }
+}
+
 bool testIn(const SlotMasks& m, std::size_t slot, int local) {
   const auto it = m.find(static_cast<std::uint32_t>(slot));
   return it != m.end() && it->second.test(local);
@@ -408,14 +417,13 @@ FrontierUpdate SurfaceFrontierTracker::update(const VoxelStore& store, bool thre
       if (ns >= 0) enter(static_cast<std::size_t>(ns), nl);
     }
   };
-  for (const auto& [slot, mask] : delta_f)
-    mask.forEachSet([&](int l) {
-      enter(slot, l);
-      enterNeighbours(slot, l);
-    });
+  forEachVoxel(delta_f, [&](std::uint32_t slot, int l) {
+    enter(slot, l);
+    enterNeighbours(slot, l);
+  });
   for (std::size_t k = 0; k < queue.size(); ++k) enterNeighbours(queue[k].first, queue[k].second);
   std::vector<std::uint32_t> component_slots;
-  for (const auto& [slot, mask] : component) component_slots.push_back(slot);
+  for (const auto& entry : component) component_slots.push_back(entry.first);
   std::sort(component_slots.begin(), component_slots.end());
   VoxelSet to_thin;
   for (const std::uint32_t s : component_slots) {
@@ -433,28 +441,22 @@ FrontierUpdate SurfaceFrontierTracker::update(const VoxelStore& store, bool thre
   // The thinned voxels that changed (appeared, went, or changed their normal).
   std::vector<Index3> delta_t;
   auto was_thinned = [&](std::size_t s, int l) { return s < thinned_masks_.size() && thinned_masks_[s].test(l); };
-  for (const auto& [slot, mask] : component)
-    mask.forEachSet([&](int l) {
-      const bool was = was_thinned(slot, l), is = testIn(thinned_now, slot, l);
-      if (was != is || (was && testIn(delta_f, slot, l))) delta_t.push_back(store.block(slot).voxelIndex(l));
-    });
-  for (const auto& [slot, mask] : delta_f)
-    mask.forEachSet([&](int l) {
-      if (!frontier_index.mask(slot).test(l) && was_thinned(slot, l)) delta_t.push_back(store.block(slot).voxelIndex(l));
-    });
+  forEachVoxel(component, [&](std::uint32_t slot, int l) {
+    const bool was = was_thinned(slot, l), is = testIn(thinned_now, slot, l);
+    if (was != is || (was && testIn(delta_f, slot, l))) delta_t.push_back(store.block(slot).voxelIndex(l));
+  });
+  forEachVoxel(delta_f, [&](std::uint32_t slot, int l) {
+    if (!frontier_index.mask(slot).test(l) && was_thinned(slot, l)) delta_t.push_back(store.block(slot).voxelIndex(l));
+  });
   thinned_masks_.resize(store.blockCount());
-  for (const auto& [slot, mask] : delta_f)
-    mask.forEachSet([&](int l) { thinned_masks_[slot].reset(l); });
-  for (const auto& [slot, mask] : component) {
-    const auto it = thinned_now.find(slot);
-    mask.forEachSet([&](int l) {
-      if (it != thinned_now.end() && it->second.test(l)) {
-        thinned_masks_[slot].set(l);
-      } else {
-        thinned_masks_[slot].reset(l);
-      }
-    });
-  }
+  forEachVoxel(delta_f, [&](std::uint32_t slot, int l) { thinned_masks_[slot].reset(l); });
+  forEachVoxel(component, [&](std::uint32_t slot, int l) {
+    if (testIn(thinned_now, slot, l)) {
+      thinned_masks_[slot].set(l);
+    } else {
+      thinned_masks_[slot].reset(l);
+    }
+  });
   VoxelSet thinned;
   for (std::size_t s = 0; s < frontier_index.slotCount(); ++s) {
     if (frontier_index.empty(s)) continue;
