@@ -81,6 +81,33 @@ if(SURFRONT_BUILD_APPS)
   add_subdirectory(apps)
 endif()
 
+# The Python module (python/): ON when Python 3 (interpreter, headers, numpy) and pybind11 are found.
+# Debian's /usr/bin/python3 is preferred, so an interpreter earlier on PATH (a pyenv shim) is not picked.
+if(NOT DEFINED SURFRONT_PYTHON OR SURFRONT_PYTHON)
+  if(NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
+    set(Python3_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "The Python interpreter the module is built for")
+  endif()
+  find_package(Python3 COMPONENTS Interpreter Development.Module NumPy QUIET)
+  if(Python3_FOUND)
+    find_package(pybind11 CONFIG QUIET)
+  endif()
+endif()
+# A sanitized build would need its runtime preloaded into the interpreter: the module is off there.
+if(Python3_FOUND AND pybind11_FOUND AND NOT SURFRONT_SANITIZE)
+  set(_surfront_python_default ON)
+else()
+  set(_surfront_python_default OFF)
+endif()
+option(SURFRONT_PYTHON "Build the surfront Python module (needs Python 3 with numpy and pybind11)"
+       ${_surfront_python_default})
+if(SURFRONT_PYTHON)
+  if(NOT Python3_FOUND OR NOT pybind11_FOUND)
+    message(FATAL_ERROR "SURFRONT_PYTHON needs Python 3 (interpreter, headers, numpy) and pybind11 "
+                        "(Debian: python3-dev python3-numpy pybind11-dev), or -DSURFRONT_PYTHON=OFF")
+  endif()
+  add_subdirectory(python)
+endif()
+
 if(SURFRONT_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)

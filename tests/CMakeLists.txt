@@ -99,3 +99,33 @@ set_tests_properties(install_consumer PROPERTIES TIMEOUT 600)
 
 # Every #include points down the layer order (scripts/check_layers).
 add_test(NAME check_layers COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/scripts/check_layers)
+
+# The Python module (python/): the pytest suite, the examples (headless) and the installed package.
+# PYTHONPATH is the build tree's package; a missing module fails the tests, never skips them.
+if(SURFRONT_PYTHON)
+  set(_py_env "PYTHONPATH=${PROJECT_BINARY_DIR}/python" "SURFRONT_DATA_DIR=${SURFRONT_DATA_DIR}"
+              "SURFRONT_CLI=$<TARGET_FILE:surfront_cli>" "MPLBACKEND=Agg")
+  add_test(NAME python_tests
+    COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider --basetemp=${PROJECT_BINARY_DIR}/python_tests_tmp
+            ${PROJECT_SOURCE_DIR}/tests/python)
+  set_tests_properties(python_tests PROPERTIES ENVIRONMENT "${_py_env}" TIMEOUT 900)
+  set(_py_example_dir ${PROJECT_BINARY_DIR}/python_examples)
+  file(MAKE_DIRECTORY ${_py_example_dir})
+  add_test(NAME python_example_frontiers
+    COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/examples/python/frontiers_plot.py --out frontiers.png
+    WORKING_DIRECTORY ${_py_example_dir})
+  add_test(NAME python_example_rays
+    COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/examples/python/rays_vs_numpy.py --rays 1000000
+    WORKING_DIRECTORY ${_py_example_dir})
+  add_test(NAME python_example_mission
+    COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/examples/python/mission_coverage.py --world tiny
+            --out coverage.png
+    WORKING_DIRECTORY ${_py_example_dir})
+  set_tests_properties(python_example_frontiers python_example_rays python_example_mission
+                       PROPERTIES ENVIRONMENT "${_py_env};SURFRONT_CACHE_DIR=${_py_example_dir}/cache" TIMEOUT 300)
+  # `cmake --install --component python` into a scratch prefix, then import it from there alone.
+  add_test(NAME python_install
+    COMMAND sh -c "rm -rf \"$1\" && \"$2\" --install \"$3\" --component python --prefix \"$1\" >/dev/null && cd / && PYTHONPATH=\"$1/${SURFRONT_PYTHON_INSTALL_DIR}\" \"$4\" -c 'import surfront, sys; assert surfront.__file__.startswith(sys.argv[1]), surfront.__file__; surfront.Map.from_points([[0.05, 0.05, 0.05]]); print(surfront.__file__)' \"$1\""
+            sh ${PROJECT_BINARY_DIR}/python_install_check ${CMAKE_COMMAND} ${PROJECT_BINARY_DIR} ${Python3_EXECUTABLE})
+  set_tests_properties(python_install PROPERTIES TIMEOUT 120)
+endif()
