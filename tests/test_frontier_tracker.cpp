@@ -325,6 +325,32 @@ TEST(FrontierTracker, AnotherStoreRunsTheFullPipeline) {
   expectIdBookkeeping(ids_a, up, tracker.representativeIds());
 }
 
+// frontierDifference (what `surfront live --compare-full` reports): empty for equal results, else the
+// first stage that differs.
+TEST(FrontierTracker, FrontierDifferenceNamesTheFirstStageThatDiffers) {
+  VoxelStore s = test::halfMappedFloor(20, 30);
+  s.refreshExposed();
+  const FrontierResult full = Pipeline().run(s);
+  ASSERT_FALSE(full.representatives.empty());
+  EXPECT_EQ(frontierDifference(full, full), "");
+  FrontierResult other = full;
+  other.stages[0].ms += 1.0;  // times aside
+  EXPECT_EQ(frontierDifference(full, other), "");
+  other = full;
+  other.representatives[0].s = -other.representatives[0].s;
+  EXPECT_EQ(frontierDifference(full, other), "representative 0 differs");
+  other = full;
+  other.frontier.voxels.pop_back();
+  other.frontier.normals.pop_back();
+  EXPECT_NE(frontierDifference(full, other).find("frontier: "), std::string::npos);
+  other = full;
+  other.thinned.normals[0] = -other.thinned.normals[0];
+  EXPECT_EQ(frontierDifference(full, other), "thinned: other normals");
+  other = full;
+  other.contours.pop_back();
+  EXPECT_NE(frontierDifference(full, other).find("contours: "), std::string::npos);
+}
+
 TEST(FrontierTracker, StaleExposedListThrows) {
   VoxelStore s = test::halfMappedFloor(20, 30);
   s.refreshExposed();
