@@ -107,8 +107,14 @@ std::uint64_t meshHash(const TriangleMesh& mesh) {
 }
 
 Eigen::Vector2i GroundTruth::cellOf(const Eigen::Vector2d& xy) const {
+  // Clamped before the conversion (NaN or a far point would not fit an int): such points fall outside
+  // the grid, which the callers treat as unreachable.
   const Eigen::Vector2d q = (xy - grid_origin_) / params_.collision_cell_m;
-  return {static_cast<int>(std::floor(q.x())), static_cast<int>(std::floor(q.y()))};
+  auto cell = [](double v) {
+    if (!std::isfinite(v)) return -1;
+    return static_cast<int>(std::floor(std::clamp(v, -1.0, 1e9)));
+  };
+  return {cell(q.x()), cell(q.y())};
 }
 
 double GroundTruth::clearance(const Eigen::Vector2d& xy) const {
