@@ -56,19 +56,6 @@ void patchChanges(const std::vector<FrontierPatch>& before, const std::vector<Fr
   unmatched(before, after, removed);
 }
 
-std::string treeBytes(const octomap::OcTree& tree, bool binary) {
-  std::ostringstream s(std::ios::binary);
-  if (binary) {
-    // writeBinary makes the tree maximum-likelihood and prunes it first: a copy, as graph2tree's
-    // toMaxLikelihood + prune + writeBinary leave the same bytes.
-    octomap::OcTree copy(tree);
-    copy.writeBinary(s);
-  } else {
-    tree.write(s);
-  }
-  return s.str();
-}
-
 }  // namespace
 
 Runner addLiveCommand(CLI::App& app) {
@@ -217,8 +204,15 @@ Runner addLiveCommand(CLI::App& app) {
     }
     const std::filesystem::path dir(o->out);
     writeFileAtomic((dir / "updates.jsonl").string(), lines);
-    writeFileAtomic((dir / "final_map.ot").string(), treeBytes(live.tree(), false));
-    writeFileAtomic((dir / "final_map.bt").string(), treeBytes(live.tree(), true));
+    {
+      // The full tree first, then the .bt: writeBinary makes the tree maximum-likelihood and prunes it,
+      // as graph2tree's toMaxLikelihood + prune + writeBinary do. Nothing reads the tree after that.
+      std::ostringstream ot(std::ios::binary), bt(std::ios::binary);
+      live.tree().write(ot);
+      writeFileAtomic((dir / "final_map.ot").string(), ot.str());
+      live.tree().writeBinary(bt);
+      writeFileAtomic((dir / "final_map.bt").string(), bt.str());
+    }
     if (sf) {
       writeJson(frontierResultJson(tracker.result(), live.store(), params), (dir / "frontiers.json").string());
     } else {

@@ -142,17 +142,18 @@ void put(std::string& out, const void* p, std::size_t n) { out.append(static_cas
 void putU32(std::string& out, std::uint32_t v) { put(out, &v, 4); }
 // Vector3::writeBinary and Quaternion::writeBinary: the element count as an int32, then each element
 // widened to float64.
-template <class V>
-void putVector(std::string& out, const V& v, int n) {
+template <int N, class V>
+void putVector(std::string& out, const V& v) {
+  const int n = N;
   put(out, &n, 4);
-  for (int i = 0; i < n; ++i) {
+  for (int i = 0; i < N; ++i) {
     const double x = v(static_cast<unsigned>(i));
     put(out, &x, 8);
   }
 }
 void putPose(std::string& out, const octomap::pose6d& p) {
-  putVector(out, p.trans(), 3);
-  putVector(out, p.rot(), 4);
+  putVector<3>(out, p.trans());
+  putVector<4>(out, p.rot());
 }
 
 }  // namespace
@@ -165,7 +166,7 @@ std::string encodeScanGraph(const std::vector<SensorScan>& scans) {
   putU32(out, static_cast<std::uint32_t>(scans.size()));
   for (std::size_t n = 0; n < scans.size(); ++n) {
     putU32(out, static_cast<std::uint32_t>(scans[n].cloud.size()));
-    for (const octomap::point3d& p : scans[n].cloud) putVector(out, p, 3);
+    for (const octomap::point3d& p : scans[n].cloud) putVector<3>(out, p);
     putPose(out, scans[n].pose);
     putU32(out, static_cast<std::uint32_t>(n));
   }

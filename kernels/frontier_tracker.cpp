@@ -1,7 +1,6 @@
 #include <surfront/kernels/frontier_tracker.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <numeric>
 #include <stdexcept>
@@ -14,8 +13,6 @@
 
 namespace surfront {
 namespace {
-
-using Clock = std::chrono::steady_clock;
 
 // How far, in blocks, a change of the store reaches into each stage's output (docs/design.md §3.8).
 struct BlockHalos {
@@ -355,13 +352,8 @@ FrontierUpdate SurfaceFrontierTracker::update(const VoxelStore& store, bool thre
   }
 
   FrontierUpdate up;
-  const auto start = Clock::now();
-  auto t = start;
-  auto record = [&](const char* name, std::size_t count) {
-    const auto now = Clock::now();
-    up.stages.push_back({name, count, msBetween(t, now)});
-    t = now;
-  };
+  StageClock clock(&up.stages);
+  auto record = [&](const char* name, std::size_t count) { clock.record(name, count); };
   const PipelineParams& p = pipeline_.params();
   const double res = store.resolution();
   const std::vector<std::size_t> changed = store.changedSince(version_);
@@ -592,7 +584,7 @@ FrontierUpdate SurfaceFrontierTracker::update(const VoxelStore& store, bool thre
   up.stages[4].count = result_.contours.size();
   up.stages[5].count = result_.segments.size();
   result_.stages = up.stages;
-  up.total_ms = msSince(start);
+  up.total_ms = clock.totalMs();
   result_.total_ms = up.total_ms;
 
   std::sort(added.begin(), added.end());

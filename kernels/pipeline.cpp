@@ -1,6 +1,5 @@
 #include <surfront/kernels/pipeline.h>
 
-#include <chrono>
 #include <cmath>
 #include <cstdlib>
 #include <numbers>
@@ -112,15 +111,9 @@ void setPipelineParam(PipelineParams& params, const std::string& assignment) {
 Pipeline::Pipeline(const PipelineParams& params) : params_(params) { params_.validate(); }
 
 FrontierResult Pipeline::run(const VoxelStore& store, bool threaded) const {
-  using Clock = std::chrono::steady_clock;
   FrontierResult r;
-  const auto start = Clock::now();
-  auto t = start;
-  auto record = [&](const char* name, std::size_t count) {
-    const auto now = Clock::now();
-    r.stages.push_back({name, count, msBetween(t, now)});
-    t = now;
-  };
+  StageClock clock(&r.stages);
+  auto record = [&](const char* name, std::size_t count) { clock.record(name, count); };
   r.normals = computeNormals(store, params_.normals, threaded);
   record("normals", r.normals.voxels.size());
   r.edges = detectEdges(store, r.normals, params_.edges, threaded);
@@ -135,7 +128,7 @@ FrontierResult Pipeline::run(const VoxelStore& store, bool threaded) const {
   record("segmentation", r.segments.size());
   r.representatives = makeRepresentatives(store, r.contours, r.segments, params_.representatives);
   record("representatives", r.representatives.size());
-  r.total_ms = msSince(start);
+  r.total_ms = clock.totalMs();
   return r;
 }
 

@@ -2,11 +2,13 @@
 // output, and records each stage's wall time and output count (the paper's Fig. 6 breakdown).
 #pragma once
 
+#include <chrono>
 #include <functional>
 #include <string>
 #include <vector>
 
 #include <surfront/core/param_table.h>
+#include <surfront/core/timing.h>
 #include <surfront/kernels/boundary_filter.h>
 #include <surfront/kernels/contours.h>
 #include <surfront/kernels/edges.h>
@@ -48,6 +50,25 @@ struct StageRecord {
   std::string name;
   std::size_t count = 0;  // the stage's output count (voxels, contours, segments, representatives)
   double ms = 0.0;
+};
+
+// Times consecutive stages into a list of StageRecord: each record() closes the stage that began at
+// the previous record() (or at construction) with its name and output count.
+class StageClock {
+ public:
+  explicit StageClock(std::vector<StageRecord>* out) : out_(out), start_(Clock::now()), last_(start_) {}
+  void record(const char* name, std::size_t count) {
+    const Clock::time_point now = Clock::now();
+    out_->push_back({name, count, msBetween(last_, now)});
+    last_ = now;
+  }
+  // Since construction.
+  [[nodiscard]] double totalMs() const { return msSince(start_); }
+
+ private:
+  using Clock = std::chrono::steady_clock;
+  std::vector<StageRecord>* out_;
+  Clock::time_point start_, last_;
 };
 
 // Every stage's output of one pipeline run, and the stages' times.
