@@ -10,7 +10,6 @@
 #include <memory>
 #include <sstream>
 #include <string>
-#include <unordered_map>
 #include <vector>
 
 #include "cli_common.h"
@@ -20,43 +19,11 @@
 #include <surfront/core/timing.h>
 #include <surfront/io/frontier_writers.h>
 #include <surfront/io/scan_graph.h>
-#include <surfront/kernels/free_space_pipeline.h>
+#include <surfront/kernels/free_space_tracker.h>
 #include <surfront/kernels/frontier_tracker.h>
 #include <surfront/map/live_map.h>
 
 namespace surfront::cli {
-namespace {
-
-// The free-space patches of `after` not in `before` (exact centroid, normal and size) and those of
-// `before` gone from `after`, as positions in their lists: the baseline has no stable ids.
-void patchChanges(const std::vector<FrontierPatch>& before, const std::vector<FrontierPatch>& after,
-                  std::vector<std::uint64_t>* added, std::vector<std::uint64_t>* removed) {
-  auto key = [](const FrontierPatch& f) {
-    std::ostringstream k;
-    k.precision(17);
-    k << f.p.x() << ' ' << f.p.y() << ' ' << f.p.z() << ' ' << f.n.x() << ' ' << f.n.y() << ' ' << f.n.z()
-      << ' ' << f.nvx;
-    return k.str();
-  };
-  // The positions in `list` of the patches that `other` lacks (counted with multiplicity).
-  auto unmatched = [&](const std::vector<FrontierPatch>& list, const std::vector<FrontierPatch>& other,
-                       std::vector<std::uint64_t>* out) {
-    std::unordered_map<std::string, int> count;
-    for (const FrontierPatch& f : other) ++count[key(f)];
-    for (std::size_t i = 0; i < list.size(); ++i) {
-      auto it = count.find(key(list[i]));
-      if (it != count.end() && it->second > 0) {
-        --it->second;
-      } else {
-        out->push_back(i);
-      }
-    }
-  };
-  unmatched(after, before, added);
-  unmatched(before, after, removed);
-}
-
-}  // namespace
 
 Runner addLiveCommand(CLI::App& app) {
   struct Opts {
@@ -76,7 +43,7 @@ Runner addLiveCommand(CLI::App& app) {
       "Replay an OctoMap scan graph (.graph: what log2graph writes and graph2tree reads) as a robot's\n"
       "mapping would: each scan is inserted into the octree as graph2tree inserts it (the cloud\n"
       "transformed by its node's pose, from the pose's origin) and the frontiers are brought up to date\n"
-      "after it, incrementally (sf). Writes DIR/updates.jsonl (one line per scan), DIR/final_map.ot and\n"
+      "after it, incrementally (both methods). Writes DIR/updates.jsonl (one line per scan), DIR/final_map.ot and\n"
       "DIR/final_map.bt (the bytes graph2tree -i FILE -o X -res R [-m M] writes as X.ot and X) and\n"
       "DIR/frontiers.json (the frontiers --out schema).");
   sub->add_option("--graph", o->graph, "The scan graph file")->required();
@@ -86,16 +53,15 @@ Runner addLiveCommand(CLI::App& app) {
                   "(graph2tree's -m; negative: unlimited)")
       ->capture_default_str();
   sub->add_option("--method", o->method,
-                  "sf: surface frontiers, updated incrementally; ff: the free-space baseline (run in full\n"
-                  "after every scan that changed the map)")
+                  "sf: surface frontiers; ff: the free-space baseline (both updated incrementally)")
       ->check(CLI::IsMember({"sf", "ff"}))
       ->capture_default_str();
   sub->add_option("--out", o->out, "Output directory")->capture_default_str();
   sub->add_option("--set", o->sets, "Set a surface pipeline parameter, name=value (see frontiers --list-params)")
       ->allow_extra_args(false);
   sub->add_flag("--compare-full", o->compare_full,
-                "sf: also run the full pipeline after every scan and fail (exit 1, nothing written) at the\n"
-                "first scan where the incremental frontiers differ from it");
+                "Also run the full pipeline (sf) or baseline (ff) after every scan and fail (exit 1,\n"
+                "nothing written) at the first scan where the incremental result differs from it");
   sub->add_flag("--no-progress", o->no_progress, "No progress bar on stderr");
   sub->add_option("--threads", o->threads, "Worker threads (0: all cores)")->check(CLI::NonNegativeNumber);
   return [o]() {
@@ -105,9 +71,6 @@ Runner addLiveCommand(CLI::App& app) {
     if (!std::isfinite(o->max_range_m)) throw ParameterError("--max-range must be a number");
     const bool sf = o->method == "sf";
     if (!sf && !o->sets.empty()) throw ParameterError("--set applies to --method sf");
-    if (!sf && o->compare_full) {
-      throw ParameterError("--compare-full applies to --method sf (ff runs the full pipeline at every scan)");
-    }
     PipelineParams params;
     for (const auto& s : o->sets) setPipelineParam(params, s);
     CommonOptions common;
@@ -132,7 +95,7 @@ Runner addLiveCommand(CLI::App& app) {
     }
     SurfaceFrontierTracker tracker(params);
     const Pipeline full_pipeline(params);
-    FreeSpaceResult ff;
+    FreeSpaceFrontierTracker ff_tracker;
     const bool tty = isatty(fileno(stderr)) != 0;
     const bool progress = !o->no_progress;
     std::string lines;
@@ -142,7 +105,8 @@ Runner addLiveCommand(CLI::App& app) {
       const InsertStats in = live.insertPointCloud(scan.cloud, scan.origin, o->max_range_m);
       const auto t0 = std::chrono::steady_clock::now();
       std::vector<std::uint64_t> added, removed;
-      std::size_t frontier_voxels = 0, targets = 0, recomputed_blocks = 0;
+      std::size_t frontier_voxels = 0, targets = 0, recomputed_blocks = 0, redetected_blocks = 0,
+                  reclustered_tiles = 0;
       if (sf) {
         FrontierUpdate up = tracker.update(live.store());
         added = std::move(up.added);
@@ -150,21 +114,23 @@ Runner addLiveCommand(CLI::App& app) {
         recomputed_blocks = up.recomputed_blocks;
         frontier_voxels = tracker.result().frontier.voxels.size();
         targets = tracker.result().representatives.size();
-      } else if (i == 0 || in.sync.changed_blocks > 0) {  // else nothing changed: the result stands
-        FreeSpaceResult next = runFreeSpacePipeline(live.store());
-        patchChanges(ff.patches, next.patches, &added, &removed);
-        ff = std::move(next);
-      }
-      if (!sf) {
-        frontier_voxels = ff.frontier.size();
-        targets = ff.patches.size();
+      } else {
+        FreeSpaceUpdate up = ff_tracker.update(live.store());
+        added = std::move(up.added);
+        removed = std::move(up.removed);
+        redetected_blocks = up.redetected_blocks;
+        reclustered_tiles = up.reclustered_tiles;
+        frontier_voxels = ff_tracker.result().frontier.size();
+        targets = ff_tracker.result().patches.size();
       }
       const double frontier_ms = msSince(t0);
       const double update_ms = in.sync.sync_ms + in.sync.refresh_ms + frontier_ms;
       insert_total += in.insert_ms;
       update_total += update_ms;
       if (o->compare_full) {
-        const std::string d = frontierDifference(tracker.result(), full_pipeline.run(live.store()));
+        const std::string d =
+            sf ? frontierDifference(tracker.result(), full_pipeline.run(live.store()))
+               : freeSpaceDifference(ff_tracker.result(), runFreeSpacePipeline(live.store(), ff_tracker.params()));
         if (!d.empty()) {
           if (progress && tty) std::fprintf(stderr, "\n");
           throw Error("scan " + std::to_string(i) + " (node " + std::to_string(scan.id) +
@@ -184,7 +150,12 @@ Runner addLiveCommand(CLI::App& app) {
                              {"representatives", targets},
                              {"added", added},
                              {"removed", removed}};
-      if (sf) line["recomputed_blocks"] = recomputed_blocks;
+      if (sf) {
+        line["recomputed_blocks"] = recomputed_blocks;
+      } else {
+        line["redetected_blocks"] = redetected_blocks;
+        line["reclustered_tiles"] = reclustered_tiles;
+      }
       lines += line.dump() + "\n";
       if (progress && (tty || (i + 1) * 10 / scans.size() != i * 10 / scans.size() || i + 1 == scans.size())) {
         const int filled = static_cast<int>(30 * (i + 1) / scans.size());
@@ -216,7 +187,7 @@ Runner addLiveCommand(CLI::App& app) {
     if (sf) {
       writeJson(frontierResultJson(tracker.result(), live.store(), params), (dir / "frontiers.json").string());
     } else {
-      writeJson(freeSpaceResultJson(ff, live.store(), FreeSpaceParams{}), (dir / "frontiers.json").string());
+      writeJson(freeSpaceResultJson(ff_tracker.result(), live.store(), ff_tracker.params()), (dir / "frontiers.json").string());
     }
     std::printf("%zu scans, %zu points (%zu edges in the graph); insertion %.1f ms, updates %.1f ms (%.3f ms per scan);"
                 " %.1f s in all\n",

@@ -1,16 +1,19 @@
 // The live map's per-scan cost against the full recompute, same binary, same scans.
-//   LiveUpdate/baseline_full/<case>: per scan, LiveMap::sync after the insertion and Pipeline::run on
-//                                    the store (what a caller without the tracker does).
-//   LiveUpdate/incremental/<case>:   per scan, LiveMap::sync and SurfaceFrontierTracker::update.
-//   Both replay the same scans into a fresh LiveMap each iteration; only the sync and the frontier
-//   step are timed (the insertion, the same in both, is not). Items are scans; counters:
-//   update_ms (mean per scan), changed_voxels (mean per scan), final_full_ms (Pipeline::run on the
-//   final map, once), representatives (at the end).
+//   LiveUpdate/baseline_full/<case>:    per scan, LiveMap::sync after the insertion and Pipeline::run
+//                                       on the store (what a caller without the tracker does).
+//   LiveUpdate/incremental/<case>:      per scan, LiveMap::sync and SurfaceFrontierTracker::update.
+//   LiveUpdate/ff_baseline_full/<case>: the same for the free-space baseline: runFreeSpacePipeline.
+//   LiveUpdate/ff_incremental/<case>:   LiveMap::sync and FreeSpaceFrontierTracker::update.
+//   All replay the same scans into a fresh LiveMap each iteration; only the sync and the frontier
+//   step are timed (the insertion, the same in all, is not). Items are scans; counters:
+//   update_ms (mean per scan), changed_voxels (mean per scan), final_full_ms (the full run on the
+//   final map, once), representatives (representatives or patches, at the end).
 //   <case>: office_mission (tiny_mission in short mode): the scans of an office mission (sf, seed 1, the mission's defaults:
 //           160 x 120 depth images, 3.5 m, 0.1 m map), recorded by the mapper.
 //   FarGrowth/incremental/rooms_<n>: n mapped rooms 20 m apart, one small box 20 m from all of them
-//           revealed and forgotten in turn; per iteration refreshExposed + the tracker's update. The
-//           cost should not grow with n (the map), only with the edit.
+//           revealed and forgotten in turn; per iteration refreshExposed + the tracker's update (ff:
+//           the free-space tracker's update). The cost should not grow with n (the map), only with
+//           the edit.
 //
 // Inputs are frozen (fixed seed, fixed worlds). SURFRONT_BENCH_SHORT=1 replays the tiny world's
 // mission and two iterations per case, so CI runs the binary in seconds.
@@ -23,6 +26,7 @@
 
 #include "bench_common.h"
 #include <surfront/core/timing.h>
+#include <surfront/kernels/free_space_tracker.h>
 #include <surfront/kernels/frontier_tracker.h>
 #include <surfront/kernels/pipeline.h>
 #include <surfront/map/live_map.h>
@@ -52,14 +56,41 @@ const std::vector<RecordedScan>& missionScans() {
   return scans;
 }
 
-void liveUpdate(benchmark::State& state, bool incremental) {
+// The two methods' full run and tracker, behind one interface for the benchmarks.
+struct Detector {
+  bool ff = false;
+  SurfaceFrontierTracker sf_tracker;
+  FreeSpaceFrontierTracker ff_tracker;
+  Pipeline pipeline;
+
+  // The full run on `store`: its output count and time.
+  std::size_t full(const VoxelStore& store, double* ms = nullptr) const {
+    if (ff) {
+      const FreeSpaceResult r = runFreeSpacePipeline(store);
+      if (ms) *ms = r.total_ms;
+      return r.patches.size();
+    }
+    const FrontierResult r = pipeline.run(store);
+    if (ms) *ms = r.total_ms;
+    return r.representatives.size();
+  }
+  // The tracker's update: the blocks it found changed.
+  std::size_t update(const VoxelStore& store) {
+    return ff ? ff_tracker.update(store).changed_blocks : sf_tracker.update(store).changed_blocks;
+  }
+  [[nodiscard]] std::size_t targets() const {
+    return ff ? ff_tracker.result().patches.size() : sf_tracker.result().representatives.size();
+  }
+};
+
+void liveUpdate(benchmark::State& state, bool ff, bool incremental) {
   const std::vector<RecordedScan>& scans = missionScans();
-  const Pipeline pipeline;
   double update_ms = 0.0, changed = 0.0, final_full_ms = 0.0;
   std::size_t reps = 0;
   for (auto _ : state) {
     LiveMap live(0.1);
-    SurfaceFrontierTracker tracker;
+    Detector d;
+    d.ff = ff;
     double ms = 0.0;
     for (const RecordedScan& s : scans) {
       state.PauseTiming();
@@ -69,19 +100,17 @@ void liveUpdate(benchmark::State& state, bool incremental) {
       const auto t0 = std::chrono::steady_clock::now();
       const SyncStats st = live.sync();
       if (incremental) {
-        (void)tracker.update(live.store());
-        reps = tracker.result().representatives.size();
+        (void)d.update(live.store());
+        reps = d.targets();
       } else {
-        const FrontierResult r = pipeline.run(live.store());
-        reps = r.representatives.size();
-        benchmark::DoNotOptimize(r.frontier.voxels.data());
+        reps = d.full(live.store());
       }
       ms += msSince(t0);
       changed += static_cast<double>(st.changed_voxels);
     }
     update_ms += ms;
     state.PauseTiming();
-    if (final_full_ms == 0.0) final_full_ms = pipeline.run(live.store()).total_ms;
+    if (final_full_ms == 0.0) (void)d.full(live.store(), &final_full_ms);
     state.ResumeTiming();
   }
   const double n = static_cast<double>(state.iterations() * scans.size());
@@ -101,12 +130,13 @@ void addRoom(VoxelStore* s, int x0) {
   s->fillBox(Index3(x0 + 20, 20, 7), Index3(x0 + 35, 30, 8), VoxelState::kOccupied);
 }
 
-void farGrowth(benchmark::State& state, int rooms) {
+void farGrowth(benchmark::State& state, bool ff, int rooms) {
   VoxelStore store(0.1);
   for (int r = 0; r < rooms; ++r) addRoom(&store, 200 * r);
   store.refreshExposed();
-  SurfaceFrontierTracker tracker;
-  (void)tracker.update(store);
+  Detector d;
+  d.ff = ff;
+  (void)d.update(store);
   // 20 m beyond the last room: a patch of floor with free space above, revealed then forgotten.
   const Index3 lo(200 * rooms, 0, 0), hi = lo + Index3(9, 9, 6);
   bool shown = false;
@@ -117,7 +147,7 @@ void farGrowth(benchmark::State& state, int rooms) {
     store.fillBox(lo, Index3(hi.x(), hi.y(), lo.z()), shown ? VoxelState::kOccupied : VoxelState::kUnknown);
     state.ResumeTiming();
     store.refreshExposed();
-    benchmark::DoNotOptimize(tracker.update(store).changed_blocks);
+    benchmark::DoNotOptimize(d.update(store));
   }
   state.counters["exposed_voxels"] = static_cast<double>(store.exposedVoxels().size());
   state.counters["blocks"] = static_cast<double>(store.blockCount());
@@ -129,19 +159,23 @@ int main(int argc, char** argv) {
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   const bool quick = shortMode();
-  for (const bool inc : {false, true}) {
-    auto* b = benchmark::RegisterBenchmark(
-        (std::string("LiveUpdate/") + (inc ? "incremental" : "baseline_full") +
-         (quick ? "/tiny_mission" : "/office_mission"))
-            .c_str(),
-        liveUpdate, inc);
-    b->UseRealTime()->Unit(benchmark::kMillisecond)->Iterations(quick ? 1 : 3);
+  for (const bool ff : {false, true}) {
+    for (const bool inc : {false, true}) {
+      const std::string name = std::string(ff ? "ff_" : "") + (inc ? "incremental" : "baseline_full");
+      auto* b = benchmark::RegisterBenchmark(
+          ("LiveUpdate/" + name + (quick ? "/tiny_mission" : "/office_mission")).c_str(), liveUpdate, ff, inc);
+      b->UseRealTime()->Unit(benchmark::kMillisecond)->Iterations(quick ? 1 : 3);
+    }
   }
-  for (const int rooms : {1, 4, 16}) {
-    auto* b = benchmark::RegisterBenchmark(("FarGrowth/incremental/rooms_" + std::to_string(rooms)).c_str(),
-                                           farGrowth, rooms);
-    b->UseRealTime()->Unit(benchmark::kMillisecond);
-    if (quick) b->Iterations(4);
+  for (const bool ff : {false, true}) {
+    for (const int rooms : {1, 4, 16}) {
+      auto* b = benchmark::RegisterBenchmark(
+          (std::string("FarGrowth/") + (ff ? "ff_incremental" : "incremental") + "/rooms_" + std::to_string(rooms))
+              .c_str(),
+          farGrowth, ff, rooms);
+      b->UseRealTime()->Unit(benchmark::kMillisecond);
+      if (quick) b->Iterations(4);
+    }
   }
   benchmark::RunSpecifiedBenchmarks();
   benchmark::Shutdown();

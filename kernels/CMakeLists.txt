@@ -4,7 +4,7 @@ surfront_add_layer(kernels
   SOURCES
     normals.cpp edges.cpp boundary_filter.cpp thinning.cpp contours.cpp segmentation.cpp
     representatives.cpp slot_index.cpp pipeline.cpp frontier_tracker.cpp
-    free_space_frontiers.cpp clustering.cpp free_space_pipeline.cpp
+    free_space_frontiers.cpp clustering.cpp free_space_pipeline.cpp free_space_tracker.cpp
     internal/neighbor_index.cpp internal/surface_index.cpp internal/sym_eigen3.cpp
   LAYERS map)
 surfront_fuzzed_sources(pipeline.cpp)

@@ -2,268 +2,24 @@
 
 #include <algorithm>
 #include <array>
-#include <atomic>
-#include <bit>
 #include <cmath>
 #include <cstddef>
 #include <limits>
 #include <string>
 
 #include <tbb/blocked_range.h>
-#include <tsl/robin_map.h>
 
 #include <surfront/core/error.h>
 #include <surfront/core/parallel.h>
+#include <surfront/kernels/internal/cluster_tiles.h>
 
 namespace surfront {
 
-namespace {
-
-[[nodiscard]] int floorDiv(int a, int b) {
-  const int q = a / b;
-  return (a % b != 0 && (a < 0) != (b < 0)) ? q - 1 : q;
-}
-
-[[nodiscard]] Index3 floorDiv(const Index3& a, int b) {
-  return Index3(floorDiv(a.x(), b), floorDiv(a.y(), b), floorDiv(a.z(), b));
-}
-
-// One 8^3 block of the frontier. `unclaimed` is shared between the tasks of a phase (each touches only
-// bits of its own tile's reach, but neighbouring tiles' bits may share a word), so it is read and
-// cleared through atomic_ref.
-struct FrontierBlock {
-  Index3 index = Index3::Zero();
-  BlockMask member;
-  BlockMask unclaimed;
-  std::array<std::uint32_t, kMaskWords> word_rank{};  // members in the words below
-  std::uint32_t first = 0;                            // offset of this block's ids in local order
-};
-
-[[nodiscard]] std::uint64_t loadWord(const std::uint64_t& w) {
-  return std::atomic_ref<const std::uint64_t>(w).load(std::memory_order_relaxed);
-}
-void clearBits(std::uint64_t& w, std::uint64_t bits) {
-  std::atomic_ref<std::uint64_t>(w).fetch_and(~bits, std::memory_order_relaxed);
-}
-
-// The spatial hash: the frontier's blocks, each voxel's id (position in the input) found by the rank of
-// its bit, and tiles of `tile_blocks`^3 blocks listing their voxel ids in input order.
-class FrontierHash {
- public:
-  FrontierHash(const std::vector<Index3>& voxels, int tile_blocks) {
-    std::vector<std::uint32_t> block_of(voxels.size());
-    // Inputs in store order come block by block: caching the last block skips most hash lookups.
-    Index3 last(INT32_MAX, 0, 0);
-    std::uint32_t last_slot = 0;
-    for (std::size_t i = 0; i < voxels.size(); ++i) {
-      const Index3 b = blockIndexOf(voxels[i]);
-      if (b != last) {
-        auto [it, inserted] =
-            slots_.try_emplace(packBlockIndex(b), static_cast<std::uint32_t>(blocks_.size()));
-        if (inserted) blocks_.emplace_back().index = b;
-        last = b;
-        last_slot = it->second;
-      }
-      FrontierBlock& fb = blocks_[last_slot];
-      const int l = localIndexOf(voxels[i]);
-      if (fb.member.test(l)) {
-        const Index3& v = voxels[i];
-        throw ParameterError("clusterFrontiers: the frontier holds voxel (" + std::to_string(v.x()) +
-                             ", " + std::to_string(v.y()) + ", " + std::to_string(v.z()) +
-                             ") more than once");
-      }
-      fb.member.set(l);
-      block_of[i] = last_slot;
-    }
-    std::uint32_t total = 0;
-    for (FrontierBlock& fb : blocks_) {
-      fb.unclaimed = fb.member;
-      fb.first = total;
-      std::uint32_t below = 0;
-      for (int w = 0; w < kMaskWords; ++w) {
-        fb.word_rank[w] = below;
-        below += static_cast<std::uint32_t>(std::popcount(fb.member.words[w]));
-      }
-      total += below;
-    }
-    ids_by_local_.resize(voxels.size());
-    for (std::size_t i = 0; i < voxels.size(); ++i) {
-      ids_by_local_[idPosition(blocks_[block_of[i]], localIndexOf(voxels[i]))] =
-          static_cast<std::uint32_t>(i);
-    }
-
-    // Tiles in order of first appearance in the input, each with its ids in input order.
-    tsl::robin_map<std::uint64_t, std::uint32_t, BlockKeyHash> tile_slots;
-    std::vector<std::uint32_t> tile_of(voxels.size());
-    std::vector<std::uint32_t> count;
-    std::uint32_t prev_block = UINT32_MAX, prev_tile = 0;
-    for (std::size_t i = 0; i < voxels.size(); ++i) {
-      if (block_of[i] != prev_block) {
-        const Index3 t = floorDiv(blocks_[block_of[i]].index, tile_blocks);
-        auto [it, inserted] =
-            tile_slots.try_emplace(packBlockIndex(t), static_cast<std::uint32_t>(tiles_.size()));
-        if (inserted) {
-          tiles_.push_back(t);
-          count.push_back(0);
-        }
-        prev_block = block_of[i];
-        prev_tile = it->second;
-      }
-      tile_of[i] = prev_tile;
-      ++count[prev_tile];
-    }
-    tile_start_.assign(tiles_.size() + 1, 0);
-    for (std::size_t t = 0; t < tiles_.size(); ++t) tile_start_[t + 1] = tile_start_[t] + count[t];
-    tile_ids_.resize(voxels.size());
-    std::vector<std::uint32_t> fill(tile_start_.begin(), tile_start_.end() - 1);
-    for (std::size_t i = 0; i < voxels.size(); ++i)
-      tile_ids_[fill[tile_of[i]]++] = static_cast<std::uint32_t>(i);
-  }
-
-  [[nodiscard]] std::int64_t find(const Index3& block_index) const {
-    auto it = slots_.find(packBlockIndex(block_index));
-    return it == slots_.end() ? -1 : static_cast<std::int64_t>(it->second);
-  }
-  [[nodiscard]] FrontierBlock& block(std::size_t slot) { return blocks_[slot]; }
-  [[nodiscard]] std::uint32_t idAt(const FrontierBlock& b, int local) const {
-    return ids_by_local_[idPosition(b, local)];
-  }
-  [[nodiscard]] std::size_t tileCount() const { return tiles_.size(); }
-  [[nodiscard]] const Index3& tile(std::size_t t) const { return tiles_[t]; }
-  [[nodiscard]] const std::uint32_t* tileBegin(std::size_t t) const {
-    return tile_ids_.data() + tile_start_[t];
-  }
-  [[nodiscard]] const std::uint32_t* tileEnd(std::size_t t) const {
-    return tile_ids_.data() + tile_start_[t + 1];
-  }
-
- private:
-  [[nodiscard]] static std::size_t idPosition(const FrontierBlock& b, int local) {
-    const int w = local >> 6;
-    const std::uint64_t below = (std::uint64_t{1} << (local & 63)) - 1;
-    return b.first + b.word_rank[w] + static_cast<std::uint32_t>(std::popcount(b.member.words[w] & below));
-  }
-
-  tsl::robin_map<std::uint64_t, std::uint32_t, BlockKeyHash> slots_;
-  std::vector<FrontierBlock> blocks_;
-  std::vector<std::uint32_t> ids_by_local_;
-  std::vector<Index3> tiles_;
-  std::vector<std::uint32_t> tile_start_;
-  std::vector<std::uint32_t> tile_ids_;
-};
-
-// Bits of a z-slice word with x in [x0, x1] and y in [y0, y1].
-[[nodiscard]] std::uint64_t sliceMask(int x0, int x1, int y0, int y1) {
-  const std::uint64_t row = ((std::uint64_t{2} << x1) - 1) & ~((std::uint64_t{1} << x0) - 1);
-  std::uint64_t m = 0;
-  for (int y = y0; y <= y1; ++y) m |= row << (8 * y);
-  return m;
-}
-
-// The patches one tile seeds: their voxel ids, flat, patch k ending at ends[k].
-struct TilePatches {
-  std::vector<std::uint32_t> ids;
-  std::vector<std::uint32_t> ends;
-};
-
-// Greedy claiming within one tile.
-struct TileClusterOp {
-  const std::vector<Index3>* voxels;
-  FrontierHash* hash;
-  int tile_blocks;   // tile side in blocks
-  int ring;          // blocks around the tile that a claim can reach
-  int reach;         // floor of the radius in voxels: the claim box's half width
-  std::int64_t radius2;  // squared radius in voxel units, integer-exact
-
-  void operator()(std::size_t t, TilePatches* out) const {
-    const std::vector<Index3>& v = *voxels;
-    // The blocks within the tile and its ring, looked up once per tile rather than once per seed.
-    const int side = tile_blocks + 2 * ring;
-    const Index3 origin = hash->tile(t) * tile_blocks - Index3::Constant(ring);
-    std::vector<std::int64_t> table(static_cast<std::size_t>(side) * side * side);
-    for (int z = 0; z < side; ++z)
-      for (int y = 0; y < side; ++y)
-        for (int x = 0; x < side; ++x)
-          table[(static_cast<std::size_t>(z) * side + y) * side + x] = hash->find(origin + Index3(x, y, z));
-    auto blockAt = [&](const Index3& b) -> FrontierBlock* {
-      const Index3 d = b - origin;
-      const std::int64_t slot = table[(static_cast<std::size_t>(d.z()) * side + d.y()) * side + d.x()];
-      return slot < 0 ? nullptr : &hash->block(static_cast<std::size_t>(slot));
-    };
-
-    // A tile's patches hold about as many voxels as the tile (claims across its border even out).
-    out->ids.reserve(static_cast<std::size_t>(hash->tileEnd(t) - hash->tileBegin(t)));
-    for (const std::uint32_t* s = hash->tileBegin(t); s != hash->tileEnd(t); ++s) {
-      const Index3& seed = v[*s];
-      FrontierBlock* sb = blockAt(blockIndexOf(seed));
-      const int sl = localIndexOf(seed);
-      const std::uint64_t seed_bit = std::uint64_t{1} << (sl & 63);
-      if (!(loadWord(sb->unclaimed.words[sl >> 6]) & seed_bit)) continue;
-      clearBits(sb->unclaimed.words[sl >> 6], seed_bit);
-      const std::size_t patch_begin = out->ids.size();
-      out->ids.push_back(*s);
-
-      const Index3 lo = seed - Index3::Constant(reach), hi = seed + Index3::Constant(reach);
-      const Index3 blo = blockIndexOf(lo), bhi = blockIndexOf(hi);
-      for (int bz = blo.z(); bz <= bhi.z(); ++bz)
-        for (int by = blo.y(); by <= bhi.y(); ++by)
-          for (int bx = blo.x(); bx <= bhi.x(); ++bx) {
-            FrontierBlock* b = blockAt(Index3(bx, by, bz));
-            if (b == nullptr) continue;
-            const Index3 base = b->index * kBlockSide;
-            const Index3 a = (lo - base).cwiseMax(0), e = (hi - base).cwiseMin(kBlockSide - 1);
-            const std::uint64_t slice = sliceMask(a.x(), e.x(), a.y(), e.y());
-            for (int z = a.z(); z <= e.z(); ++z) {
-              std::uint64_t& word = b->unclaimed.words[z];
-              std::uint64_t taken = 0;
-              for (std::uint64_t w = loadWord(word) & slice; w; w &= w - 1) {
-                const int bit = std::countr_zero(w);
-                const Index3 d = base + Index3(bit & 7, bit >> 3, z) - seed;
-                const std::int64_t d2 = static_cast<std::int64_t>(d.x()) * d.x() +
-                                        static_cast<std::int64_t>(d.y()) * d.y() +
-                                        static_cast<std::int64_t>(d.z()) * d.z();
-                if (d2 > radius2) continue;
-                taken |= std::uint64_t{1} << bit;
-                out->ids.push_back(hash->idAt(*b, (z << 6) | bit));
-              }
-              if (taken) clearBits(word, taken);
-            }
-          }
-      // Claim order follows the blocks; input order makes the list independent of the hashing.
-      std::sort(out->ids.begin() + static_cast<std::ptrdiff_t>(patch_begin) + 1, out->ids.end());
-      out->ends.push_back(static_cast<std::uint32_t>(out->ids.size()));
-    }
-  }
-};
-
-// Centroid and normal of one patch.
-struct PatchStatsOp {
-  double resolution_m;
-
-  void operator()(VoxelAccessor& acc, FrontierPatch* patch) const {
-    Eigen::Vector3d sum_p = Eigen::Vector3d::Zero();
-    Eigen::Vector3d sum_n = Eigen::Vector3d::Zero();
-    Eigen::Vector3d fallback = Eigen::Vector3d::Zero();
-    for (std::size_t i = 0; i < patch->voxels.size(); ++i) {
-      const Index3& v = patch->voxels[i];
-      sum_p += v.cast<double>();
-      for (int f = 0; f < 6; ++f) {
-        const auto& o = kNeighborOffsets[f];
-        if (acc.state(v + Index3(o[0], o[1], o[2])) != VoxelState::kUnknown) continue;
-        const Eigen::Vector3d dir(o[0], o[1], o[2]);
-        sum_n += dir;
-        if (i == 0 && fallback.isZero()) fallback = dir;
-      }
-    }
-    const double count = static_cast<double>(patch->voxels.size());
-    patch->p = ((sum_p / count).array() + 0.5).matrix() * resolution_m;
-    // Face directions are integer vectors, so an exact cancellation gives an exact zero.
-    patch->n = sum_n.isZero() ? fallback : sum_n.normalized();
-    patch->nvx = static_cast<std::uint32_t>(patch->voxels.size());
-  }
-};
-
-}  // namespace
+using detail::ClusterGeometry;
+using detail::FrontierHash;
+using detail::PatchStatsOp;
+using detail::TileClusterOp;
+using detail::TilePatches;
 
 void validateClusterParams(const ClusterParams& params, double resolution_m) {
   const double r = params.radius_m;
@@ -286,24 +42,19 @@ std::vector<FrontierPatch> clusterFrontiers(const VoxelStore& store,
   if (frontier.size() >= std::numeric_limits<std::uint32_t>::max()) {
     throw ParameterError("clusterFrontiers: more than 2^32 - 2 frontier voxels");
   }
-  const double radius_vox = params.radius_m / store.resolution();
-  const auto radius2 = static_cast<std::int64_t>(std::floor(radius_vox * radius_vox * (1.0 + 1e-9)));
-  const int reach = static_cast<int>(std::floor(std::sqrt(static_cast<double>(radius2))));
   // Tiles of one colour are one tile apart; tiles of at least 2 * reach voxels keep their claim
   // regions (tile + reach) disjoint.
-  const int tile_blocks = std::max(1, (2 * reach + kBlockSide - 1) / kBlockSide);
-  const int ring = (reach + kBlockSide - 1) / kBlockSide;
-  FrontierHash hash(frontier, tile_blocks);
+  const ClusterGeometry g(params.radius_m, store.resolution());
+  FrontierHash hash(frontier, g.tile_blocks);
 
   std::array<std::vector<std::uint32_t>, 8> by_colour;
   for (std::size_t t = 0; t < hash.tileCount(); ++t) {
     const Index3& c = hash.tile(t);
-    by_colour[(c.x() & 1) | ((c.y() & 1) << 1) | ((c.z() & 1) << 2)].push_back(
-        static_cast<std::uint32_t>(t));
+    by_colour[detail::tileColour(c)].push_back(static_cast<std::uint32_t>(t));
   }
 
   std::vector<TilePatches> tile_patches(hash.tileCount());
-  const TileClusterOp op{&frontier, &hash, tile_blocks, ring, reach, radius2};
+  const TileClusterOp op{&frontier, &hash, g.tile_blocks, g.ring, g.reach, g.radius2};
   for (const auto& tiles : by_colour) {
     auto run = [&](const tbb::blocked_range<std::size_t>& r) {
       for (std::size_t i = r.begin(); i != r.end(); ++i) op(tiles[i], &tile_patches[tiles[i]]);

@@ -67,8 +67,12 @@ std::vector<BlockMask> freeSpaceFrontierMasks(const VoxelStore& store, bool thre
   return masks;
 }
 
-std::vector<Index3> detectFreeSpaceFrontiers(const VoxelStore& store, bool threaded) {
-  const std::vector<BlockMask> masks = freeSpaceFrontierMasks(store, threaded);
+BlockMask freeSpaceFrontierMask(const VoxelStore& store, std::size_t slot) {
+  if (!hasFree(store.block(slot))) return {};
+  return FrontierMaskOp{}(store.neighborhood(slot));
+}
+
+std::vector<Index3> maskedVoxels(const VoxelStore& store, const std::vector<BlockMask>& masks, bool threaded) {
   // Exclusive prefix sum of the per-block counts gives each block its output range, so the parallel
   // fill writes the (slot, local index) order without per-block vectors.
   std::vector<std::size_t> offset(masks.size() + 1, 0);
@@ -81,6 +85,10 @@ std::vector<Index3> detectFreeSpaceFrontiers(const VoxelStore& store, bool threa
       },
       threaded, 64);
   return out;
+}
+
+std::vector<Index3> detectFreeSpaceFrontiers(const VoxelStore& store, bool threaded) {
+  return maskedVoxels(store, freeSpaceFrontierMasks(store, threaded), threaded);
 }
 
 }  // namespace surfront

@@ -16,6 +16,14 @@ namespace surfront {
 [[nodiscard]] std::vector<BlockMask> freeSpaceFrontierMasks(const VoxelStore& store,
                                                             bool threaded = true);
 
+// The free-space frontier mask of the block in `slot` alone: it reads the block and its six face
+// neighbours (the incremental baseline, free_space_tracker.h, redoes the blocks around an edit).
+[[nodiscard]] BlockMask freeSpaceFrontierMask(const VoxelStore& store, std::size_t slot);
+
+// The voxels of per-slot masks (aligned with the store's slots) in (block slot, local index) order.
+[[nodiscard]] std::vector<Index3> maskedVoxels(const VoxelStore& store, const std::vector<BlockMask>& masks,
+                                               bool threaded = true);
+
 // The free-space frontier voxels in (block slot, local index) order, so the list is the same for any
 // thread count. Parallel over blocks when `threaded`.
 [[nodiscard]] std::vector<Index3> detectFreeSpaceFrontiers(const VoxelStore& store,

@@ -12,6 +12,7 @@
 #include <surfront/core/error.h>
 #include <surfront/core/parallel.h>
 #include <surfront/core/timing.h>
+#include <surfront/kernels/free_space_tracker.h>
 #include <surfront/kernels/frontier_tracker.h>
 #include <surfront/visibility/visibility.h>
 
@@ -93,7 +94,8 @@ class Runner {
  public:
   Runner(const World& world, const WorldTracer& tracer, const GroundTruth& truth, const MissionParams& p)
       : world_(world), tracer_(tracer), truth_(truth), p_(p), mapper_(MapperOptions{p.resolution_m, p.clear_max_range, p.record_scans}),
-        spec_(p.sensor()), lifecycle_(p.lifecycle), sf_tracker_(p.pipeline) {
+        spec_(p.sensor()), lifecycle_(p.lifecycle), sf_tracker_(p.pipeline),
+        ff_tracker_(p.free_space) {
     result_.world = world.name;
     result_.method = p.method;
     result_.seed = p.seed;
@@ -402,9 +404,11 @@ class Runner {
       d.targets = sf.representatives.size();
     };
     auto detectFf = [&](DetectorRecord& d) {
-      ff = runFreeSpacePipeline(store, p_.free_space, p_.threaded);
-      d.total_ms = ff.total_ms;
-      d.stages = ff.stages;
+      // Incremental as well; the result is runFreeSpacePipeline's.
+      const FreeSpaceUpdate up = ff_tracker_.update(store, p_.threaded);
+      ff = ff_tracker_.result();
+      d.total_ms = up.total_ms;
+      d.stages = up.stages;
       d.frontier_voxels = ff.frontier.size();
       d.targets = ff.patches.size();
     };
@@ -620,6 +624,7 @@ class Runner {
   Eigen::Vector2d last_lookaround_xy_ = Eigen::Vector2d::Constant(std::numeric_limits<double>::quiet_NaN());
   std::unique_ptr<Visibility> scene_;  // over mapper_.store(), updated before each decision
   SurfaceFrontierTracker sf_tracker_;  // the surface frontiers of mapper_.store(), step by step
+  FreeSpaceFrontierTracker ff_tracker_;  // the free-space baseline of mapper_.store(), step by step
 };
 
 template <class T>

@@ -1,12 +1,13 @@
-// Hand-built scenes and helpers shared by the thinning, contour, segmentation and representative
-// tests: a VoxelStore with a known answer plus the frontier VoxelSet the boundary filter would give
-// for it.
+// Hand-built scenes and helpers shared by the thinning, contour, segmentation, representative and
+// tracker tests: a VoxelStore with a known answer plus the frontier VoxelSet the boundary filter would
+// give for it, a room revealed box by box, and the trackers' id bookkeeping check.
 #pragma once
 
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <functional>
+#include <iterator>
 #include <map>
 #include <queue>
 #include <random>
@@ -14,6 +15,7 @@
 #include <tuple>
 #include <vector>
 
+#include <gtest/gtest.h>
 #include <tbb/task_arena.h>
 
 #include <surfront/kernels/frontier_types.h>
@@ -160,6 +162,49 @@ template <class F>
 auto inArena(int threads, F&& f) {
   tbb::task_arena arena(threads);
   return arena.execute(std::forward<F>(f));
+}
+
+// A room seen in part: a floor, walls and a table, with what was seen growing in rounds of boxes.
+struct GrowingRoom {
+  VoxelStore truth{0.1};
+  std::mt19937 rng{3};
+
+  GrowingRoom() {
+    truth.fillBox(Index3(0, 0, 1), Index3(79, 59, 25), VoxelState::kFree);
+    truth.fillBox(Index3(0, 0, 0), Index3(79, 59, 0), VoxelState::kOccupied);
+    truth.fillBox(Index3(0, 0, 0), Index3(0, 59, 25), VoxelState::kOccupied);
+    truth.fillBox(Index3(0, 59, 0), Index3(79, 59, 25), VoxelState::kOccupied);
+    truth.fillBox(Index3(30, 20, 7), Index3(45, 32, 8), VoxelState::kOccupied);  // a table top
+    truth.fillBox(Index3(60, 10, 0), Index3(63, 13, 14), VoxelState::kOccupied);  // a pillar
+  }
+  // Copies the truth's states in a random box into `map`.
+  void reveal(VoxelStore* map, int max_side) {
+    std::uniform_int_distribution<int> x(0, 79), y(0, 59), z(0, 25), side(2, max_side);
+    const Index3 lo(x(rng), y(rng), z(rng));
+    const Index3 hi = lo + Index3(side(rng), side(rng), side(rng));
+    for (int k = lo.z(); k <= hi.z(); ++k)
+      for (int j = lo.y(); j <= hi.y(); ++j)
+        for (int i = lo.x(); i <= hi.x(); ++i) {
+          const Index3 v(i, j, k);
+          const VoxelState s = truth.state(v);
+          if (s != VoxelState::kUnknown) map->setState(v, s);
+        }
+  }
+};
+
+// A tracker update's added and removed ids (SurfaceFrontierTracker's, FreeSpaceFrontierTracker's)
+// against the ids before and after.
+template <class Update>
+void expectIdBookkeeping(const std::vector<std::uint64_t>& before, const Update& up,
+                         const std::vector<std::uint64_t>& after) {
+  const std::set<std::uint64_t> b(before.begin(), before.end()), a(after.begin(), after.end());
+  ASSERT_EQ(b.size(), before.size()) << "ids are not unique";
+  ASSERT_EQ(a.size(), after.size()) << "ids are not unique";
+  std::vector<std::uint64_t> added, removed;
+  std::set_difference(a.begin(), a.end(), b.begin(), b.end(), std::back_inserter(added));
+  std::set_difference(b.begin(), b.end(), a.begin(), a.end(), std::back_inserter(removed));
+  ASSERT_EQ(up.added, added);
+  ASSERT_EQ(up.removed, removed);
 }
 
 }  // namespace surfront::test

@@ -69,46 +69,8 @@ void expectSameResult(const FrontierResult& inc, const FrontierResult& full) {
   }
 }
 
-// The update's added and removed ids against the ids before and after.
-void expectIdBookkeeping(const std::vector<std::uint64_t>& before, const FrontierUpdate& up,
-                         const std::vector<std::uint64_t>& after) {
-  const std::set<std::uint64_t> b(before.begin(), before.end()), a(after.begin(), after.end());
-  ASSERT_EQ(b.size(), before.size()) << "ids are not unique";
-  ASSERT_EQ(a.size(), after.size()) << "ids are not unique";
-  std::vector<std::uint64_t> added, removed;
-  std::set_difference(a.begin(), a.end(), b.begin(), b.end(), std::back_inserter(added));
-  std::set_difference(b.begin(), b.end(), a.begin(), a.end(), std::back_inserter(removed));
-  ASSERT_EQ(up.added, added);
-  ASSERT_EQ(up.removed, removed);
-}
-
-// A room seen in part: a floor, walls and a table, with what was seen growing in rounds of boxes.
-struct GrowingRoom {
-  VoxelStore truth{0.1};
-  std::mt19937 rng{3};
-
-  GrowingRoom() {
-    truth.fillBox(Index3(0, 0, 1), Index3(79, 59, 25), VoxelState::kFree);
-    truth.fillBox(Index3(0, 0, 0), Index3(79, 59, 0), VoxelState::kOccupied);
-    truth.fillBox(Index3(0, 0, 0), Index3(0, 59, 25), VoxelState::kOccupied);
-    truth.fillBox(Index3(0, 59, 0), Index3(79, 59, 25), VoxelState::kOccupied);
-    truth.fillBox(Index3(30, 20, 7), Index3(45, 32, 8), VoxelState::kOccupied);  // a table top
-    truth.fillBox(Index3(60, 10, 0), Index3(63, 13, 14), VoxelState::kOccupied);  // a pillar
-  }
-  // Copies the truth's states in a random box into `map`.
-  void reveal(VoxelStore* map, int max_side) {
-    std::uniform_int_distribution<int> x(0, 79), y(0, 59), z(0, 25), side(2, max_side);
-    const Index3 lo(x(rng), y(rng), z(rng));
-    const Index3 hi = lo + Index3(side(rng), side(rng), side(rng));
-    for (int k = lo.z(); k <= hi.z(); ++k)
-      for (int j = lo.y(); j <= hi.y(); ++j)
-        for (int i = lo.x(); i <= hi.x(); ++i) {
-          const Index3 v(i, j, k);
-          const VoxelState s = truth.state(v);
-          if (s != VoxelState::kUnknown) map->setState(v, s);
-        }
-  }
-};
+using test::expectIdBookkeeping;
+using test::GrowingRoom;
 
 TEST(FrontierTracker, FirstUpdateIsTheFullPipeline) {
   VoxelStore s = test::halfMappedFloor(20, 30);

@@ -226,27 +226,39 @@ TEST(LiveCommand, WritesTheTreesGraph2treeWrites) {
   }
 }
 
-// The whole office mission's scans, replayed with the full pipeline run after every one to compare:
-// sf at 1 and 2 threads.
+// The whole office mission's scans, replayed with the full pipeline (sf) or baseline (ff) run after
+// every one to compare, at 1 and 2 threads; the ff patch ids add up as the representatives' do.
 TEST(LiveCommand, IncrementalEqualsFullOverAWholeOfficeMission) {
   test::TempDir d;
   auto r = test::run(test::cliPath() + " explore --world office --seed 1 --no-progress --cache-dir '' --scans-graph --out " +
                      d.file("m"));
   ASSERT_EQ(r.status, 0) << r.err;
-  for (const char* threads : {"1", "2"}) {
-    r = test::run(test::cliPath() + " live --no-progress --compare-full --max-range 3.5 --threads " + threads +
-                  " --graph " + d.file("m/scans.graph") + " --out " + d.file(std::string("live") + threads));
-    EXPECT_EQ(r.status, 0) << threads << ": " << r.err;
-  }
-  EXPECT_EQ(readFile(d.file("live1/frontiers.json")).size() > 0, true);
   // The same frontiers at both thread counts (times aside: the stages' ms differ).
   auto strip = [](nlohmann::json j) {
     j.erase("stages");
     j.erase("total_ms");
     return j;
   };
-  EXPECT_EQ(strip(nlohmann::json::parse(readFile(d.file("live1/frontiers.json")))),
-            strip(nlohmann::json::parse(readFile(d.file("live2/frontiers.json")))));
+  for (const char* method : {"sf", "ff"}) {
+    for (const char* threads : {"1", "2"}) {
+      r = test::run(test::cliPath() + " live --no-progress --compare-full --max-range 3.5 --method " + method +
+                    " --threads " + threads + " --graph " + d.file("m/scans.graph") + " --out " +
+                    d.file(std::string("live_") + method + threads));
+      EXPECT_EQ(r.status, 0) << method << " " << threads << ": " << r.err;
+    }
+    const std::string one = d.file(std::string("live_") + method + "1");
+    EXPECT_EQ(strip(nlohmann::json::parse(readFile(one + "/frontiers.json"))),
+              strip(nlohmann::json::parse(readFile(d.file(std::string("live_") + method + "2/frontiers.json")))));
+    std::istringstream lines(readFile(one + "/updates.jsonl"));
+    std::string line;
+    long long targets = 0;
+    while (std::getline(lines, line)) {
+      const auto j = nlohmann::json::parse(line);
+      targets += static_cast<long long>(j["added"].size()) - static_cast<long long>(j["removed"].size());
+      EXPECT_EQ(targets, j["representatives"].get<long long>()) << method << " scan " << j["scan"];
+    }
+    EXPECT_GT(targets, 0) << method;
+  }
 }
 
 TEST(LiveCommand, BadInputIsOneLineExitOneAndWritesNothing) {
@@ -264,7 +276,7 @@ TEST(LiveCommand, BadInputIsOneLineExitOneAndWritesNothing) {
     EXPECT_NE(r.err.find(d.file(f)), std::string::npos) << r.err;
     EXPECT_FALSE(std::ifstream(out + "/updates.jsonl").good()) << f;
   }
-  for (const char* args : {" --resolution 0", " --resolution -1", " --method ff --compare-full",
+  for (const char* args : {" --resolution 0", " --resolution -1", " --method ff --set edges.kappa=1",
                            " --set nosuch=1", " --method xx"}) {
     const auto r = test::run(test::cliPath() + " live --graph " + d.file("nan.graph") + args + " --out " + d.file("o"));
     EXPECT_EQ(r.status, 2) << args << ": " << r.err;
