@@ -2,7 +2,7 @@
 //   Insert/baseline_octomap/<case>: tree.insertPointCloud(cloud, origin, range, false, false).
 //   Insert/surfront/<case>:         surfront::insertPointCloud's two steps, each timed in a
 //                                   counter: computeScanUpdates (keys_ms, parallel) and
-//                                   applyScanUpdates (apply_ms, OctoMap's updateNode, serial).
+//                                   applyMortonUpdates (apply_ms, one walk of the tree, serial).
 // Every iteration inserts into a fresh tree (its destruction is not timed); items are points. Both
 // implementations report a hash of the last tree's .ot bytes (ot_hash), which must agree.
 // <case>:
@@ -145,7 +145,7 @@ void insert(benchmark::State& state, const std::string& name, double res, bool o
           const std::vector<KeyUpdate> u = computeScanUpdates(res, s.cloud, s.origin, w.range_m);
           keys_ms += msSince(t0);
           t0 = std::chrono::steady_clock::now();
-          applyScanUpdates(*tree, u);
+          applyMortonUpdates(*tree, u);
           apply_ms += msSince(t0);
         } else {
           tree->insertPointCloud(s.cloud, s.origin, w.range_m, false, false);

@@ -18,7 +18,12 @@
 
 #include <surfront/core/error.h>
 #include <surfront/core/parallel.h>
+#include <surfront/core/target_isa.h>
 #include <surfront/map/voxel_traversal.h>
+
+#if defined(__x86_64__) && defined(__GNUC__)
+#define SURFRONT_INSERT_LANES_X86 1
+#endif
 
 namespace surfront {
 namespace {
@@ -306,11 +311,123 @@ void markChunk(const octomap::Pointcloud& cloud, std::size_t begin, std::size_t 
   }
 }
 
+#if defined(SURFRONT_INSERT_LANES_X86)
+constexpr int kLanes = 8;
+using LaneD = double __attribute__((vector_size(8 * kLanes)));
+using LaneI = std::int64_t __attribute__((vector_size(8 * kLanes)));
+
+// The lanes' walk is compiled for AVX-512 (F, VL, DQ: 64-bit lane compares into mask registers and
+// blends); only insertLanesAvailable() lets it run. This file is compiled with -ffp-contract=off
+// (CMakeLists.txt): the target has fused multiply-adds, and a contracted a * b + c would change
+// OctoMap's roundings.
+SURFRONT_TARGET_BEGIN("avx2,avx512f,avx512vl,avx512dq")
+// The DDA's templates again, declared in this region so that their lane instances are AVX-512 code
+// (map/octomap_dda.h).
+namespace dda {
+#include <surfront/map/octomap_dda.h>
+}  // namespace dda
+
+// markChunk with the rays' walks eight at a time, one per lane of a vector: each lane takes the
+// scalar walk's additions and comparisons (octomap_dda.h), so it enters the same cells; a lane whose
+// ray ends takes the chunk's next one. Rays that come within two cells of the key range's edges,
+// where the walk must test each step against them, take the scalar walk.
+void markChunkLanes(const octomap::Pointcloud& cloud, std::size_t begin, std::size_t end,
+                    const Eigen::Vector3f& origin, bool origin_in_range, double resolution,
+                    double max_range, KeyMarker& marker) {
+  dda::DdaRegisters<LaneD, LaneI> s{};
+  dda::DdaIncrements<LaneD, LaneI> k{};
+  LaneI end_x{}, end_y{}, end_z{};
+  LaneD length{};
+  LaneI active{};
+  std::size_t next = begin;
+  // Puts the chunk's next ray that needs a walk in the lanes into lane `l`, marking the keys of the
+  // rays before it that do not; false when the chunk has none left.
+  auto load = [&](int l) -> bool {
+    while (next < end) {
+      const Eigen::Vector3f p = toVector(cloud[next++]);
+      const RayPlan plan = planRay(p, origin, max_range);
+      Index3 c;
+      if (plan.occupied && octomapIndexChecked(p, resolution, &c)) marker.mark(keyCoords(c), true);
+      if (!origin_in_range) continue;
+      RayKeysStart start;
+      if (startRayKeys(origin, plan.end, resolution, &start) != RayKeysOutcome::kWalk) continue;
+      marker.mark(keyCoords(start.origin_cell), false);
+      if (!start.inside) {
+        walkRayKeys(start, [&](const Index3& cell) {
+          marker.mark(keyCoords(cell), false);
+          return true;
+        });
+        continue;
+      }
+      const auto& r = start.dda.registers();
+      const auto& d = start.dda.increments();
+      s.tx[l] = r.tx;
+      s.ty[l] = r.ty;
+      s.tz[l] = r.tz;
+      s.cx[l] = r.cx;
+      s.cy[l] = r.cy;
+      s.cz[l] = r.cz;
+      k.dx[l] = d.dx;
+      k.dy[l] = d.dy;
+      k.dz[l] = d.dz;
+      k.sx[l] = d.sx;
+      k.sy[l] = d.sy;
+      k.sz[l] = d.sz;
+      end_x[l] = start.end_cell.x();
+      end_y[l] = start.end_cell.y();
+      end_z[l] = start.end_cell.z();
+      length[l] = static_cast<double>(start.length);
+      return true;
+    }
+    return false;
+  };
+  int live = 0;
+  for (int l = 0; l < kLanes; ++l) {
+    if (load(l)) {
+      active[l] = -1;
+      ++live;
+    }
+  }
+  while (live > 0) {
+    dda::DdaChoice<LaneD> c;
+    dda::ddaChoose(s, &c);
+    dda::ddaAdvance(&s, c, k);
+    const LaneI at_end = (s.cx == end_x) & (s.cy == end_y) & (s.cz == end_z);
+    const LaneD exit_xy = s.ty < s.tx ? s.ty : s.tx;  // std::min(std::min(tx, ty), tz)
+    const LaneD exit = s.tz < exit_xy ? s.tz : exit_xy;
+    const LaneI stop = at_end | (exit > length);
+    const LaneI visit = active & ~stop;
+    for (int l = 0; l < kLanes; ++l) {
+      if (visit[l]) {
+        marker.mark(keyCoords(Index3(static_cast<int>(s.cx[l]), static_cast<int>(s.cy[l]),
+                                     static_cast<int>(s.cz[l]))),
+                    false);
+      }
+    }
+    const LaneI ended = active & stop;
+    for (int l = 0; l < kLanes; ++l) {
+      if (!ended[l]) continue;
+      if (!load(l)) {
+        active[l] = 0;
+        --live;
+      }
+    }
+  }
+}
+SURFRONT_TARGET_END
+
+[[nodiscard]] bool insertLanesAvailable() {
+  static const bool has = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") &&
+                          __builtin_cpu_supports("avx512dq");
+  return has;
+}
+#endif
+
 }  // namespace
 
 std::vector<KeyUpdate> computeScanUpdates(double resolution, const octomap::Pointcloud& cloud,
                                           const octomap::point3d& origin_point, double max_range,
-                                          bool threaded, KeyDedup dedup) {
+                                          bool threaded, KeyDedup dedup, bool lanes) {
   checkArguments(resolution, cloud, origin_point, max_range);
   const Eigen::Vector3f origin = toVector(origin_point);
   Index3 origin_cell;
@@ -409,7 +526,16 @@ std::vector<KeyUpdate> computeScanUpdates(double resolution, const octomap::Poin
                      words, &lists[chunk]);
     const std::size_t begin = chunk * kChunkPoints;
     const std::size_t end = std::min(cloud.size(), begin + kChunkPoints);
+#if defined(SURFRONT_INSERT_LANES_X86)
+    if (lanes && insertLanesAvailable()) {
+      markChunkLanes(cloud, begin, end, origin, origin_in_range, resolution, max_range, marker);
+    } else {
+      markChunk(cloud, begin, end, origin, origin_in_range, resolution, max_range, marker);
+    }
+#else
+    (void)lanes;
     markChunk(cloud, begin, end, origin, origin_in_range, resolution, max_range, marker);
+#endif
     sortUnique(&lists[chunk]);
   });
   const std::vector<std::uint64_t> listed = mergeLists(std::move(lists), threaded);
@@ -487,8 +613,121 @@ std::vector<KeyUpdate> computeScanUpdates(double resolution, const octomap::Poin
   return out;
 }
 
+namespace {
+
+// OctoMap keeps the root, the node count and the changed keys protected. A pointer to member formed
+// through a derived class reaches them on any OcTree; the derived class is never made.
+struct TreeAccess : octomap::OcTree {
+  static octomap::OcTreeNode*& rootOf(octomap::OcTree& t) { return t.*(&TreeAccess::root); }
+  static std::size_t& sizeOf(octomap::OcTree& t) { return t.*(&TreeAccess::tree_size); }
+  static octomap::KeyBoolMap& changedKeysOf(octomap::OcTree& t) { return t.*(&TreeAccess::changed_keys); }
+};
+
+// updateNode(key, occupied, false) for every update of a Morton-ordered list, in one depth-first walk:
+// each node on the updates' paths is visited once, and pruned or re-summarised once, after the last
+// update below it, where OctoMap's updateNode does both on the whole path of every update. The tree
+// is the one the updates give one by one (see the file comment); so is the early return at the
+// clamping bounds, decided as OctoMap's search decides it: on the leaf the key falls in before the
+// call, whose value no other update of the list changes (an expanded node copies it).
+class MortonApplier {
+ public:
+  MortonApplier(octomap::OcTree& tree, std::span<const KeyUpdate> updates)
+      : tree_(tree),
+        u_(updates),
+        depth_(tree.getTreeDepth()),
+        hit_(tree.getProbHitLog()),
+        miss_(tree.getProbMissLog()),
+        min_(tree.getClampingThresMinLog()),
+        max_(tree.getClampingThresMaxLog()),
+        detect_(tree.isChangeDetectionEnabled()) {}
+
+  void run() {
+    if (u_.empty()) return;
+    octomap::OcTreeNode*& root = TreeAccess::rootOf(tree_);
+    bool created = false;
+    if (root == nullptr) {  // as updateNode makes it
+      root = new octomap::OcTreeNode();
+      ++TreeAccess::sizeOf(tree_);
+      created = true;
+    }
+    (void)apply(root, created, 0, 0, u_.size());
+  }
+
+ private:
+  [[nodiscard]] float logOdds(const KeyUpdate& k) const { return k.occupied ? hit_ : miss_; }
+  // updateNode's early return for a key whose leaf has log-odds v.
+  [[nodiscard]] bool skips(float v, const KeyUpdate& k) const {
+    const float lu = logOdds(k);
+    return (lu >= 0 && v >= max_) || (lu <= 0 && v <= min_);
+  }
+
+  // Applies updates [b, e), whose keys share the path to `node` at `depth`; false when all of them
+  // returned early (then OctoMap touches nothing on their paths).
+  bool apply(octomap::OcTreeNode* node, bool just_created, unsigned depth, std::size_t b, std::size_t e) {
+    if (depth == depth_) return applyLeaf(node, just_created, u_[b]);
+    if (!just_created && !tree_.nodeHasChildren(node)) {
+      // A leaf above the last level: where search stops for these keys.
+      const float v = node->getLogOdds();
+      bool any = false;
+      for (std::size_t i = b; i < e && !any; ++i) any = !skips(v, u_[i]);
+      if (!any) return false;
+      tree_.expandNode(node);
+    }
+    const int level = static_cast<int>(depth_ - 1 - depth);
+    bool applied = false;
+    for (std::size_t i = b; i < e;) {
+      const unsigned pos = octomap::computeChildIdx(u_[i].key, level);
+      std::size_t j = i + 1;
+      while (j < e && octomap::computeChildIdx(u_[j].key, level) == pos) ++j;
+      bool created = false;
+      if (!tree_.nodeChildExists(node, pos)) {
+        tree_.createNodeChild(node, pos);
+        created = true;
+      }
+      applied = apply(tree_.getNodeChild(node, pos), created, depth + 1, i, j) || applied;
+      i = j;
+    }
+    if (applied && !tree_.pruneNode(node)) node->updateOccupancyChildren();
+    return applied;
+  }
+
+  bool applyLeaf(octomap::OcTreeNode* node, bool just_created, const KeyUpdate& k) {
+    if (!just_created && skips(node->getLogOdds(), k)) return false;
+    if (!detect_) {
+      tree_.updateNodeLogOdds(node, logOdds(k));
+      return true;
+    }
+    const bool before = tree_.isNodeOccupied(node);
+    tree_.updateNodeLogOdds(node, logOdds(k));
+    octomap::KeyBoolMap& changed = TreeAccess::changedKeysOf(tree_);
+    if (just_created) {
+      changed.insert({k.key, true});
+    } else if (before != tree_.isNodeOccupied(node)) {
+      auto it = changed.find(k.key);
+      if (it == changed.end()) {
+        changed.insert({k.key, false});
+      } else if (!it->second) {
+        changed.erase(it);
+      }
+    }
+    return true;
+  }
+
+  octomap::OcTree& tree_;
+  std::span<const KeyUpdate> u_;
+  unsigned depth_;
+  float hit_, miss_, min_, max_;
+  bool detect_;
+};
+
+}  // namespace
+
 void applyScanUpdates(octomap::OcTree& tree, std::span<const KeyUpdate> updates) {
   for (const KeyUpdate& u : updates) tree.updateNode(u.key, u.occupied, false);
+}
+
+void applyMortonUpdates(octomap::OcTree& tree, std::span<const KeyUpdate> updates) {
+  MortonApplier(tree, updates).run();
 }
 
 void insertPointCloud(octomap::OcTree& tree, const octomap::Pointcloud& cloud,
@@ -500,7 +739,7 @@ void insertPointCloud(octomap::OcTree& tree, const octomap::Pointcloud& cloud,
   }
   const std::vector<KeyUpdate> updates =
       computeScanUpdates(tree.getResolution(), cloud, origin, max_range, threaded);
-  applyScanUpdates(tree, updates);
+  applyMortonUpdates(tree, updates);
 }
 
 }  // namespace surfront

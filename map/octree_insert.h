@@ -67,19 +67,29 @@ inline constexpr std::size_t kMaxDenseBytes = std::size_t{32} << 20;
 // `dedup`. Throws ParameterError naming the point when a point or the origin has a NaN or infinite
 // coordinate (OctoMap's result is undefined there), or when max_range is NaN or resolution is not
 // positive.
+// `lanes`: walk the rays eight at a time in AVX-512 lanes where the CPU has them (F, VL, DQ); the
+// lanes enter the same cells as the scalar walk, so the result does not depend on it either.
 [[nodiscard]] std::vector<KeyUpdate> computeScanUpdates(double resolution,
                                                         const octomap::Pointcloud& cloud,
                                                         const octomap::point3d& origin,
                                                         double max_range, bool threaded = true,
-                                                        KeyDedup dedup = KeyDedup::kAutomatic);
+                                                        KeyDedup dedup = KeyDedup::kAutomatic,
+                                                        bool lanes = true);
 
 // Applies updates to the tree with OctoMap's updateNode(key, occupied, lazy_eval = false), in the
 // order given (see the file comment: for each key once, any order gives the same tree).
 void applyScanUpdates(octomap::OcTree& tree, std::span<const KeyUpdate> updates);
 
+// The same tree, changed keys and node count as applyScanUpdates, for updates in Morton order with
+// each key once (what computeScanUpdates returns), in one depth-first walk of the tree: every node
+// on the updates' paths is visited, and pruned or re-summarised, once, where updateNode walks the
+// whole path and re-summarises it for every update. Updates out of Morton order or repeated break
+// the result.
+void applyMortonUpdates(octomap::OcTree& tree, std::span<const KeyUpdate> updates);
+
 // Drop-in for tree.insertPointCloud(cloud, origin, max_range, false, false): afterwards the tree,
 // its .ot and .bt bytes and its changed keys (when change detection is on) are those OctoMap's call
-// gives. computeScanUpdates (in parallel when `threaded`) then applyScanUpdates. A tree with a
+// gives. computeScanUpdates (in parallel when `threaded`) then applyMortonUpdates. A tree with a
 // bounding-box limit (bbxSet) goes through OctoMap's own call. Throws ParameterError as
 // computeScanUpdates does, leaving the tree unchanged. OctoMap's warnings on stderr for rays that
 // leave the key range are not printed.

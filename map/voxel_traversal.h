@@ -207,6 +207,69 @@ TraversalResult traverseCastRay(const Eigen::Vector3f& origin, const Eigen::Vect
   }
 }
 
+// The start of computeRayKeys' walk from `origin` to `end`: the two end cells, the ray's float
+// length, its DDA set up at the origin's cell, and whether the walk stays two cells inside the key
+// range. Every cell the walk enters is entered at a ray length of at most `length` (the walk stops
+// past it), so it lies within a cell (float rounding) of the box of the two end cells; two cells
+// from the key range's edges no step can leave it, and the walk need not test for one.
+struct RayKeysStart {
+  Index3 origin_cell = Index3::Zero();
+  Index3 end_cell = Index3::Zero();
+  float length = 0.0f;
+  detail::OctomapDda dda;
+  bool inside = false;
+};
+
+// What startRayKeys found: an end outside the key range (computeRayKeys fails), both ends in one cell
+// (an empty ray), or a ray to walk.
+enum class RayKeysOutcome : std::uint8_t { kOutside, kSameCell, kWalk };
+
+// Sets up `start` for a ray that computeRayKeys fills (kWalk): its first cell is the origin's, the
+// walk gives the rest.
+[[nodiscard]] inline RayKeysOutcome startRayKeys(const Eigen::Vector3f& origin, const Eigen::Vector3f& end,
+                                                 double resolution, RayKeysStart* start) {
+  if (!octomapIndexChecked(origin, resolution, &start->origin_cell) ||
+      !octomapIndexChecked(end, resolution, &start->end_cell)) {
+    return RayKeysOutcome::kOutside;
+  }
+  const Index3& a = start->origin_cell;
+  const Index3& b = start->end_cell;
+  if (a == b) return RayKeysOutcome::kSameCell;
+  Eigen::Vector3f dir(end.x() - origin.x(), end.y() - origin.y(), end.z() - origin.z());
+  start->length = static_cast<float>(octomapNorm(dir));
+  const float length = start->length;
+  dir = Eigen::Vector3f(dir.x() / length, dir.y() / length, dir.z() / length);
+  start->dda.init<true>(a, origin, dir, resolution);
+  constexpr int kMargin = 2;
+  start->inside = a.cwiseMin(b).minCoeff() >= kMinVoxelIndex + kMargin &&
+                  a.cwiseMax(b).maxCoeff() <= kMaxVoxelIndex - kMargin;
+  return RayKeysOutcome::kWalk;
+}
+
+// Visits the cells after the origin's that computeRayKeys puts in the ray started by startRayKeys,
+// in order, until the visitor `bool(const Index3&)` returns false.
+template <class Visitor>
+void walkRayKeys(RayKeysStart& start, Visitor&& visitor) {
+  detail::OctomapDda& dda = start.dda;
+  const auto walk = [&](auto check_range) {
+    for (;;) {
+      const detail::DdaChoice<double> step = dda.choose();
+      // OctoMap only asserts here; stopping keeps degenerate (underflowed) directions finite.
+      if (decltype(check_range)::value && dda.stepLeavesKeyRange(step)) return;
+      dda.advance(step);
+      if (dda.cell() == start.end_cell) return;
+      // OctoMap stops here when float error made the ray miss the end cell.
+      if (dda.exitDistance() > static_cast<double>(start.length)) return;
+      if (!visitor(dda.cell())) return;
+    }
+  };
+  if (start.inside) {
+    walk(std::false_type{});
+  } else {
+    walk(std::true_type{});
+  }
+}
+
 // Visits the cells OctoMap's computeRayKeys(origin, end, ray) puts in `ray`, in order: the origin's
 // cell, then the cells stepped into up to but excluding the cell of `end`; nothing when both points
 // lie in the same cell. The visitor `bool(const Index3&)` returns false to stop early. Returns false,
@@ -214,29 +277,12 @@ TraversalResult traverseCastRay(const Eigen::Vector3f& origin, const Eigen::Vect
 template <class Visitor>
 bool traverseRayKeys(const Eigen::Vector3f& origin, const Eigen::Vector3f& end, double resolution,
                      Visitor&& visitor) {
-  Index3 key_origin;
-  Index3 key_end;
-  if (!octomapIndexChecked(origin, resolution, &key_origin) ||
-      !octomapIndexChecked(end, resolution, &key_end)) {
-    return false;
-  }
-  if (key_origin == key_end) return true;
-  if (!visitor(static_cast<const Index3&>(key_origin))) return true;
-  Eigen::Vector3f dir(end.x() - origin.x(), end.y() - origin.y(), end.z() - origin.z());
-  const float length = static_cast<float>(octomapNorm(dir));
-  dir = Eigen::Vector3f(dir.x() / length, dir.y() / length, dir.z() / length);
-  detail::OctomapDda dda;
-  dda.init<true>(key_origin, origin, dir, resolution);
-  for (;;) {
-    const detail::DdaChoice<double> step = dda.choose();
-    // OctoMap only asserts here; stopping keeps degenerate (underflowed) directions finite.
-    if (dda.stepLeavesKeyRange(step)) return true;
-    dda.advance(step);
-    if (dda.cell() == key_end) return true;
-    // OctoMap stops here when float error made the ray miss the end cell.
-    if (dda.exitDistance() > static_cast<double>(length)) return true;
-    if (!visitor(dda.cell())) return true;
-  }
+  RayKeysStart start;
+  const RayKeysOutcome outcome = startRayKeys(origin, end, resolution, &start);
+  if (outcome != RayKeysOutcome::kWalk) return outcome == RayKeysOutcome::kSameCell;
+  if (!visitor(static_cast<const Index3&>(start.origin_cell))) return true;
+  walkRayKeys(start, visitor);
+  return true;
 }
 
 }  // namespace surfront

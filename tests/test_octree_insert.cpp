@@ -111,17 +111,20 @@ bool inMortonOrder(const std::vector<KeyUpdate>& updates) {
   return true;
 }
 
-// computeScanUpdates gives OctoMap's key sets in every dedup mode, threaded or not.
+// computeScanUpdates gives OctoMap's key sets in every dedup mode, threaded or not, with the rays
+// walked in AVX-512 lanes (where the CPU has them) or one by one.
 void expectOctomapUpdates(double resolution, const Pointcloud& cloud, const point3d& origin,
                           double max_range, const std::string& what) {
   const UpdateList expected = octomapUpdates(resolution, cloud, origin, max_range);
   for (const KeyDedup mode : {KeyDedup::kAutomatic, KeyDedup::kDense, KeyDedup::kSparse}) {
     for (const bool threaded : {true, false}) {
-      const std::vector<KeyUpdate> u =
-          computeScanUpdates(resolution, cloud, origin, max_range, threaded, mode);
-      ASSERT_TRUE(inMortonOrder(u)) << what;
-      ASSERT_EQ(sorted(u), expected)
-          << what << ", dedup " << static_cast<int>(mode) << (threaded ? ", threaded" : ", serial");
+      for (const bool lanes : {true, false}) {
+        const std::vector<KeyUpdate> u =
+            computeScanUpdates(resolution, cloud, origin, max_range, threaded, mode, lanes);
+        ASSERT_TRUE(inMortonOrder(u)) << what;
+        ASSERT_EQ(sorted(u), expected) << what << ", dedup " << static_cast<int>(mode)
+                                       << (threaded ? ", threaded" : ", serial") << (lanes ? ", lanes" : "");
+      }
     }
   }
 }
@@ -365,9 +368,18 @@ TEST(OctreeInsert, UpdateOrderDoesNotMatter) {
     std::stable_partition(occupied_first.begin(), occupied_first.end(),
                           [](const auto& e) { return e.second; });
     expectSameTrees(*expected, *applied(occupied_first), "occupied first");
+    const std::vector<KeyUpdate> morton = computeScanUpdates(0.1, cloud, origin, scan % 2 == 0 ? -1.0 : 1.5);
     OcTree ours(*base);
-    applyScanUpdates(ours, computeScanUpdates(0.1, cloud, origin, scan % 2 == 0 ? -1.0 : 1.5));
+    applyScanUpdates(ours, morton);
     expectSameTrees(*expected, ours, "Morton order");
+    // The one-walk application: pruned leaves expanded or left alone, early returns at the clamps.
+    OcTree walked(*base);
+    walked.enableChangeDetection(true);
+    auto reference = std::make_unique<OcTree>(*base);
+    reference->enableChangeDetection(true);
+    applyScanUpdates(*reference, morton);
+    applyMortonUpdates(walked, morton);
+    expectSameTrees(*reference, walked, "one walk");
     base = std::move(expected);
   }
 }
