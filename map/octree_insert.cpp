@@ -270,6 +270,11 @@ class KeyMarker {
             std::uint64_t* words, std::vector<std::uint64_t>* list)
       : lo_(lo), n_(n), words_(words), list_(list) {}
 
+  // The grid's box in super-bricks (n zero: no grid) and its words, for the lanes' own marking.
+  [[nodiscard]] const std::array<std::uint32_t, 3>& lo() const { return lo_; }
+  [[nodiscard]] const std::array<std::uint32_t, 3>& n() const { return n_; }
+  [[nodiscard]] std::uint64_t* words() const { return words_; }
+
   void mark(const std::array<std::uint32_t, 3>& k, bool occupied) {
     const std::uint32_t sx = (k[0] >> kSuperBits) - lo_[0];
     const std::uint32_t sy = (k[1] >> kSuperBits) - lo_[1];
@@ -326,6 +331,14 @@ SURFRONT_TARGET_BEGIN("avx2,avx512f,avx512vl,avx512dq")
 namespace dda {
 #include <surfront/map/octomap_dda.h>
 }  // namespace dda
+
+// spreadBits on lanes of 6-bit values.
+[[gnu::always_inline]] inline LaneI spread6(LaneI v) {
+  v = (v | (v << 8)) & 0x00f00f;
+  v = (v | (v << 4)) & 0x0c30c3;
+  v = (v | (v << 2)) & 0x249249;
+  return v;
+}
 
 // markChunk with the rays' walks eight at a time, one per lane of a vector: each lane takes the
 // scalar walk's additions and comparisons (octomap_dda.h), so it enters the same cells; a lane whose
@@ -388,6 +401,11 @@ void markChunkLanes(const octomap::Pointcloud& cloud, std::size_t begin, std::si
       ++live;
     }
   }
+  // The free bits of the grid, addressed in the lanes as KeyMarker::mark addresses them.
+  const LaneI lo_x = LaneI{} + marker.lo()[0], lo_y = LaneI{} + marker.lo()[1], lo_z = LaneI{} + marker.lo()[2];
+  const LaneI n_x = LaneI{} + marker.n()[0], n_y = LaneI{} + marker.n()[1], n_z = LaneI{} + marker.n()[2];
+  std::uint64_t* const words = marker.words();
+  constexpr std::int64_t kLow = (std::int64_t{1} << kSuperBits) - 1;
   while (live > 0) {
     dda::DdaChoice<LaneD> c;
     dda::ddaChoose(s, &c);
@@ -397,8 +415,19 @@ void markChunkLanes(const octomap::Pointcloud& cloud, std::size_t begin, std::si
     const LaneD exit = s.tz < exit_xy ? s.tz : exit_xy;
     const LaneI stop = at_end | (exit > length);
     const LaneI visit = active & ~stop;
-    for (int l = 0; l < kLanes; ++l) {
-      if (visit[l]) {
+    const LaneI kx = s.cx + kOctomapKeyOffset, ky = s.cy + kOctomapKeyOffset, kz = s.cz + kOctomapKeyOffset;
+    const LaneI sx = (kx >> kSuperBits) - lo_x, sy = (ky >> kSuperBits) - lo_y, sz = (kz >> kSuperBits) - lo_z;
+    const LaneI in_grid = (sx >= 0) & (sx < n_x) & (sy >= 0) & (sy < n_y) & (sz >= 0) & (sz < n_z);
+    const LaneI local = spread6(kx & kLow) | (spread6(ky & kLow) << 1) | (spread6(kz & kLow) << 2);
+    const LaneI word = ((sz * n_y + sy) * n_x + sx) * static_cast<std::int64_t>(2 * kSuperWords) + (local >> 6);
+    const LaneI bit = local & 63;
+    unsigned visits = 0;
+    for (int l = 0; l < kLanes; ++l) visits |= (visit[l] != 0 ? 1u : 0u) << l;
+    for (; visits != 0; visits &= visits - 1) {
+      const int l = std::countr_zero(visits);
+      if (in_grid[l]) {
+        words[word[l]] |= std::uint64_t{1} << bit[l];
+      } else {
         marker.mark(keyCoords(Index3(static_cast<int>(s.cx[l]), static_cast<int>(s.cy[l]),
                                      static_cast<int>(s.cz[l]))),
                     false);
