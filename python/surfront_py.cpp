@@ -576,81 +576,144 @@ py::list frontierContours(const Frontiers& f) {
 // ---------------------------------------------------------------------------------------------------
 // cast_rays
 
-struct RayBatch {
-  std::vector<RayQuery> queries;
+// The arrays of a cast_rays call as a RayBatchView: float32 and float64 arrays are read in place,
+// anything else (and data whose strides are no whole elements, or that is misaligned) from a
+// converted copy, which the struct holds with the caller's arrays.
+struct RayArrays {
+  Points origins;
+  Points directions;
+  py::object ranges;  // the (N,) max_range array read (null for a scalar)
+  py::array copies[2];
+  RayBatchView view;
 };
 
-// Reads origins, directions and max_range into castRay queries, checking shapes, dtypes and
-// finiteness (ValueError naming the argument).
-std::vector<RayQuery> rayQueries(const py::object& origins, const py::object& directions, const py::object& max_range) {
-  const Points o = points(origins, "origins");
-  const Points dir = points(directions, "directions");
-  if (o.rows != dir.rows)
-    throw py::value_error("origins and directions must have the same number of rows, got " + std::to_string(o.rows) +
-                          " and " + std::to_string(dir.rows));
-  const py::ssize_t n = o.rows;
-  double range_scalar = -1.0;
-  std::optional<py::array_t<double>> ranges;
-  if (py::isinstance<py::float_>(max_range) || py::isinstance<py::int_>(max_range)) {
-    range_scalar = max_range.cast<double>();
-    if (std::isnan(range_scalar)) throw py::value_error("max_range is NaN (use -1 or inf for no limit)");
-  } else {
-    py::array a;
-    if (py::isinstance<py::array>(max_range)) {
-      a = py::reinterpret_borrow<py::array>(max_range);
-      const char kind = a.dtype().kind();
-      if (kind != 'f' && kind != 'i' && kind != 'u')
-        throw py::value_error("max_range must be a number or an (N,) float array, got " + describe(max_range));
-    }
-    auto r = py::array_t<double, py::array::forcecast | py::array::c_style>::ensure(max_range);
-    if (!r) {
-      PyErr_Clear();
-      throw py::value_error("max_range must be a number or an (N,) float array, got " + describe(max_range));
-    }
-    if (r.ndim() == 0) {
-      range_scalar = *r.data();
-      if (std::isnan(range_scalar)) throw py::value_error("max_range is NaN (use -1 or inf for no limit)");
-    } else {
-      if (r.ndim() != 1 || r.shape(0) != n)
-        throw py::value_error("max_range must be a number or an (N,) array with N = " + std::to_string(n) +
-                              " (the rows of origins), got " + describe(max_range));
-      ranges = r;
-    }
+// `p`'s rows as RayPoints: in place where they can be, else from a C-contiguous copy held in `copy`.
+RayPoints rayPoints(const Points& p, py::array* copy) {
+  const py::ssize_t item = p.is_float ? 4 : 8;
+  const char* data = p.data;
+  py::ssize_t row = p.stride0, coord = p.stride1;
+  if (reinterpret_cast<std::uintptr_t>(data) % item != 0 || row % item != 0 || coord % item != 0) {
+    *copy = py::array(p.array.attr("astype")(p.is_float ? py::dtype::of<float>() : py::dtype::of<double>(),
+                                             "order"_a = "C"));
+    data = static_cast<const char*>(copy->data());
+    row = 3 * item;
+    coord = item;
   }
-  std::vector<RayQuery> q(static_cast<std::size_t>(n));
-  std::atomic<py::ssize_t> bad_o{-1}, bad_d{-1}, bad_r{-1};
-  const double* rdata = ranges ? ranges->data() : nullptr;
+  RayPoints r;
+  if (p.is_float) {
+    r.f32 = reinterpret_cast<const float*>(data);
+  } else {
+    r.f64 = reinterpret_cast<const double*>(data);
+  }
+  r.row_stride = row / item;
+  r.coord_stride = coord / item;
+  return r;
+}
+
+// Reads origins, directions and max_range, checking shapes and dtypes (ValueError naming the
+// argument) and a NaN scalar max_range; the values are checked by checkRayValues.
+RayArrays rayArrays(const py::object& origins, const py::object& directions, const py::object& max_range) {
+  RayArrays a;
+  a.origins = points(origins, "origins");
+  a.directions = points(directions, "directions");
+  if (a.origins.rows != a.directions.rows)
+    throw py::value_error("origins and directions must have the same number of rows, got " +
+                          std::to_string(a.origins.rows) + " and " + std::to_string(a.directions.rows));
+  const py::ssize_t n = a.origins.rows;
+  RayBatchView& v = a.view;
+  v.count = static_cast<std::size_t>(n);
+  v.origins = rayPoints(a.origins, &a.copies[0]);
+  v.directions = rayPoints(a.directions, &a.copies[1]);
+  auto nan_scalar = [] { return py::value_error("max_range is NaN (use -1 or inf for no limit)"); };
+  if (py::isinstance<py::float_>(max_range) || py::isinstance<py::int_>(max_range)) {
+    v.max_range = max_range.cast<double>();
+    if (std::isnan(v.max_range)) throw nan_scalar();
+    return a;
+  }
+  const std::string need = "max_range must be a number or an (N,) float array, got " + describe(max_range);
+  if (py::isinstance<py::array>(max_range)) {
+    const char kind = py::reinterpret_borrow<py::array>(max_range).dtype().kind();
+    if (kind != 'f' && kind != 'i' && kind != 'u') throw py::value_error(need);
+  }
+  // float64 arrays stay as they are (any strides); other numbers are converted.
+  auto r = py::array_t<double, py::array::forcecast>::ensure(max_range);
+  if (!r) {
+    PyErr_Clear();
+    throw py::value_error(need);
+  }
+  if (r.ndim() == 0) {
+    v.max_range = *r.data();
+    if (std::isnan(v.max_range)) throw nan_scalar();
+    return a;
+  }
+  if (r.ndim() != 1 || r.shape(0) != n)
+    throw py::value_error("max_range must be a number or an (N,) array with N = " + std::to_string(n) +
+                          " (the rows of origins), got " + describe(max_range));
+  if (reinterpret_cast<std::uintptr_t>(r.data()) % sizeof(double) != 0 || r.strides(0) % sizeof(double) != 0)
+    r = py::array_t<double, py::array::forcecast>(r.attr("astype")(py::dtype::of<double>(), "order"_a = "C"));
+  v.max_ranges = r.data();
+  v.max_range_stride = r.strides(0) / static_cast<py::ssize_t>(sizeof(double));
+  a.ranges = r;
+  return a;
+}
+
+// The ValueError of a batch's bad origin (the first row holding one) or else its bad direction.
+[[noreturn]] void throwRayValues(const RayBatchError& e) {
+  const bool origin = e.badOrigin() != RayBatchError::kNone;
+  throw py::value_error(std::string(origin ? "origins" : "directions") + " row " +
+                        std::to_string(origin ? e.badOrigin() : e.badDirection()) +
+                        " holds a NaN or an infinity (or a value beyond float32's range)");
+}
+
+// The first ray whose max_range is NaN, or -1 (in parallel; GIL released by the caller).
+py::ssize_t firstNanRange(const RayBatchView& v) {
+  if (v.max_ranges == nullptr) return -1;
+  std::atomic<py::ssize_t> first{std::numeric_limits<py::ssize_t>::max()};
+  parallelFor(tbb::blocked_range<std::size_t>(0, v.count, 16384), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t i = r.begin(); i != r.end(); ++i) {
+      if (std::isnan(v.maxRange(i))) {
+        py::ssize_t cur = first.load();
+        while (static_cast<py::ssize_t>(i) < cur && !first.compare_exchange_weak(cur, static_cast<py::ssize_t>(i))) {
+        }
+        return;
+      }
+    }
+  });
+  const py::ssize_t f = first.load();
+  return f == std::numeric_limits<py::ssize_t>::max() ? -1 : f;
+}
+
+// ValueError for a NaN max_range row, or for the NaN or infinite coordinates that the casters reject
+// (origins before directions before max_range) when `check_points`; cast_rays leaves those to castRays,
+// which finds them in its own pass over the rays.
+void checkRayValues(const RayBatchView& v, bool check_points) {
+  py::ssize_t bad_range;
   {
     py::gil_scoped_release nogil;
-    parallelFor(tbb::blocked_range<py::ssize_t>(0, n, 8192), [&](const tbb::blocked_range<py::ssize_t>& r) {
-      for (py::ssize_t i = r.begin(); i != r.end(); ++i) {
-        RayQuery& x = q[static_cast<std::size_t>(i)];
-        bool fo = true, fd = true;
-        for (int k = 0; k < 3; ++k) {
-          const double a = o.at(i, k), b = dir.at(i, k);
-          x.origin[k] = static_cast<float>(a);
-          x.direction[k] = static_cast<float>(b);
-          fo = fo && std::isfinite(x.origin[k]);
-          fd = fd && std::isfinite(x.direction[k]);
-        }
-        x.max_range = rdata ? rdata[i] : range_scalar;
-        auto note = [i](std::atomic<py::ssize_t>& slot) {
-          py::ssize_t cur = slot.load();
-          while ((cur < 0 || i < cur) && !slot.compare_exchange_weak(cur, i)) {
-          }
-        };
-        if (!fo) note(bad_o);
-        if (!fd) note(bad_d);
-        if (std::isnan(x.max_range)) note(bad_r);
-      }
-    });
+    bad_range = firstNanRange(v);
   }
-  auto row = [](const char* name, py::ssize_t i, const char* what) {
-    throw py::value_error(std::string(name) + " row " + std::to_string(i) + " " + what);
-  };
-  if (bad_o >= 0) row("origins", bad_o, "holds a NaN or an infinity (or a value beyond float32's range)");
-  if (bad_d >= 0) row("directions", bad_d, "holds a NaN or an infinity (or a value beyond float32's range)");
-  if (bad_r >= 0) row("max_range", bad_r, "is NaN (use -1 or inf for no limit)");
+  if (check_points || bad_range >= 0) {
+    try {
+      py::gil_scoped_release nogil;
+      checkRayBatch(v);
+    } catch (const RayBatchError& e) {
+      throwRayValues(e);
+    }
+  }
+  if (bad_range >= 0)
+    throw py::value_error("max_range row " + std::to_string(bad_range) + " is NaN (use -1 or inf for no limit)");
+}
+
+// The arguments packed into castRay queries, checked as cast_rays checks them.
+std::vector<RayQuery> rayQueries(const py::object& origins, const py::object& directions, const py::object& max_range) {
+  const RayArrays a = rayArrays(origins, directions, max_range);
+  checkRayValues(a.view, true);
+  const RayBatchView& v = a.view;
+  std::vector<RayQuery> q(v.count);
+  py::gil_scoped_release nogil;
+  parallelFor(tbb::blocked_range<std::size_t>(0, v.count, 8192), [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t i = r.begin(); i != r.end(); ++i) q[i] = {v.origins.at(i), v.directions.at(i), v.maxRange(i)};
+  });
   return q;
 }
 
@@ -674,14 +737,6 @@ py::tuple answersToArrays(const std::vector<RayAnswer>& a) {
   return py::make_tuple(hit, end);
 }
 
-std::vector<RayAnswer> castQueries(const MapPtr& d, const std::vector<RayQuery>& q, bool ignore_unknown,
-                                   const std::string& backend) {
-  py::gil_scoped_release nogil;
-  std::lock_guard lock(d->mutex);
-  if (backend == "embree") return d->embreeCaster().castRays(q, ignore_unknown);
-  return d->exactCaster().castRays(q, ignore_unknown);
-}
-
 void checkBackend(const std::string& backend, bool ignore_unknown) {
   if (backend != "exact" && backend != "embree")
     throw py::value_error("backend must be 'exact' or 'embree', got '" + backend + "'");
@@ -689,11 +744,29 @@ void checkBackend(const std::string& backend, bool ignore_unknown) {
     throw py::value_error("backend 'embree' answers occupancy-only queries: it needs ignore_unknown=True");
 }
 
+// cast_rays: the rays read in place from the arrays, the answers written into the arrays returned.
 py::tuple castRaysPy(const MapPtr& d, const py::object& origins, const py::object& directions,
                      const py::object& max_range, bool ignore_unknown, const std::string& backend) {
   checkBackend(backend, ignore_unknown);
-  const std::vector<RayQuery> q = rayQueries(origins, directions, max_range);
-  return answersToArrays(castQueries(d, q, ignore_unknown, backend));
+  const RayArrays a = rayArrays(origins, directions, max_range);
+  checkRayValues(a.view, false);
+  auto hit = makeArray<bool>(a.view.count);
+  auto end = makeArray<float>(a.view.count, 3);
+  RayAnswerView answers;
+  answers.hit = hit.mutable_data();
+  answers.end = end.mutable_data();
+  try {
+    py::gil_scoped_release nogil;
+    std::lock_guard lock(d->mutex);
+    if (backend == "embree") {
+      d->embreeCaster().castRays(a.view, answers, ignore_unknown);
+    } else {
+      d->exactCaster().castRays(a.view, answers, ignore_unknown);
+    }
+  } catch (const RayBatchError& e) {
+    throwRayValues(e);
+  }
+  return py::make_tuple(hit, end);
 }
 
 py::tuple castRayPy(const MapPtr& d, const py::object& origin, const py::object& direction, double max_range,
@@ -1154,18 +1227,20 @@ parameter for an unknown name or a value out of range (never clamped). Returns a
            "backend"_a = "exact",
            R"doc(OctoMap's OcTree::castRay for every ray, in parallel, with the GIL released.
 
-origins, directions: (N, 3) float32 or float64 arrays (any strides; read in place). Directions need
-not be unit length. max_range: a number or an (N,) array, metres; <= 0 or inf means unlimited.
+origins, directions: (N, 3) float32 or float64 arrays, read in place whatever their strides (other
+dtypes, and misaligned data, are converted first). Directions need not be unit length. max_range: a
+number or an (N,) array, metres (float64 read in place); <= 0 or inf means unlimited.
 ignore_unknown: as castRay's ignoreUnknownCells (False: an Unknown cell stops the ray).
 backend: "exact" (the same cells and answers as OcTree::castRay) or "embree" (the Embree scene of the
 map's surfaces; needs ignore_unknown=True; agrees up to grazing ties, miss ends approximate).
 
-Returns (hit, end): hit an (N,) bool array (an occupied cell was hit), end an (N, 3) float32 array
-(the hit cell's centre; on a miss the cell where the ray stopped; (0, 0, 0) where castRay leaves
-end unchanged, e.g. an origin outside the key range or a zero direction).
+Returns (hit, end), new arrays the casters write into: hit an (N,) bool array (an occupied cell was
+hit), end an (N, 3) float32 array (the hit cell's centre; on a miss the cell where the ray stopped;
+(0, 0, 0) where castRay leaves end unchanged, e.g. an origin outside the key range or a zero
+direction).
 
-ValueError naming the argument and the shape it needs for a bad shape or dtype, and for NaN or
-infinite coordinates or a NaN max_range.)doc")
+ValueError naming the argument and the shape it needs for a bad shape or dtype, and naming the first
+row with NaN or infinite coordinates (origins before directions) or a NaN max_range.)doc")
       .def("cast_ray", &castRayPy, "origin"_a, "direction"_a, "max_range"_a = -1.0, "ignore_unknown"_a = false,
            "One ray through ExactRayCaster::castRay: (hit, (x, y, z) end). Same semantics as cast_rays.")
       .def("next_best_view", &nextBestView, "pose"_a, "method"_a = "sf", "seed"_a = 1, "params"_a = py::none(),

@@ -120,16 +120,32 @@ bool EmbreeRayCaster::castRay(const octomap::point3d& origin, const octomap::poi
   return answer.hit;
 }
 
+template <class Rays, class Answers>
+void EmbreeRayCaster::castBatch(const Rays& rays, const Answers& answers) const {
+  castInParallel(rays.size(), [&](const tbb::blocked_range<std::size_t>& r) {
+    VoxelAccessor accessor(*store_);
+    for (std::size_t i = r.begin(); i != r.end(); ++i) {
+      RayAnswer a;
+      cast(accessor, rays.origin(i), rays.direction(i), rays.maxRange(i), &a);
+      answers.set(i, a);
+    }
+  });
+}
+
 std::vector<RayAnswer> EmbreeRayCaster::castRays(std::span<const RayQuery> rays,
                                                  bool ignore_unknown_cells) const {
   requireIgnoreUnknown(ignore_unknown_cells);
   checkRayQueries(rays);
-  return castAll(rays, [&](const tbb::blocked_range<std::size_t>& r, std::vector<RayAnswer>* out) {
-    VoxelAccessor accessor(*store_);
-    for (std::size_t i = r.begin(); i != r.end(); ++i) {
-      cast(accessor, rays[i].origin, rays[i].direction, rays[i].max_range, &(*out)[i]);
-    }
-  });
+  std::vector<RayAnswer> out(rays.size());
+  castBatch(QueryRays{rays}, VectorAnswers{out.data()});
+  return out;
+}
+
+void EmbreeRayCaster::castRays(const RayBatchView& rays, const RayAnswerView& answers,
+                               bool ignore_unknown_cells) const {
+  requireIgnoreUnknown(ignore_unknown_cells);
+  checkRayBatch(rays);
+  castBatch(ViewRays{&rays}, answers);
 }
 
 }  // namespace surfront

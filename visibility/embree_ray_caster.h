@@ -32,12 +32,20 @@ class EmbreeRayCaster {
                              octomap::point3d& end, bool ignore_unknown_cells = false,
                              double max_range = -1.0) const;
 
-  // castRay on every query, in parallel; answer i is query i's. ParameterError as castRay, and naming
-  // the first ray whose origin or direction holds a NaN or an infinity.
+  // castRay on every query, in parallel; answer i is query i's. ParameterError as castRay, and
+  // RayBatchError naming the first ray whose origin or direction holds a NaN or an infinity.
   [[nodiscard]] std::vector<RayAnswer> castRays(std::span<const RayQuery> rays,
                                                 bool ignore_unknown_cells) const;
+  // The same on rays read in place, answers written in place (ray_query.h): answer i of castRays on
+  // the view's queries goes to `answers` at i. Errors as above, thrown before any answer is written.
+  void castRays(const RayBatchView& rays, const RayAnswerView& answers,
+                bool ignore_unknown_cells) const;
 
  private:
+  // Both castRays, once their arguments are checked: the rays of `rays` (internal/ray_batch.h's
+  // QueryRays or ViewRays), the answers to answers.set(i, answer).
+  template <class Rays, class Answers>
+  void castBatch(const Rays& rays, const Answers& answers) const;
   // castRay into `answer`, whose `end` is left unchanged where castRay leaves it.
   void cast(VoxelAccessor& accessor, const Eigen::Vector3f& origin, const Eigen::Vector3f& direction,
             double max_range, RayAnswer* answer) const;

@@ -464,29 +464,9 @@ SURFRONT_TARGET_END
 }  // namespace
 #endif
 
-std::vector<RayAnswer> ExactRayCaster::castRays(std::span<const RayQuery> rays,
-                                                bool ignore_unknown_cells) const {
-  checkCurrent();
-  checkRayQueries(rays);
-#if defined(SURFRONT_RAY_LANES_X86)
-  if (usesLanes()) return castLanes(rays, ignore_unknown_cells);
-#endif
-  return castAll(rays, [&](const tbb::blocked_range<std::size_t>& r, std::vector<RayAnswer>* out) {
-    // Consecutive rays from one point (a sensor's) share its originCell.
-    OriginCell from;
-    for (std::size_t i = r.begin(); i != r.end(); ++i) {
-      if (i == r.begin() || !(rays[i].origin == rays[i - 1].origin)) {
-        from = originCell(rays[i].origin, ignore_unknown_cells);
-      }
-      RayAnswer& a = (*out)[i];
-      a.hit = cast(from, rays[i].origin, rays[i].direction, &a.end, ignore_unknown_cells,
-                   rays[i].max_range);
-    }
-  });
-}
-
-std::vector<RayAnswer> ExactRayCaster::castLanes(std::span<const RayQuery> rays,
-                                                 bool ignore_unknown_cells) const {
+template <class Rays, class Answers>
+void ExactRayCaster::castLanes(const Rays& rays, const Answers& answers,
+                               bool ignore_unknown_cells) const {
 #if defined(SURFRONT_RAY_LANES_X86)
   const double res = store_->resolution();
   LaneTable table;
@@ -503,9 +483,10 @@ std::vector<RayAnswer> ExactRayCaster::castLanes(std::span<const RayQuery> rays,
   table.occupied_offset = reinterpret_cast<const char*>(kUnknownBlock.occupied.words.data()) - base;
   table.known_offset = reinterpret_cast<const char*>(kUnknownBlock.known.words.data()) - base;
   const double lane_range = kMaxLaneCells * res;
-  return castAll(rays, [&](const tbb::blocked_range<std::size_t>& r, std::vector<RayAnswer>* out) {
+  castInParallel(rays.size(), [&](const tbb::blocked_range<std::size_t>& r) {
     // Consecutive rays from one point (a sensor's) share its originCell.
     OriginCell from;
+    Eigen::Vector3f last_origin = Eigen::Vector3f::Zero();
     std::size_t i = r.begin();
     // The next ray for a lane, from the next kLanes rays the lanes take, whose DDA states are made
     // together. The rays the lanes do not take on the way (the origin's cell decides, no range, a
@@ -518,26 +499,30 @@ std::vector<RayAnswer> ExactRayCaster::castLanes(std::span<const RayQuery> rays,
       while (taken == n_ready) {
         int n = 0;
         for (; i != r.end() && n < kLanes; ++i) {
-          const RayQuery& q = rays[i];
-          if (i == r.begin() || !(q.origin == rays[i - 1].origin)) {
-            from = originCell(q.origin, ignore_unknown_cells);
+          const Eigen::Vector3f origin = rays.origin(i);
+          const Eigen::Vector3f direction = rays.direction(i);
+          const double max_range = rays.maxRange(i);
+          if (i == r.begin() || !(origin == last_origin)) {
+            from = originCell(origin, ignore_unknown_cells);
           }
-          if (!from.inside || from.stop != 0 || !rayRangeSet(q.max_range) ||
-              q.max_range > lane_range || !octomapNormalizesToUnit(q.direction)) {
-            RayAnswer& a = (*out)[i];
-            a.hit = cast(from, q.origin, q.direction, &a.end, ignore_unknown_cells, q.max_range);
+          last_origin = origin;
+          if (!from.inside || from.stop != 0 || !rayRangeSet(max_range) ||
+              max_range > lane_range || !octomapNormalizesToUnit(direction)) {
+            RayAnswer a;
+            a.hit = cast(from, origin, direction, &a.end, ignore_unknown_cells, max_range);
+            answers.set(i, a);
             continue;
           }
           LaneCandidate& c = candidates[n++];
           c.index = i;
           for (int a = 0; a < 3; ++a) {
-            c.origin[a] = q.origin[a];
-            c.direction[a] = q.direction[a];
+            c.origin[a] = origin[a];
+            c.direction[a] = direction[a];
             c.cell[a] = from.cell[a];
           }
           c.slot = from.slot;
-          c.exact_from = exactRangeFrom(q.max_range, res, q.origin, q.direction);
-          c.range_sq = q.max_range * q.max_range;
+          c.exact_from = exactRangeFrom(max_range, res, origin, direction);
+          c.range_sq = max_range * max_range;
         }
         if (n == 0) return false;
         n_ready = initLanes(candidates, n, res, ready);
@@ -547,16 +532,59 @@ std::vector<RayAnswer> ExactRayCaster::castLanes(std::span<const RayQuery> rays,
       return true;
     };
     if (ignore_unknown_cells) {
-      runLanes<true>(table, res, next, out->data());
+      runLanes<true>(table, res, next, answers);
     } else {
-      runLanes<false>(table, res, next, out->data());
+      runLanes<false>(table, res, next, answers);
     }
   });
 #else
   (void)rays;
+  (void)answers;
   (void)ignore_unknown_cells;
   throw std::logic_error("ExactRayCaster: this build has no ray lanes");
 #endif
+}
+
+template <class Rays, class Answers>
+void ExactRayCaster::castBatch(const Rays& rays, const Answers& answers,
+                               bool ignore_unknown_cells) const {
+#if defined(SURFRONT_RAY_LANES_X86)
+  if (usesLanes()) {
+    castLanes(rays, answers, ignore_unknown_cells);
+    return;
+  }
+#endif
+  castInParallel(rays.size(), [&](const tbb::blocked_range<std::size_t>& r) {
+    // Consecutive rays from one point (a sensor's) share its originCell.
+    OriginCell from;
+    Eigen::Vector3f last_origin = Eigen::Vector3f::Zero();
+    for (std::size_t i = r.begin(); i != r.end(); ++i) {
+      const Eigen::Vector3f origin = rays.origin(i);
+      if (i == r.begin() || !(origin == last_origin)) {
+        from = originCell(origin, ignore_unknown_cells);
+      }
+      last_origin = origin;
+      RayAnswer a;
+      a.hit = cast(from, origin, rays.direction(i), &a.end, ignore_unknown_cells, rays.maxRange(i));
+      answers.set(i, a);
+    }
+  });
+}
+
+std::vector<RayAnswer> ExactRayCaster::castRays(std::span<const RayQuery> rays,
+                                                bool ignore_unknown_cells) const {
+  checkCurrent();
+  checkRayQueries(rays);
+  std::vector<RayAnswer> out(rays.size());
+  castBatch(QueryRays{rays}, VectorAnswers{out.data()}, ignore_unknown_cells);
+  return out;
+}
+
+void ExactRayCaster::castRays(const RayBatchView& rays, const RayAnswerView& answers,
+                              bool ignore_unknown_cells) const {
+  checkCurrent();
+  checkRayBatch(rays);
+  castBatch(ViewRays{&rays}, answers, ignore_unknown_cells);
 }
 
 }  // namespace surfront

@@ -56,8 +56,14 @@ class ExactRayCaster {
                              double max_range = -1.0) const;
 
   // castRay for each query, in parallel over rays. The answers do not depend on the lanes.
+  // RayBatchError (a ParameterError) where an origin or a direction holds a NaN or an infinity.
   [[nodiscard]] std::vector<RayAnswer> castRays(std::span<const RayQuery> rays,
                                                 bool ignore_unknown_cells) const;
+  // The same on rays read in place, answers written in place: answer i of castRays on the view's
+  // queries goes to `answers` at i (ray_query.h). The same loop, lanes included; errors as above
+  // (checkRayBatch), thrown before any answer is written.
+  void castRays(const RayBatchView& rays, const RayAnswerView& answers,
+                bool ignore_unknown_cells) const;
   // Whether castRays runs rays in AVX-512 lanes: the lanes asked for, and the dense block table
   // (denseBlockTable) that the lanes read. Rays with no range, or one of more than 2048 cells, take
   // the scalar loop, whose jumps across open blocks pay on such stretches; so do directions too short
@@ -82,9 +88,13 @@ class ExactRayCaster {
   // castRay from `origin`, whose originCell is `from`.
   bool cast(const OriginCell& from, const Eigen::Vector3f& origin, const Eigen::Vector3f& direction,
             Eigen::Vector3f* end, bool ignore_unknown, double max_range) const;
-  // castRays through the AVX-512 lanes (internal/exact_ray_caster_lanes.inc); only where usesLanes().
-  [[nodiscard]] std::vector<RayAnswer> castLanes(std::span<const RayQuery> rays,
-                                                 bool ignore_unknown_cells) const;
+  // Both castRays, once their arguments are checked: the rays of `rays` (internal/ray_batch.h's
+  // QueryRays or ViewRays), the answers to answers.set(i, answer).
+  template <class Rays, class Answers>
+  void castBatch(const Rays& rays, const Answers& answers, bool ignore_unknown_cells) const;
+  // castBatch through the AVX-512 lanes (internal/exact_ray_caster_lanes.inc); only where usesLanes().
+  template <class Rays, class Answers>
+  void castLanes(const Rays& rays, const Answers& answers, bool ignore_unknown_cells) const;
   // Throws std::logic_error when the store changed since the caster was made or updated.
   void checkCurrent() const;
   // Whether a dense table of block slots over the block-index box [lo, hi] is small enough for the

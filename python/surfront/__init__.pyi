@@ -66,7 +66,7 @@ class Map:
         ignore_unknown: bool = False,
         backend: str = "exact",
     ) -> Tuple[npt.NDArray[np.bool_], npt.NDArray[np.float32]]:
-        """OcTree::castRay per ray: (hit (N,) bool, end (N, 3) float32)."""
+        """OcTree::castRay per ray: (hit (N,) bool, end (N, 3) float32); float32/float64 read in place."""
     def cast_ray(
         self, origin: Points, direction: Points, max_range: float = -1.0, ignore_unknown: bool = False
     ) -> Tuple[bool, Tuple[float, float, float]]:

@@ -5,6 +5,7 @@ import os
 import subprocess
 import sys
 import threading
+import tracemalloc
 
 import numpy as np
 import pytest
@@ -286,6 +287,92 @@ def test_cast_rays_float32_float64_and_strides(geb079):
     np.testing.assert_array_equal(hl, h64[:3])
     h0, e0 = geb079.cast_rays(np.zeros((0, 3)), np.zeros((0, 3)))
     assert h0.shape == (0,) and e0.shape == (0, 3)
+
+
+def _strided_layouts(o, d, r):
+    """(origins, directions, max_range) views holding the values of o, d and r in other layouts."""
+    n, dtype = len(o), o.dtype
+    big = np.full((2 * n, 6), np.nan, dtype)  # origin and direction side by side, every other row
+    big[::2, :3], big[::2, 3:] = o, d
+    ranges = np.full(2 * n, np.nan)
+    ranges[::2] = r
+    yield "rows and columns strided", big[::2, :3], big[::2, 3:], ranges[::2]
+    wide = np.hstack([o, d])
+    yield "(N, 6) column slices", wide[:, :3][:, ::1], wide[:, 3:][:, ::1], r
+    yield "Fortran order", np.asfortranarray(o), np.asfortranarray(d), r.astype(np.float32)
+    yield "rows reversed", np.ascontiguousarray(o[::-1])[::-1], np.ascontiguousarray(d[::-1])[::-1], r
+    # No whole-element strides, or misaligned data: read from a converted copy.
+    rec = np.zeros(n, dtype=[("p", dtype, 3), ("tag", np.uint8)])
+    rec["p"] = o
+    raw = np.zeros(d.nbytes + 1, np.uint8)
+    raw[1:] = np.frombuffer(d.tobytes(), np.uint8)
+    misaligned = raw[1:].view(dtype).reshape(n, 3)
+    assert not misaligned.flags.aligned and rec["p"].strides[0] % dtype.itemsize != 0
+    yield "record field, misaligned", rec["p"], misaligned, r
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_cast_rays_strided_inputs_equal_contiguous(geb079, dtype):
+    o, d = random_rays(geb079, 4000, 8, dtype)
+    r = np.random.default_rng(9).uniform(-1, 6, size=len(o))
+    r[::50] = np.inf
+    for ignore in (False, True):
+        want_hit, want_end = geb079.cast_rays(o, d, r, ignore)
+        assert want_hit.any() and not want_hit.all()
+        for name, vo, vd, vr in _strided_layouts(o, d, r):
+            for a in (vo, vd):
+                a.setflags(write=False)  # read, never written
+            assert vo.dtype == dtype and np.array_equal(vo, o) and np.array_equal(vd, d)
+            hit, end = geb079.cast_rays(vo, vd, vr, ignore)
+            np.testing.assert_array_equal(hit, want_hit, err_msg=name)
+            np.testing.assert_array_equal(end, want_end, err_msg=name)
+        # One scalar range for all rays, from strided views.
+        h1, e1 = geb079.cast_rays(o, d, 3.5, ignore)
+        big = np.hstack([o, d])
+        h2, e2 = geb079.cast_rays(big[:, :3], big[:, 3:], 3.5, ignore)
+        np.testing.assert_array_equal(h1, h2)
+        np.testing.assert_array_equal(e1, e2)
+
+
+def test_cast_rays_reads_float_arrays_in_place(geb079):
+    """float32 and float64 rays, strided or not, are not copied: numpy allocates the answers only."""
+    n = 100_000
+    for dtype in (np.float32, np.float64):
+        o, d = random_rays(geb079, n, 10, dtype)
+        big = np.zeros((n, 7), dtype)
+        big[:, :3], big[:, 4:] = o, d
+        per_ray = np.full(2 * n, 3.0)[::2]
+        for vo, vd, r, copied in ((big[:, :3], big[:, 4:], 3.0, 0), (o, d, per_ray, 0),
+                                  (big[:, :3].astype(np.int32), big[:, 4:], 3.0, n * 3 * 8)):
+            tracemalloc.start()
+            try:
+                hit, end = geb079.cast_rays(vo, vd, r)
+                _, peak = tracemalloc.get_traced_memory()
+            finally:
+                tracemalloc.stop()
+            answers = hit.nbytes + end.nbytes
+            assert answers + copied <= peak < answers + copied + (64 << 10), (dtype, vo.dtype, peak)
+
+
+def test_cast_rays_errors_name_origins_before_directions_before_max_range(room):
+    o, d = np.zeros((6, 3)), np.ones((6, 3))
+    big = np.hstack([o, d]).astype(np.float32)
+    big[4, 1] = np.nan  # origins row 4
+    big[1, 5] = np.inf  # directions row 1
+    r = np.ones(6)
+    r[0] = np.nan
+    with pytest.raises(ValueError, match="origins row 4"):
+        room.cast_rays(big[:, :3], big[:, 3:], r)
+    big[4, 1] = 0
+    with pytest.raises(ValueError, match="directions row 1"):
+        room.cast_rays(big[:, :3], big[:, 3:], r)
+    big[1, 5] = 1
+    with pytest.raises(ValueError, match="max_range row 0"):
+        room.cast_rays(big[:, :3], big[:, 3:], r)
+    with pytest.raises(ValueError, match="directions row 2 .*float32's range"):
+        room.cast_rays(o, np.where(np.arange(6)[:, None] == 2, 1e39, d))  # float64 beyond float32
+    hit, _ = room.cast_rays(o, np.full((6, 3), 3e38), 1.0)  # float32's own large values are no error
+    assert hit.shape == (6,)
 
 
 def test_cast_rays_embree(geb079):

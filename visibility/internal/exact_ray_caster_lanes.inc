@@ -6,9 +6,9 @@
 
 // Steps all lanes until every ray is answered: one step of all lanes, then the lanes whose rays ended
 // are answered and refilled. `next` loads the next ray into a LaneRay (false when none is left);
-// `out` receives the answers.
-template <bool kIgnoreUnknown, class Next>
-void runLanes(const LaneTable& table, double res, Next&& next, RayAnswer* out) {
+// answers.set(i, answer) receives ray i's answer (ray_batch.h's VectorAnswers, or a RayAnswerView).
+template <bool kIgnoreUnknown, class Next, class Answers>
+void runLanes(const LaneTable& table, double res, Next&& next, const Answers& answers) {
   dda::DdaRegisters<LaneD, LaneI> s;
   dda::DdaIncrements<LaneD, LaneI> k;
   LaneD exact_from, range_sq;
@@ -110,13 +110,14 @@ void runLanes(const LaneTable& table, double res, Next&& next, RayAnswer* out) {
     if (any_done == 0) continue;
     for (int i = 0; i < kLanes; ++i) {
       if (done[i] == 0) continue;
-      RayAnswer& a = out[ray[i]];
+      RayAnswer a;
       a.hit = key_stop[i] == 0 && beyond[i] == 0 && occupied[i] != 0;
       const bool before = key_stop[i] != 0;  // the step OctoMap does not take
       a.end = octomapCentre(Index3(static_cast<int>(before ? px[i] : cx[i]),
                                    static_cast<int>(before ? py[i] : cy[i]),
                                    static_cast<int>(before ? pz[i] : cz[i])),
                             res);
+      answers.set(ray[i], a);
       if (!load(i)) --live;
     }
   }
