@@ -37,6 +37,7 @@
 #include <surfront/io/nbv_writers.h>
 #include <surfront/io/world_loader.h>
 #include <surfront/kernels/free_space_pipeline.h>
+#include <surfront/kernels/free_space_tracker.h>
 #include <surfront/kernels/frontier_tracker.h>
 #include <surfront/kernels/pipeline.h>
 #include <surfront/map/live_map.h>
@@ -1010,9 +1011,12 @@ Mission explorePy(const std::string& world_name, const std::string& method, std:
 // LiveMap
 
 struct LiveState {
-  explicit LiveState(double res, const PipelineParams& p) : live(res), tracker(p) {}
+  LiveState(double res, bool sf, const PipelineParams& p, const FreeSpaceParams& f)
+      : live(res), surface(sf), tracker(p), ff_tracker(f) {}
   LiveMap live;
+  bool surface;  // the method: surface frontiers, else the free-space baseline
   SurfaceFrontierTracker tracker;
+  FreeSpaceFrontierTracker ff_tracker;
 };
 
 struct PyLiveMap {
@@ -1020,11 +1024,14 @@ struct PyLiveMap {
   MapPtr map;
 };
 
-PyLiveMap makeLiveMap(double resolution, const std::optional<py::dict>& params) {
+PyLiveMap makeLiveMap(double resolution, const std::optional<py::dict>& params, const std::string& method) {
   if (!std::isfinite(resolution)) throw py::value_error("resolution must be finite");
-  const PipelineParams p = pipelineParams(params);
+  if (method != "sf" && method != "ff") throw py::value_error("method must be 'sf' or 'ff', got '" + method + "'");
+  const bool sf = method == "sf";
+  const PipelineParams p = sf ? pipelineParams(params) : PipelineParams{};
+  const FreeSpaceParams f = sf ? FreeSpaceParams{} : freeSpaceParams(params);
   PyLiveMap m;
-  m.state = std::make_shared<LiveState>(resolution, p);
+  m.state = std::make_shared<LiveState>(resolution, sf, p, f);
   m.map = std::make_shared<MapData>();
   m.map->owner = m.state;
   m.map->store = const_cast<VoxelStore*>(&m.state->live.store());
@@ -1043,11 +1050,17 @@ py::dict insertPointCloud(PyLiveMap& m, const py::object& pts, const py::object&
     cloud.push_back(static_cast<float>(p.at(i, 0)), static_cast<float>(p.at(i, 1)), static_cast<float>(p.at(i, 2)));
   InsertStats ins;
   FrontierUpdate u;
+  FreeSpaceUpdate fu;
+  LiveState& st = *m.state;
   {
     py::gil_scoped_release nogil;
     std::lock_guard lock(m.map->mutex);
-    ins = m.state->live.insertPointCloud(cloud, octomap::point3d(o.x(), o.y(), o.z()), max_range, threaded);
-    u = m.state->tracker.update(m.state->live.store(), threaded);
+    ins = st.live.insertPointCloud(cloud, octomap::point3d(o.x(), o.y(), o.z()), max_range, threaded);
+    if (st.surface) {
+      u = st.tracker.update(st.live.store(), threaded);
+    } else {
+      fu = st.ff_tracker.update(st.live.store(), threaded);
+    }
   }
   py::dict d;
   auto ids = [](const std::vector<std::uint64_t>& v) {
@@ -1055,22 +1068,29 @@ py::dict insertPointCloud(PyLiveMap& m, const py::object& pts, const py::object&
     std::copy(v.begin(), v.end(), a.mutable_data());
     return a;
   };
-  d["added"] = ids(u.added);
-  d["removed"] = ids(u.removed);
-  d["full"] = u.full;
-  d["changed_blocks"] = u.changed_blocks;
-  d["recomputed_blocks"] = u.recomputed_blocks;
-  d["rethinned_voxels"] = u.rethinned_voxels;
-  d["recomputed_contours"] = u.recomputed_contours;
+  const std::vector<StageRecord>& stage_list = st.surface ? u.stages : fu.stages;
+  d["added"] = ids(st.surface ? u.added : fu.added);
+  d["removed"] = ids(st.surface ? u.removed : fu.removed);
+  d["full"] = st.surface ? u.full : fu.full;
+  d["changed_blocks"] = st.surface ? u.changed_blocks : fu.changed_blocks;
+  if (st.surface) {
+    d["recomputed_blocks"] = u.recomputed_blocks;
+    d["rethinned_voxels"] = u.rethinned_voxels;
+    d["recomputed_contours"] = u.recomputed_contours;
+    d["representatives"] = st.tracker.result().representatives.size();
+  } else {
+    d["redetected_blocks"] = fu.redetected_blocks;
+    d["reclustered_tiles"] = fu.reclustered_tiles;
+    d["patches"] = st.ff_tracker.result().patches.size();
+  }
   py::dict stages, stage_counts;
-  for (const StageRecord& r : u.stages) {
+  for (const StageRecord& r : stage_list) {
     stages[py::str(r.name)] = r.ms;
     stage_counts[py::str(r.name)] = r.count;
   }
   d["stages"] = stages;
   d["stage_counts"] = stage_counts;
-  d["representatives"] = m.state->tracker.result().representatives.size();
-  d["frontier_ms"] = u.total_ms;
+  d["frontier_ms"] = st.surface ? u.total_ms : fu.total_ms;
   d["points"] = ins.points;
   d["insert_ms"] = ins.insert_ms;
   d["sync_ms"] = ins.sync.sync_ms + ins.sync.refresh_ms;
@@ -1080,19 +1100,27 @@ py::dict insertPointCloud(PyLiveMap& m, const py::object& pts, const py::object&
 
 py::tuple liveFrontiers(PyLiveMap& m) {
   std::shared_ptr<FrontierResult> r;
+  std::shared_ptr<FreeSpaceResult> f;
   std::vector<std::uint64_t> ids;
   MapPtr snap;
+  const LiveState& st = *m.state;
   {
     py::gil_scoped_release nogil;
     std::lock_guard lock(m.map->mutex);
-    r = std::make_shared<FrontierResult>(m.state->tracker.result());
-    ids = m.state->tracker.representativeIds();
+    if (st.surface) {
+      r = std::make_shared<FrontierResult>(st.tracker.result());
+      ids = st.tracker.representativeIds();
+    } else {
+      f = std::make_shared<FreeSpaceResult>(st.ff_tracker.result());
+      ids = st.ff_tracker.patchIds();
+    }
     // The frontiers refer to a snapshot of the store, so that later inserts do not change to_dict().
-    snap = wrapStore(m.state->live.store());
+    snap = wrapStore(st.live.store());
   }
   auto a = makeArray<std::uint64_t>(ids.size());
   std::copy(ids.begin(), ids.end(), a.mutable_data());
-  return py::make_tuple(makeSurfaceFrontiers(std::move(r), m.state->tracker.params(), snap), a);
+  if (!st.surface) return py::make_tuple(makeFreeSpaceFrontiers(std::move(f), st.ff_tracker.params(), snap), a);
+  return py::make_tuple(makeSurfaceFrontiers(std::move(r), st.tracker.params(), snap), a);
 }
 
 // ---------------------------------------------------------------------------------------------------
@@ -1322,23 +1350,29 @@ e.g. {"mission.max_steps": 5}. progress: None or a callable called after each de
 (or Ctrl-C) stops the mission. cache_dir: where the ground truth is cached (None: as the command line,
 $SURFRONT_CACHE_DIR, else ~/.cache/surfront; "" disables). Returns a Mission.)doc");
 
-  py::class_<PyLiveMap>(m, "LiveMap", R"doc(A live robot's map: an OctoMap tree with the voxel map following it, and the surface
-frontiers kept up to date incrementally (SurfaceFrontierTracker): each scan costs what it changes.)doc")
-      .def(py::init(&makeLiveMap), "resolution"_a = 0.1, "params"_a = py::none(),
-           "An empty map of `resolution` metres ([0.001, 10]); params: the surface pipeline's (--set names).")
+  py::class_<PyLiveMap>(m, "LiveMap", R"doc(A live robot's map: an OctoMap tree with the voxel map following it, and the frontiers
+kept up to date incrementally (method "sf": SurfaceFrontierTracker; "ff": FreeSpaceFrontierTracker, the
+free-space baseline): each scan costs what it changes.)doc")
+      .def(py::init(&makeLiveMap), "resolution"_a = 0.1, "params"_a = py::none(), "method"_a = "sf",
+           "An empty map of `resolution` metres ([0.001, 10]); params: the method's (the surface pipeline's "
+           "--set names, or 'cluster.radius_m' for ff); method: 'sf' or 'ff'.")
+      .def_property_readonly("method", [](const PyLiveMap& l) { return l.state->surface ? "sf" : "ff"; },
+                             "'sf' or 'ff'.")
       .def("insert_point_cloud", &insertPointCloud, "points"_a, "origin"_a, "max_range"_a = -1.0, "threaded"_a = true,
            R"doc(Insert a scan (OctoMap's insertPointCloud: points (N, 3) in the world frame, sensor origin (3,),
 max_range metres, <= 0 unlimited), then update the frontiers.
 
-Returns the frontier update: added, removed (uint64 arrays of stable representative ids), full,
-changed_blocks, recomputed_blocks, rethinned_voxels, recomputed_contours, stages (ms), stage_counts,
-representatives, frontier_ms, points, insert_ms, sync_ms, changed_voxels.)doc")
+Returns the frontier update: added, removed (uint64 arrays of stable representative or patch ids), full,
+changed_blocks, stages (ms), stage_counts, frontier_ms, points, insert_ms, sync_ms, changed_voxels, and
+for sf recomputed_blocks, rethinned_voxels, recomputed_contours, representatives; for ff
+redetected_blocks, reclustered_tiles, patches.)doc")
       .def_property_readonly("map", [](const PyLiveMap& l) { return l.map; },
                              "The live Map (it follows every insert; casts and frontiers on it see the current map).")
       .def("frontiers", [](PyLiveMap& l) { return py::object(liveFrontiers(l)[0]); },
            "The current frontiers (a Frontiers, equal to Map.frontiers() on the same map).")
       .def("representative_ids", [](PyLiveMap& l) { return py::object(liveFrontiers(l)[1]); },
-           "uint64 array: the stable id of each current representative (aligned with frontiers().p).");
+           "uint64 array: the stable id of each current representative, or patch for ff (aligned with "
+           "frontiers().p).");
 
   m.def("pipeline_params", [] { return paramTable(pipelineParamInfo()); },
         "Every surface pipeline parameter (name, default, unit, min, max, integer, reason).");

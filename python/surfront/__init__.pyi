@@ -134,9 +134,11 @@ def explore(
     """One exploration mission in a simulated world, as `surfront explore`."""
 
 class LiveMap:
-    """A live robot's map with incrementally updated surface frontiers."""
+    """A live robot's map with incrementally updated frontiers (method "sf" or "ff")."""
 
-    def __init__(self, resolution: float = 0.1, params: Optional[Params] = None) -> None: ...
+    def __init__(self, resolution: float = 0.1, params: Optional[Params] = None, method: str = "sf") -> None: ...
+    @property
+    def method(self) -> str: ...
     def insert_point_cloud(
         self, points: Points, origin: Points, max_range: float = -1.0, threaded: bool = True
     ) -> dict[str, Any]:

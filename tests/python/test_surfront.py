@@ -576,6 +576,27 @@ def test_live_map():
         surfront.LiveMap(-1.0)
 
 
+def test_live_map_ff():
+    """The free-space baseline kept up to date: equal to Map.frontiers(method="ff") after every scan."""
+    occ, _ = room_points()
+    rng = np.random.default_rng(1)
+    live = surfront.LiveMap(0.1, method="ff")
+    assert live.method == "ff"
+    total = 0
+    for k, x in enumerate((1.5, 2.5, 3.5)):
+        u = live.insert_point_cloud(scan_of(occ, np.array([x, 1.5, 1.0]), rng), (x, 1.5, 1.0), 3.5)
+        assert u["full"] == (k == 0)
+        total += len(u["added"]) - len(u["removed"])
+        assert total == u["patches"] == len(live.representative_ids())
+        f, g = live.frontiers(), live.map.frontiers(method="ff")
+        for name in ("p", "n", "nvx"):
+            np.testing.assert_array_equal(getattr(f, name), getattr(g, name))
+    with pytest.raises(ValueError, match="cluster.radius_m"):
+        surfront.LiveMap(0.1, params={"edges.kappa": 0.4}, method="ff")
+    with pytest.raises(ValueError, match="method"):
+        surfront.LiveMap(0.1, method="xx")
+
+
 # ------------------------------------------------------------------------------------ misc, leaks
 
 
