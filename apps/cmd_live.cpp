@@ -120,8 +120,8 @@ Runner addLiveCommand(CLI::App& app) {
         removed = std::move(up.removed);
         redetected_blocks = up.redetected_blocks;
         reclustered_tiles = up.reclustered_tiles;
-        frontier_voxels = ff_tracker.result().frontier.size();
-        targets = ff_tracker.result().patches.size();
+        frontier_voxels = ff_tracker.frontierCount();
+        targets = ff_tracker.patchCount();
       }
       const double frontier_ms = msSince(t0);
       const double update_ms = in.sync.sync_ms + in.sync.refresh_ms + frontier_ms;

@@ -6,14 +6,15 @@
 //   LiveUpdate/ff_incremental/<case>:   LiveMap::sync and FreeSpaceFrontierTracker::update.
 //   All replay the same scans into a fresh LiveMap each iteration; only the sync and the frontier
 //   step are timed (the insertion, the same in all, is not). Items are scans; counters:
-//   update_ms (mean per scan), changed_voxels (mean per scan), final_full_ms (the full run on the
+//   update_ms (mean per scan), sync_ms (its LiveMap::sync part), changed_voxels (mean per scan),
+//   final_full_ms (the full run on the
 //   final map, once), representatives (representatives or patches, at the end).
 //   <case>: office_mission (tiny_mission in short mode): the scans of an office mission (sf, seed 1, the mission's defaults:
 //           160 x 120 depth images, 3.5 m, 0.1 m map), recorded by the mapper.
 //   FarGrowth/incremental/rooms_<n>: n mapped rooms 20 m apart, one small box 20 m from all of them
-//           revealed and forgotten in turn; per iteration refreshExposed + the tracker's update (ff:
+//           revealed and forgotten in turn; per iteration refreshExposed + the tracker's update (ff_:
 //           the free-space tracker's update). The cost should not grow with n (the map), only with
-//           the edit.
+//           the edit. FarGrowth/[ff_]baseline_full/rooms_<n>: the same edits, the full run.
 //
 // Inputs are frozen (fixed seed, fixed worlds). SURFRONT_BENCH_SHORT=1 replays the tiny world's
 // mission and two iterations per case, so CI runs the binary in seconds.
@@ -79,13 +80,13 @@ struct Detector {
     return ff ? ff_tracker.update(store).changed_blocks : sf_tracker.update(store).changed_blocks;
   }
   [[nodiscard]] std::size_t targets() const {
-    return ff ? ff_tracker.result().patches.size() : sf_tracker.result().representatives.size();
+    return ff ? ff_tracker.patchCount() : sf_tracker.result().representatives.size();
   }
 };
 
 void liveUpdate(benchmark::State& state, bool ff, bool incremental) {
   const std::vector<RecordedScan>& scans = missionScans();
-  double update_ms = 0.0, changed = 0.0, final_full_ms = 0.0;
+  double update_ms = 0.0, sync_ms = 0.0, changed = 0.0, final_full_ms = 0.0;
   std::size_t reps = 0;
   for (auto _ : state) {
     LiveMap live(0.1);
@@ -99,6 +100,7 @@ void liveUpdate(benchmark::State& state, bool ff, bool incremental) {
       state.ResumeTiming();
       const auto t0 = std::chrono::steady_clock::now();
       const SyncStats st = live.sync();
+      sync_ms += msSince(t0);
       if (incremental) {
         (void)d.update(live.store());
         reps = d.targets();
@@ -116,6 +118,7 @@ void liveUpdate(benchmark::State& state, bool ff, bool incremental) {
   const double n = static_cast<double>(state.iterations() * scans.size());
   state.SetItemsProcessed(static_cast<std::int64_t>(n));
   state.counters["update_ms"] = update_ms / n;
+  state.counters["sync_ms"] = sync_ms / n;
   state.counters["changed_voxels"] = changed / n;
   state.counters["final_full_ms"] = final_full_ms;
   state.counters["representatives"] = static_cast<double>(reps);
@@ -130,7 +133,7 @@ void addRoom(VoxelStore* s, int x0) {
   s->fillBox(Index3(x0 + 20, 20, 7), Index3(x0 + 35, 30, 8), VoxelState::kOccupied);
 }
 
-void farGrowth(benchmark::State& state, bool ff, int rooms) {
+void farGrowth(benchmark::State& state, bool ff, bool incremental, int rooms) {
   VoxelStore store(0.1);
   for (int r = 0; r < rooms; ++r) addRoom(&store, 200 * r);
   store.refreshExposed();
@@ -147,7 +150,7 @@ void farGrowth(benchmark::State& state, bool ff, int rooms) {
     store.fillBox(lo, Index3(hi.x(), hi.y(), lo.z()), shown ? VoxelState::kOccupied : VoxelState::kUnknown);
     state.ResumeTiming();
     store.refreshExposed();
-    benchmark::DoNotOptimize(d.update(store));
+    benchmark::DoNotOptimize(incremental ? d.update(store) : d.full(store));
   }
   state.counters["exposed_voxels"] = static_cast<double>(store.exposedVoxels().size());
   state.counters["blocks"] = static_cast<double>(store.blockCount());
@@ -168,13 +171,14 @@ int main(int argc, char** argv) {
     }
   }
   for (const bool ff : {false, true}) {
-    for (const int rooms : {1, 4, 16}) {
-      auto* b = benchmark::RegisterBenchmark(
-          (std::string("FarGrowth/") + (ff ? "ff_incremental" : "incremental") + "/rooms_" + std::to_string(rooms))
-              .c_str(),
-          farGrowth, ff, rooms);
-      b->UseRealTime()->Unit(benchmark::kMillisecond);
-      if (quick) b->Iterations(4);
+    for (const bool inc : {false, true}) {
+      for (const int rooms : {1, 4, 16}) {
+        const std::string name = std::string(ff ? "ff_" : "") + (inc ? "incremental" : "baseline_full");
+        auto* b = benchmark::RegisterBenchmark(("FarGrowth/" + name + "/rooms_" + std::to_string(rooms)).c_str(),
+                                               farGrowth, ff, inc, rooms);
+        b->UseRealTime()->Unit(benchmark::kMillisecond);
+        if (quick) b->Iterations(4);
+      }
     }
   }
   benchmark::RunSpecifiedBenchmarks();

@@ -96,7 +96,28 @@ std::size_t FreeSpaceFrontierTracker::firstSlot(const VoxelStore& store, const I
   return first;
 }
 
-void FreeSpaceFrontierTracker::assemble() {
+const FreeSpaceResult& FreeSpaceFrontierTracker::result() const {
+  if (!assembled_) assemble();
+  return result_;
+}
+
+const std::vector<std::uint64_t>& FreeSpaceFrontierTracker::patchIds() const {
+  if (!assembled_) assemble();
+  return ids_;
+}
+
+void FreeSpaceFrontierTracker::assemble() const {
+  // The frontier as maskedVoxels writes it, from the kept block indices.
+  std::vector<std::size_t> offset(masks_.size() + 1, 0);
+  for (std::size_t s = 0; s < masks_.size(); ++s) offset[s + 1] = offset[s] + masks_[s].count();
+  result_.frontier.resize(offset.back());
+  runRange(masks_.size(), 64, threaded_, [&](const tbb::blocked_range<std::size_t>& r) {
+    for (std::size_t slot = r.begin(); slot != r.end(); ++slot) {
+      std::size_t i = offset[slot];
+      const Index3 base = block_index_[slot] * kBlockSide;
+      masks_[slot].forEachSet([&](int l) { result_.frontier[i++] = base + localCoords(l); });
+    }
+  });
   std::vector<std::tuple<int, std::size_t, const Tile*>> order;
   order.reserve(tiles_.size());
   for (const auto& [key, tile] : tiles_) order.emplace_back(tileColour(tile.coord), tile.first_slot, &tile);
@@ -115,16 +136,21 @@ void FreeSpaceFrontierTracker::assemble() {
       ids_[k] = t.ids[i];
     }
   }
+  assembled_ = true;
 }
 
 FreeSpaceUpdate FreeSpaceFrontierTracker::runFull(const VoxelStore& store, bool threaded) {
   FreeSpaceUpdate up;
   up.full = true;
-  up.removed = ids_;
+  for (const auto& entry : tiles_) up.removed.insert(up.removed.end(), entry.second.ids.begin(), entry.second.ids.end());
   std::sort(up.removed.begin(), up.removed.end());
+  threaded_ = threaded;
   StageClock clock(&up.stages);
   masks_ = freeSpaceFrontierMasks(store, threaded);
+  block_index_.resize(store.blockCount());
+  for (std::size_t s = 0; s < store.blockCount(); ++s) block_index_[s] = store.block(s).index;
   result_.frontier = maskedVoxels(store, masks_, threaded);
+  frontier_count_ = result_.frontier.size();
   clock.record("detect", result_.frontier.size());
   std::vector<FrontierPatch> patches = clusterFrontiers(store, result_.frontier, params_.cluster, threaded);
   // Each patch belongs to the tile of its seed.
@@ -142,6 +168,7 @@ FreeSpaceUpdate FreeSpaceFrontierTracker::runFull(const VoxelStore& store, bool 
     tile.ids.push_back(next_id_++);
   }
   assemble();
+  patch_count_ = result_.patches.size();
   clock.record("cluster", result_.patches.size());
   up.added = ids_;
   std::sort(up.added.begin(), up.added.end());
@@ -187,14 +214,20 @@ FreeSpaceUpdate FreeSpaceFrontierTracker::update(const VoxelStore& store, bool t
   for (std::size_t s = 0; s < touched.size(); ++s)
     if (touched[s]) redo.push_back(s);
   up.redetected_blocks = redo.size();
+  threaded_ = threaded;
   masks_.resize(store.blockCount());
+  for (std::size_t s = block_index_.size(); s < store.blockCount(); ++s) block_index_.push_back(store.block(s).index);
   std::vector<BlockMask> fresh(redo.size());
   runRange(redo.size(), 64, threaded, [&](const tbb::blocked_range<std::size_t>& r) {
     for (std::size_t i = r.begin(); i != r.end(); ++i) fresh[i] = freeSpaceFrontierMask(store, redo[i]);
   });
-  for (std::size_t i = 0; i < redo.size(); ++i) masks_[redo[i]] = fresh[i];
-  result_.frontier = maskedVoxels(store, masks_, threaded);
-  clock.record("detect", result_.frontier.size());
+  for (std::size_t i = 0; i < redo.size(); ++i) {
+    frontier_count_ += static_cast<std::size_t>(fresh[i].count());
+    frontier_count_ -= static_cast<std::size_t>(masks_[redo[i]].count());
+    masks_[redo[i]] = fresh[i];
+  }
+  assembled_ = false;
+  clock.record("detect", frontier_count_);
 
   // Clustering. A tile reads the blocks within `ring` of it; it is redone when one of them was
   // redetected (their frontier voxels, and the normals of the patches there, may differ).
@@ -306,6 +339,8 @@ FreeSpaceUpdate FreeSpaceFrontierTracker::update(const VoxelStore& store, bool t
       }
       for (std::size_t j = 0; j < before.size(); ++j)
         if (!used[j]) up.removed.push_back(it->second.ids[j]);
+      patch_count_ += patches[i].size();
+      patch_count_ -= before.size();
       if (patches[i].empty()) {
         if (it != tiles_.end()) tiles_.erase(it);
         continue;
@@ -317,8 +352,7 @@ FreeSpaceUpdate FreeSpaceFrontierTracker::update(const VoxelStore& store, bool t
       tile.ids = std::move(ids);
     }
   }
-  assemble();
-  clock.record("cluster", result_.patches.size());
+  clock.record("cluster", patch_count_);
   std::sort(up.added.begin(), up.added.end());
   std::sort(up.removed.begin(), up.removed.end());
   result_.stages = up.stages;

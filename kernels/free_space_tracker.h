@@ -59,10 +59,15 @@ class FreeSpaceFrontierTracker {
   FreeSpaceUpdate update(const VoxelStore& store, bool threaded = true);
 
   // The baseline on the store as of the last update: equal, field for field, to runFreeSpacePipeline
-  // on it (but for the times). Empty before the first update.
-  [[nodiscard]] const FreeSpaceResult& result() const { return result_; }
+  // on it (but for the times). Empty before the first update. An incremental update keeps its output
+  // per block and per tile; the first call after it writes the lists (O(result); the store is not
+  // read, so it need not be alive then).
+  [[nodiscard]] const FreeSpaceResult& result() const;
   // Per patch of result(), an id that stays with it across updates while it is unchanged.
-  [[nodiscard]] const std::vector<std::uint64_t>& patchIds() const { return ids_; }
+  [[nodiscard]] const std::vector<std::uint64_t>& patchIds() const;
+  // result().frontier.size() and result().patches.size(), without writing the lists.
+  [[nodiscard]] std::size_t frontierCount() const { return frontier_count_; }
+  [[nodiscard]] std::size_t patchCount() const { return patch_count_; }
 
   // Forgets the followed store: the next update runs the full baseline.
   void reset();
@@ -77,15 +82,20 @@ class FreeSpaceFrontierTracker {
   };
 
   FreeSpaceUpdate runFull(const VoxelStore& store, bool threaded);
-  // result_.patches and ids_ from tiles_, in clusterFrontiers' order (colour, first slot, seed).
-  void assemble();
+  // result_ and ids_ from masks_ and tiles_: the frontier in slot order, the patches in
+  // clusterFrontiers' order (colour, first slot, seed).
+  void assemble() const;
   [[nodiscard]] std::size_t firstSlot(const VoxelStore& store, const Index3& tile, int tile_blocks) const;
 
   FreeSpaceParams params_;
-  FreeSpaceResult result_;
-  std::vector<std::uint64_t> ids_;
+  mutable FreeSpaceResult result_;
+  mutable std::vector<std::uint64_t> ids_;
+  mutable bool assembled_ = true;  // result_ and ids_ are those of the last update
+  bool threaded_ = true;           // the last update's, for assemble()
+  std::size_t frontier_count_ = 0, patch_count_ = 0;
   std::uint64_t next_id_ = 0;
-  std::vector<BlockMask> masks_;  // per slot, the frontier voxels
+  std::vector<BlockMask> masks_;    // per slot, the frontier voxels
+  std::vector<Index3> block_index_;  // per slot, the block's index
   tsl::robin_map<std::uint64_t, Tile, BlockKeyHash> tiles_;  // the tiles with patches, by packed coordinates
   // The followed store as of the last update.
   const VoxelStore* store_ = nullptr;

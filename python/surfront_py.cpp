@@ -1081,7 +1081,7 @@ py::dict insertPointCloud(PyLiveMap& m, const py::object& pts, const py::object&
   } else {
     d["redetected_blocks"] = fu.redetected_blocks;
     d["reclustered_tiles"] = fu.reclustered_tiles;
-    d["patches"] = st.ff_tracker.result().patches.size();
+    d["patches"] = st.ff_tracker.patchCount();
   }
   py::dict stages, stage_counts;
   for (const StageRecord& r : stage_list) {

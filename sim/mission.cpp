@@ -404,10 +404,12 @@ class Runner {
       d.targets = sf.representatives.size();
     };
     auto detectFf = [&](DetectorRecord& d) {
-      // Incremental as well; the result is runFreeSpacePipeline's.
+      // Incremental as well; the result is runFreeSpacePipeline's. Its lists are written on the first
+      // read after the update, which counts with it.
+      const auto t0 = std::chrono::steady_clock::now();
       const FreeSpaceUpdate up = ff_tracker_.update(store, p_.threaded);
       ff = ff_tracker_.result();
-      d.total_ms = up.total_ms;
+      d.total_ms = msSince(t0);
       d.stages = up.stages;
       d.frontier_voxels = ff.frontier.size();
       d.targets = ff.patches.size();

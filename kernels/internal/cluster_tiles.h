@@ -138,8 +138,13 @@ class FrontierHash {
   // Marks a voxel as claimed before any tile runs (a claim of an earlier phase, kept from a previous
   // run); does nothing for a voxel not in the hash. Not for use while tiles run.
   void claim(const Index3& v) {
-    const std::int64_t s = find(blockIndexOf(v));
-    if (s >= 0) blocks_[static_cast<std::size_t>(s)].unclaimed.reset(localIndexOf(v));
+    // Claims come patch by patch, whose voxels come block by block: the last block is cached.
+    const Index3 b = blockIndexOf(v);
+    if (b != claim_block_) {
+      claim_block_ = b;
+      claim_slot_ = find(b);
+    }
+    if (claim_slot_ >= 0) blocks_[static_cast<std::size_t>(claim_slot_)].unclaimed.reset(localIndexOf(v));
   }
   [[nodiscard]] const Index3& tile(std::size_t t) const { return tiles_[t]; }
   [[nodiscard]] const std::uint32_t* tileBegin(std::size_t t) const {
@@ -158,6 +163,8 @@ class FrontierHash {
 
   tsl::robin_map<std::uint64_t, std::uint32_t, BlockKeyHash> slots_;
   tsl::robin_map<std::uint64_t, std::uint32_t, BlockKeyHash> tile_slots_;
+  Index3 claim_block_ = Index3::Constant(INT32_MAX);  // claim()'s cache
+  std::int64_t claim_slot_ = -1;
   std::vector<FrontierBlock> blocks_;
   std::vector<std::uint32_t> ids_by_local_;
   std::vector<Index3> tiles_;
