@@ -45,13 +45,24 @@ struct TsanJoinRelease {
   ~TsanJoinRelease() { __tsan_release(&tokens.join); }
 };
 
+// A named type rather than a lambda: TSan's symbolizer does not demangle the frames of a lambda
+// inside a function with a deduced return type once the body's own type is a nested lambda, and the
+// suppressions match demangled names only.
 template <class Body>
-auto tsanBody(TsanLoopTokens& tokens, const Body& body) {
-  return [&tokens, &body](const auto& arg) {
-    __tsan_acquire(&tokens.fork);
-    const TsanJoinRelease release{tokens};
-    body(arg);
-  };
+struct TsanBody {
+  TsanLoopTokens* tokens;
+  const Body* body;
+  template <class Arg>
+  void operator()(const Arg& arg) const {
+    __tsan_acquire(&tokens->fork);
+    const TsanJoinRelease release{*tokens};
+    (*body)(arg);
+  }
+};
+
+template <class Body>
+TsanBody<Body> tsanBody(TsanLoopTokens& tokens, const Body& body) {
+  return TsanBody<Body>{&tokens, &body};
 }
 
 }  // namespace detail
