@@ -22,13 +22,6 @@
 
 namespace surfront::cli {
 
-std::string defaultCacheDir() {
-  if (const char* x = std::getenv("SURFRONT_CACHE_DIR"); x != nullptr && *x != '\0') return x;
-  if (const char* x = std::getenv("XDG_CACHE_HOME"); x != nullptr && *x != '\0') return std::string(x) + "/surfront";
-  if (const char* h = std::getenv("HOME"); h != nullptr && *h != '\0') return std::string(h) + "/.cache/surfront";
-  return "";
-}
-
 namespace {
 
 WorldStart parseStart(const std::string& text) {
@@ -62,36 +55,11 @@ WorldStart parseStart(const std::string& text) {
 
 World resolveWorld(const std::string& name, const std::vector<std::string>& models_paths,
                    const std::optional<std::string>& start, bool add_floor) {
-  for (const auto& b : builtinWorldNames()) {
-    if (b == name) {
-      World w = builtinWorld(name);
-      if (start) {
-        const WorldStart s = parseStart(*start);
-        w.start = Eigen::Vector2d(s.x, s.y);
-        w.start_yaw = s.yaw;
-      }
-      return w;
-    }
-  }
-  std::error_code ec;
-  if (!std::filesystem::exists(name, ec)) {
-    std::string names;
-    for (const auto& b : builtinWorldNames()) names += (names.empty() ? "" : ", ") + b;
-    throw IoError(name, "--world is neither a built-in world (" + names + ") nor a file");
-  }
   WorldLoadOptions lo;
   lo.models_paths = models_paths;
-  // A ground robot drives on the floor and its sensor must see it: keep the ground plane (as a slab).
-  lo.skip_ground_plane = false;
   if (start) lo.start = parseStart(*start);
   lo.add_floor = add_floor;
-  World w = loadWorld(name, lo);
-  if (!w.has_floor) {
-    throw IoError(name, "the world has no floor (no horizontal surface under a quarter of its footprint in its "
-                        "lowest 0.5 m): the sensor would map no ground to drive on; add a ground plane or floor to "
-                        "the world, or pass --add-floor");
-  }
-  return w;
+  return loadMissionWorld(name, lo);
 }
 
 ExploreOutputs runExploreToDir(const World& world, const MissionParams& params, const std::string& out_dir,

@@ -17,9 +17,6 @@ struct ExploreOutputs {
   nlohmann::json summary;
 };
 
-// Where the observable-surface ground truth is cached: $SURFRONT_CACHE_DIR, else
-// $XDG_CACHE_HOME/surfront, else ~/.cache/surfront ("" when none is set).
-[[nodiscard]] std::string defaultCacheDir();
 // A built-in world by name, or a world file (models paths for model://); `start` is "x,y[,yaw]";
 // `add_floor` adds a floor slab to a world file that has none. Throws IoError naming the file when it
 // has no floor and add_floor is false: the sensor would map no ground for the robot to drive on.

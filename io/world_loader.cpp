@@ -670,4 +670,30 @@ World loadWorld(const std::string& path, const WorldLoadOptions& options) {
   return w;
 }
 
+World loadMissionWorld(const std::string& name, WorldLoadOptions options) {
+  for (const auto& b : builtinWorldNames()) {
+    if (b != name) continue;
+    World w = builtinWorld(name);
+    if (options.start) {
+      w.start = Eigen::Vector2d(options.start->x, options.start->y);
+      w.start_yaw = options.start->yaw;
+    }
+    return w;
+  }
+  std::error_code ec;
+  if (!fs::exists(name, ec)) {
+    std::string names;
+    for (const auto& b : builtinWorldNames()) names += (names.empty() ? "" : ", ") + b;
+    throw IoError(name, "the world is neither a built-in world (" + names + ") nor a file");
+  }
+  options.skip_ground_plane = false;
+  World w = loadWorld(name, options);
+  if (!w.has_floor) {
+    throw IoError(name, "the world has no floor (no horizontal surface under a quarter of its footprint in its "
+                        "lowest 0.5 m): the sensor would map no ground to drive on; add a ground plane or floor to "
+                        "the world, or have one added (surfront explore --add-floor)");
+  }
+  return w;
+}
+
 }  // namespace surfront

@@ -81,6 +81,13 @@ struct WorldLoadOptions {
 // robot plus 0.1 m) from floor_z + 0.05 to floor_z + 1.5 m, else the centre itself.
 [[nodiscard]] World loadWorld(const std::string& path, const WorldLoadOptions& options = {});
 
+// The world of a ground-robot mission: the built-in world of that name (builtinWorld; options.start,
+// when set, replaces its start), else the file loaded with loadWorld, its ground planes kept (the
+// robot drives on the floor and its sensor must see it). Throws IoError naming `name` when it is
+// neither a built-in world nor a file, and when the file's world has no floor (and
+// options.add_floor is off): the sensor would map no ground for the robot to drive on.
+[[nodiscard]] World loadMissionWorld(const std::string& name, WorldLoadOptions options = {});
+
 // SDF from memory: URIs and the default models paths resolve against base_dir as if the text were a
 // file in it; `source_name` names it in errors. The fuzz target's entry point.
 [[nodiscard]] World loadSdfWorldFromString(const std::string& xml, const std::string& base_dir,

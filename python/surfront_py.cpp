@@ -909,13 +909,6 @@ py::dict nextBestView(const MapPtr& d, const py::object& pose, const std::string
 // ---------------------------------------------------------------------------------------------------
 // missions
 
-std::string defaultCacheDir() {
-  if (const char* x = std::getenv("SURFRONT_CACHE_DIR"); x != nullptr && *x != '\0') return x;
-  if (const char* x = std::getenv("XDG_CACHE_HOME"); x != nullptr && *x != '\0') return std::string(x) + "/surfront";
-  if (const char* h = std::getenv("HOME"); h != nullptr && *h != '\0') return std::string(h) + "/.cache/surfront";
-  return "";
-}
-
 struct Mission {
   py::dict summary;
   py::array_t<double> trajectory;  // (M, 4): time_s, x, y, yaw
@@ -935,28 +928,12 @@ Mission explorePy(const std::string& world_name, const std::string& method, std:
   mp.validate();
   if (!progress.is_none() && !PyCallable_Check(progress.ptr()))
     throw py::value_error("progress must be None or a callable taking one dict, got " + describe(progress));
-  bool builtin = false;
-  for (const auto& b : builtinWorldNames()) builtin = builtin || b == world_name;
   MissionResult result;
   Mapper final_map;
   nlohmann::json summary;
   {
     py::gil_scoped_release nogil;
-    World world;
-    if (builtin) {
-      world = builtinWorld(world_name);
-    } else {
-      std::error_code ec;
-      if (!std::filesystem::exists(world_name, ec)) {
-        std::string names;
-        for (const auto& b : builtinWorldNames()) names += (names.empty() ? "" : ", ") + b;
-        throw IoError(world_name, "world is neither a built-in world (" + names + ") nor a file");
-      }
-      WorldLoadOptions lo;
-      lo.skip_ground_plane = false;
-      world = loadWorld(world_name, lo);
-      if (!world.has_floor) throw IoError(world_name, "the world has no floor for the robot to drive on");
-    }
+    const World world = loadMissionWorld(world_name);
     const auto t0 = std::chrono::steady_clock::now();
     const WorldTracer tracer(world.mesh);
     GroundTruthParams gp = mp.groundTruth();

@@ -4,6 +4,7 @@
 #include <array>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
 #include <deque>
 #include <filesystem>
@@ -59,6 +60,13 @@ double segmentDistance2(const Eigen::Vector2d& p, const Eigen::Vector2d& a, cons
 constexpr char kCacheMagic[8] = {'S', 'F', 'G', 'T', 'v', '1', '\n', '\0'};
 
 }  // namespace
+
+std::string defaultCacheDir() {
+  if (const char* x = std::getenv("SURFRONT_CACHE_DIR"); x != nullptr && *x != '\0') return x;
+  if (const char* x = std::getenv("XDG_CACHE_HOME"); x != nullptr && *x != '\0') return std::string(x) + "/surfront";
+  if (const char* h = std::getenv("HOME"); h != nullptr && *h != '\0') return std::string(h) + "/.cache/surfront";
+  return "";
+}
 
 void GroundTruthParams::validate() const {
   auto positive = [](double v, const char* name) {

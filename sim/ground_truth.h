@@ -42,6 +42,10 @@ struct GroundTruthParams {
   [[nodiscard]] std::uint64_t hash() const;
 };
 
+// Where the observable-surface ground truth is cached by default: $SURFRONT_CACHE_DIR, else
+// $XDG_CACHE_HOME/surfront, else ~/.cache/surfront ("" when none is set).
+[[nodiscard]] std::string defaultCacheDir();
+
 // The ground truth of one world (see the top of this file). Immutable once computed, so any number of
 // threads (missions) may share it.
 class GroundTruth {
