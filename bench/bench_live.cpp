@@ -7,8 +7,8 @@
 //   All replay the same scans into a fresh LiveMap each iteration; only the sync and the frontier
 //   step are timed (the insertion, the same in all, is not). Items are scans; counters:
 //   update_ms (mean per scan), sync_ms (its LiveMap::sync part), changed_voxels (mean per scan),
-//   final_full_ms (the full run on the
-//   final map, once), representatives (representatives or patches, at the end).
+//   final_full_ms (the full run on the final map, once), representatives (representatives or
+//   patches, at the end); for the surface tracker, <stage>_ms: each stage's mean time per scan.
 //   <case>: office_mission (tiny_mission in short mode): the scans of an office mission (sf, seed 1, the mission's defaults:
 //           160 x 120 depth images, 3.5 m, 0.1 m map), recorded by the mapper.
 //   FarGrowth/incremental/rooms_<n>: n mapped rooms 20 m apart, one small box 20 m from all of them
@@ -20,6 +20,7 @@
 // mission and two iterations per case, so CI runs the binary in seconds.
 #include <chrono>
 #include <cstdint>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -63,6 +64,7 @@ struct Detector {
   SurfaceFrontierTracker sf_tracker;
   FreeSpaceFrontierTracker ff_tracker;
   Pipeline pipeline;
+  std::map<std::string, double> stage_ms;  // the surface tracker's stage times, summed
 
   // The full run on `store`: its output count and time.
   std::size_t full(const VoxelStore& store, double* ms = nullptr) const {
@@ -77,7 +79,10 @@ struct Detector {
   }
   // The tracker's update: the blocks it found changed.
   std::size_t update(const VoxelStore& store) {
-    return ff ? ff_tracker.update(store).changed_blocks : sf_tracker.update(store).changed_blocks;
+    if (ff) return ff_tracker.update(store).changed_blocks;
+    const FrontierUpdate up = sf_tracker.update(store);
+    for (const StageRecord& r : up.stages) stage_ms[r.name] += r.ms;
+    return up.changed_blocks;
   }
   [[nodiscard]] std::size_t targets() const {
     return ff ? ff_tracker.patchCount() : sf_tracker.result().representatives.size();
@@ -88,6 +93,7 @@ void liveUpdate(benchmark::State& state, bool ff, bool incremental) {
   const std::vector<RecordedScan>& scans = missionScans();
   double update_ms = 0.0, sync_ms = 0.0, changed = 0.0, final_full_ms = 0.0;
   std::size_t reps = 0;
+  std::map<std::string, double> stage_sum;
   for (auto _ : state) {
     LiveMap live(0.1);
     Detector d;
@@ -111,6 +117,7 @@ void liveUpdate(benchmark::State& state, bool ff, bool incremental) {
       changed += static_cast<double>(st.changed_voxels);
     }
     update_ms += ms;
+    for (const auto& [name, t] : d.stage_ms) stage_sum[name] += t;
     state.PauseTiming();
     if (final_full_ms == 0.0) (void)d.full(live.store(), &final_full_ms);
     state.ResumeTiming();
@@ -122,6 +129,7 @@ void liveUpdate(benchmark::State& state, bool ff, bool incremental) {
   state.counters["changed_voxels"] = changed / n;
   state.counters["final_full_ms"] = final_full_ms;
   state.counters["representatives"] = static_cast<double>(reps);
+  for (const auto& [name, t] : stage_sum) state.counters[name + "_ms"] = t / n;
 }
 
 // A mapped room at x0: a floor, two walls, a table; the rest of its box free, Unknown around.

@@ -300,8 +300,8 @@ class BoundaryOp {
 };
 
 VoxelSet boundaryImpl(const VoxelStore& store, const SurfaceNormals& normals, const VoxelSet& edges,
-                      const BoundaryParams& params, const SlotIndex* previous, const StageReuse& reuse,
-                      bool threaded) {
+                      const SlotIndex* edge_index_given, const BoundaryParams& params, const VoxelSet* previous,
+                      const SlotIndex* previous_index, const StageReuse& reuse, SlotIndex* index, bool threaded) {
   params.validate();
   checkNormalsMatch(store, normals, "filterBoundary");
   if (edges.normals.size() != edges.voxels.size()) {
@@ -309,29 +309,33 @@ VoxelSet boundaryImpl(const VoxelStore& store, const SurfaceNormals& normals, co
   }
   SlotIndex own;
   const SlotIndex& exposed = exposedSlots(store, normals, &own, threaded);
-  const SlotIndex edge_index(store, edges.voxels, threaded);
+  SlotIndex own_edges;
+  if (edge_index_given == nullptr) own_edges = SlotIndex(store, edges.voxels, threaded);
+  const SlotIndex& edge_index = edge_index_given != nullptr ? *edge_index_given : own_edges;
   std::vector<std::uint8_t> flags(edges.voxels.size(), 0);
   const BoundaryOp op(store, exposed, normals, edge_index, params, flags.data());
   if (previous == nullptr) {
     store.forEachBlock(op, threaded, 4);
-  } else {
-    auto copy = [&](std::size_t slot) { carryFlags(edge_index, *previous, slot, flags.data()); };
-    store.forEachBlock(ReuseOp<BoundaryOp, decltype(copy)>{op, copy, reuse}, threaded, 4);
+    return selectVoxels(edges.voxels, edges.normals, flags, threaded);
   }
-  return selectVoxels(edges.voxels, edges.normals, flags, threaded);
+  forEachListedBlock(store, recomputedSlots(store, reuse), op, threaded, 4);
+  return assembleSelection(store, edge_index, edges.voxels, edges.normals, flags, reuse, *previous, *previous_index,
+                           index, threaded);
 }
 
 }  // namespace
 
 VoxelSet filterBoundary(const VoxelStore& store, const SurfaceNormals& normals, const VoxelSet& edges,
                         const BoundaryParams& params, bool threaded) {
-  return boundaryImpl(store, normals, edges, params, nullptr, {}, threaded);
+  return boundaryImpl(store, normals, edges, nullptr, params, nullptr, nullptr, {}, nullptr, threaded);
 }
 
 VoxelSet filterBoundaryReusing(const VoxelStore& store, const SurfaceNormals& normals, const VoxelSet& edges,
-                               const BoundaryParams& params, const SlotIndex& previous_frontier,
-                               const StageReuse& reuse, bool threaded) {
-  return boundaryImpl(store, normals, edges, params, &previous_frontier, reuse, threaded);
+                               const SlotIndex& edge_index, const BoundaryParams& params,
+                               const VoxelSet& previous_frontier, const SlotIndex& previous_index,
+                               const StageReuse& reuse, SlotIndex* index, bool threaded) {
+  return boundaryImpl(store, normals, edges, &edge_index, params, &previous_frontier, &previous_index, reuse, index,
+                      threaded);
 }
 
 }  // namespace surfront

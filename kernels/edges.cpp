@@ -374,7 +374,8 @@ class EdgeOp {
 };
 
 VoxelSet edgesImpl(const VoxelStore& store, const SurfaceNormals& normals, const EdgeParams& params,
-                   const SlotIndex* previous, const StageReuse& reuse, bool threaded) {
+                   const VoxelSet* previous, const SlotIndex* previous_index, const StageReuse& reuse,
+                   SlotIndex* index, bool threaded) {
   params.validate();
   checkNormalsMatch(store, normals, "detectEdges");
   SlotIndex own;
@@ -384,23 +385,24 @@ VoxelSet edgesImpl(const VoxelStore& store, const SurfaceNormals& normals, const
   const EdgeOp op(store, exposed, normals, params, flags.data(), call);
   if (previous == nullptr) {
     store.forEachBlock(op, threaded, 4);
-  } else {
-    auto copy = [&](std::size_t slot) { carryFlags(exposed, *previous, slot, flags.data()); };
-    store.forEachBlock(ReuseOp<EdgeOp, decltype(copy)>{op, copy, reuse}, threaded, 4);
+    return selectVoxels(normals.voxels, normals.normals, flags, threaded);
   }
-  return selectVoxels(normals.voxels, normals.normals, flags, threaded);
+  forEachListedBlock(store, recomputedSlots(store, reuse), op, threaded, 4);
+  return assembleSelection(store, exposed, normals.voxels, normals.normals, flags, reuse, *previous, *previous_index,
+                           index, threaded);
 }
 
 }  // namespace
 
 VoxelSet detectEdges(const VoxelStore& store, const SurfaceNormals& normals, const EdgeParams& params,
                      bool threaded) {
-  return edgesImpl(store, normals, params, nullptr, {}, threaded);
+  return edgesImpl(store, normals, params, nullptr, nullptr, {}, nullptr, threaded);
 }
 
 VoxelSet detectEdgesReusing(const VoxelStore& store, const SurfaceNormals& normals, const EdgeParams& params,
-                            const SlotIndex& previous_edges, const StageReuse& reuse, bool threaded) {
-  return edgesImpl(store, normals, params, &previous_edges, reuse, threaded);
+                            const VoxelSet& previous_edges, const SlotIndex& previous_index, const StageReuse& reuse,
+                            SlotIndex* index, bool threaded) {
+  return edgesImpl(store, normals, params, &previous_edges, &previous_index, reuse, index, threaded);
 }
 
 }  // namespace surfront

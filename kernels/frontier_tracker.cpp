@@ -89,52 +89,106 @@ std::int32_t neighborOf(const VoxelStore& store, std::size_t slot, int local, in
   return store.neighborSlot(slot, i);
 }
 
-// Voxels bucketed in cubic cells, for the ones within a squared distance of a voxel.
+// Voxels bucketed in cubic cells, for the ones within a squared distance of a voxel. Each cell lists
+// its occupied neighbour cells, found on first use (27 lookups a cell, not a voxel), so the closure
+// over a cluster costs a hash lookup per seed only.
 class VoxelGrid {
  public:
-  VoxelGrid(const std::vector<Index3>& voxels, int cell) : voxels_(&voxels), cell_(cell) {
-    std::vector<std::pair<std::uint64_t, std::uint32_t>> keyed(voxels.size());
-    for (std::size_t i = 0; i < voxels.size(); ++i) keyed[i] = {keyOf(cellOf(voxels[i])), static_cast<std::uint32_t>(i)};
-    std::sort(keyed.begin(), keyed.end());
-    order_.resize(keyed.size());
-    for (std::size_t i = 0; i < keyed.size(); ++i) {
-      order_[i] = keyed[i].second;
-      auto [it, fresh] = cells_.try_emplace(keyed[i].first, static_cast<std::uint32_t>(i), static_cast<std::uint32_t>(i + 1));
-      if (!fresh) it.value().second = static_cast<std::uint32_t>(i + 1);
+  VoxelGrid() = default;
+  VoxelGrid(const std::vector<Index3>& voxels, int cell) : cell_(cell), cell_of_(voxels.size()) {
+    for (std::size_t i = 0; i < voxels.size(); ++i) {
+      const auto [it, fresh] = ids_.try_emplace(keyOf(cellOf(voxels[i])), static_cast<std::uint32_t>(cells_.size()));
+      if (fresh) cells_.push_back(Cell{});
+      cell_of_[i] = it->second;
+      ++cells_[it->second].end;
+    }
+    std::uint32_t at = 0;
+    for (Cell& c : cells_) {
+      c.begin = at;
+      at += c.end;
+      c.end = c.begin;
+    }
+    points_.resize(voxels.size());
+    index_.resize(voxels.size());
+    for (std::size_t i = 0; i < voxels.size(); ++i) {
+      Cell& c = cells_[cell_of_[i]];
+      points_[c.end] = voxels[i];
+      index_[c.end++] = static_cast<std::uint32_t>(i);
     }
   }
 
-  // Calls f(index) for every voxel within squared voxel distance reach2 of v.
+  [[nodiscard]] std::size_t size() const { return cell_of_.size(); }
+
+  // Calls f(index) for every listed voxel within squared voxel distance reach2 of v, which need not
+  // be listed.
   template <class F>
   void near(const Index3& v, double reach2, F&& f) const {
     const Index3 c = cellOf(v);
+    const auto it = ids_.find(keyOf(c));
+    if (it != ids_.end()) {
+      nearCell(it->second, v, reach2, f);
+      return;
+    }
     for (int dz = -1; dz <= 1; ++dz)
       for (int dy = -1; dy <= 1; ++dy)
         for (int dx = -1; dx <= 1; ++dx) {
-          const auto it = cells_.find(keyOf(c + Index3(dx, dy, dz)));
-          if (it == cells_.end()) continue;
-          for (std::uint32_t k = it->second.first; k < it->second.second; ++k) {
-            const std::uint32_t i = order_[k];
-            if (static_cast<double>(((*voxels_)[i] - v).squaredNorm()) <= reach2) f(i);
-          }
+          const auto n = ids_.find(keyOf(c + Index3(dx, dy, dz)));
+          if (n != ids_.end()) scan(cells_[n->second], v, reach2, f);
         }
+  }
+  // The same for the listed voxel i.
+  template <class F>
+  void nearListed(std::uint32_t i, const Index3& v, double reach2, F&& f) const {
+    nearCell(cell_of_[i], v, reach2, f);
   }
 
  private:
+  struct Cell {
+    std::uint32_t begin = 0, end = 0;  // its voxels in points_ / index_
+    std::int32_t neighbors_from = -1;  // its occupied neighbour cells (itself included) in neighbors_
+    std::uint8_t neighbor_count = 0;
+  };
+
+  template <class F>
+  void nearCell(std::uint32_t id, const Index3& v, double reach2, F&& f) const {
+    if (cells_[id].neighbors_from < 0) link(id);
+    const Cell& c = cells_[id];
+    for (int k = 0; k < c.neighbor_count; ++k) scan(cells_[neighbors_[static_cast<std::size_t>(c.neighbors_from + k)]], v, reach2, f);
+  }
+  template <class F>
+  void scan(const Cell& c, const Index3& v, double reach2, F&& f) const {
+    for (std::uint32_t k = c.begin; k < c.end; ++k)
+      if (static_cast<double>((points_[k] - v).squaredNorm()) <= reach2) f(index_[k]);
+  }
+  void link(std::uint32_t id) const {
+    const Index3 c = cellOf(points_[cells_[id].begin]);
+    cells_[id].neighbors_from = static_cast<std::int32_t>(neighbors_.size());
+    for (int dz = -1; dz <= 1; ++dz)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dx = -1; dx <= 1; ++dx) {
+          const auto n = ids_.find(keyOf(c + Index3(dx, dy, dz)));
+          if (n == ids_.end()) continue;
+          neighbors_.push_back(n->second);
+          ++cells_[id].neighbor_count;
+        }
+  }
   [[nodiscard]] Index3 cellOf(const Index3& v) const {
     auto fdiv = [this](int a) { return a >= 0 ? a / cell_ : -((-a + cell_ - 1) / cell_); };
     return Index3(fdiv(v.x()), fdiv(v.y()), fdiv(v.z()));
   }
   [[nodiscard]] static std::uint64_t keyOf(const Index3& c) { return packBlockIndex(c); }
 
-  const std::vector<Index3>* voxels_;
-  int cell_;
-  std::vector<std::uint32_t> order_;
-  tsl::robin_map<std::uint64_t, std::pair<std::uint32_t, std::uint32_t>, BlockKeyHash> cells_;
+  int cell_ = 1;
+  std::vector<std::uint32_t> cell_of_;  // per listed voxel: its cell
+  std::vector<Index3> points_;          // the voxels, cell by cell
+  std::vector<std::uint32_t> index_;    // their positions in the list
+  tsl::robin_map<std::uint64_t, std::uint32_t, BlockKeyHash> ids_;
+  mutable std::vector<Cell> cells_;
+  mutable std::vector<std::uint32_t> neighbors_;
 };
 
-// The thinned voxels (indices into `voxels`) linked to a seed voxel, transitively, where linked is
-// within squared voxel distance reach2.
+// The listed voxels (indices into `voxels`) linked to a seed voxel, transitively, where linked is
+// within squared voxel distance reach2; ascending.
 std::vector<std::uint32_t> clustersNear(const std::vector<Index3>& voxels, const VoxelGrid& grid,
                                         const std::vector<Index3>& seeds, double reach2) {
   std::vector<std::uint8_t> seen(voxels.size(), 0);
@@ -145,7 +199,7 @@ std::vector<std::uint32_t> clustersNear(const std::vector<Index3>& voxels, const
     out.push_back(i);
   };
   for (const Index3& s : seeds) grid.near(s, reach2, visit);
-  for (std::size_t k = 0; k < out.size(); ++k) grid.near(voxels[out[k]], reach2, visit);
+  for (std::size_t k = 0; k < out.size(); ++k) grid.nearListed(out[k], voxels[out[k]], reach2, visit);
   std::sort(out.begin(), out.end());
   return out;
 }
@@ -179,6 +233,20 @@ std::uint64_t pointKey(const Eigen::Vector3d& p) {
 
 }  // namespace
 
+struct SurfaceFrontierTracker::ThinnedGrid {
+  VoxelGrid grid;
+};
+SurfaceFrontierTracker::ThinnedGridSlot::ThinnedGridSlot() = default;
+SurfaceFrontierTracker::ThinnedGridSlot::ThinnedGridSlot(const ThinnedGridSlot&) {}
+SurfaceFrontierTracker::ThinnedGridSlot::ThinnedGridSlot(ThinnedGridSlot&&) noexcept = default;
+SurfaceFrontierTracker::ThinnedGridSlot& SurfaceFrontierTracker::ThinnedGridSlot::operator=(const ThinnedGridSlot&) {
+  grid.reset();
+  return *this;
+}
+SurfaceFrontierTracker::ThinnedGridSlot& SurfaceFrontierTracker::ThinnedGridSlot::operator=(ThinnedGridSlot&&) noexcept =
+    default;
+SurfaceFrontierTracker::ThinnedGridSlot::~ThinnedGridSlot() = default;
+
 SurfaceFrontierTracker::SurfaceFrontierTracker(const PipelineParams& params) : pipeline_(params) {}
 
 void SurfaceFrontierTracker::reset() {
@@ -191,6 +259,7 @@ void SurfaceFrontierTracker::reset() {
   edge_index_ = SlotIndex();
   frontier_index_ = SlotIndex();
   thinned_masks_.clear();
+  thinned_grid_.grid.reset();
 }
 
 std::vector<SurfaceFrontierTracker::ContourPart> SurfaceFrontierTracker::partsOf(
@@ -272,6 +341,7 @@ FrontierUpdate SurfaceFrontierTracker::runFull(const VoxelStore& store, bool thr
   edge_index_ = SlotIndex(store, result_.edges.voxels, threaded);
   frontier_index_ = SlotIndex(store, result_.frontier.voxels, threaded);
   thinned_masks_.assign(store.blockCount(), BlockMask{});
+  thinned_grid_.grid.reset();
   for (const Index3& v : result_.thinned.voxels)
     thinned_masks_[static_cast<std::size_t>(store.findSlot(blockIndexOf(v)))].set(localIndexOf(v));
   store_ = &store;
@@ -365,13 +435,16 @@ FrontierUpdate SurfaceFrontierTracker::update(const VoxelStore& store, bool thre
   const std::vector<std::uint8_t> dirty_e = dilateSlots(store, changed, halo.edges);
   const std::vector<std::uint8_t> dirty_b = dilateSlots(store, changed, halo.boundary);
   up.recomputed_blocks = static_cast<std::size_t>(std::count(dirty_b.begin(), dirty_b.end(), 1));
-  SurfaceNormals normals = computeNormalsReusing(store, p.normals, result_.normals, {&dirty_n}, threaded);
+  SurfaceNormals normals =
+      computeNormalsReusing(store, p.normals, result_.normals, {&dirty_n, block_count_}, threaded);
   record("normals", normals.voxels.size());
-  VoxelSet edges = detectEdgesReusing(store, normals, p.edges, edge_index_, {&dirty_e}, threaded);
+  SlotIndex edge_index, frontier_index;
+  VoxelSet edges = detectEdgesReusing(store, normals, p.edges, result_.edges, edge_index_, {&dirty_e, block_count_},
+                                      &edge_index, threaded);
   record("edges", edges.voxels.size());
-  VoxelSet frontier = filterBoundaryReusing(store, normals, edges, p.boundary, frontier_index_, {&dirty_b}, threaded);
+  VoxelSet frontier = filterBoundaryReusing(store, normals, edges, edge_index, p.boundary, result_.frontier,
+                                            frontier_index_, {&dirty_b, block_count_}, &frontier_index, threaded);
   record("boundary", frontier.voxels.size());
-  SlotIndex frontier_index(store, frontier.voxels, threaded);
 
   // 4: the frontier voxels whose membership or normal changed (only in blocks the filter redid), and
   // the components that hold or touch one, thinned again.
@@ -470,9 +543,14 @@ FrontierUpdate SurfaceFrontierTracker::update(const VoxelStore& store, bool thre
     const double reach_vox = p.contours.d_merge_m / res;
     const double reach2 = std::max(3.0, reach_vox * reach_vox * (1.0 + 1e-9));
     const int cell = std::max(1, static_cast<int>(std::ceil(std::sqrt(reach2))));
-    const VoxelGrid old_grid(result_.thinned.voxels, cell), new_grid(thinned.voxels, cell);
-    const std::vector<std::uint32_t> old_near = clustersNear(result_.thinned.voxels, old_grid, delta_t, reach2);
-    const std::vector<std::uint32_t> new_near = clustersNear(thinned.voxels, new_grid, delta_t, reach2);
+    // The grid of the previous thinned voxels is the one the previous update built (the thinned list
+    // is the same when no thinned voxel changed).
+    std::unique_ptr<ThinnedGrid>& old_grid = thinned_grid_.grid;
+    if (!old_grid) old_grid = std::make_unique<ThinnedGrid>(ThinnedGrid{VoxelGrid(result_.thinned.voxels, cell)});
+    auto new_grid = std::make_unique<ThinnedGrid>(ThinnedGrid{VoxelGrid(thinned.voxels, cell)});
+    const std::vector<std::uint32_t> old_near = clustersNear(result_.thinned.voxels, old_grid->grid, delta_t, reach2);
+    const std::vector<std::uint32_t> new_near = clustersNear(thinned.voxels, new_grid->grid, delta_t, reach2);
+    old_grid = std::move(new_grid);
     tsl::robin_set<std::uint64_t, BlockKeyHash> old_set;
     for (const std::uint32_t i : old_near) old_set.insert(packVoxelIndex(result_.thinned.voxels[i]));
     for (std::size_t c = 0; c < result_.contours.size(); ++c)
@@ -591,7 +669,7 @@ FrontierUpdate SurfaceFrontierTracker::update(const VoxelStore& store, bool thre
   std::sort(removed.begin(), removed.end());
   up.added = std::move(added);
   up.removed = std::move(removed);
-  edge_index_ = SlotIndex(store, result_.edges.voxels, threaded);
+  edge_index_ = std::move(edge_index);
   frontier_index_ = std::move(frontier_index);
   version_ = store.version();
   block_count_ = store.blockCount();

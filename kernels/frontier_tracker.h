@@ -16,6 +16,7 @@
 
 #include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -98,6 +99,19 @@ class SurfaceFrontierTracker {
   std::size_t block_count_ = 0;
   SlotIndex edge_index_, frontier_index_;  // of result_.edges and result_.frontier
   std::vector<BlockMask> thinned_masks_;   // per slot, the thinned voxels
+  // The contour stage's grid of result_.thinned (frontier_tracker.cpp), kept for the next update; a
+  // copy of the tracker starts without it (it is rebuilt when needed).
+  struct ThinnedGrid;
+  struct ThinnedGridSlot {
+    std::unique_ptr<ThinnedGrid> grid;
+    ThinnedGridSlot();
+    ThinnedGridSlot(const ThinnedGridSlot&);
+    ThinnedGridSlot(ThinnedGridSlot&&) noexcept;
+    ThinnedGridSlot& operator=(const ThinnedGridSlot&);
+    ThinnedGridSlot& operator=(ThinnedGridSlot&&) noexcept;
+    ~ThinnedGridSlot();
+  };
+  ThinnedGridSlot thinned_grid_;
 };
 
 }  // namespace surfront

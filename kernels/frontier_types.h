@@ -53,6 +53,11 @@ class ExposedIndex {
   // order requirements and errors are SlotIndex's.
   ExposedIndex(const VoxelStore& store, const std::vector<Index3>& exposed, bool threaded = true)
       : store_(&store), slots_(store, exposed, threaded), size_(exposed.size()) {}
+  // The index of the store's own exposed list (store.exposedVoxels()), from its per-block masks:
+  // nothing is read per voxel. The list must be up to date (std::logic_error otherwise).
+  explicit ExposedIndex(const VoxelStore& store) : store_(&store), size_(store.exposedVoxels().size()) {
+    slots_ = SlotIndex::ofMasks(store, store.exposedMasks());
+  }
   // Position of v in the list, or -1.
   [[nodiscard]] std::int64_t find(const Index3& v) const {
     return store_ == nullptr ? -1 : slots_.find(store_->findBlock(blockIndexOf(v)), localIndexOf(v));

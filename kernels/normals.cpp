@@ -372,21 +372,28 @@ SurfaceNormals normalsImpl(const VoxelStore& store, const NormalParams& params, 
   });
   out.normals.resize(out.voxels.size());
   out.valid.resize(out.voxels.size());
-  out.index = ExposedIndex(store, out.voxels, threaded);
+  out.index = ExposedIndex(store);
   const SlotIndex& exposed = out.index.slots();
   const std::uint64_t call = newKernelCall();
-  // A slot kept from the previous run has the same exposed voxels, so its range copies over.
-  auto copy = [&](std::size_t slot) {
+  std::vector<std::size_t> redo;
+  if (previous != nullptr) {
+    // A slot kept from the previous run has the same exposed voxels, so its range copies over.
     const SlotIndex& before = previous->index.slots();
-    const std::uint32_t from = before.begin(slot), to = exposed.begin(slot), n = exposed.count(slot);
-    std::copy_n(previous->normals.begin() + from, n, out.normals.begin() + to);
-    std::copy_n(previous->valid.begin() + from, n, out.valid.begin() + to);
-  };
+    forRanges(store.blockCount(), kReuseSlotRange, threaded, [&](std::size_t first, std::size_t last) {
+      for (std::size_t s = first; s < last; ++s) {
+        if (reuse.recompute(s)) continue;
+        const std::uint32_t from = before.begin(s), to = exposed.begin(s), n = exposed.count(s);
+        std::copy_n(previous->normals.begin() + from, n, out.normals.begin() + to);
+        std::copy_n(previous->valid.begin() + from, n, out.valid.begin() + to);
+      }
+    });
+    redo = recomputedSlots(store, reuse);
+  }
   auto run = [&](auto op) {
     if (previous == nullptr) {
       store.forEachBlock(op, threaded, 4);
     } else {
-      store.forEachBlock(ReuseOp<decltype(op), decltype(copy)>{op, copy, reuse}, threaded, 4);
+      forEachListedBlock(store, redo, op, threaded, 4);
     }
   };
   if (params.radius_vox == 1) {

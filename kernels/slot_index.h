@@ -5,6 +5,7 @@
 #include <array>
 #include <bit>
 #include <cstdint>
+#include <span>
 #include <vector>
 
 #include <surfront/map/voxel_store.h>
@@ -38,6 +39,11 @@ class SlotIndex {
   // std::invalid_argument. One hash lookup per block run; the list is scanned and the masks filled
   // in parallel when `threaded` (the index is the same either way).
   SlotIndex(const VoxelStore& store, const std::vector<Index3>& voxels, bool threaded = true);
+  // The index of a list that holds, slot by slot in increasing slot order, the voxels of masks[slot]
+  // in increasing local index (masks.size() == store.blockCount(), else std::invalid_argument): one
+  // pass over the slots, none over the voxels. The store's own exposed list is such a list
+  // (VoxelStore::exposedMasks()).
+  [[nodiscard]] static SlotIndex ofMasks(const VoxelStore& store, std::span<const BlockMask> masks);
 
   // True when built over this store object's blocks (not a copy of it).
   [[nodiscard]] bool builtFor(const VoxelStore& store) const {

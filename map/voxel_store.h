@@ -276,6 +276,8 @@ class VoxelStore {
   void refreshExposed(bool threaded = true);
   // The mask of block `slot`'s exposed voxels. Requires exposedUpToDate().
   [[nodiscard]] const BlockMask& exposedMask(std::size_t slot) const { return exposed_masks_[slot]; }
+  // All blocks' exposed masks, by slot. Requires exposedUpToDate().
+  [[nodiscard]] const std::vector<BlockMask>& exposedMasks() const { return exposed_masks_; }
   // Whether the exposed list reflects the last edit.
   [[nodiscard]] bool exposedUpToDate() const { return exposed_version_ == version_; }
   // Throws std::logic_error when the store was edited after the last refreshExposed().

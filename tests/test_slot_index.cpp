@@ -74,6 +74,34 @@ TEST(SlotIndex, SubsetInExposedOrderMatchesReference) {
   expectIndexes(store, {}, SlotIndex(store, {}));
 }
 
+TEST(SlotIndex, FromMasksEqualsFromList) {
+  const VoxelStore store = randomStore(8);
+  // The store's exposed masks give the index of its exposed list.
+  const SlotIndex of_masks = SlotIndex::ofMasks(store, store.exposedMasks());
+  EXPECT_TRUE(of_masks.builtFor(store));
+  expectIndexes(store, store.exposedVoxels(), of_masks);
+  const ExposedIndex exposed(store);
+  EXPECT_EQ(exposed.size(), store.exposedVoxels().size());
+  for (std::size_t i = 0; i < store.exposedVoxels().size(); i += 97)
+    EXPECT_EQ(exposed.find(store.exposedVoxels()[i]), static_cast<std::int64_t>(i));
+  // Any masks: the list they describe, slot by slot.
+  std::mt19937 rng(9);
+  std::vector<BlockMask> masks(store.blockCount());
+  std::vector<Index3> listed;
+  for (std::size_t slot = 0; slot < store.blockCount(); ++slot)
+    for (int l = 0; l < kBlockVoxels; ++l)
+      if (rng() % 7 == 0) {
+        masks[slot].set(l);
+        listed.push_back(store.blocks()[slot].voxelIndex(l));
+      }
+  expectIndexes(store, listed, SlotIndex::ofMasks(store, masks));
+  masks.pop_back();
+  EXPECT_THROW((void)SlotIndex::ofMasks(store, masks), std::invalid_argument);
+  VoxelStore edited = store;
+  edited.setState(Index3(0, 0, 0), VoxelState::kUnknown);
+  EXPECT_THROW(ExposedIndex{edited}, std::logic_error);
+}
+
 // The first i >= from with exposed[i - 1] and exposed[i] in one block.
 std::size_t pairInOneBlockFrom(const std::vector<Index3>& exposed, std::size_t from) {
   std::size_t i = from;

@@ -6,9 +6,11 @@
 #pragma once
 
 #include <cstddef>
+#include <algorithm>
 #include <cstdint>
 #include <vector>
 
+#include <surfront/core/parallel.h>
 #include <surfront/kernels/boundary_filter.h>
 #include <surfront/kernels/edges.h>
 #include <surfront/kernels/frontier_types.h>
@@ -19,38 +21,93 @@
 namespace surfront {
 
 // Which slots of the store a stage recomputes: those flagged in `dirty`, and every slot at or beyond
-// its length (blocks added since the previous run). The previous run's output comes with the index of
-// its voxels by slot (SlotIndex, built on the store as it was then: only its per-slot arrays are read).
+// prior_slots or the length of `dirty` (blocks added since the previous run).
 struct StageReuse {
   const std::vector<std::uint8_t>* dirty = nullptr;
+  std::size_t prior_slots = 0;  // the store's block count at the previous run
 
   [[nodiscard]] bool recompute(std::size_t slot) const {
-    return dirty == nullptr || slot >= dirty->size() || (*dirty)[slot] != 0;
+    return dirty == nullptr || slot >= prior_slots || slot >= dirty->size() || (*dirty)[slot] != 0;
   }
 };
 
-// A forEachBlock op that runs `op` on the slots `reuse` recomputes and `copy(slot)` on the others.
-template <class Op, class Copy>
-struct ReuseOp {
-  Op op;
-  Copy copy;
-  StageReuse reuse;
-  void operator()(const VoxelBlock& b, std::size_t slot) {
-    if (reuse.recompute(slot)) {
-      op(b, slot);
-    } else {
-      copy(slot);
+// The store's slots that `reuse` recomputes, ascending.
+[[nodiscard]] inline std::vector<std::size_t> recomputedSlots(const VoxelStore& store, const StageReuse& reuse) {
+  std::vector<std::size_t> out;
+  for (std::size_t s = 0; s < store.blockCount(); ++s)
+    if (reuse.recompute(s)) out.push_back(s);
+  return out;
+}
+
+// Slots per range where a reusing stage walks all the store's slots (copies, masks): a few
+// instructions a slot, so a range is large and a small map is one range.
+inline constexpr std::size_t kReuseSlotRange = 512;
+
+// Runs a forEachBlock op on the listed slots only, in parallel ranges of `grain` slots when
+// `threaded` (each range with its own copy of op, as forEachBlock).
+template <class Op>
+void forEachListedBlock(const VoxelStore& store, const std::vector<std::size_t>& slots, const Op& op, bool threaded,
+                        std::size_t grain) {
+  forRanges(slots.size(), grain, threaded, [&](std::size_t first, std::size_t last) {
+    Op local = op;
+    for (std::size_t i = first; i < last; ++i) local(store.blocks()[slots[i]], slots[i]);
+  });
+}
+
+// The output of a selection stage (a subset of a base list: the edges of the exposed voxels, the
+// frontier of the edges) that ran on the slots `reuse` recomputes only: there, the base voxels whose
+// flag is set (flags aligned with the base list, `base` its index); elsewhere, the slot's part of the
+// previous output (`previous`, indexed by previous_index), which a slot outside the stage's halo of
+// every change keeps. Returns the set in exposed order and writes its index to *index, both from the
+// per-slot masks: a kept slot costs its copy only.
+[[nodiscard]] inline VoxelSet assembleSelection(const VoxelStore& store, const SlotIndex& base,
+                                                const std::vector<Index3>& base_voxels,
+                                                const std::vector<Eigen::Vector3f>& base_normals,
+                                                const std::vector<std::uint8_t>& flags, const StageReuse& reuse,
+                                                const VoxelSet& previous, const SlotIndex& previous_index,
+                                                SlotIndex* index, bool threaded) {
+  const std::size_t n = store.blockCount();
+  std::vector<BlockMask> masks(n);
+  forRanges(n, kReuseSlotRange, threaded, [&](std::size_t first, std::size_t last) {
+    for (std::size_t s = first; s < last; ++s) {
+      if (!reuse.recompute(s)) {
+        masks[s] = previous_index.mask(s);
+        continue;
+      }
+      std::uint32_t pos = base.begin(s);
+      base.mask(s).forEachSet([&](int l) {
+        if (flags[pos++] != 0) masks[s].set(l);
+      });
     }
-  }
-};
-
-// Marks flags[pos] for the voxels of block `slot` listed in `list` (positions from list.begin(slot))
-// that `before` listed: the previous output of a selection stage, carried over for a slot it keeps.
-inline void carryFlags(const SlotIndex& list, const SlotIndex& before, std::size_t slot, std::uint8_t* flags) {
-  if (slot >= before.slotCount()) return;
-  const BlockMask& was = before.mask(slot);
-  std::uint32_t pos = list.begin(slot);
-  list.mask(slot).forEachSet([&](int l) { flags[pos++] = was.test(l) ? 1 : 0; });
+  });
+  *index = SlotIndex::ofMasks(store, masks);
+  VoxelSet out;
+  const std::size_t total = n == 0 ? 0 : index->begin(n - 1) + index->count(n - 1);
+  out.voxels.resize(total);
+  out.normals.resize(total);
+  forRanges(n, kReuseSlotRange, threaded, [&](std::size_t first, std::size_t last) {
+    for (std::size_t s = first; s < last; ++s) {
+      const std::uint32_t count = index->count(s);
+      if (count == 0) continue;
+      std::uint32_t k = index->begin(s);
+      if (!reuse.recompute(s)) {
+        const std::uint32_t from = previous_index.begin(s);
+        std::copy_n(previous.voxels.begin() + from, count, out.voxels.begin() + k);
+        std::copy_n(previous.normals.begin() + from, count, out.normals.begin() + k);
+        continue;
+      }
+      std::uint32_t pos = base.begin(s);
+      base.mask(s).forEachSet([&](int) {
+        if (flags[pos] != 0) {
+          out.voxels[k] = base_voxels[pos];
+          out.normals[k] = base_normals[pos];
+          ++k;
+        }
+        ++pos;
+      });
+    }
+  });
+  return out;
 }
 
 // computeNormals, recomputing only the slots `reuse` names; the rest are copied from `previous`
@@ -60,17 +117,20 @@ inline void carryFlags(const SlotIndex& list, const SlotIndex& before, std::size
                                                    const SurfaceNormals& previous, const StageReuse& reuse,
                                                    bool threaded = true);
 
-// detectEdges, recomputing only the slots `reuse` names; elsewhere an exposed voxel is an edge when it
-// was one before (previous_edges: the SlotIndex of the previous edge set).
+// detectEdges, recomputing only the slots `reuse` names; elsewhere a slot's edges are the previous
+// ones (previous_edges, indexed by previous_index). Writes the edges' SlotIndex to *index.
 [[nodiscard]] VoxelSet detectEdgesReusing(const VoxelStore& store, const SurfaceNormals& normals,
-                                          const EdgeParams& params, const SlotIndex& previous_edges,
-                                          const StageReuse& reuse, bool threaded = true);
+                                          const EdgeParams& params, const VoxelSet& previous_edges,
+                                          const SlotIndex& previous_index, const StageReuse& reuse,
+                                          SlotIndex* index, bool threaded = true);
 
-// filterBoundary, recomputing only the slots `reuse` names; elsewhere an edge voxel is a frontier voxel
-// when it was one before (previous_frontier: the SlotIndex of the previous frontier set).
+// filterBoundary, recomputing only the slots `reuse` names; elsewhere a slot's frontier voxels are the
+// previous ones (previous_frontier, indexed by previous_index). `edge_index` is the SlotIndex of
+// `edges` on `store`. Writes the frontier's SlotIndex to *index.
 [[nodiscard]] VoxelSet filterBoundaryReusing(const VoxelStore& store, const SurfaceNormals& normals,
-                                             const VoxelSet& edges, const BoundaryParams& params,
-                                             const SlotIndex& previous_frontier, const StageReuse& reuse,
-                                             bool threaded = true);
+                                             const VoxelSet& edges, const SlotIndex& edge_index,
+                                             const BoundaryParams& params, const VoxelSet& previous_frontier,
+                                             const SlotIndex& previous_index, const StageReuse& reuse,
+                                             SlotIndex* index, bool threaded = true);
 
 }  // namespace surfront
