@@ -112,6 +112,16 @@ struct RayPlan {
       false};
 }
 
+// A point's ray as the first pass over the cloud finds it, for the walks to read: the end of its free
+// ray (planRay), that end's cell when it lies in the key range, and whether the end is the point
+// (then the end's cell is the occupied key).
+struct PointRay {
+  Eigen::Vector3f end;
+  Index3 end_cell;
+  bool end_in_range;
+  bool occupied;
+};
+
 std::string pointText(const octomap::point3d& p) {
   char buf[96];
   std::snprintf(buf, sizeof buf, "(%.9g, %.9g, %.9g)", static_cast<double>(p.x()),
@@ -299,20 +309,21 @@ class KeyMarker {
 };
 
 // Traverses the rays of points [begin, end) and marks their keys.
-void markChunk(const octomap::Pointcloud& cloud, std::size_t begin, std::size_t end,
-               const Eigen::Vector3f& origin, bool origin_in_range, double resolution,
-               double max_range, KeyMarker& marker) {
+void markChunk(const PointRay* rays, std::size_t begin, std::size_t end, const Eigen::Vector3f& origin,
+               const Index3& origin_cell, bool origin_in_range, double resolution, KeyMarker& marker) {
   for (std::size_t i = begin; i < end; ++i) {
-    const Eigen::Vector3f p = toVector(cloud[i]);
-    const RayPlan plan = planRay(p, origin, max_range);
-    if (origin_in_range) {
-      (void)traverseRayKeys(origin, plan.end, resolution, [&](const Index3& c) {
-        marker.mark(keyCoords(c), false);
-        return true;
-      });
-    }
-    Index3 c;
-    if (plan.occupied && octomapIndexChecked(p, resolution, &c)) marker.mark(keyCoords(c), true);
+    const PointRay& ray = rays[i];
+    if (!ray.end_in_range) continue;  // neither a free ray (computeRayKeys fails) nor an occupied key
+    if (ray.occupied) marker.mark(keyCoords(ray.end_cell), true);
+    if (!origin_in_range) continue;
+    RayKeysStart start;
+    const RayKeysOutcome outcome = startRayKeysAt(origin, origin_cell, ray.end, ray.end_cell, resolution, &start);
+    if (outcome != RayKeysOutcome::kWalk) continue;
+    marker.mark(keyCoords(start.origin_cell), false);
+    walkRayKeys(start, [&](const Index3& c) {
+      marker.mark(keyCoords(c), false);
+      return true;
+    });
   }
 }
 
@@ -344,9 +355,8 @@ namespace dda {
 // scalar walk's additions and comparisons (octomap_dda.h), so it enters the same cells; a lane whose
 // ray ends takes the chunk's next one. Rays that come within two cells of the key range's edges,
 // where the walk must test each step against them, take the scalar walk.
-void markChunkLanes(const octomap::Pointcloud& cloud, std::size_t begin, std::size_t end,
-                    const Eigen::Vector3f& origin, bool origin_in_range, double resolution,
-                    double max_range, KeyMarker& marker) {
+void markChunkLanes(const PointRay* rays, std::size_t begin, std::size_t end, const Eigen::Vector3f& origin,
+                    const Index3& origin_cell, bool origin_in_range, double resolution, KeyMarker& marker) {
   dda::DdaRegisters<LaneD, LaneI> s{};
   dda::DdaIncrements<LaneD, LaneI> k{};
   LaneI end_x{}, end_y{}, end_z{};
@@ -357,13 +367,14 @@ void markChunkLanes(const octomap::Pointcloud& cloud, std::size_t begin, std::si
   // rays before it that do not; false when the chunk has none left.
   auto load = [&](int l) -> bool {
     while (next < end) {
-      const Eigen::Vector3f p = toVector(cloud[next++]);
-      const RayPlan plan = planRay(p, origin, max_range);
-      Index3 c;
-      if (plan.occupied && octomapIndexChecked(p, resolution, &c)) marker.mark(keyCoords(c), true);
+      const PointRay& ray = rays[next++];
+      if (!ray.end_in_range) continue;
+      if (ray.occupied) marker.mark(keyCoords(ray.end_cell), true);
       if (!origin_in_range) continue;
       RayKeysStart start;
-      if (startRayKeys(origin, plan.end, resolution, &start) != RayKeysOutcome::kWalk) continue;
+      if (startRayKeysAt(origin, origin_cell, ray.end, ray.end_cell, resolution, &start) != RayKeysOutcome::kWalk) {
+        continue;
+      }
       marker.mark(keyCoords(start.origin_cell), false);
       if (!start.inside) {
         walkRayKeys(start, [&](const Index3& cell) {
@@ -464,15 +475,21 @@ std::vector<KeyUpdate> computeScanUpdates(double resolution, const octomap::Poin
   const std::size_t chunks = (cloud.size() + kChunkPoints - 1) / kChunkPoints;
 
   // The box of the keys and the number of cells the rays cross at most (their L1 key lengths).
+  // Each point's ray, kept for the walks.
   std::vector<ChunkBox> boxes(chunks);
+  const auto rays = std::make_unique_for_overwrite<PointRay[]>(cloud.size());
   forChunks(chunks, threaded, [&](std::size_t chunk) {
     ChunkBox box;
     const std::size_t end = std::min(cloud.size(), (chunk + 1) * kChunkPoints);
     for (std::size_t i = chunk * kChunkPoints; i < end; ++i) {
       const Eigen::Vector3f p = toVector(cloud[i]);
       const RayPlan plan = planRay(p, origin, max_range);
-      Index3 c;
-      if (!octomapIndexChecked(plan.end, resolution, &c)) continue;
+      PointRay& ray = rays[i];
+      ray.end = plan.end;
+      ray.occupied = plan.occupied;
+      Index3& c = ray.end_cell;
+      ray.end_in_range = octomapIndexChecked(plan.end, resolution, &c);
+      if (!ray.end_in_range) continue;
       if (origin_in_range) {
         box.cells += static_cast<std::uint64_t>((c - origin_cell).cwiseAbs().sum()) + 1;
       }
@@ -557,13 +574,13 @@ std::vector<KeyUpdate> computeScanUpdates(double resolution, const octomap::Poin
     const std::size_t end = std::min(cloud.size(), begin + kChunkPoints);
 #if defined(SURFRONT_INSERT_LANES_X86)
     if (lanes && insertLanesAvailable()) {
-      markChunkLanes(cloud, begin, end, origin, origin_in_range, resolution, max_range, marker);
+      markChunkLanes(rays.get(), begin, end, origin, origin_cell, origin_in_range, resolution, marker);
     } else {
-      markChunk(cloud, begin, end, origin, origin_in_range, resolution, max_range, marker);
+      markChunk(rays.get(), begin, end, origin, origin_cell, origin_in_range, resolution, marker);
     }
 #else
     (void)lanes;
-    markChunk(cloud, begin, end, origin, origin_in_range, resolution, max_range, marker);
+    markChunk(rays.get(), begin, end, origin, origin_cell, origin_in_range, resolution, marker);
 #endif
     sortUnique(&lists[chunk]);
   });

@@ -224,16 +224,15 @@ struct RayKeysStart {
 // (an empty ray), or a ray to walk.
 enum class RayKeysOutcome : std::uint8_t { kOutside, kSameCell, kWalk };
 
-// Sets up `start` for a ray that computeRayKeys fills (kWalk): its first cell is the origin's, the
-// walk gives the rest.
-[[nodiscard]] inline RayKeysOutcome startRayKeys(const Eigen::Vector3f& origin, const Eigen::Vector3f& end,
-                                                 double resolution, RayKeysStart* start) {
-  if (!octomapIndexChecked(origin, resolution, &start->origin_cell) ||
-      !octomapIndexChecked(end, resolution, &start->end_cell)) {
-    return RayKeysOutcome::kOutside;
-  }
-  const Index3& a = start->origin_cell;
-  const Index3& b = start->end_cell;
+// startRayKeys for a ray whose end cells are known to be in the key range (origin_cell and end_cell
+// as octomapIndexChecked gives them): for many rays from one origin, whose cell is found once.
+[[nodiscard]] inline RayKeysOutcome startRayKeysAt(const Eigen::Vector3f& origin, const Index3& origin_cell,
+                                                   const Eigen::Vector3f& end, const Index3& end_cell,
+                                                   double resolution, RayKeysStart* start) {
+  start->origin_cell = origin_cell;
+  start->end_cell = end_cell;
+  const Index3& a = origin_cell;
+  const Index3& b = end_cell;
   if (a == b) return RayKeysOutcome::kSameCell;
   Eigen::Vector3f dir(end.x() - origin.x(), end.y() - origin.y(), end.z() - origin.z());
   start->length = static_cast<float>(octomapNorm(dir));
@@ -244,6 +243,17 @@ enum class RayKeysOutcome : std::uint8_t { kOutside, kSameCell, kWalk };
   start->inside = a.cwiseMin(b).minCoeff() >= kMinVoxelIndex + kMargin &&
                   a.cwiseMax(b).maxCoeff() <= kMaxVoxelIndex - kMargin;
   return RayKeysOutcome::kWalk;
+}
+
+// Sets up `start` for a ray that computeRayKeys fills (kWalk): its first cell is the origin's, the
+// walk gives the rest.
+[[nodiscard]] inline RayKeysOutcome startRayKeys(const Eigen::Vector3f& origin, const Eigen::Vector3f& end,
+                                                 double resolution, RayKeysStart* start) {
+  Index3 a, b;
+  if (!octomapIndexChecked(origin, resolution, &a) || !octomapIndexChecked(end, resolution, &b)) {
+    return RayKeysOutcome::kOutside;
+  }
+  return startRayKeysAt(origin, a, end, b, resolution, start);
 }
 
 // Visits the cells after the origin's that computeRayKeys puts in the ray started by startRayKeys,
