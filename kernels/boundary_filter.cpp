@@ -140,13 +140,15 @@ struct Trace {
 class BoundaryOp {
  public:
   BoundaryOp(const VoxelStore& store, const SlotIndex& exposed, const SurfaceNormals& normals,
-             const SlotIndex& edges, const BoundaryParams& p, std::uint8_t* flags)
+             const SlotIndex& edges, const BoundaryParams& p, std::uint8_t* flags,
+             const StageReuse* reuse = nullptr)
       : store_(&store),
         exposed_(&exposed),
         normals_(normals.normals.data()),
         valid_(normals.valid.data()),
         edges_(&edges),
         flags_(flags),
+        reuse_(reuse),
         axis_radius_(p.edge_axis_radius_vox),
         d_vox_(static_cast<float>(p.d_thickness_m / store.resolution())),
         cos_step_(static_cast<float>(std::cos(p.max_step_angle_rad))),
@@ -154,12 +156,17 @@ class BoundaryOp {
 
   void operator()(const VoxelBlock& block, std::size_t slot) {
     if (edges_->empty(slot)) return;
+    const BlockMask* which = recomputedVoxels(reuse_, slot);
     const BlockNeighborhood nb = store_->neighborhood(slot);
     known_.build(nb, [](const VoxelBlock& b) { return &b.known; }, 1);
     bool edge_rows_built = false;
     Cursor cursor(*store_, *exposed_, block.index, nb);
     std::uint32_t pos = edges_->begin(slot);
     edges_->mask(slot).forEachSet([&](int l) {
+      if (which != nullptr && !which->test(l)) {
+        ++pos;
+        return;
+      }
       const Index3 c = localCoords(l);
       std::uint8_t keep = 0;
       const std::int64_t j = exposed_->find(&block, l);
@@ -293,6 +300,7 @@ class BoundaryOp {
   const std::uint8_t* valid_;
   const SlotIndex* edges_;
   std::uint8_t* flags_;
+  const StageReuse* reuse_;
   int axis_radius_;
   float d_vox_, cos_step_, cos_fold_;
   PaddedRows known_;
@@ -313,7 +321,7 @@ VoxelSet boundaryImpl(const VoxelStore& store, const SurfaceNormals& normals, co
   if (edge_index_given == nullptr) own_edges = SlotIndex(store, edges.voxels, threaded);
   const SlotIndex& edge_index = edge_index_given != nullptr ? *edge_index_given : own_edges;
   std::vector<std::uint8_t> flags(edges.voxels.size(), 0);
-  const BoundaryOp op(store, exposed, normals, edge_index, params, flags.data());
+  const BoundaryOp op(store, exposed, normals, edge_index, params, flags.data(), previous != nullptr ? &reuse : nullptr);
   if (previous == nullptr) {
     store.forEachBlock(op, threaded, 4);
     return selectVoxels(edges.voxels, edges.normals, flags, threaded);

@@ -209,7 +209,7 @@ PatchNormals& patchNormals() {
 class EdgeOp {
  public:
   EdgeOp(const VoxelStore& store, const SlotIndex& exposed, const SurfaceNormals& normals,
-         const EdgeParams& p, std::uint8_t* flags, std::uint64_t call)
+         const EdgeParams& p, std::uint8_t* flags, std::uint64_t call, const StageReuse* reuse = nullptr)
       : store_(&store),
         exposed_(&exposed),
         normals_(normals.normals.data()),
@@ -220,10 +220,12 @@ class EdgeOp {
         gap_limit_(static_cast<float>(p.theta_gap_rad + kAngleSlackRad)),
         sin_t_(static_cast<float>(std::sin(p.theta_t_rad))),
         kappa_(static_cast<float>(p.kappa)),
+        reuse_(reuse),
         call_(call) {}
 
   void operator()(const VoxelBlock&, std::size_t slot) {
     if (exposed_->empty(slot)) return;
+    const BlockMask* which = recomputedVoxels(reuse_, slot);
     const BlockNeighborhood nb = store_->neighborhood(slot);
     occ_.build(nb, [](const VoxelBlock& b) { return &b.occupied; }, 1);
     for (int i = 0; i < 27; ++i) views_[i] = exposed_->view(nb.blocks[i]);
@@ -232,7 +234,7 @@ class EdgeOp {
     cache_->startCall(call_);
     std::uint32_t pos = exposed_->begin(slot);
     exposed_->mask(slot).forEachSet([&](int l) {
-      flags_[pos] = valid_[pos] != 0 && isEdge(localCoords(l), pos);
+      if (which == nullptr || which->test(l)) flags_[pos] = valid_[pos] != 0 && isEdge(localCoords(l), pos);
       ++pos;
     });
   }
@@ -370,6 +372,7 @@ class EdgeOp {
   PaddedRows with_normal_;  // the cells of patch_ that hold a normal
   PatchNormals* patch_ = nullptr;
   GapCache* cache_ = nullptr;
+  const StageReuse* reuse_;
   std::uint64_t call_;
 };
 
@@ -382,7 +385,7 @@ VoxelSet edgesImpl(const VoxelStore& store, const SurfaceNormals& normals, const
   const SlotIndex& exposed = exposedSlots(store, normals, &own, threaded);
   std::vector<std::uint8_t> flags(normals.voxels.size(), 0);
   const std::uint64_t call = newKernelCall();
-  const EdgeOp op(store, exposed, normals, params, flags.data(), call);
+  const EdgeOp op(store, exposed, normals, params, flags.data(), call, previous != nullptr ? &reuse : nullptr);
   if (previous == nullptr) {
     store.forEachBlock(op, threaded, 4);
     return selectVoxels(normals.voxels, normals.normals, flags, threaded);

@@ -14,13 +14,16 @@
 namespace surfront {
 namespace {
 
-// How far, in blocks, a change of the store reaches into each stage's output (docs/design.md §3.8).
-struct BlockHalos {
+// How far, in voxels (Chebyshev distance), a changed voxel of the store reaches into each stage's
+// output (docs/design.md §3.8).
+struct Halos {
   int normals = 1, edges = 1, boundary = 1, representatives = 1;
 };
 
-BlockHalos blockHalos(const PipelineParams& p, double resolution_m) {
-  auto blocks = [](int voxels) { return std::max(1, (voxels + kBlockSide - 1) / kBlockSide); };
+// The same in blocks.
+int blocksOf(int voxels) { return std::max(1, (voxels + kBlockSide - 1) / kBlockSide); }
+
+Halos voxelHalos(const PipelineParams& p, double resolution_m) {
   // A normal reads the (2r + 1)^3 cube; being exposed reads the six faces.
   const int normals = std::max(1, p.normals.radius_vox);
   // An edge reads its 26 neighbours' occupancy and their normals.
@@ -34,7 +37,79 @@ BlockHalos blockHalos(const PipelineParams& p, double resolution_m) {
   // A representative probes up to probe_distance plus one voxel along n from a contour voxel's centre.
   const int probe_steps = std::max(1, static_cast<int>(std::lround(p.representatives.probe_distance_m / resolution_m)));
   const int representatives = probe_steps + 2;
-  return {blocks(normals), blocks(edges), blocks(boundary), blocks(representatives)};
+  return {normals, edges, boundary, representatives};
+}
+
+// The changed voxels of one block (whose state differs from the masks seen at the previous update),
+// boxed per octant of the block: a box of voxel indices (inclusive corners) and the block's slot.
+struct ChangeBox {
+  Index3 lo, hi;
+  std::size_t slot;
+};
+
+// The boxes of the changed voxels of the `changed` slots against the masks seen before (slots past
+// their end were not seen: all their known voxels changed), and the slots that hold one, ascending.
+std::vector<ChangeBox> changedVoxelBoxes(const VoxelStore& store, const std::vector<std::size_t>& changed,
+                                         const std::vector<BlockMask>& seen_occupied,
+                                         const std::vector<BlockMask>& seen_known,
+                                         std::vector<std::size_t>* with_change) {
+  std::vector<ChangeBox> boxes;
+  for (const std::size_t s : changed) {
+    const VoxelBlock& b = store.block(s);
+    BlockMask d;
+    for (int w = 0; w < kMaskWords; ++w) {
+      d.words[w] = s < seen_occupied.size()
+                       ? (b.occupied.words[w] ^ seen_occupied[s].words[w]) | (b.known.words[w] ^ seen_known[s].words[w])
+                       : b.known.words[w];
+    }
+    if (!d.any()) continue;
+    with_change->push_back(s);
+    std::array<Index3, 8> lo, hi;
+    lo.fill(Index3::Constant(kBlockSide));
+    hi.fill(Index3::Constant(-1));
+    d.forEachSet([&](int l) {
+      const Index3 c = localCoords(l);
+      const int o = (c.x() >> 2) + 2 * (c.y() >> 2) + 4 * (c.z() >> 2);
+      lo[o] = lo[o].cwiseMin(c);
+      hi[o] = hi[o].cwiseMax(c);
+    });
+    const Index3 origin = b.index * kBlockSide;
+    for (int o = 0; o < 8; ++o)
+      if (hi[o].x() >= 0) boxes.push_back({origin + lo[o], origin + hi[o], s});
+  }
+  return boxes;
+}
+
+// Per slot, the voxels within Chebyshev distance r of a box (and in `dirty`, 1 for the slots with
+// one, and for every slot from first_new on: blocks new since the previous update).
+std::vector<BlockMask> dilateBoxes(const VoxelStore& store, const std::vector<ChangeBox>& boxes, int r,
+                                   std::size_t first_new, std::vector<std::uint8_t>* dirty) {
+  std::vector<BlockMask> masks(store.blockCount());
+  dirty->assign(store.blockCount(), 0);
+  for (std::size_t s = first_new; s < store.blockCount(); ++s) (*dirty)[s] = 1;
+  for (const ChangeBox& box : boxes) {
+    const Index3 lo = box.lo - Index3::Constant(r), hi = box.hi + Index3::Constant(r);
+    const Index3 home = store.block(box.slot).index;
+    for (int bz = lo.z() >> kBlockBits; bz <= hi.z() >> kBlockBits; ++bz)
+      for (int by = lo.y() >> kBlockBits; by <= hi.y() >> kBlockBits; ++by)
+        for (int bx = lo.x() >> kBlockBits; bx <= hi.x() >> kBlockBits; ++bx) {
+          const Index3 bi(bx, by, bz);
+          const Index3 d = bi - home;
+          // Within a block of the box's own, the neighbour table; farther (wide halos), a lookup.
+          const std::int64_t slot = d.cwiseAbs().maxCoeff() <= 1
+                                        ? store.neighborSlot(box.slot, (d.x() + 1) + 3 * (d.y() + 1) + 9 * (d.z() + 1))
+                                        : store.findSlot(bi);
+          if (slot < 0) continue;
+          const Index3 first = (lo - bi * kBlockSide).cwiseMax(0), last = (hi - bi * kBlockSide).cwiseMin(kBlockSide - 1);
+          const std::uint64_t xs = ((std::uint64_t{2} << last.x()) - 1) & ~((std::uint64_t{1} << first.x()) - 1);
+          std::uint64_t plane = 0;
+          for (int y = first.y(); y <= last.y(); ++y) plane |= xs << (kBlockSide * y);
+          BlockMask& m = masks[static_cast<std::size_t>(slot)];
+          for (int z = first.z(); z <= last.z(); ++z) m.words[z] |= plane;
+          (*dirty)[static_cast<std::size_t>(slot)] = 1;
+        }
+  }
+  return masks;
 }
 
 // Per slot, 1 for the blocks within `rings` blocks of a seed slot.
@@ -89,9 +164,9 @@ std::int32_t neighborOf(const VoxelStore& store, std::size_t slot, int local, in
   return store.neighborSlot(slot, i);
 }
 
-// Voxels bucketed in cubic cells, for the ones within a squared distance of a voxel. Each cell lists
-// its occupied neighbour cells, found on first use (27 lookups a cell, not a voxel), so the closure
-// over a cluster costs a hash lookup per seed only.
+// Voxels bucketed in cubic cells as wide as the reach of a link, for the clusters of linked voxels
+// around seeds. Each cell lists its occupied neighbour cells, found on first use (27 lookups a cell,
+// not a voxel).
 class VoxelGrid {
  public:
   VoxelGrid() = default;
@@ -110,36 +185,61 @@ class VoxelGrid {
     }
     points_.resize(voxels.size());
     index_.resize(voxels.size());
+    where_.resize(voxels.size());
     for (std::size_t i = 0; i < voxels.size(); ++i) {
       Cell& c = cells_[cell_of_[i]];
       points_[c.end] = voxels[i];
+      where_[i] = c.end;
       index_[c.end++] = static_cast<std::uint32_t>(i);
     }
   }
 
   [[nodiscard]] std::size_t size() const { return cell_of_.size(); }
 
-  // Calls f(index) for every listed voxel within squared voxel distance reach2 of v, which need not
-  // be listed.
-  template <class F>
-  void near(const Index3& v, double reach2, F&& f) const {
-    const Index3 c = cellOf(v);
-    const auto it = ids_.find(keyOf(c));
-    if (it != ids_.end()) {
-      nearCell(it->second, v, reach2, f);
-      return;
+  // The listed voxels linked to a seed voxel, transitively, where linked is within squared voxel
+  // distance reach2 (the cells must be at least that wide); ascending. A cell whose voxels are all
+  // taken is not scanned again.
+  [[nodiscard]] std::vector<std::uint32_t> closure(const std::vector<Index3>& seeds, double reach2) const {
+    std::vector<std::uint8_t> seen(cell_of_.size(), 0);
+    std::vector<std::uint32_t> left(cells_.size());
+    for (std::size_t c = 0; c < cells_.size(); ++c) left[c] = cells_[c].end - cells_[c].begin;
+    std::vector<std::uint32_t> out;
+    const auto scanCell = [&](std::uint32_t id, const Index3& v) {
+      if (left[id] == 0) return;
+      const Cell& c = cells_[id];
+      for (std::uint32_t k = c.begin; k < c.end; ++k) {
+        const std::uint32_t i = index_[k];
+        if (seen[i] || static_cast<double>((points_[k] - v).squaredNorm()) > reach2) continue;
+        seen[i] = 1;
+        --left[id];
+        out.push_back(i);
+      }
+    };
+    const auto nearOf = [&](std::uint32_t id, const Index3& v) {
+      if (cells_[id].neighbors_from < 0) link(id);
+      const Cell& c = cells_[id];
+      for (int k = 0; k < c.neighbor_count; ++k) scanCell(neighbors_[static_cast<std::size_t>(c.neighbors_from + k)], v);
+    };
+    for (const Index3& v : seeds) {
+      const Index3 c = cellOf(v);
+      const auto it = ids_.find(keyOf(c));
+      if (it != ids_.end()) {
+        nearOf(it->second, v);
+        continue;
+      }
+      for (int dz = -1; dz <= 1; ++dz)
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dx = -1; dx <= 1; ++dx) {
+            const auto n = ids_.find(keyOf(c + Index3(dx, dy, dz)));
+            if (n != ids_.end()) scanCell(n->second, v);
+          }
     }
-    for (int dz = -1; dz <= 1; ++dz)
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dx = -1; dx <= 1; ++dx) {
-          const auto n = ids_.find(keyOf(c + Index3(dx, dy, dz)));
-          if (n != ids_.end()) scan(cells_[n->second], v, reach2, f);
-        }
-  }
-  // The same for the listed voxel i.
-  template <class F>
-  void nearListed(std::uint32_t i, const Index3& v, double reach2, F&& f) const {
-    nearCell(cell_of_[i], v, reach2, f);
+    for (std::size_t k = 0; k < out.size(); ++k) {
+      const std::uint32_t i = out[k];
+      nearOf(cell_of_[i], points_[where_[i]]);
+    }
+    std::sort(out.begin(), out.end());
+    return out;
   }
 
  private:
@@ -149,17 +249,6 @@ class VoxelGrid {
     std::uint8_t neighbor_count = 0;
   };
 
-  template <class F>
-  void nearCell(std::uint32_t id, const Index3& v, double reach2, F&& f) const {
-    if (cells_[id].neighbors_from < 0) link(id);
-    const Cell& c = cells_[id];
-    for (int k = 0; k < c.neighbor_count; ++k) scan(cells_[neighbors_[static_cast<std::size_t>(c.neighbors_from + k)]], v, reach2, f);
-  }
-  template <class F>
-  void scan(const Cell& c, const Index3& v, double reach2, F&& f) const {
-    for (std::uint32_t k = c.begin; k < c.end; ++k)
-      if (static_cast<double>((points_[k] - v).squaredNorm()) <= reach2) f(index_[k]);
-  }
   void link(std::uint32_t id) const {
     const Index3 c = cellOf(points_[cells_[id].begin]);
     cells_[id].neighbors_from = static_cast<std::int32_t>(neighbors_.size());
@@ -182,27 +271,11 @@ class VoxelGrid {
   std::vector<std::uint32_t> cell_of_;  // per listed voxel: its cell
   std::vector<Index3> points_;          // the voxels, cell by cell
   std::vector<std::uint32_t> index_;    // their positions in the list
+  std::vector<std::uint32_t> where_;    // per listed voxel: its place in points_
   tsl::robin_map<std::uint64_t, std::uint32_t, BlockKeyHash> ids_;
   mutable std::vector<Cell> cells_;
   mutable std::vector<std::uint32_t> neighbors_;
 };
-
-// The listed voxels (indices into `voxels`) linked to a seed voxel, transitively, where linked is
-// within squared voxel distance reach2; ascending.
-std::vector<std::uint32_t> clustersNear(const std::vector<Index3>& voxels, const VoxelGrid& grid,
-                                        const std::vector<Index3>& seeds, double reach2) {
-  std::vector<std::uint8_t> seen(voxels.size(), 0);
-  std::vector<std::uint32_t> out;
-  auto visit = [&](std::uint32_t i) {
-    if (seen[i]) return;
-    seen[i] = 1;
-    out.push_back(i);
-  };
-  for (const Index3& s : seeds) grid.near(s, reach2, visit);
-  for (std::size_t k = 0; k < out.size(); ++k) grid.nearListed(out[k], voxels[out[k]], reach2, visit);
-  std::sort(out.begin(), out.end());
-  return out;
-}
 
 // Contours in the order extractContours returns them: voxel sequences lexicographically, then open
 // before closed.
@@ -260,6 +333,8 @@ void SurfaceFrontierTracker::reset() {
   frontier_index_ = SlotIndex();
   thinned_masks_.clear();
   thinned_grid_.grid.reset();
+  seen_occupied_.clear();
+  seen_known_.clear();
 }
 
 std::vector<SurfaceFrontierTracker::ContourPart> SurfaceFrontierTracker::partsOf(
@@ -342,6 +417,12 @@ FrontierUpdate SurfaceFrontierTracker::runFull(const VoxelStore& store, bool thr
   frontier_index_ = SlotIndex(store, result_.frontier.voxels, threaded);
   thinned_masks_.assign(store.blockCount(), BlockMask{});
   thinned_grid_.grid.reset();
+  seen_occupied_.resize(store.blockCount());
+  seen_known_.resize(store.blockCount());
+  for (std::size_t s = 0; s < store.blockCount(); ++s) {
+    seen_occupied_[s] = store.block(s).occupied;
+    seen_known_[s] = store.block(s).known;
+  }
   for (const Index3& v : result_.thinned.voxels)
     thinned_masks_[static_cast<std::size_t>(store.findSlot(blockIndexOf(v)))].set(localIndexOf(v));
   store_ = &store;
@@ -426,24 +507,29 @@ FrontierUpdate SurfaceFrontierTracker::update(const VoxelStore& store, bool thre
   auto record = [&](const char* name, std::size_t count) { clock.record(name, count); };
   const PipelineParams& p = pipeline_.params();
   const double res = store.resolution();
-  const std::vector<std::size_t> changed = store.changedSince(version_);
-  up.changed_blocks = changed.size();
-  const BlockHalos halo = blockHalos(p, res);
+  const std::vector<std::size_t> edited = store.changedSince(version_);
+  up.changed_blocks = edited.size();
+  const Halos halo = voxelHalos(p, res);
 
-  // 1-3: the stencil stages on the blocks within their halos of a change.
-  const std::vector<std::uint8_t> dirty_n = dilateSlots(store, changed, halo.normals);
-  const std::vector<std::uint8_t> dirty_e = dilateSlots(store, changed, halo.edges);
-  const std::vector<std::uint8_t> dirty_b = dilateSlots(store, changed, halo.boundary);
+  // 1-3: the stencil stages on the voxels within their halos of a changed voxel (the blocks edited
+  // since the last update, against the states seen then).
+  std::vector<std::size_t> changed;
+  const std::vector<ChangeBox> boxes = changedVoxelBoxes(store, edited, seen_occupied_, seen_known_, &changed);
+  std::vector<std::uint8_t> dirty_n, dirty_e, dirty_b;
+  const std::vector<BlockMask> voxels_n = dilateBoxes(store, boxes, halo.normals, block_count_, &dirty_n);
+  const std::vector<BlockMask> voxels_e = dilateBoxes(store, boxes, halo.edges, block_count_, &dirty_e);
+  const std::vector<BlockMask> voxels_b = dilateBoxes(store, boxes, halo.boundary, block_count_, &dirty_b);
   up.recomputed_blocks = static_cast<std::size_t>(std::count(dirty_b.begin(), dirty_b.end(), 1));
   SurfaceNormals normals =
-      computeNormalsReusing(store, p.normals, result_.normals, {&dirty_n, block_count_}, threaded);
+      computeNormalsReusing(store, p.normals, result_.normals, {&dirty_n, block_count_, &voxels_n}, threaded);
   record("normals", normals.voxels.size());
   SlotIndex edge_index, frontier_index;
-  VoxelSet edges = detectEdgesReusing(store, normals, p.edges, result_.edges, edge_index_, {&dirty_e, block_count_},
-                                      &edge_index, threaded);
+  VoxelSet edges = detectEdgesReusing(store, normals, p.edges, result_.edges, edge_index_,
+                                      {&dirty_e, block_count_, &voxels_e}, &edge_index, threaded);
   record("edges", edges.voxels.size());
   VoxelSet frontier = filterBoundaryReusing(store, normals, edges, edge_index, p.boundary, result_.frontier,
-                                            frontier_index_, {&dirty_b, block_count_}, &frontier_index, threaded);
+                                            frontier_index_, {&dirty_b, block_count_, &voxels_b}, &frontier_index,
+                                            threaded);
   record("boundary", frontier.voxels.size());
 
   // 4: the frontier voxels whose membership or normal changed (only in blocks the filter redid), and
@@ -548,8 +634,8 @@ FrontierUpdate SurfaceFrontierTracker::update(const VoxelStore& store, bool thre
     std::unique_ptr<ThinnedGrid>& old_grid = thinned_grid_.grid;
     if (!old_grid) old_grid = std::make_unique<ThinnedGrid>(ThinnedGrid{VoxelGrid(result_.thinned.voxels, cell)});
     auto new_grid = std::make_unique<ThinnedGrid>(ThinnedGrid{VoxelGrid(thinned.voxels, cell)});
-    const std::vector<std::uint32_t> old_near = clustersNear(result_.thinned.voxels, old_grid->grid, delta_t, reach2);
-    const std::vector<std::uint32_t> new_near = clustersNear(thinned.voxels, new_grid->grid, delta_t, reach2);
+    const std::vector<std::uint32_t> old_near = old_grid->grid.closure(delta_t, reach2);
+    const std::vector<std::uint32_t> new_near = new_grid->grid.closure(delta_t, reach2);
     old_grid = std::move(new_grid);
     tsl::robin_set<std::uint64_t, BlockKeyHash> old_set;
     for (const std::uint32_t i : old_near) old_set.insert(packVoxelIndex(result_.thinned.voxels[i]));
@@ -567,7 +653,7 @@ FrontierUpdate SurfaceFrontierTracker::update(const VoxelStore& store, bool thre
   const std::vector<Segment> fresh_segments = segmentContours(fresh, res, p.segmentation);
   record("segmentation", fresh_segments.size());
 
-  const std::vector<std::uint8_t> dirty_r = dilateSlots(store, changed, halo.representatives);
+  const std::vector<std::uint8_t> dirty_r = dilateSlots(store, changed, blocksOf(halo.representatives));
   std::vector<std::uint64_t> added, removed;
   // The representatives of removed contours, by point, for new ones equal to them to keep their ids.
   tsl::robin_map<std::uint64_t, std::vector<std::pair<Representative, std::uint64_t>>> pool;
@@ -671,6 +757,12 @@ FrontierUpdate SurfaceFrontierTracker::update(const VoxelStore& store, bool thre
   up.removed = std::move(removed);
   edge_index_ = std::move(edge_index);
   frontier_index_ = std::move(frontier_index);
+  seen_occupied_.resize(store.blockCount());
+  seen_known_.resize(store.blockCount());
+  for (const std::size_t s : edited) {
+    seen_occupied_[s] = store.block(s).occupied;
+    seen_known_[s] = store.block(s).known;
+  }
   version_ = store.version();
   block_count_ = store.blockCount();
   return up;

@@ -2,9 +2,11 @@
 // of a VoxelStore, every stage is recomputed only where its input changed, and the result is the one a
 // full Pipeline::run on the store gives.
 //
-// The stencil stages (normals, edges, boundary filter) redo the blocks within their halo of a changed
-// block: a voxel's output depends only on the store within a fixed distance of it (the normals' cube,
-// the edge stencil's neighbours, the boundary traces' length), so elsewhere it is copied. Thinning is
+// The stencil stages (normals, edges, boundary filter) redo the voxels within their halo of a changed
+// voxel (the tracker keeps each block's occupied and known masks as of the last update, so a changed
+// voxel is a bit of their difference): a voxel's output depends only on the store within a fixed
+// distance of it (the normals' cube, the edge stencil's neighbours, the boundary traces' length), so
+// elsewhere it is copied. Thinning is
 // redone for the connected frontier components (26-connectivity) that hold or touch a voxel whose
 // frontier membership or normal changed: the hit-or-miss elements read a voxel's 26 neighbours only,
 // so components thin independently. Contours are redone for the clusters of thinned voxels (linked
@@ -99,6 +101,9 @@ class SurfaceFrontierTracker {
   std::size_t block_count_ = 0;
   SlotIndex edge_index_, frontier_index_;  // of result_.edges and result_.frontier
   std::vector<BlockMask> thinned_masks_;   // per slot, the thinned voxels
+  // Per slot, the store's occupied and known voxels as of the last update: what changed since is the
+  // difference, voxel by voxel.
+  std::vector<BlockMask> seen_occupied_, seen_known_;
   // The contour stage's grid of result_.thinned (frontier_tracker.cpp), kept for the next update; a
   // copy of the tracker starts without it (it is rebuilt when needed).
   struct ThinnedGrid;

@@ -163,11 +163,12 @@ template <int R>
 class NormalOp {
  public:
   NormalOp(const VoxelStore& store, const SlotIndex& exposed, Eigen::Vector3f* normals, std::uint8_t* valid,
-           std::uint64_t call)
-      : store_(&store), exposed_(&exposed), normals_(normals), valid_(valid), call_(call) {}
+           std::uint64_t call, const StageReuse* reuse = nullptr)
+      : store_(&store), exposed_(&exposed), normals_(normals), valid_(valid), reuse_(reuse), call_(call) {}
 
   void operator()(const VoxelBlock&, std::size_t slot) {
     if (exposed_->empty(slot)) return;
+    const BlockMask* which = recomputedVoxels(reuse_, slot);
     nb_ = store_->neighborhood(slot);
     pad_.occupied.build(nb_, [](const VoxelBlock& b) { return &b.occupied; }, R);
     known_built_ = false;  // only ties of the orientation read Free and Unknown cells
@@ -179,9 +180,13 @@ class NormalOp {
       cache.startCall(call_);
       // On the stack: the op is copied per task.
       std::array<std::uint32_t, kBlockVoxels> patterns;
-      std::array<std::uint16_t, kBlockVoxels> locals;
+      std::array<std::uint16_t, kBlockVoxels> locals, ranks;
       int count = 0;
+      std::uint16_t rank = 0;
       exposed_->mask(slot).forEachSet([&](int l) {
+        const std::uint16_t r = rank++;
+        if (which != nullptr && !which->test(l)) return;
+        ranks[count] = r;
         const Index3 p = localCoords(l);
         const std::uint32_t pattern = pad_.occupied.cube(p.x(), p.y(), p.z());
         patterns[count] = pattern;
@@ -210,12 +215,15 @@ class NormalOp {
       }
       for (int i = 0; i < count; ++i) {
         const Index3 p = localCoords(locals[i]);
-        orientPattern(patterns[i], fits[i], p.x(), p.y(), p.z(), pos++);
+        orientPattern(patterns[i], fits[i], p.x(), p.y(), p.z(), pos + ranks[i]);
       }
     } else {
       exposed_->mask(slot).forEachSet([&](int l) {
-        const Index3 p = localCoords(l);
-        computeFromRows(p.x(), p.y(), p.z(), pos++);
+        if (which == nullptr || which->test(l)) {
+          const Index3 p = localCoords(l);
+          computeFromRows(p.x(), p.y(), p.z(), pos);
+        }
+        ++pos;
       });
     }
   }
@@ -355,6 +363,7 @@ class NormalOp {
   BlockNeighborhood nb_;
   PaddedBlock pad_;
   bool known_built_ = false;
+  const StageReuse* reuse_;
   std::uint64_t call_;
 };
 
@@ -379,12 +388,27 @@ SurfaceNormals normalsImpl(const VoxelStore& store, const NormalParams& params, 
   if (previous != nullptr) {
     // A slot kept from the previous run has the same exposed voxels, so its range copies over.
     const SlotIndex& before = previous->index.slots();
+    // In a slot recomputed in part, the voxels it keeps (exposed before and now) copy one by one.
     forRanges(store.blockCount(), kReuseSlotRange, threaded, [&](std::size_t first, std::size_t last) {
       for (std::size_t s = first; s < last; ++s) {
-        if (reuse.recompute(s)) continue;
-        const std::uint32_t from = before.begin(s), to = exposed.begin(s), n = exposed.count(s);
-        std::copy_n(previous->normals.begin() + from, n, out.normals.begin() + to);
-        std::copy_n(previous->valid.begin() + from, n, out.valid.begin() + to);
+        if (!reuse.recompute(s)) {
+          const std::uint32_t from = before.begin(s), to = exposed.begin(s), n = exposed.count(s);
+          std::copy_n(previous->normals.begin() + from, n, out.normals.begin() + to);
+          std::copy_n(previous->valid.begin() + from, n, out.valid.begin() + to);
+          continue;
+        }
+        const BlockMask* which = reuse.which(s);
+        if (which == nullptr) continue;
+        const SlotIndex::BlockView was = before.viewOfSlot(s);
+        std::uint32_t to = exposed.begin(s);
+        exposed.mask(s).forEachSet([&](int l) {
+          if (!which->test(l)) {
+            const std::uint32_t from = was.position(l);
+            out.normals[to] = previous->normals[from];
+            out.valid[to] = previous->valid[from];
+          }
+          ++to;
+        });
       }
     });
     redo = recomputedSlots(store, reuse);
@@ -397,9 +421,9 @@ SurfaceNormals normalsImpl(const VoxelStore& store, const NormalParams& params, 
     }
   };
   if (params.radius_vox == 1) {
-    run(NormalOp<1>(store, exposed, out.normals.data(), out.valid.data(), call));
+    run(NormalOp<1>(store, exposed, out.normals.data(), out.valid.data(), call, previous ? &reuse : nullptr));
   } else {
-    run(NormalOp<2>(store, exposed, out.normals.data(), out.valid.data(), call));
+    run(NormalOp<2>(store, exposed, out.normals.data(), out.valid.data(), call, previous ? &reuse : nullptr));
   }
   return out;
 }

@@ -273,6 +273,32 @@ TEST(FrontierTracker, EqualsFullPipelineOnARealMapUnderEdits) {
   }
 }
 
+// Single voxels changed near the frontier, where the stencils' voxel halos are tight: each update
+// recomputes only the voxels within its stage's reach of the change, and must still equal the full run.
+TEST(FrontierTracker, SingleVoxelEditsNearTheFrontierEqualFullPipeline) {
+  const std::string path = test::dataPath("maps/fr_078_tidyup.bt");
+  if (path.empty()) GTEST_SKIP() << "real data missing";
+  VoxelStore map = loadMap(path).store;
+  SurfaceFrontierTracker tracker;
+  (void)tracker.update(map);
+  std::mt19937 rng(11);
+  std::uniform_int_distribution<int> off(-7, 7), st(0, 2);
+  for (int round = 0; round < 40; ++round) {
+    const std::vector<Index3>& frontier = tracker.result().frontier.voxels;
+    ASSERT_FALSE(frontier.empty());
+    const Index3 f = frontier[std::uniform_int_distribution<std::size_t>(0, frontier.size() - 1)(rng)];
+    // Two voxels at once sometimes, a few voxels apart, so that boxes of one block span several.
+    const int n = round % 3 == 0 ? 2 : 1;
+    for (int k = 0; k < n; ++k) map.setState(f + Index3(off(rng), off(rng), off(rng)), static_cast<VoxelState>(st(rng)));
+    map.refreshExposed();
+    const std::vector<std::uint64_t> before = tracker.representativeIds();
+    const FrontierUpdate up = tracker.update(map, round % 2 == 0);
+    SCOPED_TRACE("round " + std::to_string(round));
+    expectSameResult(tracker.result(), Pipeline().run(map));
+    expectIdBookkeeping(before, up, tracker.representativeIds());
+  }
+}
+
 TEST(FrontierTracker, AnotherStoreRunsTheFullPipeline) {
   VoxelStore a = test::halfMappedFloor(20, 30);
   VoxelStore b = test::halfMappedFloor(25, 30);

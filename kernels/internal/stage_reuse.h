@@ -1,8 +1,8 @@
-// The stencil stages (normals, edges, boundary filter) run over some block slots only, taking the
-// previous run's output for the others: the incremental pipeline (frontier_tracker.h) recomputes the
-// blocks whose input changed and keeps the rest. A slot's output depends only on the store within the
-// stage's halo of the block, so a slot whose halo did not change since the previous run has the same
-// output, and copying it gives what a full run gives.
+// The stencil stages (normals, edges, boundary filter) run over some block slots only, and there over
+// some voxels, taking the previous run's output for the others: the incremental pipeline
+// (frontier_tracker.h) recomputes the voxels whose input changed and keeps the rest. A voxel's output
+// depends only on the store within the stage's halo of it, so a voxel whose halo did not change since
+// the previous run has the same output, and copying it gives what a full run gives.
 #pragma once
 
 #include <cstddef>
@@ -22,14 +22,26 @@ namespace surfront {
 
 // Which slots of the store a stage recomputes: those flagged in `dirty`, and every slot at or beyond
 // prior_slots or the length of `dirty` (blocks added since the previous run).
+// In a recomputed slot older than prior_slots, `voxels` (when given) names the voxels whose output is
+// recomputed; the others keep their previous output.
 struct StageReuse {
   const std::vector<std::uint8_t>* dirty = nullptr;
-  std::size_t prior_slots = 0;  // the store's block count at the previous run
+  std::size_t prior_slots = 0;                      // the store's block count at the previous run
+  const std::vector<BlockMask>* voxels = nullptr;  // per slot; nullptr: every voxel of a recomputed slot
 
   [[nodiscard]] bool recompute(std::size_t slot) const {
     return dirty == nullptr || slot >= prior_slots || slot >= dirty->size() || (*dirty)[slot] != 0;
   }
+  // The voxels of recomputed slot `slot` to recompute; nullptr: all of them.
+  [[nodiscard]] const BlockMask* which(std::size_t slot) const {
+    return voxels == nullptr || slot >= prior_slots || slot >= voxels->size() ? nullptr : &(*voxels)[slot];
+  }
 };
+
+// The voxels of a slot a reusing stage recomputes, for an op: nullptr (every voxel) without reuse.
+[[nodiscard]] inline const BlockMask* recomputedVoxels(const StageReuse* reuse, std::size_t slot) {
+  return reuse == nullptr ? nullptr : reuse->which(slot);
+}
 
 // The store's slots that `reuse` recomputes, ascending.
 [[nodiscard]] inline std::vector<std::size_t> recomputedSlots(const VoxelStore& store, const StageReuse& reuse) {
@@ -74,9 +86,13 @@ void forEachListedBlock(const VoxelStore& store, const std::vector<std::size_t>&
         masks[s] = previous_index.mask(s);
         continue;
       }
+      // Outside the recomputed voxels, the previous membership.
+      const BlockMask* which = reuse.which(s);
       std::uint32_t pos = base.begin(s);
       base.mask(s).forEachSet([&](int l) {
-        if (flags[pos++] != 0) masks[s].set(l);
+        const bool in = which == nullptr || which->test(l) ? flags[pos] != 0 : previous_index.mask(s).test(l);
+        ++pos;
+        if (in) masks[s].set(l);
       });
     }
   });
@@ -97,8 +113,9 @@ void forEachListedBlock(const VoxelStore& store, const std::vector<std::size_t>&
         continue;
       }
       std::uint32_t pos = base.begin(s);
-      base.mask(s).forEachSet([&](int) {
-        if (flags[pos] != 0) {
+      const BlockMask& in = masks[s];
+      base.mask(s).forEachSet([&](int l) {
+        if (in.test(l)) {
           out.voxels[k] = base_voxels[pos];
           out.normals[k] = base_normals[pos];
           ++k;
