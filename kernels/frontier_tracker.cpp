@@ -82,9 +82,9 @@ std::vector<ChangeBox> changedVoxelBoxes(const VoxelStore& store, const std::vec
 
 // Per slot, the voxels within Chebyshev distance r of a box (and in `dirty`, 1 for the slots with
 // one, and for every slot from first_new on: blocks new since the previous update).
-std::vector<BlockMask> dilateBoxes(const VoxelStore& store, const std::vector<ChangeBox>& boxes, int r,
-                                   std::size_t first_new, std::vector<std::uint8_t>* dirty) {
-  std::vector<BlockMask> masks(store.blockCount());
+SlotMasks dilateBoxes(const VoxelStore& store, const std::vector<ChangeBox>& boxes, int r, std::size_t first_new,
+                      std::vector<std::uint8_t>* dirty) {
+  SlotMasks masks;
   dirty->assign(store.blockCount(), 0);
   for (std::size_t s = first_new; s < store.blockCount(); ++s) (*dirty)[s] = 1;
   for (const ChangeBox& box : boxes) {
@@ -104,7 +104,7 @@ std::vector<BlockMask> dilateBoxes(const VoxelStore& store, const std::vector<Ch
           const std::uint64_t xs = ((std::uint64_t{2} << last.x()) - 1) & ~((std::uint64_t{1} << first.x()) - 1);
           std::uint64_t plane = 0;
           for (int y = first.y(); y <= last.y(); ++y) plane |= xs << (kBlockSide * y);
-          BlockMask& m = masks[static_cast<std::size_t>(slot)];
+          BlockMask& m = masks[static_cast<std::uint32_t>(slot)];
           for (int z = first.z(); z <= last.z(); ++z) m.words[z] |= plane;
           (*dirty)[static_cast<std::size_t>(slot)] = 1;
         }
@@ -136,8 +136,6 @@ std::vector<std::uint8_t> dilateSlots(const VoxelStore& store, const std::vector
   return mark;
 }
 
-// Sparse per-slot masks.
-using SlotMasks = tsl::robin_map<std::uint32_t, BlockMask>;
 
 // Calls f(slot, local) for every voxel of the masks (slots in the map's order).
 template <class F>
@@ -516,9 +514,9 @@ FrontierUpdate SurfaceFrontierTracker::update(const VoxelStore& store, bool thre
   std::vector<std::size_t> changed;
   const std::vector<ChangeBox> boxes = changedVoxelBoxes(store, edited, seen_occupied_, seen_known_, &changed);
   std::vector<std::uint8_t> dirty_n, dirty_e, dirty_b;
-  const std::vector<BlockMask> voxels_n = dilateBoxes(store, boxes, halo.normals, block_count_, &dirty_n);
-  const std::vector<BlockMask> voxels_e = dilateBoxes(store, boxes, halo.edges, block_count_, &dirty_e);
-  const std::vector<BlockMask> voxels_b = dilateBoxes(store, boxes, halo.boundary, block_count_, &dirty_b);
+  const SlotMasks voxels_n = dilateBoxes(store, boxes, halo.normals, block_count_, &dirty_n);
+  const SlotMasks voxels_e = dilateBoxes(store, boxes, halo.edges, block_count_, &dirty_e);
+  const SlotMasks voxels_b = dilateBoxes(store, boxes, halo.boundary, block_count_, &dirty_b);
   up.recomputed_blocks = static_cast<std::size_t>(std::count(dirty_b.begin(), dirty_b.end(), 1));
   SurfaceNormals normals =
       computeNormalsReusing(store, p.normals, result_.normals, {&dirty_n, block_count_, &voxels_n}, threaded);

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <stdexcept>
 
 #include <tbb/combinable.h>
@@ -207,9 +208,25 @@ void VoxelStore::refreshExposed(bool threaded) {
     }
     std::sort(dirty.begin(), dirty.end());
     dirty.erase(std::unique(dirty.begin(), dirty.end()), dirty.end());
+    // The list as it is, by slot, before the masks change: its blocks that keep their voxels move
+    // within it instead of being written again.
+    std::vector<std::size_t> old_offset(old_count + 1, 0);
+    for (std::size_t s = 0; s < old_count; ++s)
+      old_offset[s + 1] = old_offset[s] + static_cast<std::size_t>(exposed_masks_[s].count());
+    std::vector<std::uint8_t> rewrite(blocks_.size(), 0);
+    for (std::size_t s = old_count; s < blocks_.size(); ++s) rewrite[s] = 1;
+    std::vector<BlockMask> before(dirty.size());
+    for (std::size_t i = 0; i < dirty.size(); ++i) before[i] = exposed_masks_[dirty[i]];
     forRanges(dirty.size(), 32, threaded && dirty.size() > 64, [&](std::size_t first, std::size_t last) {
       for (std::size_t i = first; i < last; ++i) exposed_of(dirty[i]);
     });
+    for (std::size_t i = 0; i < dirty.size(); ++i)
+      if (!(before[i] == exposed_masks_[dirty[i]])) rewrite[dirty[i]] = 1;
+    if (old_offset.back() == exposed_.size()) {
+      refreshList(old_offset, rewrite);
+      exposed_version_ = version_;
+      return;
+    }
   }
 
   // The list: each block's exposed voxels in local order, blocks in slot order, so it does not depend
@@ -225,6 +242,33 @@ void VoxelStore::refreshExposed(bool threaded) {
       },
       threaded, 64);
   exposed_version_ = version_;
+}
+
+void VoxelStore::refreshList(const std::vector<std::size_t>& old_offset, const std::vector<std::uint8_t>& rewrite) {
+  // The same list as a full rewrite gives. The blocks that keep their voxels move in place: those
+  // moving towards the front in slot order, then those moving towards the back in reverse slot order,
+  // so that no block's old voxels are overwritten before they move (a block moving to the front lands
+  // past the old voxels of every earlier block moving to the back, and the reverse). Then the others
+  // are written.
+  const std::size_t n = blocks_.size();
+  std::vector<std::size_t> offset(n + 1, 0);
+  for (std::size_t s = 0; s < n; ++s) offset[s + 1] = offset[s] + static_cast<std::size_t>(exposed_masks_[s].count());
+  if (offset.back() > exposed_.size()) exposed_.resize(offset.back());
+  const auto move = [&](std::size_t s) {
+    const std::size_t count = offset[s + 1] - offset[s];
+    if (count > 0) std::memmove(&exposed_[offset[s]], &exposed_[old_offset[s]], count * sizeof(Index3));
+  };
+  for (std::size_t s = 0; s < n; ++s)
+    if (!rewrite[s] && offset[s] < old_offset[s]) move(s);
+  for (std::size_t s = n; s-- > 0;)
+    if (!rewrite[s] && offset[s] > old_offset[s]) move(s);
+  exposed_.resize(offset.back());
+  for (std::size_t s = 0; s < n; ++s) {
+    if (!rewrite[s]) continue;
+    std::size_t i = offset[s];
+    const VoxelBlock& b = blocks_[s];
+    exposed_masks_[s].forEachSet([&](int l) { exposed_[i++] = b.voxelIndex(l); });
+  }
 }
 
 const std::vector<Index3>& VoxelStore::exposedVoxels() const {

@@ -320,6 +320,9 @@ class VoxelStore {
 
  private:
   VoxelBlock& touchBlock(const Index3& block_index);
+  // refreshExposed's list after an incremental refresh: old_offset, per slot seen before, where its
+  // voxels start in the list as it is; rewrite, per slot, 1 where the list is written anew.
+  void refreshList(const std::vector<std::size_t>& old_offset, const std::vector<std::uint8_t>& rewrite);
   [[nodiscard]] BlockNeighborhood fromTable(std::size_t slot) const;
 
   double resolution_m_;

@@ -10,6 +10,8 @@
 #include <cstdint>
 #include <vector>
 
+#include <tsl/robin_map.h>
+
 #include <surfront/core/parallel.h>
 #include <surfront/kernels/boundary_filter.h>
 #include <surfront/kernels/edges.h>
@@ -24,17 +26,21 @@ namespace surfront {
 // prior_slots or the length of `dirty` (blocks added since the previous run).
 // In a recomputed slot older than prior_slots, `voxels` (when given) names the voxels whose output is
 // recomputed; the others keep their previous output.
+using SlotMasks = tsl::robin_map<std::uint32_t, BlockMask>;  // masks of some slots, by slot
+
 struct StageReuse {
   const std::vector<std::uint8_t>* dirty = nullptr;
-  std::size_t prior_slots = 0;                      // the store's block count at the previous run
-  const std::vector<BlockMask>* voxels = nullptr;  // per slot; nullptr: every voxel of a recomputed slot
+  std::size_t prior_slots = 0;        // the store's block count at the previous run
+  const SlotMasks* voxels = nullptr;  // nullptr, or a slot missing from it: every voxel of the slot
 
   [[nodiscard]] bool recompute(std::size_t slot) const {
     return dirty == nullptr || slot >= prior_slots || slot >= dirty->size() || (*dirty)[slot] != 0;
   }
   // The voxels of recomputed slot `slot` to recompute; nullptr: all of them.
   [[nodiscard]] const BlockMask* which(std::size_t slot) const {
-    return voxels == nullptr || slot >= prior_slots || slot >= voxels->size() ? nullptr : &(*voxels)[slot];
+    if (voxels == nullptr || slot >= prior_slots) return nullptr;
+    const auto it = voxels->find(static_cast<std::uint32_t>(slot));
+    return it == voxels->end() ? nullptr : &it->second;
   }
 };
 
