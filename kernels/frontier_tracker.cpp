@@ -499,7 +499,15 @@ FrontierUpdate SurfaceFrontierTracker::update(const VoxelStore& store, bool thre
     for (StageRecord& r : up.stages) r.ms = 0.0;
     return up;
   }
+  try {
+    return updateIncremental(store, threaded);
+  } catch (...) {
+    reset();  // the stages take the previous output over: it is gone
+    throw;
+  }
+}
 
+FrontierUpdate SurfaceFrontierTracker::updateIncremental(const VoxelStore& store, bool threaded) {
   FrontierUpdate up;
   StageClock clock(&up.stages);
   auto record = [&](const char* name, std::size_t count) { clock.record(name, count); };
@@ -519,7 +527,7 @@ FrontierUpdate SurfaceFrontierTracker::update(const VoxelStore& store, bool thre
   const SlotMasks voxels_b = dilateBoxes(store, boxes, halo.boundary, block_count_, &dirty_b);
   up.recomputed_blocks = static_cast<std::size_t>(std::count(dirty_b.begin(), dirty_b.end(), 1));
   SurfaceNormals normals =
-      computeNormalsReusing(store, p.normals, result_.normals, {&dirty_n, block_count_, &voxels_n}, threaded);
+      computeNormalsReusing(store, p.normals, std::move(result_.normals), {&dirty_n, block_count_, &voxels_n}, threaded);
   record("normals", normals.voxels.size());
   SlotIndex edge_index, frontier_index;
   VoxelSet edges = detectEdgesReusing(store, normals, p.edges, result_.edges, edge_index_,

@@ -85,6 +85,8 @@ class SurfaceFrontierTracker {
   };
 
   FrontierUpdate runFull(const VoxelStore& store, bool threaded);
+  // update() for the followed store, edited since the last update.
+  FrontierUpdate updateIncremental(const VoxelStore& store, bool threaded);
   void assemble(std::vector<Contour> contours, std::vector<ContourPart> parts);
   [[nodiscard]] static std::vector<ContourPart> partsOf(const std::vector<Contour>& contours,
                                                         const std::vector<Segment>& segments,

@@ -13,6 +13,7 @@
 
 #include <surfront/core/error.h>
 #include <surfront/core/parallel.h>
+#include <surfront/core/relayout.h>
 #include <surfront/kernels/internal/stage_reuse.h>
 #include <surfront/kernels/internal/surface_index.h>
 #include <surfront/kernels/internal/sym_eigen3.h>
@@ -367,51 +368,70 @@ class NormalOp {
   std::uint64_t call_;
 };
 
-SurfaceNormals normalsImpl(const VoxelStore& store, const NormalParams& params, const SurfaceNormals* previous,
+SurfaceNormals normalsImpl(const VoxelStore& store, const NormalParams& params, SurfaceNormals* previous,
                            const StageReuse& reuse, bool threaded) {
   params.validate();
   SurfaceNormals out;
-  // A copy of the exposed list (a few MB on large maps), in parallel ranges.
   const std::vector<Index3>& exposed_list = store.exposedVoxels();
-  out.voxels.resize(exposed_list.size());
-  forRanges(exposed_list.size(), kCopyRange, threaded, [&](std::size_t first, std::size_t last) {
-    std::copy(exposed_list.begin() + static_cast<std::ptrdiff_t>(first),
-              exposed_list.begin() + static_cast<std::ptrdiff_t>(last),
-              out.voxels.begin() + static_cast<std::ptrdiff_t>(first));
-  });
-  out.normals.resize(out.voxels.size());
-  out.valid.resize(out.voxels.size());
   out.index = ExposedIndex(store);
   const SlotIndex& exposed = out.index.slots();
   const std::uint64_t call = newKernelCall();
   std::vector<std::size_t> redo;
-  if (previous != nullptr) {
-    // A slot kept from the previous run has the same exposed voxels, so its range copies over.
-    const SlotIndex& before = previous->index.slots();
-    // In a slot recomputed in part, the voxels it keeps (exposed before and now) copy one by one.
-    forRanges(store.blockCount(), kReuseSlotRange, threaded, [&](std::size_t first, std::size_t last) {
-      for (std::size_t s = first; s < last; ++s) {
-        if (!reuse.recompute(s)) {
-          const std::uint32_t from = before.begin(s), to = exposed.begin(s), n = exposed.count(s);
-          std::copy_n(previous->normals.begin() + from, n, out.normals.begin() + to);
-          std::copy_n(previous->valid.begin() + from, n, out.valid.begin() + to);
-          continue;
-        }
-        const BlockMask* which = reuse.which(s);
-        if (which == nullptr) continue;
-        const SlotIndex::BlockView was = before.viewOfSlot(s);
-        std::uint32_t to = exposed.begin(s);
-        exposed.mask(s).forEachSet([&](int l) {
-          if (!which->test(l)) {
-            const std::uint32_t from = was.position(l);
-            out.normals[to] = previous->normals[from];
-            out.valid[to] = previous->valid[from];
-          }
-          ++to;
-        });
-      }
+  if (previous == nullptr) {
+    // A copy of the exposed list (a few MB on large maps), in parallel ranges.
+    out.voxels.resize(exposed_list.size());
+    forRanges(exposed_list.size(), kCopyRange, threaded, [&](std::size_t first, std::size_t last) {
+      std::copy(exposed_list.begin() + static_cast<std::ptrdiff_t>(first),
+                exposed_list.begin() + static_cast<std::ptrdiff_t>(last),
+                out.voxels.begin() + static_cast<std::ptrdiff_t>(first));
     });
+    out.normals.resize(out.voxels.size());
+    out.valid.resize(out.voxels.size());
+  } else {
+    // The previous arrays, brought to the new layout in place: a slot kept from the previous run has
+    // the same exposed voxels and normals, so its run moves; a recomputed slot gets its voxels from
+    // the exposed list, and, where it is recomputed in part, the normals of the voxels it keeps
+    // (exposed before and now) from the previous run, saved before the runs move.
+    const SlotIndex& before = previous->index.slots();
     redo = recomputedSlots(store, reuse);
+    struct Kept {
+      std::size_t slot;
+      BlockMask mask;  // the slot's exposed voxels before
+      std::vector<Eigen::Vector3f> normals;
+      std::vector<std::uint8_t> valid;
+    };
+    std::vector<Kept> partial;
+    for (const std::size_t s : redo) {
+      if (reuse.which(s) == nullptr) continue;
+      const std::uint32_t from = before.begin(s), n = before.count(s);
+      partial.push_back({s, before.mask(s),
+                         std::vector<Eigen::Vector3f>(previous->normals.begin() + from, previous->normals.begin() + from + n),
+                         std::vector<std::uint8_t>(previous->valid.begin() + from, previous->valid.begin() + from + n)});
+    }
+    out.voxels = std::move(previous->voxels);
+    out.normals = std::move(previous->normals);
+    out.valid = std::move(previous->valid);
+    moveKeptRuns(
+        before.slotCount(), exposed_list.size(), [&](std::size_t s) { return before.begin(s); },
+        [&](std::size_t s) { return exposed.begin(s); }, [&](std::size_t s) { return exposed.count(s); },
+        [&](std::size_t s) { return !reuse.recompute(s); }, out.voxels, out.normals, out.valid);
+    for (const std::size_t s : redo)
+      std::copy_n(exposed_list.begin() + exposed.begin(s), exposed.count(s), out.voxels.begin() + exposed.begin(s));
+    for (const Kept& k : partial) {
+      const BlockMask& which = *reuse.which(k.slot);
+      std::uint32_t to = exposed.begin(k.slot);
+      exposed.mask(k.slot).forEachSet([&](int l) {
+        if (!which.test(l)) {
+          // The rank of l among the slot's exposed voxels before.
+          std::uint32_t rank = 0;
+          for (int w = 0; w < (l >> 6); ++w) rank += static_cast<std::uint32_t>(bitCount(k.mask.words[w]));
+          rank += static_cast<std::uint32_t>(bitCount(k.mask.words[l >> 6] & ((std::uint64_t{1} << (l & 63)) - 1)));
+          out.normals[to] = k.normals[rank];
+          out.valid[to] = k.valid[rank];
+        }
+        ++to;
+      });
+    }
   }
   auto run = [&](auto op) {
     if (previous == nullptr) {
@@ -434,8 +454,8 @@ SurfaceNormals computeNormals(const VoxelStore& store, const NormalParams& param
   return normalsImpl(store, params, nullptr, {}, threaded);
 }
 
-SurfaceNormals computeNormalsReusing(const VoxelStore& store, const NormalParams& params,
-                                     const SurfaceNormals& previous, const StageReuse& reuse, bool threaded) {
+SurfaceNormals computeNormalsReusing(const VoxelStore& store, const NormalParams& params, SurfaceNormals&& previous,
+                                     const StageReuse& reuse, bool threaded) {
   return normalsImpl(store, params, &previous, reuse, threaded);
 }
 

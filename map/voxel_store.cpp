@@ -2,13 +2,13 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstring>
 #include <stdexcept>
 
 #include <tbb/combinable.h>
 #include <tbb/parallel_reduce.h>
 
 #include <surfront/core/error.h>
+#include <surfront/core/relayout.h>
 
 namespace surfront {
 
@@ -245,24 +245,15 @@ void VoxelStore::refreshExposed(bool threaded) {
 }
 
 void VoxelStore::refreshList(const std::vector<std::size_t>& old_offset, const std::vector<std::uint8_t>& rewrite) {
-  // The same list as a full rewrite gives. The blocks that keep their voxels move in place: those
-  // moving towards the front in slot order, then those moving towards the back in reverse slot order,
-  // so that no block's old voxels are overwritten before they move (a block moving to the front lands
-  // past the old voxels of every earlier block moving to the back, and the reverse). Then the others
-  // are written.
+  // The same list as a full rewrite gives: the blocks that keep their voxels move in place, then the
+  // others are written.
   const std::size_t n = blocks_.size();
   std::vector<std::size_t> offset(n + 1, 0);
   for (std::size_t s = 0; s < n; ++s) offset[s + 1] = offset[s] + static_cast<std::size_t>(exposed_masks_[s].count());
-  if (offset.back() > exposed_.size()) exposed_.resize(offset.back());
-  const auto move = [&](std::size_t s) {
-    const std::size_t count = offset[s + 1] - offset[s];
-    if (count > 0) std::memmove(&exposed_[offset[s]], &exposed_[old_offset[s]], count * sizeof(Index3));
-  };
-  for (std::size_t s = 0; s < n; ++s)
-    if (!rewrite[s] && offset[s] < old_offset[s]) move(s);
-  for (std::size_t s = n; s-- > 0;)
-    if (!rewrite[s] && offset[s] > old_offset[s]) move(s);
-  exposed_.resize(offset.back());
+  moveKeptRuns(
+      n, offset.back(), [&](std::size_t s) { return old_offset[s]; }, [&](std::size_t s) { return offset[s]; },
+      [&](std::size_t s) { return offset[s + 1] - offset[s]; }, [&](std::size_t s) { return rewrite[s] == 0; },
+      exposed_);
   for (std::size_t s = 0; s < n; ++s) {
     if (!rewrite[s]) continue;
     std::size_t i = offset[s];

@@ -6,6 +6,7 @@
 #include <tbb/task_arena.h>
 
 #include <surfront/core/error.h>
+#include <surfront/core/relayout.h>
 #include <surfront/map/voxel_store.h>
 #include "test_utils.h"
 
@@ -166,6 +167,44 @@ TEST(VoxelStore, IncrementalRefreshEqualsFullRefresh) {
         }
       }
     });
+  }
+}
+
+// moveKeptRuns against a copy into a fresh array: random layouts whose kept runs shift both ways,
+// arrays growing and shrinking, two arrays of different types moved together.
+TEST(MoveKeptRuns, EqualsCopyIntoAFreshLayout) {
+  std::mt19937 rng(3);
+  for (int round = 0; round < 200; ++round) {
+    const std::size_t slots = rng() % 40;
+    std::vector<std::size_t> old_count(slots), new_count(slots), old_begin(slots + 1, 0), new_begin(slots + 1, 0);
+    std::vector<std::uint8_t> keep(slots);
+    for (std::size_t s = 0; s < slots; ++s) {
+      old_count[s] = rng() % 6;
+      keep[s] = rng() % 3 != 0;
+      new_count[s] = keep[s] ? old_count[s] : rng() % 6;
+      old_begin[s + 1] = old_begin[s] + old_count[s];
+      new_begin[s + 1] = new_begin[s] + new_count[s];
+    }
+    std::vector<Index3> a(old_begin[slots]);
+    std::vector<int> b(old_begin[slots]);
+    for (std::size_t i = 0; i < a.size(); ++i) {
+      a[i] = Index3(static_cast<int>(i), round, 7);
+      b[i] = static_cast<int>(i) * 3;
+    }
+    const std::vector<Index3> a0 = a;
+    const std::vector<int> b0 = b;
+    moveKeptRuns(
+        slots, new_begin[slots], [&](std::size_t s) { return old_begin[s]; }, [&](std::size_t s) { return new_begin[s]; },
+        [&](std::size_t s) { return new_count[s]; }, [&](std::size_t s) { return keep[s] != 0; }, a, b);
+    ASSERT_EQ(a.size(), new_begin[slots]);
+    ASSERT_EQ(b.size(), new_begin[slots]);
+    for (std::size_t s = 0; s < slots; ++s) {
+      if (!keep[s]) continue;
+      for (std::size_t k = 0; k < new_count[s]; ++k) {
+        ASSERT_EQ(a[new_begin[s] + k], a0[old_begin[s] + k]) << "round " << round << " slot " << s;
+        ASSERT_EQ(b[new_begin[s] + k], b0[old_begin[s] + k]) << "round " << round << " slot " << s;
+      }
+    }
   }
 }
 

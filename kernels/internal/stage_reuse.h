@@ -133,11 +133,11 @@ void forEachListedBlock(const VoxelStore& store, const std::vector<std::size_t>&
   return out;
 }
 
-// computeNormals, recomputing only the slots `reuse` names; the rest are copied from `previous`
-// (computeNormals of the store before its last edits, whose exposed voxels in those slots are
-// unchanged).
+// computeNormals, recomputing only the slots (and voxels) `reuse` names; the rest are kept from
+// `previous` (computeNormals of the store before its last edits, whose exposed voxels in those slots
+// are unchanged), whose arrays it takes over and rearranges in place (its index is only read).
 [[nodiscard]] SurfaceNormals computeNormalsReusing(const VoxelStore& store, const NormalParams& params,
-                                                   const SurfaceNormals& previous, const StageReuse& reuse,
+                                                   SurfaceNormals&& previous, const StageReuse& reuse,
                                                    bool threaded = true);
 
 // detectEdges, recomputing only the slots `reuse` names; elsewhere a slot's edges are the previous

@@ -1,0 +1,40 @@
+// Arrays laid out as runs, one run per slot in slot order (a block's exposed voxels, its normals), are
+// brought to a new layout in place: the runs of the slots that keep their elements move, the others
+// are left for the caller to write. What moves is what shifted, not the whole array: an edit near the
+// end of the slot order moves almost nothing.
+#pragma once
+
+#include <algorithm>
+#include <cstddef>
+#include <vector>
+
+namespace surfront {
+
+// Moves, in each of `arrays`, the run of every slot s < slots with keep(s) from old_begin(s) to
+// new_begin(s) (count(s) elements, the same in both layouts), and sizes the arrays to new_size. Both
+// layouts put the runs in slot order without overlaps. The elements of the other slots' new runs are
+// unspecified. Runs moving towards the front go first, in slot order, then those moving towards the
+// back, in reverse: a run moving to the front lands past the old run of every earlier slot moving to
+// the back (and the reverse), so no run is overwritten before it moves.
+template <class OldBegin, class NewBegin, class Count, class Keep, class... T>
+void moveKeptRuns(std::size_t slots, std::size_t new_size, OldBegin old_begin, NewBegin new_begin, Count count,
+                  Keep keep, std::vector<T>&... arrays) {
+  ((arrays.size() < new_size ? arrays.resize(new_size) : void()), ...);
+  // A run overlaps its old place: copied from its front when it moves to the front, from its back
+  // when it moves to the back.
+  for (std::size_t s = 0; s < slots; ++s) {
+    if (!keep(s) || new_begin(s) >= old_begin(s) || count(s) == 0) continue;
+    const auto from = static_cast<std::ptrdiff_t>(old_begin(s)), n = static_cast<std::ptrdiff_t>(count(s));
+    const auto to = static_cast<std::ptrdiff_t>(new_begin(s));
+    (std::copy(arrays.begin() + from, arrays.begin() + from + n, arrays.begin() + to), ...);
+  }
+  for (std::size_t s = slots; s-- > 0;) {
+    if (!keep(s) || new_begin(s) <= old_begin(s) || count(s) == 0) continue;
+    const auto from = static_cast<std::ptrdiff_t>(old_begin(s)), n = static_cast<std::ptrdiff_t>(count(s));
+    const auto to = static_cast<std::ptrdiff_t>(new_begin(s));
+    (std::copy_backward(arrays.begin() + from, arrays.begin() + from + n, arrays.begin() + to + n), ...);
+  }
+  (arrays.resize(new_size), ...);
+}
+
+}  // namespace surfront
