@@ -23,6 +23,7 @@
 
 #if defined(__x86_64__) && defined(__GNUC__)
 #define SURFRONT_INSERT_LANES_X86 1
+#include <immintrin.h>
 #endif
 
 namespace surfront {
@@ -343,6 +344,11 @@ namespace dda {
 #include <surfront/map/octomap_dda.h>
 }  // namespace dda
 
+// The lanes of a lane mask (all-ones or zero per lane) as the bits of an integer, lane l bit l.
+[[gnu::always_inline]] inline unsigned laneBits(LaneI m) {
+  return _mm512_test_epi64_mask(reinterpret_cast<__m512i>(m), reinterpret_cast<__m512i>(m));
+}
+
 // spreadBits on lanes of 6-bit values.
 [[gnu::always_inline]] inline LaneI spread6(LaneI v) {
   v = (v | (v << 8)) & 0x00f00f;
@@ -432,21 +438,19 @@ void markChunkLanes(const PointRay* rays, std::size_t begin, std::size_t end, co
     const LaneI local = spread6(kx & kLow) | (spread6(ky & kLow) << 1) | (spread6(kz & kLow) << 2);
     const LaneI word = ((sz * n_y + sy) * n_x + sx) * static_cast<std::int64_t>(2 * kSuperWords) + (local >> 6);
     const LaneI bit = local & 63;
-    unsigned visits = 0;
-    for (int l = 0; l < kLanes; ++l) visits |= (visit[l] != 0 ? 1u : 0u) << l;
-    for (; visits != 0; visits &= visits - 1) {
-      const int l = std::countr_zero(visits);
-      if (in_grid[l]) {
-        words[word[l]] |= std::uint64_t{1} << bit[l];
-      } else {
-        marker.mark(keyCoords(Index3(static_cast<int>(s.cx[l]), static_cast<int>(s.cy[l]),
-                                     static_cast<int>(s.cz[l]))),
-                    false);
-      }
+    const unsigned visits = laneBits(visit);
+    const unsigned outside = visits & ~laneBits(in_grid);
+    for (unsigned in = visits & ~outside; in != 0; in &= in - 1) {
+      const int l = std::countr_zero(in);
+      words[word[l]] |= std::uint64_t{1} << bit[l];
     }
-    const LaneI ended = active & stop;
-    for (int l = 0; l < kLanes; ++l) {
-      if (!ended[l]) continue;
+    for (unsigned out = outside; out != 0; out &= out - 1) {
+      const int l = std::countr_zero(out);
+      marker.mark(keyCoords(Index3(static_cast<int>(s.cx[l]), static_cast<int>(s.cy[l]), static_cast<int>(s.cz[l]))),
+                  false);
+    }
+    for (unsigned ended = laneBits(active & stop); ended != 0; ended &= ended - 1) {
+      const int l = std::countr_zero(ended);
       if (!load(l)) {
         active[l] = 0;
         --live;
