@@ -5,8 +5,8 @@
 // the previous run has the same output, and copying it gives what a full run gives.
 #pragma once
 
-#include <cstddef>
 #include <algorithm>
+#include <cstddef>
 #include <cstdint>
 #include <vector>
 
@@ -22,12 +22,12 @@
 
 namespace surfront {
 
-// Which slots of the store a stage recomputes: those flagged in `dirty`, and every slot at or beyond
-// prior_slots or the length of `dirty` (blocks added since the previous run).
-// In a recomputed slot older than prior_slots, `voxels` (when given) names the voxels whose output is
-// recomputed; the others keep their previous output.
 using SlotMasks = tsl::robin_map<std::uint32_t, BlockMask>;  // masks of some slots, by slot
 
+// Which slots of the store a stage recomputes: those flagged in `dirty`, and every slot at or beyond
+// prior_slots or the length of `dirty` (blocks added since the previous run). In a recomputed slot
+// older than prior_slots, `voxels` (when given) names the voxels whose output is recomputed; the
+// others keep their previous output.
 struct StageReuse {
   const std::vector<std::uint8_t>* dirty = nullptr;
   std::size_t prior_slots = 0;        // the store's block count at the previous run
