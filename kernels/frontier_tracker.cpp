@@ -192,8 +192,6 @@ class VoxelGrid {
     }
   }
 
-  [[nodiscard]] std::size_t size() const { return cell_of_.size(); }
-
   // The listed voxels linked to a seed voxel, transitively, where linked is within squared voxel
   // distance reach2 (the cells must be at least that wide); ascending. A cell whose voxels are all
   // taken is not scanned again.

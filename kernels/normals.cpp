@@ -396,16 +396,14 @@ SurfaceNormals normalsImpl(const VoxelStore& store, const NormalParams& params, 
     redo = recomputedSlots(store, reuse);
     struct Kept {
       std::size_t slot;
-      BlockMask mask;  // the slot's exposed voxels before
-      std::vector<Eigen::Vector3f> normals;
+      std::vector<Eigen::Vector3f> normals;  // the slot's run before
       std::vector<std::uint8_t> valid;
     };
     std::vector<Kept> partial;
     for (const std::size_t s : redo) {
       if (reuse.which(s) == nullptr) continue;
       const std::uint32_t from = before.begin(s), n = before.count(s);
-      partial.push_back({s, before.mask(s),
-                         std::vector<Eigen::Vector3f>(previous->normals.begin() + from, previous->normals.begin() + from + n),
+      partial.push_back({s, std::vector<Eigen::Vector3f>(previous->normals.begin() + from, previous->normals.begin() + from + n),
                          std::vector<std::uint8_t>(previous->valid.begin() + from, previous->valid.begin() + from + n)});
     }
     out.voxels = std::move(previous->voxels);
@@ -419,15 +417,13 @@ SurfaceNormals normalsImpl(const VoxelStore& store, const NormalParams& params, 
       std::copy_n(exposed_list.begin() + exposed.begin(s), exposed.count(s), out.voxels.begin() + exposed.begin(s));
     for (const Kept& k : partial) {
       const BlockMask& which = *reuse.which(k.slot);
+      const SlotIndex::BlockView was = before.viewOfSlot(k.slot);
       std::uint32_t to = exposed.begin(k.slot);
       exposed.mask(k.slot).forEachSet([&](int l) {
         if (!which.test(l)) {
-          // The rank of l among the slot's exposed voxels before.
-          std::uint32_t rank = 0;
-          for (int w = 0; w < (l >> 6); ++w) rank += static_cast<std::uint32_t>(bitCount(k.mask.words[w]));
-          rank += static_cast<std::uint32_t>(bitCount(k.mask.words[l >> 6] & ((std::uint64_t{1} << (l & 63)) - 1)));
-          out.normals[to] = k.normals[rank];
-          out.valid[to] = k.valid[rank];
+          const std::uint32_t at = was.position(l) - before.begin(k.slot);
+          out.normals[to] = k.normals[at];
+          out.valid[to] = k.valid[at];
         }
         ++to;
       });
