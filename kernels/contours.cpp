@@ -41,12 +41,12 @@ int compareContours(const Contour& a, const Contour& b) {
   return static_cast<int>(a.closed) - static_cast<int>(b.closed);
 }
 
+// body(i) for every i in [0, n): in parallel when `threaded` and n is more than one grain.
 template <class Body>
-void forEachIndex(std::size_t n, const Body& body, std::size_t grain = kGrain) {
-  parallelFor(tbb::blocked_range<std::size_t>(0, n, grain),
-              [&](const tbb::blocked_range<std::size_t>& r) {
-                for (std::size_t i = r.begin(); i != r.end(); ++i) body(i);
-              });
+void forEachIndex(std::size_t n, bool threaded, const Body& body, std::size_t grain = kGrain) {
+  forRanges(n, grain, threaded, [&](std::size_t begin, std::size_t end) {
+    for (std::size_t i = begin; i != end; ++i) body(i);
+  });
 }
 
 // Chains per task when chains become contours: each costs two allocations and a pass over its voxels.
@@ -276,15 +276,15 @@ void fillGraphRow(const NeighborIndex& index, std::size_t a, Graph* g) {
   g->degree[a] = static_cast<std::uint8_t>(degree);
 }
 
-Graph buildGraph(const NeighborIndex& index) {
+Graph buildGraph(const NeighborIndex& index, bool threaded) {
   const std::size_t n = index.size();
   Graph g;
   g.row.assign(n + 1, 0);
-  forEachIndex(n, [&](std::size_t a) { g.row[a + 1] = static_cast<std::uint32_t>(std::popcount(index.neighborMask(a))); });
+  forEachIndex(n, threaded, [&](std::size_t a) { g.row[a + 1] = static_cast<std::uint32_t>(std::popcount(index.neighborMask(a))); });
   for (std::size_t a = 0; a < n; ++a) g.row[a + 1] += g.row[a];
   g.adj.resize(g.row[n]);
   g.degree.assign(n, 0);
-  forEachIndex(n, [&](std::size_t a) { fillGraphRow(index, a, &g); });
+  forEachIndex(n, threaded, [&](std::size_t a) { fillGraphRow(index, a, &g); });
   return g;
 }
 
@@ -395,7 +395,7 @@ class EndGrid {
   static constexpr std::uint32_t kNone = std::numeric_limits<std::uint32_t>::max();
 
   EndGrid(const std::vector<End>& ends, const std::vector<std::uint32_t>& open, double reach_vox,
-          double reach2)
+          double reach2, bool threaded)
       : ends_(&ends),
         // A squared distance is an integer: at most reach2 exactly when at most its floor.
         reach2_(reach2 >= 9e18 ? std::numeric_limits<std::int64_t>::max()
@@ -469,7 +469,7 @@ class EndGrid {
             }
       }
     };
-    if (n_cells >= kParallelCellsFrom) {
+    if (threaded && n_cells >= kParallelCellsFrom) {
       parallelFor(tbb::blocked_range<std::size_t>(0, n_cells, kCellGrain),
                   [&](const tbb::blocked_range<std::size_t>& r) { listRange(r.begin(), r.end()); });
     } else if (n_cells > 0) {
@@ -613,7 +613,7 @@ constexpr std::size_t kParallelSearchesFrom = 2048;
 // Contours are not rebuilt between rounds: a join only links two ends (and merges the two groups'
 // lengths and voxel counts); the joined contours are walked out at the end, put in canonical form
 // and sorted.
-void mergeEnds(std::vector<Contour>* contours, double resolution_m, double d_merge_m) {
+void mergeEnds(std::vector<Contour>* contours, double resolution_m, double d_merge_m, bool threaded) {
   constexpr std::uint32_t kNone = EndGrid::kNone;
   std::vector<Contour>& cs = *contours;
   const std::size_t n = cs.size();
@@ -631,7 +631,7 @@ void mergeEnds(std::vector<Contour>* contours, double resolution_m, double d_mer
       pool.push_back(e);
     }
   }
-  const EndGrid grid(ends, pool, reach_vox, reach2);
+  const EndGrid grid(ends, pool, reach_vox, reach2, threaded);
   pool = grid.order();  // by cell: neighbouring searches read the same cells
 
   // The joined contours so far: per contour its group and the next member of its group (a list from
@@ -679,8 +679,8 @@ void mergeEnds(std::vector<Contour>* contours, double resolution_m, double d_mer
       choice[e] = grid.best(e, [&](std::uint32_t f) { return possible(e, f); }, &choice_key[e]);
     };
     // A search is a few hundred instructions: the later, small rounds stay on the calling thread.
-    if (stale.size() >= kParallelSearchesFrom) {
-      forEachIndex(stale.size(), search, 64);
+    if (threaded && stale.size() >= kParallelSearchesFrom) {
+      forEachIndex(stale.size(), threaded, search, 64);
     } else {
       for (std::size_t k = 0; k < stale.size(); ++k) search(k);
     }
@@ -787,7 +787,7 @@ void mergeEnds(std::vector<Contour>* contours, double resolution_m, double d_mer
   const std::size_t kept = out.size();
   out.resize(kept + walks.size());
   forEachIndex(
-      walks.size(), [&](std::size_t k) { out[kept + k] = walk(walks[k].start, walks[k].closed); }, kChainGrain);
+      walks.size(), threaded, [&](std::size_t k) { out[kept + k] = walk(walks[k].start, walks[k].closed); }, kChainGrain);
   cs.swap(out);
   sortContours(&cs);
 }
@@ -882,17 +882,17 @@ Chains chainVoxels(const Graph& g) {
 // length is summed in the direction chainVoxels would walk it, from the smaller of its two end
 // voxels.
 std::vector<std::uint8_t> findSpurs(const Graph& g, const std::vector<Index3>& voxels, double resolution_m,
-                                    double max_spur_length_m) {
+                                    double max_spur_length_m, bool threaded) {
   const std::size_t n = g.degree.size();
   const double limit = max_spur_length_m * (1.0 - 1e-9);
   // The end points are walked in parallel: a spur's voxels (all but its junction) have degree 1 or 2,
   // so they lie on the chain of its end point alone, and no two walks write the same entry.
   std::vector<std::uint8_t> drop(n, 0);
   std::atomic<bool> any{false};
-  parallelFor(tbb::blocked_range<std::size_t>(0, n, kGrain), [&](const tbb::blocked_range<std::size_t>& range) {
+  forRanges(n, kGrain, threaded, [&](std::size_t begin, std::size_t end) {
     std::vector<std::uint32_t> path;
     bool found = false;
-    for (std::size_t s = range.begin(); s != range.end(); ++s) {
+    for (std::size_t s = begin; s != end; ++s) {
       if (g.degree[s] != 1) continue;
       path.assign(1, static_cast<std::uint32_t>(s));
       std::size_t prev = s, cur = g.at(s, 0);
@@ -930,10 +930,10 @@ std::vector<std::uint8_t> findSpurs(const Graph& g, const std::vector<Index3>& v
 
 // The chains as contours, with their lengths, in canonical form.
 std::vector<Contour> contoursOf(const Chains& chains, const std::vector<Index3>& voxels,
-                                const std::vector<Eigen::Vector3f>& normals, double resolution_m) {
+                                const std::vector<Eigen::Vector3f>& normals, double resolution_m, bool threaded) {
   std::vector<Contour> out(chains.size());
   forEachIndex(
-      chains.size(),
+      chains.size(), threaded,
       [&](std::size_t c) {
         Contour& contour = out[c];
         contour.closed = chains.closed[c] != 0;
@@ -971,8 +971,8 @@ void validateContourParams(const ContourParams& params) {
   }
 }
 
-std::vector<Contour> extractContours(const VoxelSet& thinned, double resolution_m,
-                                     const ContourParams& params) {
+std::vector<Contour> extractContours(const VoxelSet& thinned, double resolution_m, const ContourParams& params,
+                                     bool threaded) {
   validateContourParams(params);
   if (!std::isfinite(resolution_m) || !(resolution_m > 0.0)) {
     throw ParameterError("extractContours: resolution_m must be a finite positive number, got " +
@@ -1002,19 +1002,19 @@ std::vector<Contour> extractContours(const VoxelSet& thinned, double resolution_
     sorted_at[order[i]] = static_cast<std::uint32_t>(i);
   }
   // Over the sorted voxels, built in the input's order: the thinned voxels come grouped by block.
-  const NeighborIndex index(thinned.voxels, sorted_at);
-  Graph graph = buildGraph(index);
+  const NeighborIndex index(thinned.voxels, sorted_at, threaded);
+  Graph graph = buildGraph(index, threaded);
   // The hit-or-miss thinning leaves short bars and forks at the ends of bands and at corners; as
   // branches they would split the rim at a false junction. They are removed (the junction voxel
   // stays) before the graph is chained.
   if (params.max_spur_length_m > 0.0) {
-    std::vector<std::uint8_t> drop = findSpurs(graph, voxels, resolution_m, params.max_spur_length_m);
+    std::vector<std::uint8_t> drop = findSpurs(graph, voxels, resolution_m, params.max_spur_length_m, threaded);
     if (!drop.empty()) removeFromGraph(index, std::move(drop), &graph);
   }
   const Chains chains = chainVoxels(graph);
-  std::vector<Contour> contours = contoursOf(chains, voxels, normals, resolution_m);
+  std::vector<Contour> contours = contoursOf(chains, voxels, normals, resolution_m, threaded);
   sortContours(&contours);
-  if (params.d_merge_m > 0.0) mergeEnds(&contours, resolution_m, params.d_merge_m);
+  if (params.d_merge_m > 0.0) mergeEnds(&contours, resolution_m, params.d_merge_m, threaded);
 
   std::vector<Contour> kept;
   // Lengths are sums of lattice steps; the tolerance keeps a contour of exactly the minimum length.

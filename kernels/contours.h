@@ -50,8 +50,9 @@ void validateContourParams(const ContourParams& params);
 // contour is the lexicographically smallest of the voxel sequences that describe it (an open one
 // read from either end, a closed one from any voxel either way round: it starts at its smallest
 // voxel), and contours are sorted by their voxel sequences. Parallel over voxels where the work is
-// per voxel, and over ends in the merging rounds.
+// per voxel, and over ends in the merging rounds, when `threaded` (small inputs stay on the calling
+// thread either way).
 [[nodiscard]] std::vector<Contour> extractContours(const VoxelSet& thinned, double resolution_m,
-                                                   const ContourParams& params = {});
+                                                   const ContourParams& params = {}, bool threaded = true);
 
 }  // namespace surfront

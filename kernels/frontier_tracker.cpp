@@ -650,11 +650,11 @@ FrontierUpdate SurfaceFrontierTracker::updateIncremental(const VoxelStore& store
       part.voxels.push_back(thinned.voxels[i]);
       part.normals.push_back(thinned.normals[i]);
     }
-    fresh = extractContours(part, res, p.contours);
+    fresh = extractContours(part, res, p.contours, threaded);
   }
   record("contours", result_.contours.size() - static_cast<std::size_t>(std::count(kept.begin(), kept.end(), 0)) +
                          fresh.size());
-  const std::vector<Segment> fresh_segments = segmentContours(fresh, res, p.segmentation);
+  const std::vector<Segment> fresh_segments = segmentContours(fresh, res, p.segmentation, threaded);
   record("segmentation", fresh_segments.size());
 
   const std::vector<std::uint8_t> dirty_r = dilateSlots(store, changed, blocksOf(halo.representatives));
@@ -680,31 +680,46 @@ FrontierUpdate SurfaceFrontierTracker::updateIncremental(const VoxelStore& store
     added.push_back(next_id_);
     return next_id_++;
   };
+  // The kept contours whose probes reach a changed block, their representatives redone in one call
+  // (their segments renumbered to the batch's contours).
+  std::vector<std::uint32_t> redo;
+  std::vector<Contour> redo_contours;
+  std::vector<Segment> redo_segments;
   for (std::size_t c = 0; c < result_.contours.size(); ++c) {
     if (!kept[c]) continue;
-    const Contour& contour = result_.contours[c];
-    ContourPart part = std::move(parts_[c]);
-    bool probes_changed = false;
     std::int64_t last_block = -2;
     Index3 last_index = Index3::Constant(INT32_MIN);
-    for (const Index3& v : contour.voxels) {
+    for (const Index3& v : result_.contours[c].voxels) {
       const Index3 b = blockIndexOf(v);
       if (b != last_index) {
         last_index = b;
         last_block = store.findSlot(b);
       }
       if (last_block >= 0 && dirty_r[static_cast<std::size_t>(last_block)]) {
-        probes_changed = true;
+        for (Segment sg : parts_[c].segments) {
+          sg.contour = static_cast<std::uint32_t>(redo_contours.size());
+          redo_segments.push_back(sg);
+        }
+        redo.push_back(static_cast<std::uint32_t>(c));
+        redo_contours.push_back(std::move(result_.contours[c]));
         break;
       }
     }
-    if (probes_changed) {
-      ++up.recomputed_contours;
-      std::vector<Representative> reps = makeRepresentatives(store, {contour}, part.segments, p.representatives);
+  }
+  up.recomputed_contours += redo.size();
+  std::vector<ContourPart> redone =
+      partsOf(redo_contours, redo_segments,
+              makeRepresentatives(store, redo_contours, redo_segments, p.representatives, threaded));
+  for (std::size_t k = 0; k < redo.size(); ++k) result_.contours[redo[k]] = std::move(redo_contours[k]);
+  std::size_t next_redo = 0;
+  for (std::size_t c = 0; c < result_.contours.size(); ++c) {
+    if (!kept[c]) continue;
+    ContourPart part = std::move(parts_[c]);
+    if (next_redo < redo.size() && redo[next_redo] == c) {
+      std::vector<Representative> reps = std::move(redone[next_redo++].representatives);
       std::vector<std::uint64_t> ids(reps.size());
       std::vector<std::uint8_t> used(part.representatives.size(), 0);
       for (std::size_t k = 0; k < reps.size(); ++k) {
-        reps[k].id = 0;
         std::size_t match = part.representatives.size();
         for (std::size_t j = 0; j < part.representatives.size(); ++j)
           if (!used[j] && part.representatives[j].segment == reps[k].segment &&
@@ -725,11 +740,11 @@ FrontierUpdate SurfaceFrontierTracker::updateIncremental(const VoxelStore& store
       part.representatives = std::move(reps);
       part.ids = std::move(ids);
     }
-    contours.push_back(contour);
+    contours.push_back(std::move(result_.contours[c]));
     parts.push_back(std::move(part));
   }
   {
-    const std::vector<Representative> reps = makeRepresentatives(store, fresh, fresh_segments, p.representatives);
+    const std::vector<Representative> reps = makeRepresentatives(store, fresh, fresh_segments, p.representatives, threaded);
     std::vector<ContourPart> fresh_parts = partsOf(fresh, fresh_segments, reps);
     up.recomputed_contours += fresh.size();
     for (std::size_t c = 0; c < fresh.size(); ++c) {

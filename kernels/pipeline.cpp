@@ -122,11 +122,11 @@ FrontierResult Pipeline::run(const VoxelStore& store, bool threaded) const {
   record("boundary", r.frontier.voxels.size());
   r.thinned = thinFrontier(r.frontier, params_.thinning, threaded);
   record("thinning", r.thinned.voxels.size());
-  r.contours = extractContours(r.thinned, store.resolution(), params_.contours);
+  r.contours = extractContours(r.thinned, store.resolution(), params_.contours, threaded);
   record("contours", r.contours.size());
-  r.segments = segmentContours(r.contours, store.resolution(), params_.segmentation);
+  r.segments = segmentContours(r.contours, store.resolution(), params_.segmentation, threaded);
   record("segmentation", r.segments.size());
-  r.representatives = makeRepresentatives(store, r.contours, r.segments, params_.representatives);
+  r.representatives = makeRepresentatives(store, r.contours, r.segments, params_.representatives, threaded);
   record("representatives", r.representatives.size());
   r.total_ms = clock.totalMs();
   return r;

@@ -19,6 +19,9 @@ namespace {
 // cut into one extra sliver.
 constexpr double kPieceTolerance = 1e-9;
 
+// Segments per task: a segment's pieces are a few microseconds of probing, less than waking the pool.
+constexpr std::size_t kSegmentGrain = 8;
+
 // A unit vector orthogonal to v (unit), chosen from the global axes so that it is deterministic.
 Eigen::Vector3d anyOrthogonal(const Eigen::Vector3d& v) {
   const Eigen::Vector3d ref =
@@ -197,25 +200,23 @@ void validateRepresentativeParams(const RepresentativeParams& params) {
 std::vector<Representative> makeRepresentatives(const VoxelStore& store,
                                                 const std::vector<Contour>& contours,
                                                 const std::vector<Segment>& segments,
-                                                const RepresentativeParams& params) {
+                                                const RepresentativeParams& params, bool threaded) {
   validateRepresentativeParams(params);
   for (std::size_t i = 0; i < segments.size(); ++i) checkSegment(contours, segments[i], i);
 
   // Piece counts first, so that every segment knows where its representatives start in the output.
   std::vector<std::size_t> first(segments.size() + 1, 0);
-  parallelFor(tbb::blocked_range<std::size_t>(0, segments.size()),
-              [&](const tbb::blocked_range<std::size_t>& r) {
-                for (std::size_t i = r.begin(); i != r.end(); ++i) {
+  forRanges(segments.size(), kSegmentGrain, threaded, [&](std::size_t begin, std::size_t end) {
+                for (std::size_t i = begin; i != end; ++i) {
                   const Segment& s = segments[i];
                   first[i + 1] = pieceCount(polylineLength(store, contours[s.contour], s), params.interval_m);
                 }
               });
   for (std::size_t i = 0; i < segments.size(); ++i) first[i + 1] += first[i];
   std::vector<Representative> reps(first.back());
-  parallelFor(tbb::blocked_range<std::size_t>(0, segments.size()),
-              [&](const tbb::blocked_range<std::size_t>& r) {
+  forRanges(segments.size(), kSegmentGrain, threaded, [&](std::size_t begin, std::size_t end) {
                 VoxelAccessor acc(store);
-                for (std::size_t i = r.begin(); i != r.end(); ++i) {
+                for (std::size_t i = begin; i != end; ++i) {
                   const Segment& s = segments[i];
                   const Contour& c = contours[s.contour];
                   const Polyline pl = polylineOf(store, c, s);

@@ -41,11 +41,11 @@ void validateRepresentativeParams(const RepresentativeParams& params);
 // sides (in the surface and one voxel above it along n): s points to the side with more Unknown
 // voxels, on a tie away from the side with more Occupied ones, and on a full tie stays f_grad x n.
 // Representatives come in segment order, then along each segment, with id = position in the list.
-// Parallel over segments.
+// Parallel over segments when `threaded` and there are more than a few.
 //
 // Throws ParameterError when a segment does not fit its contour list.
 [[nodiscard]] std::vector<Representative> makeRepresentatives(
     const VoxelStore& store, const std::vector<Contour>& contours,
-    const std::vector<Segment>& segments, const RepresentativeParams& params = {});
+    const std::vector<Segment>& segments, const RepresentativeParams& params = {}, bool threaded = true);
 
 }  // namespace surfront

@@ -13,6 +13,9 @@ namespace surfront {
 
 namespace {
 
+// Contours per task: a contour is a few microseconds of work, and waking the pool costs more.
+constexpr std::size_t kContourGrain = 8;
+
 double angleBetween(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
   const double na = a.norm(), nb = b.norm();
   if (na == 0.0 || nb == 0.0) return std::numbers::pi;
@@ -116,17 +119,17 @@ std::vector<std::uint32_t> segmentPolyline(const Contour& c, const Segment& s) {
 }
 
 std::vector<Segment> segmentContours(const std::vector<Contour>& contours, double resolution_m,
-                                     const SegmentationParams& params) {
+                                     const SegmentationParams& params, bool threaded) {
   validateSegmentationParams(params);
   if (!std::isfinite(resolution_m) || !(resolution_m > 0.0)) {
     throw ParameterError("segmentContours: resolution_m must be a finite positive number, got " +
                          std::to_string(resolution_m));
   }
   std::vector<std::vector<Segment>> per_contour(contours.size());
-  parallelFor(
-      tbb::blocked_range<std::size_t>(0, contours.size()),
-      [&](const tbb::blocked_range<std::size_t>& r) {
-        for (std::size_t ci = r.begin(); ci != r.end(); ++ci) {
+  forRanges(
+      contours.size(), kContourGrain, threaded,
+      [&](std::size_t begin, std::size_t end) {
+        for (std::size_t ci = begin; ci != end; ++ci) {
           const Contour& c = contours[ci];
           const auto n = static_cast<std::uint32_t>(c.voxels.size());
           if (n == 0) continue;

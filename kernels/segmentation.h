@@ -46,9 +46,10 @@ void validateSegmentationParams(const SegmentationParams& params);
 // the strict minimum within k elements (the earlier one on ties), then the spurious ones dropped,
 // most collinear first, re-judging the rest after each drop. A corner starts the segment after it.
 // Segments come in contour order, then along the contour; a closed contour's last segment wraps
-// (end > size). Parallel over contours.
+// (end > size). Parallel over contours when `threaded` and there are more than a few.
 [[nodiscard]] std::vector<Segment> segmentContours(const std::vector<Contour>& contours,
                                                    double resolution_m,
-                                                   const SegmentationParams& params = {});
+                                                   const SegmentationParams& params = {},
+                                                   bool threaded = true);
 
 }  // namespace surfront
