@@ -283,6 +283,11 @@ bool contourLess(const Contour& a, const Contour& b) {
   return !a.closed && b.closed;
 }
 
+// Contours equal field for field.
+bool sameContour(const Contour& a, const Contour& b) {
+  return a.closed == b.closed && a.length_m == b.length_m && a.voxels == b.voxels && a.normals == b.normals;
+}
+
 // Every field but the position fields (id, segment).
 bool sameRepresentative(const Representative& a, const Representative& b) {
   return a.p == b.p && a.length == b.length && a.parent_length == b.parent_length && a.corner_1 == b.corner_1 &&
@@ -334,9 +339,8 @@ void SurfaceFrontierTracker::reset() {
 }
 
 std::vector<SurfaceFrontierTracker::ContourPart> SurfaceFrontierTracker::partsOf(
-    const std::vector<Contour>& contours, const std::vector<Segment>& segments,
-    const std::vector<Representative>& reps) {
-  std::vector<ContourPart> parts(contours.size());
+    std::size_t contours, const std::vector<Segment>& segments, const std::vector<Representative>& reps) {
+  std::vector<ContourPart> parts(contours);
   std::vector<std::uint32_t> local_segment(segments.size());
   for (std::size_t i = 0; i < segments.size(); ++i) {
     ContourPart& part = parts[segments[i].contour];
@@ -397,7 +401,7 @@ FrontierUpdate SurfaceFrontierTracker::runFull(const VoxelStore& store, bool thr
   FrontierResult r = pipeline_.run(store, threaded);
   up.stages = r.stages;
   up.total_ms = r.total_ms;
-  std::vector<ContourPart> parts = partsOf(r.contours, r.segments, r.representatives);
+  std::vector<ContourPart> parts = partsOf(r.contours.size(), r.segments, r.representatives);
   for (ContourPart& part : parts)
     for (std::size_t k = 0; k < part.representatives.size(); ++k) {
       part.ids.push_back(next_id_);
@@ -623,10 +627,9 @@ FrontierUpdate SurfaceFrontierTracker::updateIncremental(const VoxelStore& store
   }
   record("thinning", thinned.voxels.size());
 
-  // 5-7: contours of the clusters near a changed thinned voxel extracted again; representatives
-  // redone for them and for kept contours whose probes reach a changed block.
-  std::vector<Contour> contours;
-  std::vector<ContourPart> parts;
+  // 5-7: contours of the clusters near a changed thinned voxel extracted again; segments and
+  // representatives taken over where the contour is unchanged, but where their probes reach a changed
+  // voxel.
   std::vector<Contour> fresh;
   std::vector<std::uint8_t> kept(result_.contours.size(), 1);
   if (!delta_t.empty()) {
@@ -654,15 +657,104 @@ FrontierUpdate SurfaceFrontierTracker::updateIncremental(const VoxelStore& store
   }
   record("contours", result_.contours.size() - static_cast<std::size_t>(std::count(kept.begin(), kept.end(), 0)) +
                          fresh.size());
-  const std::vector<Segment> fresh_segments = segmentContours(fresh, res, p.segmentation, threaded);
-  record("segmentation", fresh_segments.size());
+  // Every contour of the new result is known or new. Known: a kept contour, or a fresh one equal to
+  // a contour it replaces (the same voxels, normals and closure): it has that contour's segments
+  // (segmentation reads the contour alone) and representatives, but where a representative's probes
+  // reach a changed voxel (its segment is redone). New: segmented, its representatives made.
+  std::vector<Contour> contours;
+  std::vector<ContourPart> parts;
+  std::vector<std::uint8_t> known;  // per entry of contours
+  for (std::size_t c = 0; c < result_.contours.size(); ++c) {
+    if (!kept[c]) continue;
+    contours.push_back(std::move(result_.contours[c]));
+    parts.push_back(std::move(parts_[c]));
+    known.push_back(1);
+  }
+  const std::size_t kept_count = contours.size();
+  std::vector<std::uint8_t> taken(result_.contours.size(), 0);  // dropped contours a fresh one equals
+  {
+    tsl::robin_map<std::uint64_t, std::vector<std::uint32_t>> dropped;  // by first voxel
+    for (std::size_t c = 0; c < result_.contours.size(); ++c)
+      if (!kept[c] && !result_.contours[c].voxels.empty())
+        dropped[packVoxelIndex(result_.contours[c].voxels.front())].push_back(static_cast<std::uint32_t>(c));
+    for (Contour& f : fresh) {
+      std::size_t match = result_.contours.size();
+      const auto it = f.voxels.empty() ? dropped.end() : dropped.find(packVoxelIndex(f.voxels.front()));
+      if (it != dropped.end())
+        for (const std::uint32_t c : it->second)
+          if (!taken[c] && sameContour(result_.contours[c], f)) {
+            match = c;
+            break;
+          }
+      contours.push_back(std::move(f));
+      if (match < result_.contours.size()) {
+        taken[match] = 1;
+        parts.push_back(std::move(parts_[match]));
+        known.push_back(1);
+      } else {
+        parts.emplace_back();
+        known.push_back(0);
+      }
+    }
+  }
 
+  // One makeRepresentatives call: the new contours with all their segments, then the known contours
+  // with a changed probe with the segments that hold one (renumbered to the batch's contours).
+  std::vector<std::uint32_t> batch_of;  // the batch's contours, as entries of `contours`
+  std::vector<Contour> batch;
+  for (std::size_t i = 0; i < contours.size(); ++i)
+    if (!known[i]) {
+      batch_of.push_back(static_cast<std::uint32_t>(i));
+      batch.push_back(std::move(contours[i]));
+    }
+  const std::size_t new_count = batch.size();
+  std::vector<Segment> batch_segments = segmentContours(batch, res, p.segmentation, threaded);
+  record("segmentation", batch_segments.size());
+  const std::size_t new_segment_count = batch_segments.size();
   const std::vector<std::uint8_t> dirty_r = dilateSlots(store, changed, blocksOf(halo.representatives));
+  // A representative's probes read the store within halo.representatives of its point.
+  auto probesChanged = [&](const Representative& r) {
+    const Index3 v = store.indexOf(r.p);
+    const std::int64_t slot = store.findSlot(blockIndexOf(v));
+    if (slot < 0 || !dirty_r[static_cast<std::size_t>(slot)]) return false;
+    const Index3 reach = Index3::Constant(halo.representatives);
+    for (const ChangeBox& box : boxes)
+      if (((box.lo - reach).array() <= v.array()).all() && (v.array() <= (box.hi + reach).array()).all()) return true;
+    return false;
+  };
+  std::vector<std::uint32_t> redo_of;  // per batch segment after the new ones: its segment in its part
+  for (std::size_t i = 0; i < contours.size(); ++i) {
+    if (!known[i]) continue;
+    const ContourPart& part = parts[i];
+    std::vector<std::uint8_t> redo(part.segments.size(), 0);
+    bool any = false;
+    for (const Representative& r : part.representatives)
+      if (!redo[r.segment] && probesChanged(r)) {
+        redo[r.segment] = 1;
+        any = true;
+      }
+    if (!any) continue;
+    for (std::size_t k = 0; k < redo.size(); ++k) {
+      if (!redo[k]) continue;
+      Segment sg = part.segments[k];
+      sg.contour = static_cast<std::uint32_t>(batch.size());
+      batch_segments.push_back(sg);
+      redo_of.push_back(static_cast<std::uint32_t>(k));
+    }
+    batch_of.push_back(static_cast<std::uint32_t>(i));
+    batch.push_back(std::move(contours[i]));
+  }
+  std::vector<Representative> reps = makeRepresentatives(store, batch, batch_segments, p.representatives, threaded);
+  for (std::size_t k = 0; k < batch.size(); ++k) contours[batch_of[k]] = std::move(batch[k]);
+  up.recomputed_contours = fresh.size();
+  for (std::size_t k = new_count; k < batch_of.size(); ++k) up.recomputed_contours += batch_of[k] < kept_count;
+
   std::vector<std::uint64_t> added, removed;
-  // The representatives of removed contours, by point, for new ones equal to them to keep their ids.
+  // The representatives of the dropped contours no fresh one equals, by point, for new ones equal to
+  // them to keep their ids.
   tsl::robin_map<std::uint64_t, std::vector<std::pair<Representative, std::uint64_t>>> pool;
   for (std::size_t c = 0; c < result_.contours.size(); ++c) {
-    if (kept[c]) continue;
+    if (kept[c] || taken[c]) continue;
     for (std::size_t k = 0; k < parts_[c].representatives.size(); ++k)
       pool[pointKey(parts_[c].representatives[k].p)].emplace_back(parts_[c].representatives[k], parts_[c].ids[k]);
   }
@@ -680,78 +772,66 @@ FrontierUpdate SurfaceFrontierTracker::updateIncremental(const VoxelStore& store
     added.push_back(next_id_);
     return next_id_++;
   };
-  // The kept contours whose probes reach a changed block, their representatives redone in one call
-  // (their segments renumbered to the batch's contours).
-  std::vector<std::uint32_t> redo;
-  std::vector<Contour> redo_contours;
-  std::vector<Segment> redo_segments;
-  for (std::size_t c = 0; c < result_.contours.size(); ++c) {
-    if (!kept[c]) continue;
-    std::int64_t last_block = -2;
-    Index3 last_index = Index3::Constant(INT32_MIN);
-    for (const Index3& v : result_.contours[c].voxels) {
-      const Index3 b = blockIndexOf(v);
-      if (b != last_index) {
-        last_index = b;
-        last_block = store.findSlot(b);
-      }
-      if (last_block >= 0 && dirty_r[static_cast<std::size_t>(last_block)]) {
-        for (Segment sg : parts_[c].segments) {
-          sg.contour = static_cast<std::uint32_t>(redo_contours.size());
-          redo_segments.push_back(sg);
-        }
-        redo.push_back(static_cast<std::uint32_t>(c));
-        redo_contours.push_back(std::move(result_.contours[c]));
-        break;
-      }
+  // The batch's representatives come in batch segment order: those of the new contours first.
+  std::size_t at = 0;
+  {
+    std::size_t new_reps = 0;
+    while (new_reps < reps.size() && reps[new_reps].segment < new_segment_count) ++new_reps;
+    const std::vector<Segment> new_segments(batch_segments.begin(),
+                                            batch_segments.begin() + static_cast<std::ptrdiff_t>(new_segment_count));
+    const std::vector<Representative> new_part_reps(reps.begin(), reps.begin() + static_cast<std::ptrdiff_t>(new_reps));
+    std::vector<ContourPart> new_parts = partsOf(new_count, new_segments, new_part_reps);
+    for (std::size_t k = 0; k < new_count; ++k) {
+      ContourPart& part = parts[batch_of[k]];
+      part = std::move(new_parts[k]);
+      for (const Representative& r : part.representatives) part.ids.push_back(take_id(r));
     }
+    at = new_reps;
   }
-  up.recomputed_contours += redo.size();
-  std::vector<ContourPart> redone =
-      partsOf(redo_contours, redo_segments,
-              makeRepresentatives(store, redo_contours, redo_segments, p.representatives, threaded));
-  for (std::size_t k = 0; k < redo.size(); ++k) result_.contours[redo[k]] = std::move(redo_contours[k]);
-  std::size_t next_redo = 0;
-  for (std::size_t c = 0; c < result_.contours.size(); ++c) {
-    if (!kept[c]) continue;
-    ContourPart part = std::move(parts_[c]);
-    if (next_redo < redo.size() && redo[next_redo] == c) {
-      std::vector<Representative> reps = std::move(redone[next_redo++].representatives);
-      std::vector<std::uint64_t> ids(reps.size());
-      std::vector<std::uint8_t> used(part.representatives.size(), 0);
-      for (std::size_t k = 0; k < reps.size(); ++k) {
-        std::size_t match = part.representatives.size();
-        for (std::size_t j = 0; j < part.representatives.size(); ++j)
-          if (!used[j] && part.representatives[j].segment == reps[k].segment &&
-              sameRepresentative(part.representatives[j], reps[k])) {
+  // A known contour's redone segments: their new representatives keep the ids of equal old ones.
+  std::size_t segment = new_segment_count;
+  for (std::size_t k = new_count; k < batch_of.size(); ++k) {
+    ContourPart& part = parts[batch_of[k]];
+    ContourPart next;
+    next.segments = part.segments;
+    std::size_t old = 0;
+    for (std::uint32_t sg = 0; sg < part.segments.size(); ++sg) {
+      const std::size_t old_begin = old;
+      while (old < part.representatives.size() && part.representatives[old].segment == sg) ++old;
+      const bool redone = segment < batch_segments.size() && batch_segments[segment].contour == k &&
+                          redo_of[segment - new_segment_count] == sg;
+      if (!redone) {
+        for (std::size_t j = old_begin; j < old; ++j) {
+          next.representatives.push_back(part.representatives[j]);
+          next.ids.push_back(part.ids[j]);
+        }
+        continue;
+      }
+      std::vector<std::uint8_t> used(old - old_begin, 0);
+      for (; at < reps.size() && reps[at].segment == segment; ++at) {
+        Representative r = reps[at];
+        r.segment = sg;
+        r.id = 0;
+        std::size_t match = old;
+        for (std::size_t j = old_begin; j < old; ++j)
+          if (!used[j - old_begin] && sameRepresentative(part.representatives[j], r)) {
             match = j;
             break;
           }
-        if (match < part.representatives.size()) {
-          used[match] = 1;
-          ids[k] = part.ids[match];
+        if (match < old) {
+          used[match - old_begin] = 1;
+          next.ids.push_back(part.ids[match]);
         } else {
           added.push_back(next_id_);
-          ids[k] = next_id_++;
+          next.ids.push_back(next_id_++);
         }
+        next.representatives.push_back(r);
       }
-      for (std::size_t j = 0; j < used.size(); ++j)
-        if (!used[j]) removed.push_back(part.ids[j]);
-      part.representatives = std::move(reps);
-      part.ids = std::move(ids);
+      for (std::size_t j = old_begin; j < old; ++j)
+        if (!used[j - old_begin]) removed.push_back(part.ids[j]);
+      ++segment;
     }
-    contours.push_back(std::move(result_.contours[c]));
-    parts.push_back(std::move(part));
-  }
-  {
-    const std::vector<Representative> reps = makeRepresentatives(store, fresh, fresh_segments, p.representatives, threaded);
-    std::vector<ContourPart> fresh_parts = partsOf(fresh, fresh_segments, reps);
-    up.recomputed_contours += fresh.size();
-    for (std::size_t c = 0; c < fresh.size(); ++c) {
-      for (const Representative& r : fresh_parts[c].representatives) fresh_parts[c].ids.push_back(take_id(r));
-      contours.push_back(std::move(fresh[c]));
-      parts.push_back(std::move(fresh_parts[c]));
-    }
+    part = std::move(next);
   }
   for (const auto& [key, left] : pool)
     for (const auto& entry : left) removed.push_back(entry.second);

@@ -88,8 +88,8 @@ class SurfaceFrontierTracker {
   // update() for the followed store, edited since the last update.
   FrontierUpdate updateIncremental(const VoxelStore& store, bool threaded);
   void assemble(std::vector<Contour> contours, std::vector<ContourPart> parts);
-  [[nodiscard]] static std::vector<ContourPart> partsOf(const std::vector<Contour>& contours,
-                                                        const std::vector<Segment>& segments,
+  // The parts of `contours` contours from their segments and representatives (Pipeline::run's fields).
+  [[nodiscard]] static std::vector<ContourPart> partsOf(std::size_t contours, const std::vector<Segment>& segments,
                                                         const std::vector<Representative>& reps);
 
   Pipeline pipeline_;
