@@ -61,12 +61,19 @@ struct StageReuse {
 // instructions a slot, so a range is large and a small map is one range.
 inline constexpr std::size_t kReuseSlotRange = 512;
 
+// Listed slots below which a reusing stage stays on the calling thread: a few dozen blocks are tens
+// of microseconds of work, about what handing ranges to the pool costs, and the normals' fit cache
+// (per thread) stays warm on one thread.
+inline constexpr std::size_t kParallelListedSlotsFrom = 64;
+
 // Runs a forEachBlock op on the listed slots only, in parallel ranges of `grain` slots when
-// `threaded` (each range with its own copy of op, as forEachBlock).
+// `threaded` and there are kParallelListedSlotsFrom or more (each range with its own copy of op, as
+// forEachBlock).
 template <class Op>
 void forEachListedBlock(const VoxelStore& store, const std::vector<std::size_t>& slots, const Op& op, bool threaded,
                         std::size_t grain) {
-  forRanges(slots.size(), grain, threaded, [&](std::size_t first, std::size_t last) {
+  const bool parallel = threaded && slots.size() >= kParallelListedSlotsFrom;
+  forRanges(slots.size(), grain, parallel, [&](std::size_t first, std::size_t last) {
     Op local = op;
     for (std::size_t i = first; i < last; ++i) local(store.blocks()[slots[i]], slots[i]);
   });
