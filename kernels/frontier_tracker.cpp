@@ -10,6 +10,7 @@
 
 #include <surfront/core/timing.h>
 #include <surfront/kernels/internal/stage_reuse.h>
+#include <surfront/kernels/internal/thinned_clusters.h>
 
 namespace surfront {
 namespace {
@@ -38,6 +39,13 @@ Halos voxelHalos(const PipelineParams& p, double resolution_m) {
   const int probe_steps = std::max(1, static_cast<int>(std::lround(p.representatives.probe_distance_m / resolution_m)));
   const int representatives = probe_steps + 2;
   return {normals, edges, boundary, representatives};
+}
+
+// The squared voxel distance within which two thinned voxels are in one cluster of the contour stage:
+// the merge distance, and at least 26-adjacency.
+double linkReach2(const PipelineParams& p, double resolution_m) {
+  const double reach_vox = p.contours.d_merge_m / resolution_m;
+  return std::max(3.0, reach_vox * reach_vox * (1.0 + 1e-9));
 }
 
 // The changed voxels of one block (whose state differs from the masks seen at the previous update),
@@ -162,117 +170,6 @@ std::int32_t neighborOf(const VoxelStore& store, std::size_t slot, int local, in
   return store.neighborSlot(slot, i);
 }
 
-// Voxels bucketed in cubic cells as wide as the reach of a link, for the clusters of linked voxels
-// around seeds. Each cell lists its occupied neighbour cells, found on first use (27 lookups a cell,
-// not a voxel).
-class VoxelGrid {
- public:
-  VoxelGrid() = default;
-  VoxelGrid(const std::vector<Index3>& voxels, int cell) : cell_(cell), cell_of_(voxels.size()) {
-    for (std::size_t i = 0; i < voxels.size(); ++i) {
-      const auto [it, fresh] = ids_.try_emplace(keyOf(cellOf(voxels[i])), static_cast<std::uint32_t>(cells_.size()));
-      if (fresh) cells_.push_back(Cell{});
-      cell_of_[i] = it->second;
-      ++cells_[it->second].end;
-    }
-    std::uint32_t at = 0;
-    for (Cell& c : cells_) {
-      c.begin = at;
-      at += c.end;
-      c.end = c.begin;
-    }
-    points_.resize(voxels.size());
-    index_.resize(voxels.size());
-    where_.resize(voxels.size());
-    for (std::size_t i = 0; i < voxels.size(); ++i) {
-      Cell& c = cells_[cell_of_[i]];
-      points_[c.end] = voxels[i];
-      where_[i] = c.end;
-      index_[c.end++] = static_cast<std::uint32_t>(i);
-    }
-  }
-
-  // The listed voxels linked to a seed voxel, transitively, where linked is within squared voxel
-  // distance reach2 (the cells must be at least that wide); ascending. A cell whose voxels are all
-  // taken is not scanned again.
-  [[nodiscard]] std::vector<std::uint32_t> closure(const std::vector<Index3>& seeds, double reach2) const {
-    std::vector<std::uint8_t> seen(cell_of_.size(), 0);
-    std::vector<std::uint32_t> left(cells_.size());
-    for (std::size_t c = 0; c < cells_.size(); ++c) left[c] = cells_[c].end - cells_[c].begin;
-    std::vector<std::uint32_t> out;
-    const auto scanCell = [&](std::uint32_t id, const Index3& v) {
-      if (left[id] == 0) return;
-      const Cell& c = cells_[id];
-      for (std::uint32_t k = c.begin; k < c.end; ++k) {
-        const std::uint32_t i = index_[k];
-        if (seen[i] || static_cast<double>((points_[k] - v).squaredNorm()) > reach2) continue;
-        seen[i] = 1;
-        --left[id];
-        out.push_back(i);
-      }
-    };
-    const auto nearOf = [&](std::uint32_t id, const Index3& v) {
-      if (cells_[id].neighbors_from < 0) link(id);
-      const Cell& c = cells_[id];
-      for (int k = 0; k < c.neighbor_count; ++k) scanCell(neighbors_[static_cast<std::size_t>(c.neighbors_from + k)], v);
-    };
-    for (const Index3& v : seeds) {
-      const Index3 c = cellOf(v);
-      const auto it = ids_.find(keyOf(c));
-      if (it != ids_.end()) {
-        nearOf(it->second, v);
-        continue;
-      }
-      for (int dz = -1; dz <= 1; ++dz)
-        for (int dy = -1; dy <= 1; ++dy)
-          for (int dx = -1; dx <= 1; ++dx) {
-            const auto n = ids_.find(keyOf(c + Index3(dx, dy, dz)));
-            if (n != ids_.end()) scanCell(n->second, v);
-          }
-    }
-    for (std::size_t k = 0; k < out.size(); ++k) {
-      const std::uint32_t i = out[k];
-      nearOf(cell_of_[i], points_[where_[i]]);
-    }
-    std::sort(out.begin(), out.end());
-    return out;
-  }
-
- private:
-  struct Cell {
-    std::uint32_t begin = 0, end = 0;  // its voxels in points_ / index_
-    std::int32_t neighbors_from = -1;  // its occupied neighbour cells (itself included) in neighbors_
-    std::uint8_t neighbor_count = 0;
-  };
-
-  void link(std::uint32_t id) const {
-    const Index3 c = cellOf(points_[cells_[id].begin]);
-    cells_[id].neighbors_from = static_cast<std::int32_t>(neighbors_.size());
-    for (int dz = -1; dz <= 1; ++dz)
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dx = -1; dx <= 1; ++dx) {
-          const auto n = ids_.find(keyOf(c + Index3(dx, dy, dz)));
-          if (n == ids_.end()) continue;
-          neighbors_.push_back(n->second);
-          ++cells_[id].neighbor_count;
-        }
-  }
-  [[nodiscard]] Index3 cellOf(const Index3& v) const {
-    auto fdiv = [this](int a) { return a >= 0 ? a / cell_ : -((-a + cell_ - 1) / cell_); };
-    return Index3(fdiv(v.x()), fdiv(v.y()), fdiv(v.z()));
-  }
-  [[nodiscard]] static std::uint64_t keyOf(const Index3& c) { return packBlockIndex(c); }
-
-  int cell_ = 1;
-  std::vector<std::uint32_t> cell_of_;  // per listed voxel: its cell
-  std::vector<Index3> points_;          // the voxels, cell by cell
-  std::vector<std::uint32_t> index_;    // their positions in the list
-  std::vector<std::uint32_t> where_;    // per listed voxel: its place in points_
-  tsl::robin_map<std::uint64_t, std::uint32_t, BlockKeyHash> ids_;
-  mutable std::vector<Cell> cells_;
-  mutable std::vector<std::uint32_t> neighbors_;
-};
-
 // Contours in the order extractContours returns them: voxel sequences lexicographically, then open
 // before closed.
 bool contourLess(const Contour& a, const Contour& b) {
@@ -307,19 +204,17 @@ std::uint64_t pointKey(const Eigen::Vector3d& p) {
 
 }  // namespace
 
-struct SurfaceFrontierTracker::ThinnedGrid {
-  VoxelGrid grid;
-};
-SurfaceFrontierTracker::ThinnedGridSlot::ThinnedGridSlot() = default;
-SurfaceFrontierTracker::ThinnedGridSlot::ThinnedGridSlot(const ThinnedGridSlot&) {}
-SurfaceFrontierTracker::ThinnedGridSlot::ThinnedGridSlot(ThinnedGridSlot&&) noexcept = default;
-SurfaceFrontierTracker::ThinnedGridSlot& SurfaceFrontierTracker::ThinnedGridSlot::operator=(const ThinnedGridSlot&) {
-  grid.reset();
+SurfaceFrontierTracker::ClustersSlot::ClustersSlot() = default;
+SurfaceFrontierTracker::ClustersSlot::ClustersSlot(const ClustersSlot& o)
+    : clusters(o.clusters ? std::make_unique<ThinnedClusters>(*o.clusters) : nullptr) {}
+SurfaceFrontierTracker::ClustersSlot::ClustersSlot(ClustersSlot&&) noexcept = default;
+SurfaceFrontierTracker::ClustersSlot& SurfaceFrontierTracker::ClustersSlot::operator=(const ClustersSlot& o) {
+  if (this != &o) clusters = o.clusters ? std::make_unique<ThinnedClusters>(*o.clusters) : nullptr;
   return *this;
 }
-SurfaceFrontierTracker::ThinnedGridSlot& SurfaceFrontierTracker::ThinnedGridSlot::operator=(ThinnedGridSlot&&) noexcept =
+SurfaceFrontierTracker::ClustersSlot& SurfaceFrontierTracker::ClustersSlot::operator=(ClustersSlot&&) noexcept =
     default;
-SurfaceFrontierTracker::ThinnedGridSlot::~ThinnedGridSlot() = default;
+SurfaceFrontierTracker::ClustersSlot::~ClustersSlot() = default;
 
 SurfaceFrontierTracker::SurfaceFrontierTracker(const PipelineParams& params) : pipeline_(params) {}
 
@@ -333,7 +228,7 @@ void SurfaceFrontierTracker::reset() {
   edge_index_ = SlotIndex();
   frontier_index_ = SlotIndex();
   thinned_masks_.clear();
-  thinned_grid_.grid.reset();
+  clusters_.clusters.reset();
   seen_occupied_.clear();
   seen_known_.clear();
 }
@@ -416,7 +311,9 @@ FrontierUpdate SurfaceFrontierTracker::runFull(const VoxelStore& store, bool thr
   edge_index_ = SlotIndex(store, result_.edges.voxels, threaded);
   frontier_index_ = SlotIndex(store, result_.frontier.voxels, threaded);
   thinned_masks_.assign(store.blockCount(), BlockMask{});
-  thinned_grid_.grid.reset();
+  clusters_.clusters = std::make_unique<ThinnedClusters>(linkReach2(pipeline_.params(), store.resolution()));
+  clusters_.clusters->insert(result_.thinned.voxels);
+  clusters_.clusters->relabel(result_.thinned.voxels, {});
   seen_occupied_.resize(store.blockCount());
   seen_known_.resize(store.blockCount());
   for (std::size_t s = 0; s < store.blockCount(); ++s) {
@@ -492,7 +389,8 @@ std::string frontierDifference(const FrontierResult& a, const FrontierResult& b)
 FrontierUpdate SurfaceFrontierTracker::update(const VoxelStore& store, bool threaded) {
   (void)store.exposedVoxels();  // std::logic_error when stale
   const bool follows = store_ == &store && store.blockCount() >= block_count_ && store.version() >= version_ &&
-                       result_.normals.voxels.size() == result_.normals.valid.size();
+                       result_.normals.voxels.size() == result_.normals.valid.size() &&
+                       clusters_.clusters != nullptr;
   if (!follows) return runFull(store, threaded);
   if (store.version() == version_ && store.blockCount() == block_count_) {
     // Not edited since: the result stands (the stages with their counts, no time spent).
@@ -598,14 +496,20 @@ FrontierUpdate SurfaceFrontierTracker::updateIncremental(const VoxelStore& store
   for (const Index3& v : thinned_part.voxels)
     thinned_now[static_cast<std::uint32_t>(store.findSlot(blockIndexOf(v)))].set(localIndexOf(v));
   // The thinned voxels that changed (appeared, went, or changed their normal).
-  std::vector<Index3> delta_t;
+  std::vector<Index3> delta_t, thinned_gone, thinned_new;
   auto was_thinned = [&](std::size_t s, int l) { return s < thinned_masks_.size() && thinned_masks_[s].test(l); };
   forEachVoxel(component, [&](std::uint32_t slot, int l) {
     const bool was = was_thinned(slot, l), is = testIn(thinned_now, slot, l);
-    if (was != is || (was && testIn(delta_f, slot, l))) delta_t.push_back(store.block(slot).voxelIndex(l));
+    if (was == is && !(was && testIn(delta_f, slot, l))) return;
+    const Index3 v = store.block(slot).voxelIndex(l);
+    delta_t.push_back(v);
+    if (was != is) (was ? thinned_gone : thinned_new).push_back(v);
   });
   forEachVoxel(delta_f, [&](std::uint32_t slot, int l) {
-    if (!frontier_index.mask(slot).test(l) && was_thinned(slot, l)) delta_t.push_back(store.block(slot).voxelIndex(l));
+    if (frontier_index.mask(slot).test(l) || !was_thinned(slot, l)) return;
+    const Index3 v = store.block(slot).voxelIndex(l);
+    delta_t.push_back(v);
+    thinned_gone.push_back(v);
   });
   thinned_masks_.resize(store.blockCount());
   forEachVoxel(delta_f, [&](std::uint32_t slot, int l) { thinned_masks_[slot].reset(l); });
@@ -633,25 +537,30 @@ FrontierUpdate SurfaceFrontierTracker::updateIncremental(const VoxelStore& store
   std::vector<Contour> fresh;
   std::vector<std::uint8_t> kept(result_.contours.size(), 1);
   if (!delta_t.empty()) {
-    const double reach_vox = p.contours.d_merge_m / res;
-    const double reach2 = std::max(3.0, reach_vox * reach_vox * (1.0 + 1e-9));
-    const int cell = std::max(1, static_cast<int>(std::ceil(std::sqrt(reach2))));
-    // The grid of the previous thinned voxels is the one the previous update built (the thinned list
-    // is the same when no thinned voxel changed).
-    std::unique_ptr<ThinnedGrid>& old_grid = thinned_grid_.grid;
-    if (!old_grid) old_grid = std::make_unique<ThinnedGrid>(ThinnedGrid{VoxelGrid(result_.thinned.voxels, cell)});
-    auto new_grid = std::make_unique<ThinnedGrid>(ThinnedGrid{VoxelGrid(thinned.voxels, cell)});
-    const std::vector<std::uint32_t> old_near = old_grid->grid.closure(delta_t, reach2);
-    const std::vector<std::uint32_t> new_near = new_grid->grid.closure(delta_t, reach2);
-    old_grid = std::move(new_grid);
-    tsl::robin_set<std::uint64_t, BlockKeyHash> old_set;
-    for (const std::uint32_t i : old_near) old_set.insert(packVoxelIndex(result_.thinned.voxels[i]));
+    // The clusters near a changed thinned voxel: before the change, those with a voxel within reach
+    // of one; after it, the same voxels less the thinned voxels gone, plus the new ones (a path of
+    // links to a changed voxel, before or after, runs within reach of a changed voxel through voxels
+    // that are thinned both times, so both sides are whole clusters). Their contours are dropped and
+    // extracted again.
+    ThinnedClusters& clusters = *clusters_.clusters;
+    const std::vector<std::uint32_t> near = clusters.labelsNear(delta_t);
     for (std::size_t c = 0; c < result_.contours.size(); ++c)
-      if (old_set.contains(packVoxelIndex(result_.contours[c].voxels.front()))) kept[c] = 0;
+      if (std::binary_search(near.begin(), near.end(), clusters.labelOf(result_.contours[c].voxels.front()))) kept[c] = 0;
+    tsl::robin_set<std::uint64_t, BlockKeyHash> gone;
+    for (const Index3& v : thinned_gone) gone.insert(packVoxelIndex(v));
+    std::vector<Index3> around = thinned_new;
+    for (const std::uint32_t label : near)
+      for (const Index3& v : clusters.members(label))
+        if (!gone.contains(packVoxelIndex(v))) around.push_back(v);
+    clusters.erase(thinned_gone);
+    clusters.insert(thinned_new);
+    clusters.relabel(around, near);
     VoxelSet part;
-    for (const std::uint32_t i : new_near) {
-      part.voxels.push_back(thinned.voxels[i]);
-      part.normals.push_back(thinned.normals[i]);
+    part.voxels = std::move(around);
+    part.normals.reserve(part.voxels.size());
+    for (const Index3& v : part.voxels) {
+      const auto slot = static_cast<std::size_t>(store.findSlot(blockIndexOf(v)));
+      part.normals.push_back(frontier.normals[frontier_index.viewOfSlot(slot).position(localIndexOf(v))]);
     }
     fresh = extractContours(part, res, p.contours, threaded);
   }

@@ -29,6 +29,8 @@
 
 namespace surfront {
 
+class ThinnedClusters;
+
 // What one SurfaceFrontierTracker::update did.
 struct FrontierUpdate {
   // True when the whole pipeline ran: the first update, or a store the tracker does not follow.
@@ -106,19 +108,20 @@ class SurfaceFrontierTracker {
   // Per slot, the store's occupied and known voxels as of the last update: what changed since is the
   // difference, voxel by voxel.
   std::vector<BlockMask> seen_occupied_, seen_known_;
-  // The contour stage's grid of result_.thinned (frontier_tracker.cpp), kept for the next update; a
-  // copy of the tracker starts without it (it is rebuilt when needed).
-  struct ThinnedGrid;
-  struct ThinnedGridSlot {
-    std::unique_ptr<ThinnedGrid> grid;
-    ThinnedGridSlot();
-    ThinnedGridSlot(const ThinnedGridSlot&);
-    ThinnedGridSlot(ThinnedGridSlot&&) noexcept;
-    ThinnedGridSlot& operator=(const ThinnedGridSlot&);
-    ThinnedGridSlot& operator=(ThinnedGridSlot&&) noexcept;
-    ~ThinnedGridSlot();
+  // The clusters of result_.thinned that the contour stage extracts together
+  // (kernels/internal/thinned_clusters.h), held through a pointer that copies deeply: the class is
+  // not a public header.
+  class ClustersSlot {
+   public:
+    ClustersSlot();
+    ClustersSlot(const ClustersSlot&);
+    ClustersSlot(ClustersSlot&&) noexcept;
+    ClustersSlot& operator=(const ClustersSlot&);
+    ClustersSlot& operator=(ClustersSlot&&) noexcept;
+    ~ClustersSlot();
+    std::unique_ptr<ThinnedClusters> clusters;
   };
-  ThinnedGridSlot thinned_grid_;
+  ClustersSlot clusters_;
 };
 
 }  // namespace surfront
