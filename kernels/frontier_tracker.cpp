@@ -313,7 +313,7 @@ FrontierUpdate SurfaceFrontierTracker::runFull(const VoxelStore& store, bool thr
   thinned_masks_.assign(store.blockCount(), BlockMask{});
   clusters_.clusters = std::make_unique<ThinnedClusters>(linkReach2(pipeline_.params(), store.resolution()));
   clusters_.clusters->insert(result_.thinned.voxels);
-  clusters_.clusters->relabel(result_.thinned.voxels, {});
+  (void)clusters_.clusters->relabel({});
   seen_occupied_.resize(store.blockCount());
   seen_known_.resize(store.blockCount());
   for (std::size_t s = 0; s < store.blockCount(); ++s) {
@@ -546,17 +546,10 @@ FrontierUpdate SurfaceFrontierTracker::updateIncremental(const VoxelStore& store
     const std::vector<std::uint32_t> near = clusters.labelsNear(delta_t);
     for (std::size_t c = 0; c < result_.contours.size(); ++c)
       if (std::binary_search(near.begin(), near.end(), clusters.labelOf(result_.contours[c].voxels.front()))) kept[c] = 0;
-    tsl::robin_set<std::uint64_t, BlockKeyHash> gone;
-    for (const Index3& v : thinned_gone) gone.insert(packVoxelIndex(v));
-    std::vector<Index3> around = thinned_new;
-    for (const std::uint32_t label : near)
-      for (const Index3& v : clusters.members(label))
-        if (!gone.contains(packVoxelIndex(v))) around.push_back(v);
     clusters.erase(thinned_gone);
     clusters.insert(thinned_new);
-    clusters.relabel(around, near);
     VoxelSet part;
-    part.voxels = std::move(around);
+    part.voxels = clusters.relabel(near);
     part.normals.reserve(part.voxels.size());
     for (const Index3& v : part.voxels) {
       const auto slot = static_cast<std::size_t>(store.findSlot(blockIndexOf(v)));

@@ -84,22 +84,22 @@ TEST(ThinnedClusters, LabelsAreTheComponentsOfTheLinks) {
     const std::vector<Index3> voxels = randomCurves(rng, 300, 24);
     ThinnedClusters clusters(reach2);
     clusters.insert(voxels);
-    clusters.relabel(voxels, {});
+    const std::vector<Index3> all = clusters.relabel({});
+    EXPECT_EQ(all.size(), voxels.size());
     expectSamePartition(clusters, voxels);
   }
 }
 
-// Rounds of voxels taken off and added, relabelled as the tracker does: the labels near the changed
-// voxels before the change, their members less the removed ones plus the added ones, relabelled. That
-// set is the reference's closure of the changed voxels after the change, and the labels stay the
-// components.
+// Rounds of voxels taken off and added, relabelled as the tracker does: the clusters near the changed
+// voxels before the change and the added voxels. The voxels relabelled are the reference's closure of
+// the changed voxels after the change, and the labels stay the components.
 TEST(ThinnedClusters, IncrementalRelabelEqualsTheComponents) {
   for (const double reach2 : {3.0, 9.000000009}) {
     std::mt19937 rng(11);
     std::vector<Index3> listed = randomCurves(rng, 250, 20);
     ThinnedClusters clusters(reach2);
     clusters.insert(listed);
-    clusters.relabel(listed, {});
+    (void)clusters.relabel({});
     for (int round = 0; round < 40; ++round) {
       std::shuffle(listed.begin(), listed.end(), rng);
       const std::size_t drop = rng() % 12;
@@ -122,15 +122,9 @@ TEST(ThinnedClusters, IncrementalRelabelEqualsTheComponents) {
           if (static_cast<double>((v - s).squaredNorm()) <= reach2) expected_near.insert(clusters.labelOf(v));
       ASSERT_EQ(std::set<std::uint32_t>(near.begin(), near.end()), expected_near) << "round " << round;
 
-      std::set<Key> gone;
-      for (const Index3& v : removed) gone.insert(keyOf(v));
-      std::vector<Index3> around = added;
-      for (const std::uint32_t label : near)
-        for (const Index3& v : clusters.members(label))
-          if (!gone.count(keyOf(v))) around.push_back(v);
       clusters.erase(removed);
       clusters.insert(added);
-      clusters.relabel(around, near);
+      const std::vector<Index3> around = clusters.relabel(near);
 
       listed = kept;
       listed.insert(listed.end(), added.begin(), added.end());
@@ -155,11 +149,11 @@ TEST(ThinnedClusters, IncrementalRelabelEqualsTheComponents) {
 TEST(ThinnedClusters, UnlistedVoxelsAreALogicError) {
   ThinnedClusters clusters(3.0);
   clusters.insert({Index3(0, 0, 0), Index3(1, 1, 1)});
-  clusters.relabel({Index3(0, 0, 0), Index3(1, 1, 1)}, {});
+  (void)clusters.relabel({});
   EXPECT_EQ(clusters.labelOf(Index3(0, 0, 0)), clusters.labelOf(Index3(1, 1, 1)));
   EXPECT_THROW((void)clusters.labelOf(Index3(5, 0, 0)), std::logic_error);
   EXPECT_THROW(clusters.erase({Index3(5, 0, 0)}), std::logic_error);
-  EXPECT_THROW(clusters.relabel({Index3(5, 0, 0)}, {}), std::logic_error);
+  EXPECT_THROW((void)clusters.relabel({12345}), std::logic_error);
   EXPECT_THROW((void)clusters.members(12345), std::logic_error);
 }
 

@@ -52,9 +52,11 @@ bool ThinnedClusters::find(const Index3& v, std::uint32_t* cell, std::size_t* at
 
 void ThinnedClusters::insert(const std::vector<Index3>& voxels) {
   for (const Index3& v : voxels) {
-    Cell& c = cells_[cellAt(cellOf(v))];
+    const std::uint32_t id = cellAt(cellOf(v));
+    Cell& c = cells_[id];
     c.voxels.push_back(v);
     c.labels.push_back(kNone);
+    unlabelled_cells_.push_back(id);
   }
   size_ += voxels.size();
 }
@@ -92,10 +94,16 @@ std::vector<std::uint32_t> ThinnedClusters::labelsNear(const std::vector<Index3>
   return out;
 }
 
-const std::vector<Index3>& ThinnedClusters::members(std::uint32_t label) const {
-  const auto it = members_.find(label);
-  if (it == members_.end()) throw std::logic_error("ThinnedClusters::members: no such label");
-  return it->second;
+std::vector<Index3> ThinnedClusters::members(std::uint32_t label) const {
+  const auto it = cells_of_.find(label);
+  if (it == cells_of_.end()) throw std::logic_error("ThinnedClusters::members: no such label");
+  std::vector<Index3> out;
+  for (const std::uint32_t id : it->second) {
+    const Cell& c = cells_[id];
+    for (std::size_t k = 0; k < c.voxels.size(); ++k)
+      if (c.labels[k] == label) out.push_back(c.voxels[k]);
+  }
+  return out;
 }
 
 std::uint32_t ThinnedClusters::labelOf(const Index3& v) const {
@@ -105,50 +113,75 @@ std::uint32_t ThinnedClusters::labelOf(const Index3& v) const {
   return cells_[id].labels[at];
 }
 
-void ThinnedClusters::relabel(const std::vector<Index3>& voxels, const std::vector<std::uint32_t>& gone) {
-  for (const std::uint32_t l : gone) members_.erase(l);
-  // The voxels' places, unlabelled; a cell whose voxels all have their label is not scanned again.
+std::vector<Index3> ThinnedClusters::relabel(const std::vector<std::uint32_t>& gone) {
+  // The cells to visit: those of the clusters gone and of the voxels without a label. Their voxels of
+  // those clusters or without a label are unlabelled; a cell whose voxels all have their label is not
+  // scanned again.
+  ++visit_;
+  std::vector<std::uint32_t> cells = std::move(unlabelled_cells_);
+  unlabelled_cells_.clear();
+  for (const std::uint32_t l : gone) {
+    const auto it = cells_of_.find(l);
+    if (it == cells_of_.end()) throw std::logic_error("ThinnedClusters::relabel: no such label");
+    cells.insert(cells.end(), it->second.begin(), it->second.end());
+    cells_of_.erase(it);
+  }
+  std::size_t distinct = 0;
+  for (const std::uint32_t id : cells) {
+    Cell& c = cells_[id];
+    if (c.visit == visit_) continue;
+    c.visit = visit_;
+    c.unlabelled = 0;
+    for (std::uint32_t& label : c.labels)
+      if (label == kNone || std::binary_search(gone.begin(), gone.end(), label)) {
+        label = kNone;
+        ++c.unlabelled;
+      }
+    cells[distinct++] = id;
+  }
+  cells.resize(distinct);
   struct Entry {
     std::uint32_t cell;
     std::uint32_t at;
   };
-  std::vector<Entry> entries(voxels.size());
-  for (std::size_t i = 0; i < voxels.size(); ++i) {
-    std::size_t at = 0;
-    if (!find(voxels[i], &entries[i].cell, &at)) {
-      throw std::logic_error("ThinnedClusters::relabel: a voxel that is not listed");
-    }
-    entries[i].at = static_cast<std::uint32_t>(at);
-    cells_[entries[i].cell].labels[at] = kNone;
-    cells_[entries[i].cell].unlabelled = 0;
-  }
-  for (const Entry& e : entries) ++cells_[e.cell].unlabelled;
+  std::vector<Index3> out;
   std::vector<Entry> queue;
-  std::vector<Index3> cluster;
-  for (const Entry& e : entries) {
-    if (cells_[e.cell].labels[e.at] != kNone) continue;
-    const std::uint32_t label = next_label_++;
-    cells_[e.cell].labels[e.at] = label;
-    --cells_[e.cell].unlabelled;
-    queue.assign(1, e);
-    cluster.clear();
-    for (std::size_t q = 0; q < queue.size(); ++q) {
-      const Index3 u = cells_[queue[q].cell].voxels[queue[q].at];
-      cluster.push_back(u);
-      for (const std::uint32_t n : cells_[queue[q].cell].near) {
-        if (n == kNone) continue;
-        Cell& c = cells_[n];
-        if (c.unlabelled == 0) continue;
-        for (std::size_t k = 0; k < c.voxels.size(); ++k)
-          if (c.labels[k] == kNone && static_cast<double>((c.voxels[k] - u).squaredNorm()) <= reach2_) {
-            c.labels[k] = label;
-            --c.unlabelled;
-            queue.push_back({n, static_cast<std::uint32_t>(k)});
-          }
+  std::vector<std::uint32_t> cluster_cells;
+  for (const std::uint32_t start : cells) {
+    for (std::uint32_t at = 0; cells_[start].unlabelled > 0 && at < cells_[start].voxels.size(); ++at) {
+      if (cells_[start].labels[at] != kNone) continue;
+      const std::uint32_t label = next_label_++;
+      cells_[start].labels[at] = label;
+      --cells_[start].unlabelled;
+      queue.assign(1, {start, at});
+      cluster_cells.clear();
+      for (std::size_t q = 0; q < queue.size(); ++q) {
+        const Cell& home = cells_[queue[q].cell];
+        const Index3 u = home.voxels[queue[q].at];
+        out.push_back(u);
+        if (home.visit != visit_ + 1) {
+          // First voxel of the cluster in this cell (visit_ + 1 marks the cells of the current one).
+          cells_[queue[q].cell].visit = visit_ + 1;
+          cluster_cells.push_back(queue[q].cell);
+        }
+        for (const std::uint32_t n : cells_[queue[q].cell].near) {
+          if (n == kNone) continue;
+          Cell& c = cells_[n];
+          if (c.unlabelled == 0) continue;
+          for (std::uint32_t k = 0; k < c.voxels.size(); ++k)
+            if (c.labels[k] == kNone && static_cast<double>((c.voxels[k] - u).squaredNorm()) <= reach2_) {
+              c.labels[k] = label;
+              --c.unlabelled;
+              queue.push_back({n, k});
+            }
+        }
       }
+      for (const std::uint32_t id : cluster_cells) cells_[id].visit = visit_;
+      cells_of_.emplace(label, cluster_cells);
     }
-    members_.emplace(label, cluster);
   }
+  ++visit_;  // the marks of the clusters' cells (visit_ + 1) are spent
+  return out;
 }
 
 }  // namespace surfront
