@@ -108,14 +108,9 @@ NeighborIndex::NeighborIndex(const std::vector<Index3>& voxels, std::span<const 
       }
     }
   };
-  if (threaded) {
-    parallelFor(tbb::blocked_range<std::size_t>(0, blocks_.size(), 256),
-                [&](const tbb::blocked_range<std::size_t>& r) {
-                  for (std::size_t id = r.begin(); id != r.end(); ++id) link(id);
-                });
-  } else {
-    for (std::size_t id = 0; id < blocks_.size(); ++id) link(id);
-  }
+  forRanges(blocks_.size(), 256, threaded, [&](std::size_t first, std::size_t last) {
+    for (std::size_t id = first; id != last; ++id) link(id);
+  });
 }
 
 std::int64_t NeighborIndex::find(const Index3& v) const {

@@ -58,8 +58,9 @@ struct StageReuse {
 }
 
 // Slots per range where a reusing stage walks all the store's slots (copies, masks): a few
-// instructions a slot, so a range is large and a small map is one range.
-inline constexpr std::size_t kReuseSlotRange = 512;
+// instructions a slot, so a range is large and a map of a few thousand blocks is one range (on the
+// FarGrowth benchmark's 3588 blocks, seven ranges of 512 on two threads were slower than one).
+inline constexpr std::size_t kReuseSlotRange = 8192;
 
 // Listed slots below which a reusing stage stays on the calling thread: a few dozen blocks are tens
 // of microseconds of work, about what handing ranges to the pool costs, and the normals' fit cache
