@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <stdexcept>
+#include <utility>
 
 #include <surfront/core/parallel.h>
 
@@ -65,20 +66,24 @@ SlotIndex::SlotIndex(const VoxelStore& store, const std::vector<Index3>& voxels,
 }
 
 SlotIndex SlotIndex::ofMasks(const VoxelStore& store, std::span<const BlockMask> masks) {
+  return ofMasks(store, std::vector<BlockMask>(masks.begin(), masks.end()));
+}
+
+SlotIndex SlotIndex::ofMasks(const VoxelStore& store, std::vector<BlockMask>&& masks) {
   if (masks.size() != store.blockCount()) {
     throw std::invalid_argument("SlotIndex: one mask per block of the store is needed");
   }
   SlotIndex x;
   x.base_ = store.blocks().data();
-  x.masks_.assign(masks.begin(), masks.end());
-  x.word_begin_.resize(masks.size());
-  x.count_.resize(masks.size());
+  x.masks_ = std::move(masks);
+  x.word_begin_.resize(x.masks_.size());
+  x.count_.resize(x.masks_.size());
   std::uint32_t at = 0;
-  for (std::size_t s = 0; s < masks.size(); ++s) {
+  for (std::size_t s = 0; s < x.masks_.size(); ++s) {
     const std::uint32_t first = at;
     for (int w = 0; w < kMaskWords; ++w) {
       x.word_begin_[s][w] = at;
-      at += static_cast<std::uint32_t>(bitCount(masks[s].words[w]));
+      at += static_cast<std::uint32_t>(bitCount(x.masks_[s].words[w]));
     }
     x.count_[s] = at - first;
   }

@@ -44,6 +44,8 @@ class SlotIndex {
   // pass over the slots, none over the voxels. The store's own exposed list is such a list
   // (VoxelStore::exposedMasks()).
   [[nodiscard]] static SlotIndex ofMasks(const VoxelStore& store, std::span<const BlockMask> masks);
+  // The same, taking the masks over.
+  [[nodiscard]] static SlotIndex ofMasks(const VoxelStore& store, std::vector<BlockMask>&& masks);
 
   // True when built over this store object's blocks (not a copy of it).
   [[nodiscard]] bool builtFor(const VoxelStore& store) const {

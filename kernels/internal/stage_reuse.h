@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cstddef>
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include <tsl/robin_map.h>
@@ -110,7 +111,7 @@ void forEachListedBlock(const VoxelStore& store, const std::vector<std::size_t>&
       });
     }
   });
-  *index = SlotIndex::ofMasks(store, masks);
+  *index = SlotIndex::ofMasks(store, std::move(masks));
   VoxelSet out;
   const std::size_t total = n == 0 ? 0 : index->begin(n - 1) + index->count(n - 1);
   out.voxels.resize(total);
@@ -127,7 +128,7 @@ void forEachListedBlock(const VoxelStore& store, const std::vector<std::size_t>&
         continue;
       }
       std::uint32_t pos = base.begin(s);
-      const BlockMask& in = masks[s];
+      const BlockMask& in = index->mask(s);
       base.mask(s).forEachSet([&](int l) {
         if (in.test(l)) {
           out.voxels[k] = base_voxels[pos];
