@@ -7,7 +7,7 @@
 //   All replay the same scans into a fresh LiveMap each iteration; only the sync and the frontier
 //   step are timed (the insertion, the same in all, is not). Items are scans; counters:
 //   update_ms (mean per scan), sync_ms (its LiveMap::sync part), changed_voxels (mean per scan),
-//   final_full_ms (the full run on the final map, once), representatives (representatives or
+//   final_full_ms (the full run on the final map, median of five), representatives (representatives or
 //   patches, at the end); for the surface tracker, <stage>_ms: each stage's mean time per scan.
 //   <case>: office_mission (tiny_mission in short mode): the scans of an office mission (sf, seed 1, the mission's defaults:
 //           160 x 120 depth images, 3.5 m, 0.1 m map), recorded by the mapper.
@@ -18,6 +18,7 @@
 //
 // Inputs are frozen (fixed seed, fixed worlds). SURFRONT_BENCH_SHORT=1 replays the tiny world's
 // mission and two iterations per case, so CI runs the binary in seconds.
+#include <algorithm>
 #include <chrono>
 #include <cstdint>
 #include <map>
@@ -119,7 +120,13 @@ void liveUpdate(benchmark::State& state, bool ff, bool incremental) {
     update_ms += ms;
     for (const auto& [name, t] : d.stage_ms) stage_sum[name] += t;
     state.PauseTiming();
-    if (final_full_ms == 0.0) (void)d.full(live.store(), &final_full_ms);
+    if (final_full_ms == 0.0) {
+      // The median of five runs: one run swings by half on this shared machine.
+      std::vector<double> runs(5);
+      for (double& t : runs) (void)d.full(live.store(), &t);
+      std::nth_element(runs.begin(), runs.begin() + 2, runs.end());
+      final_full_ms = runs[2];
+    }
     state.ResumeTiming();
   }
   const double n = static_cast<double>(state.iterations() * scans.size());
