@@ -44,10 +44,16 @@ void forEachIndexIn(const Index3& lo, const Index3& hi, F&& f) {
       for (int x = lo.x(); x <= hi.x(); ++x) f(Index3(x, y, z));
 }
 
+// Grains up to which a range runs on the calling thread: a colour phase of a scan's update holds a
+// few tiles, less work than handing them to the pool (two hand-offs per phase, eight phases).
+constexpr std::size_t kSerialItems = 4;
+
+// body over [0, n) in ranges of `grain`, in parallel when `threaded` and n is more than
+// kSerialItems grains.
 template <class Body>
 void runRange(std::size_t n, std::size_t grain, bool threaded, const Body& body) {
   const tbb::blocked_range<std::size_t> all(0, n, grain);
-  if (threaded) {
+  if (threaded && n > kSerialItems * grain) {
     parallelFor(all, body);
   } else {
     body(all);
