@@ -11,6 +11,7 @@
 
 #include <surfront/kernels/frontier_tracker.h>
 #include <surfront/kernels/pipeline.h>
+#include <surfront/kernels/representatives.h>
 #include <surfront/map/octomap_io.h>
 #include "surface_frontier_scenes.h"
 #include "test_utils.h"
@@ -297,6 +298,57 @@ TEST(FrontierTracker, SingleVoxelEditsNearTheFrontierEqualFullPipeline) {
     expectSameResult(tracker.result(), Pipeline().run(map));
     expectIdBookkeeping(before, up, tracker.representativeIds());
   }
+}
+
+// A representative depends on the store through its probes alone (up to probe_distance on both
+// sides, in the surface and one voxel out). One Unknown voxel among a representative's probes turned
+// Free, where that leaves every contour as it was but turns a representative's side: only the
+// tracker's probe rule redoes it. Edits found on a real map, each checked against the full run.
+TEST(FrontierTracker, ProbeEditsThatOnlyTurnARepresentativeEqualFullPipeline) {
+  const std::string path = test::dataPath("maps/fr_078_tidyup.bt");
+  if (path.empty()) GTEST_SKIP() << "real data missing";
+  VoxelStore map = loadMap(path).store;
+  const Pipeline pipeline;
+  SurfaceFrontierTracker tracker;
+  (void)tracker.update(map);
+  const RepresentativeParams& rp = pipeline.params().representatives;
+  const int steps = std::max(1, static_cast<int>(std::lround(rp.probe_distance_m / map.resolution())));
+  int found = 0, tried = 0;
+  for (std::size_t i = 0; found < 3 && tried < 400 && i < tracker.result().representatives.size(); ++i) {
+    const FrontierResult& base = tracker.result();
+    const Representative r = base.representatives[i];
+    for (int d = 1; d <= steps && found < 3; ++d)
+      for (int h = 0; h <= 1 && found < 3; ++h) {
+        const Index3 v = map.indexOf(r.p + (d * r.s + h * r.n) * map.resolution());
+        if (map.state(v) != VoxelState::kUnknown) continue;
+        ++tried;
+        VoxelStore trial = map;
+        trial.setState(v, VoxelState::kFree);
+        trial.refreshExposed();
+        const std::vector<Representative> turned = makeRepresentatives(trial, base.contours, base.segments, rp);
+        bool differs = false;
+        for (std::size_t k = 0; k < turned.size(); ++k) differs = differs || turned[k].s != base.representatives[k].s;
+        if (!differs) continue;
+        const FrontierResult full = pipeline.run(trial);
+        bool same_contours = full.contours.size() == base.contours.size();
+        for (std::size_t c = 0; same_contours && c < full.contours.size(); ++c)
+          same_contours = full.contours[c].voxels == base.contours[c].voxels &&
+                          full.contours[c].normals == base.contours[c].normals;
+        if (!same_contours) continue;
+        map.setState(v, VoxelState::kFree);
+        map.refreshExposed();
+        const std::vector<std::uint64_t> before = tracker.representativeIds();
+        const FrontierUpdate up = tracker.update(map);
+        SCOPED_TRACE("edit " + std::to_string(found));
+        EXPECT_FALSE(up.full);
+        expectSameResult(tracker.result(), full);
+        expectIdBookkeeping(before, up, tracker.representativeIds());
+        EXPECT_FALSE(up.added.empty());
+        ++found;
+      }
+  }
+  EXPECT_GE(found, 1) << "no probe edit that leaves the contours but turns a representative (" << tried
+                      << " tried)";
 }
 
 TEST(FrontierTracker, AnotherStoreRunsTheFullPipeline) {
