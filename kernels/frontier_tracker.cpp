@@ -234,7 +234,7 @@ void SurfaceFrontierTracker::reset() {
 }
 
 std::vector<SurfaceFrontierTracker::ContourPart> SurfaceFrontierTracker::partsOf(
-    std::size_t contours, const std::vector<Segment>& segments, const std::vector<Representative>& reps) {
+    std::size_t contours, std::span<const Segment> segments, std::span<const Representative> reps) {
   std::vector<ContourPart> parts(contours);
   std::vector<std::uint32_t> local_segment(segments.size());
   for (std::size_t i = 0; i < segments.size(); ++i) {
@@ -676,19 +676,13 @@ FrontierUpdate SurfaceFrontierTracker::updateIncremental(const VoxelStore& store
   };
   // The batch's representatives come in batch segment order: those of the new contours first.
   std::size_t at = 0;
-  {
-    std::size_t new_reps = 0;
-    while (new_reps < reps.size() && reps[new_reps].segment < new_segment_count) ++new_reps;
-    const std::vector<Segment> new_segments(batch_segments.begin(),
-                                            batch_segments.begin() + static_cast<std::ptrdiff_t>(new_segment_count));
-    const std::vector<Representative> new_part_reps(reps.begin(), reps.begin() + static_cast<std::ptrdiff_t>(new_reps));
-    std::vector<ContourPart> new_parts = partsOf(new_count, new_segments, new_part_reps);
-    for (std::size_t k = 0; k < new_count; ++k) {
-      ContourPart& part = parts[batch_of[k]];
-      part = std::move(new_parts[k]);
-      for (const Representative& r : part.representatives) part.ids.push_back(take_id(r));
-    }
-    at = new_reps;
+  while (at < reps.size() && reps[at].segment < new_segment_count) ++at;
+  std::vector<ContourPart> new_parts = partsOf(new_count, std::span(batch_segments).first(new_segment_count),
+                                               std::span(reps).first(at));
+  for (std::size_t k = 0; k < new_count; ++k) {
+    ContourPart& part = parts[batch_of[k]];
+    part = std::move(new_parts[k]);
+    for (const Representative& r : part.representatives) part.ids.push_back(take_id(r));
   }
   // A known contour's redone segments: their new representatives keep the ids of equal old ones.
   std::size_t segment = new_segment_count;

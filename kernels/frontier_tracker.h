@@ -12,13 +12,15 @@
 // so components thin independently. Contours are redone for the clusters of thinned voxels (linked
 // within the merge distance, or 26-adjacent) that hold or come within that distance of a changed
 // thinned voxel: chaining, spur pruning and end merging never reach across clusters. Segments follow
-// their contours, and representatives are redone for the new contours and for the kept ones whose
-// store probes reach a changed block.
+// their contours: a contour extracted again equal to one it replaces keeps its segments and
+// representatives. Representatives are made for the new contours, and redone on a known contour's
+// segments that hold one whose store probes reach a changed voxel.
 #pragma once
 
 #include <cstddef>
 #include <cstdint>
 #include <memory>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -91,8 +93,8 @@ class SurfaceFrontierTracker {
   FrontierUpdate updateIncremental(const VoxelStore& store, bool threaded);
   void assemble(std::vector<Contour> contours, std::vector<ContourPart> parts);
   // The parts of `contours` contours from their segments and representatives (Pipeline::run's fields).
-  [[nodiscard]] static std::vector<ContourPart> partsOf(std::size_t contours, const std::vector<Segment>& segments,
-                                                        const std::vector<Representative>& reps);
+  [[nodiscard]] static std::vector<ContourPart> partsOf(std::size_t contours, std::span<const Segment> segments,
+                                                        std::span<const Representative> reps);
 
   Pipeline pipeline_;
   FrontierResult result_;
