@@ -15,7 +15,8 @@ namespace surfront {
 // layouts put the runs in slot order without overlaps. The elements of the other slots' new runs are
 // unspecified. Runs moving towards the front go first, in slot order, then those moving towards the
 // back, in reverse: a run moving to the front lands past the old run of every earlier slot moving to
-// the back (and the reverse), so no run is overwritten before it moves.
+// the back (and the reverse), so no run is overwritten before it moves. old_begin is called for kept
+// slots only (a slot new since the old layout has none).
 template <class OldBegin, class NewBegin, class Count, class Keep, class... T>
 void moveKeptRuns(std::size_t slots, std::size_t new_size, OldBegin old_begin, NewBegin new_begin, Count count,
                   Keep keep, std::vector<T>&... arrays) {

@@ -4,6 +4,7 @@
 #include <bit>
 #include <cmath>
 #include <string>
+#include <utility>
 
 #include <surfront/core/error.h>
 #include <surfront/kernels/internal/stage_reuse.h>
@@ -308,8 +309,9 @@ class BoundaryOp {
 };
 
 VoxelSet boundaryImpl(const VoxelStore& store, const SurfaceNormals& normals, const VoxelSet& edges,
-                      const SlotIndex* edge_index_given, const BoundaryParams& params, const VoxelSet* previous,
-                      const SlotIndex* previous_index, const StageReuse& reuse, SlotIndex* index, bool threaded) {
+                      const SlotIndex* edge_index_given, const BoundaryParams& params, VoxelSet* previous,
+                      SlotIndex* previous_index, const StageReuse& reuse, SlotIndex* index, SlotMasks* changed,
+                      bool threaded) {
   params.validate();
   checkNormalsMatch(store, normals, "filterBoundary");
   if (edges.normals.size() != edges.voxels.size()) {
@@ -326,24 +328,25 @@ VoxelSet boundaryImpl(const VoxelStore& store, const SurfaceNormals& normals, co
     store.forEachBlock(op, threaded, 4);
     return selectVoxels(edges.voxels, edges.normals, flags, threaded);
   }
-  forEachListedBlock(store, recomputedSlots(store, reuse), op, threaded, 4);
-  return assembleSelection(store, edge_index, edges.voxels, edges.normals, flags, reuse, *previous, *previous_index,
-                           index, threaded);
+  const std::vector<std::size_t> redo = recomputedSlots(store, reuse);
+  forEachListedBlock(store, redo, op, threaded, 4);
+  return assembleSelection(store, edge_index, edges.voxels, edges.normals, flags, reuse, redo, std::move(*previous),
+                           std::move(*previous_index), index, changed);
 }
 
 }  // namespace
 
 VoxelSet filterBoundary(const VoxelStore& store, const SurfaceNormals& normals, const VoxelSet& edges,
                         const BoundaryParams& params, bool threaded) {
-  return boundaryImpl(store, normals, edges, nullptr, params, nullptr, nullptr, {}, nullptr, threaded);
+  return boundaryImpl(store, normals, edges, nullptr, params, nullptr, nullptr, {}, nullptr, nullptr, threaded);
 }
 
 VoxelSet filterBoundaryReusing(const VoxelStore& store, const SurfaceNormals& normals, const VoxelSet& edges,
                                const SlotIndex& edge_index, const BoundaryParams& params,
-                               const VoxelSet& previous_frontier, const SlotIndex& previous_index,
-                               const StageReuse& reuse, SlotIndex* index, bool threaded) {
+                               VoxelSet&& previous_frontier, SlotIndex&& previous_index, const StageReuse& reuse,
+                               SlotIndex* index, SlotMasks* changed, bool threaded) {
   return boundaryImpl(store, normals, edges, &edge_index, params, &previous_frontier, &previous_index, reuse, index,
-                      threaded);
+                      changed, threaded);
 }
 
 }  // namespace surfront

@@ -12,6 +12,7 @@
 
 #if defined(__SSE2__)
 #include <immintrin.h>
+#include <utility>
 #endif
 
 namespace surfront {
@@ -377,8 +378,8 @@ class EdgeOp {
 };
 
 VoxelSet edgesImpl(const VoxelStore& store, const SurfaceNormals& normals, const EdgeParams& params,
-                   const VoxelSet* previous, const SlotIndex* previous_index, const StageReuse& reuse,
-                   SlotIndex* index, bool threaded) {
+                   VoxelSet* previous, SlotIndex* previous_index, const StageReuse& reuse, SlotIndex* index,
+                   bool threaded) {
   params.validate();
   checkNormalsMatch(store, normals, "detectEdges");
   SlotIndex own;
@@ -390,9 +391,10 @@ VoxelSet edgesImpl(const VoxelStore& store, const SurfaceNormals& normals, const
     store.forEachBlock(op, threaded, 4);
     return selectVoxels(normals.voxels, normals.normals, flags, threaded);
   }
-  forEachListedBlock(store, recomputedSlots(store, reuse), op, threaded, 4);
-  return assembleSelection(store, exposed, normals.voxels, normals.normals, flags, reuse, *previous, *previous_index,
-                           index, threaded);
+  const std::vector<std::size_t> redo = recomputedSlots(store, reuse);
+  forEachListedBlock(store, redo, op, threaded, 4);
+  return assembleSelection(store, exposed, normals.voxels, normals.normals, flags, reuse, redo, std::move(*previous),
+                           std::move(*previous_index), index, nullptr);
 }
 
 }  // namespace
@@ -403,7 +405,7 @@ VoxelSet detectEdges(const VoxelStore& store, const SurfaceNormals& normals, con
 }
 
 VoxelSet detectEdgesReusing(const VoxelStore& store, const SurfaceNormals& normals, const EdgeParams& params,
-                            const VoxelSet& previous_edges, const SlotIndex& previous_index, const StageReuse& reuse,
+                            VoxelSet&& previous_edges, SlotIndex&& previous_index, const StageReuse& reuse,
                             SlotIndex* index, bool threaded) {
   return edgesImpl(store, normals, params, &previous_edges, &previous_index, reuse, index, threaded);
 }

@@ -8,6 +8,7 @@
 #include <tsl/robin_map.h>
 #include <tsl/robin_set.h>
 
+#include <surfront/core/relayout.h>
 #include <surfront/core/timing.h>
 #include <surfront/kernels/internal/stage_reuse.h>
 #include <surfront/kernels/internal/thinned_clusters.h>
@@ -227,7 +228,7 @@ void SurfaceFrontierTracker::reset() {
   block_count_ = 0;
   edge_index_ = SlotIndex();
   frontier_index_ = SlotIndex();
-  thinned_masks_.clear();
+  thinned_index_ = SlotIndex();
   clusters_.clusters.reset();
   seen_occupied_.clear();
   seen_known_.clear();
@@ -254,11 +255,16 @@ std::vector<SurfaceFrontierTracker::ContourPart> SurfaceFrontierTracker::partsOf
   return parts;
 }
 
-void SurfaceFrontierTracker::assemble(std::vector<Contour> contours, std::vector<ContourPart> parts) {
+void SurfaceFrontierTracker::assemble(std::vector<Contour> contours, std::vector<ContourPart> parts,
+                                      std::size_t sorted_prefix) {
+  // Pipeline::run's order: the sorted prefix merged with the rest, sorted (ties keep the entries'
+  // order, as a stable sort of the whole does).
   std::vector<std::uint32_t> order(contours.size());
   std::iota(order.begin(), order.end(), 0u);
-  std::stable_sort(order.begin(), order.end(),
-                   [&](std::uint32_t a, std::uint32_t b) { return contourLess(contours[a], contours[b]); });
+  const auto less = [&](std::uint32_t a, std::uint32_t b) { return contourLess(contours[a], contours[b]); };
+  const auto middle = order.begin() + static_cast<std::ptrdiff_t>(std::min(sorted_prefix, order.size()));
+  if (!std::is_sorted(middle, order.end(), less)) std::stable_sort(middle, order.end(), less);
+  std::inplace_merge(order.begin(), middle, order.end(), less);
   result_.contours.clear();
   result_.segments.clear();
   result_.representatives.clear();
@@ -306,11 +312,12 @@ FrontierUpdate SurfaceFrontierTracker::runFull(const VoxelStore& store, bool thr
   up.recomputed_contours = r.contours.size();
   result_ = std::move(r);
   std::vector<Contour> contours = std::move(result_.contours);
-  assemble(std::move(contours), std::move(parts));
+  const std::size_t sorted = contours.size();
+  assemble(std::move(contours), std::move(parts), sorted);
 
   edge_index_ = SlotIndex(store, result_.edges.voxels, threaded);
   frontier_index_ = SlotIndex(store, result_.frontier.voxels, threaded);
-  thinned_masks_.assign(store.blockCount(), BlockMask{});
+  thinned_index_ = SlotIndex(store, result_.thinned.voxels, threaded);
   clusters_.clusters = std::make_unique<ThinnedClusters>(linkReach2(pipeline_.params(), store.resolution()));
   clusters_.clusters->insert(result_.thinned.voxels);
   (void)clusters_.clusters->relabel({});
@@ -320,8 +327,6 @@ FrontierUpdate SurfaceFrontierTracker::runFull(const VoxelStore& store, bool thr
     seen_occupied_[s] = store.block(s).occupied;
     seen_known_[s] = store.block(s).known;
   }
-  for (const Index3& v : result_.thinned.voxels)
-    thinned_masks_[static_cast<std::size_t>(store.findSlot(blockIndexOf(v)))].set(localIndexOf(v));
   store_ = &store;
   version_ = store.version();
   block_count_ = store.blockCount();
@@ -430,34 +435,17 @@ FrontierUpdate SurfaceFrontierTracker::updateIncremental(const VoxelStore& store
       computeNormalsReusing(store, p.normals, std::move(result_.normals), {&dirty_n, block_count_, &voxels_n}, threaded);
   record("normals", normals.voxels.size());
   SlotIndex edge_index, frontier_index;
-  VoxelSet edges = detectEdgesReusing(store, normals, p.edges, result_.edges, edge_index_,
+  VoxelSet edges = detectEdgesReusing(store, normals, p.edges, std::move(result_.edges), std::move(edge_index_),
                                       {&dirty_e, block_count_, &voxels_e}, &edge_index, threaded);
   record("edges", edges.voxels.size());
-  VoxelSet frontier = filterBoundaryReusing(store, normals, edges, edge_index, p.boundary, result_.frontier,
-                                            frontier_index_, {&dirty_b, block_count_, &voxels_b}, &frontier_index,
-                                            threaded);
+  // 4 needs the frontier voxels whose membership or normal changed (only in blocks the filter redid).
+  SlotMasks delta_f;
+  VoxelSet frontier = filterBoundaryReusing(store, normals, edges, edge_index, p.boundary, std::move(result_.frontier),
+                                            std::move(frontier_index_), {&dirty_b, block_count_, &voxels_b},
+                                            &frontier_index, &delta_f, threaded);
   record("boundary", frontier.voxels.size());
 
-  // 4: the frontier voxels whose membership or normal changed (only in blocks the filter redid), and
-  // the components that hold or touch one, thinned again.
-  SlotMasks delta_f;
-  for (std::size_t s = 0; s < dirty_b.size(); ++s) {
-    if (!dirty_b[s]) continue;
-    const bool had = s < frontier_index_.slotCount();
-    const BlockMask before = had ? frontier_index_.mask(s) : BlockMask{};
-    const BlockMask& now = frontier_index.mask(s);
-    BlockMask d;
-    for (int w = 0; w < kMaskWords; ++w) d.words[w] = before.words[w] ^ now.words[w];
-    if (had) {
-      const SlotIndex::BlockView was = frontier_index_.viewOfSlot(s), is = frontier_index.viewOfSlot(s);
-      BlockMask both;
-      for (int w = 0; w < kMaskWords; ++w) both.words[w] = before.words[w] & now.words[w];
-      both.forEachSet([&](int l) {
-        if (result_.frontier.normals[was.position(l)] != frontier.normals[is.position(l)]) d.set(l);
-      });
-    }
-    if (d.any()) delta_f.emplace(static_cast<std::uint32_t>(s), d);
-  }
+  // 4: the components that hold or touch a changed frontier voxel, thinned again.
   SlotMasks component;
   std::vector<std::pair<std::uint32_t, std::uint16_t>> queue;
   auto enter = [&](std::size_t slot, int local) {
@@ -497,7 +485,7 @@ FrontierUpdate SurfaceFrontierTracker::updateIncremental(const VoxelStore& store
     thinned_now[static_cast<std::uint32_t>(store.findSlot(blockIndexOf(v)))].set(localIndexOf(v));
   // The thinned voxels that changed (appeared, went, or changed their normal).
   std::vector<Index3> delta_t, thinned_gone, thinned_new;
-  auto was_thinned = [&](std::size_t s, int l) { return s < thinned_masks_.size() && thinned_masks_[s].test(l); };
+  auto was_thinned = [&](std::size_t s, int l) { return s < thinned_index_.slotCount() && thinned_index_.mask(s).test(l); };
   forEachVoxel(component, [&](std::uint32_t slot, int l) {
     const bool was = was_thinned(slot, l), is = testIn(thinned_now, slot, l);
     if (was == is && !(was && testIn(delta_f, slot, l))) return;
@@ -511,22 +499,46 @@ FrontierUpdate SurfaceFrontierTracker::updateIncremental(const VoxelStore& store
     delta_t.push_back(v);
     thinned_gone.push_back(v);
   });
-  thinned_masks_.resize(store.blockCount());
-  forEachVoxel(delta_f, [&](std::uint32_t slot, int l) { thinned_masks_[slot].reset(l); });
-  forEachVoxel(component, [&](std::uint32_t slot, int l) {
-    if (testIn(thinned_now, slot, l)) {
-      thinned_masks_[slot].set(l);
-    } else {
-      thinned_masks_[slot].reset(l);
+  // The thinned list brought to the new layout in place: the slots with a changed frontier voxel or
+  // a voxel of a component thinned again are written anew; the others keep their runs (their thinned
+  // voxels, and their normals, as no frontier normal changed there).
+  std::vector<std::size_t> rewrite;
+  for (const auto& entry : delta_f) rewrite.push_back(entry.first);
+  for (const auto& entry : component) rewrite.push_back(entry.first);
+  std::sort(rewrite.begin(), rewrite.end());
+  rewrite.erase(std::unique(rewrite.begin(), rewrite.end()), rewrite.end());
+  const std::size_t thinned_before = thinned_index_.slotCount();
+  std::vector<BlockMask> rewritten(rewrite.size());
+  std::vector<std::uint8_t> keep_run(thinned_before, 1);
+  for (std::size_t i = 0; i < rewrite.size(); ++i) {
+    const std::size_t s = rewrite[i];
+    BlockMask m = s < thinned_before ? thinned_index_.mask(s) : BlockMask{};
+    const auto f = delta_f.find(static_cast<std::uint32_t>(s));
+    const auto c = component.find(static_cast<std::uint32_t>(s));
+    const auto t = thinned_now.find(static_cast<std::uint32_t>(s));
+    for (int w = 0; w < kMaskWords; ++w) {
+      if (f != delta_f.end()) m.words[w] &= ~f->second.words[w];
+      if (c != component.end()) m.words[w] &= ~c->second.words[w];
+      if (t != thinned_now.end()) m.words[w] |= t->second.words[w];
     }
-  });
-  VoxelSet thinned;
-  for (std::size_t s = 0; s < frontier_index.slotCount(); ++s) {
-    if (frontier_index.empty(s)) continue;
+    rewritten[i] = m;
+    if (s < thinned_before) keep_run[s] = 0;
+  }
+  std::vector<std::uint32_t> thinned_begin(thinned_before);
+  for (std::size_t s = 0; s < thinned_before; ++s) thinned_begin[s] = thinned_index_.begin(s);
+  thinned_index_ = SlotIndex::edited(store, std::move(thinned_index_), rewrite, rewritten);
+  VoxelSet thinned = std::move(result_.thinned);
+  moveKeptRuns(
+      thinned_before, thinned_index_.size(), [&](std::size_t s) { return thinned_begin[s]; },
+      [&](std::size_t s) { return thinned_index_.begin(s); }, [&](std::size_t s) { return thinned_index_.count(s); },
+      [&](std::size_t s) { return keep_run[s] != 0; }, thinned.voxels, thinned.normals);
+  for (const std::size_t s : rewrite) {
     const SlotIndex::BlockView view = frontier_index.viewOfSlot(s);
-    thinned_masks_[s].forEachSet([&](int l) {
-      thinned.voxels.push_back(store.block(s).voxelIndex(l));
-      thinned.normals.push_back(frontier.normals[view.position(l)]);
+    std::uint32_t k = thinned_index_.begin(s);
+    thinned_index_.mask(s).forEachSet([&](int l) {
+      thinned.voxels[k] = store.block(s).voxelIndex(l);
+      thinned.normals[k] = frontier.normals[view.position(l)];
+      ++k;
     });
   }
   record("thinning", thinned.voxels.size());
@@ -736,7 +748,7 @@ FrontierUpdate SurfaceFrontierTracker::updateIncremental(const VoxelStore& store
   result_.edges = std::move(edges);
   result_.frontier = std::move(frontier);
   result_.thinned = std::move(thinned);
-  assemble(std::move(contours), std::move(parts));
+  assemble(std::move(contours), std::move(parts), kept_count);
   record("representatives", result_.representatives.size());
   // The stage records count the stage's whole output, as Pipeline::run's do.
   up.stages[3].count = result_.thinned.voxels.size();

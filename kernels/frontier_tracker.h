@@ -91,7 +91,9 @@ class SurfaceFrontierTracker {
   FrontierUpdate runFull(const VoxelStore& store, bool threaded);
   // update() for the followed store, edited since the last update.
   FrontierUpdate updateIncremental(const VoxelStore& store, bool threaded);
-  void assemble(std::vector<Contour> contours, std::vector<ContourPart> parts);
+  // Writes result_'s contours, segments and representatives (and ids_, parts_) from the contours with
+  // their parts, the first `sorted_prefix` of which are in Pipeline::run's order.
+  void assemble(std::vector<Contour> contours, std::vector<ContourPart> parts, std::size_t sorted_prefix);
   // The parts of `contours` contours from their segments and representatives (Pipeline::run's fields).
   [[nodiscard]] static std::vector<ContourPart> partsOf(std::size_t contours, std::span<const Segment> segments,
                                                         std::span<const Representative> reps);
@@ -106,7 +108,7 @@ class SurfaceFrontierTracker {
   std::uint64_t version_ = 0;
   std::size_t block_count_ = 0;
   SlotIndex edge_index_, frontier_index_;  // of result_.edges and result_.frontier
-  std::vector<BlockMask> thinned_masks_;   // per slot, the thinned voxels
+  SlotIndex thinned_index_;                // of result_.thinned
   // Per slot, the store's occupied and known voxels as of the last update: what changed since is the
   // difference, voxel by voxel.
   std::vector<BlockMask> seen_occupied_, seen_known_;

@@ -58,6 +58,20 @@ class ExposedIndex {
   explicit ExposedIndex(const VoxelStore& store) : store_(&store), size_(store.exposedVoxels().size()) {
     slots_ = SlotIndex::ofMasks(store, store.exposedMasks());
   }
+  // The index of the store's own exposed list after its edits, taken over from `previous` (the index of
+  // the list before them, on the same store object): the slots in `reread` (ascending; every slot
+  // whose exposed voxels changed, and every new block's) take their masks from the store, the others
+  // keep theirs. Equal to ExposedIndex(store) when `reread` holds every changed slot.
+  [[nodiscard]] static ExposedIndex edited(const VoxelStore& store, ExposedIndex&& previous,
+                                           std::span<const std::size_t> reread) {
+    std::vector<BlockMask> masks(reread.size());
+    for (std::size_t i = 0; i < reread.size(); ++i) masks[i] = store.exposedMasks()[reread[i]];
+    ExposedIndex x;
+    x.store_ = &store;
+    x.slots_ = SlotIndex::edited(store, std::move(previous.slots_), reread, masks);
+    x.size_ = store.exposedVoxels().size();
+    return x;
+  }
   // Position of v in the list, or -1.
   [[nodiscard]] std::int64_t find(const Index3& v) const {
     return store_ == nullptr ? -1 : slots_.find(store_->findBlock(blockIndexOf(v)), localIndexOf(v));

@@ -373,11 +373,10 @@ SurfaceNormals normalsImpl(const VoxelStore& store, const NormalParams& params, 
   params.validate();
   SurfaceNormals out;
   const std::vector<Index3>& exposed_list = store.exposedVoxels();
-  out.index = ExposedIndex(store);
-  const SlotIndex& exposed = out.index.slots();
   const std::uint64_t call = newKernelCall();
   std::vector<std::size_t> redo;
   if (previous == nullptr) {
+    out.index = ExposedIndex(store);
     // A copy of the exposed list (a few MB on large maps), in parallel ranges.
     out.voxels.resize(exposed_list.size());
     forRanges(exposed_list.size(), kCopyRange, threaded, [&](std::size_t first, std::size_t last) {
@@ -388,47 +387,56 @@ SurfaceNormals normalsImpl(const VoxelStore& store, const NormalParams& params, 
     out.normals.resize(out.voxels.size());
     out.valid.resize(out.voxels.size());
   } else {
-    // The previous arrays, brought to the new layout in place: a slot kept from the previous run has
-    // the same exposed voxels and normals, so its run moves; a recomputed slot gets its voxels from
-    // the exposed list, and, where it is recomputed in part, the normals of the voxels it keeps
-    // (exposed before and now) from the previous run, saved before the runs move.
-    const SlotIndex& before = previous->index.slots();
+    // The previous arrays and index, brought to the new layout in place: a slot kept from the previous
+    // run has the same exposed voxels and normals, so its run moves (and its mask stays); a recomputed
+    // slot gets its voxels (and its mask) from the store, and, where it is recomputed in part, the
+    // normals of the voxels it keeps (exposed before and now) from the previous run, saved before the
+    // runs move.
     redo = recomputedSlots(store, reuse);
+    const SlotIndex& was = previous->index.slots();
+    const std::size_t before = was.slotCount();
     struct Kept {
       std::size_t slot;
+      BlockMask mask;  // the slot's exposed voxels before
       std::vector<Eigen::Vector3f> normals;  // the slot's run before
       std::vector<std::uint8_t> valid;
     };
     std::vector<Kept> partial;
     for (const std::size_t s : redo) {
       if (reuse.which(s) == nullptr) continue;
-      const std::uint32_t from = before.begin(s), n = before.count(s);
-      partial.push_back({s, std::vector<Eigen::Vector3f>(previous->normals.begin() + from, previous->normals.begin() + from + n),
+      const std::uint32_t from = was.begin(s), n = was.count(s);
+      partial.push_back({s, was.mask(s),
+                         std::vector<Eigen::Vector3f>(previous->normals.begin() + from, previous->normals.begin() + from + n),
                          std::vector<std::uint8_t>(previous->valid.begin() + from, previous->valid.begin() + from + n)});
     }
+    std::vector<std::uint32_t> old_begin(before);
+    for (std::size_t s = 0; s < before; ++s) old_begin[s] = was.begin(s);
+    out.index = ExposedIndex::edited(store, std::move(previous->index), redo);
+    const SlotIndex& exposed = out.index.slots();
     out.voxels = std::move(previous->voxels);
     out.normals = std::move(previous->normals);
     out.valid = std::move(previous->valid);
     moveKeptRuns(
-        before.slotCount(), exposed_list.size(), [&](std::size_t s) { return before.begin(s); },
+        before, exposed_list.size(), [&](std::size_t s) { return old_begin[s]; },
         [&](std::size_t s) { return exposed.begin(s); }, [&](std::size_t s) { return exposed.count(s); },
         [&](std::size_t s) { return !reuse.recompute(s); }, out.voxels, out.normals, out.valid);
     for (const std::size_t s : redo)
       std::copy_n(exposed_list.begin() + exposed.begin(s), exposed.count(s), out.voxels.begin() + exposed.begin(s));
     for (const Kept& k : partial) {
       const BlockMask& which = *reuse.which(k.slot);
-      const SlotIndex::BlockView was = before.viewOfSlot(k.slot);
-      std::uint32_t to = exposed.begin(k.slot);
-      exposed.mask(k.slot).forEachSet([&](int l) {
-        if (!which.test(l)) {
-          const std::uint32_t at = was.position(l) - before.begin(k.slot);
+      std::uint32_t to = exposed.begin(k.slot), at = 0;  // at: the rank of l among the voxels before
+      for (int l = 0; l < kBlockVoxels; ++l) {
+        const bool is = exposed.mask(k.slot).test(l), had = k.mask.test(l);
+        if (is && !which.test(l)) {
           out.normals[to] = k.normals[at];
           out.valid[to] = k.valid[at];
         }
-        ++to;
-      });
+        to += is ? 1 : 0;
+        at += had ? 1 : 0;
+      }
     }
   }
+  const SlotIndex& exposed = out.index.slots();
   auto run = [&](auto op) {
     if (previous == nullptr) {
       store.forEachBlock(op, threaded, 4);

@@ -23,6 +23,7 @@ SlotIndex::SlotIndex(const VoxelStore& store, const std::vector<Index3>& voxels,
       word_begin_(store.blockCount()),
       count_(store.blockCount(), 0) {
   const std::size_t n = voxels.size();
+  size_ = n;
   if (n == 0) return;
   // One pass over fixed ranges of the list. A range handles the runs of one block's voxels that
   // start in it, each to its end (which may lie in the next range): it checks that local indices
@@ -78,16 +79,48 @@ SlotIndex SlotIndex::ofMasks(const VoxelStore& store, std::vector<BlockMask>&& m
   x.masks_ = std::move(masks);
   x.word_begin_.resize(x.masks_.size());
   x.count_.resize(x.masks_.size());
-  std::uint32_t at = 0;
-  for (std::size_t s = 0; s < x.masks_.size(); ++s) {
-    const std::uint32_t first = at;
-    for (int w = 0; w < kMaskWords; ++w) {
-      x.word_begin_[s][w] = at;
-      at += static_cast<std::uint32_t>(bitCount(x.masks_[s].words[w]));
-    }
-    x.count_[s] = at - first;
-  }
+  x.positionsFrom(0);
   return x;
+}
+
+SlotIndex SlotIndex::edited(const VoxelStore& store, SlotIndex&& previous, std::span<const std::size_t> slots,
+                            std::span<const BlockMask> masks) {
+  const std::size_t n = store.blockCount(), before = previous.masks_.size();
+  if (n < before) throw std::invalid_argument("SlotIndex::edited: the store has fewer blocks than the index covers");
+  if (slots.size() != masks.size()) throw std::invalid_argument("SlotIndex::edited: one mask per listed slot is needed");
+  SlotIndex x = std::move(previous);
+  x.base_ = store.blocks().data();
+  x.masks_.resize(n);
+  x.word_begin_.resize(n);
+  x.count_.resize(n);
+  for (std::size_t i = 0; i < slots.size(); ++i) {
+    if (slots[i] >= n || (i > 0 && slots[i] <= slots[i - 1])) {
+      throw std::invalid_argument("SlotIndex::edited: the slots are out of range or not ascending");
+    }
+    x.masks_[slots[i]] = masks[i];
+  }
+  x.positionsFrom(std::min(before, slots.empty() ? n : slots.front()));
+  return x;
+}
+
+void SlotIndex::positionsFrom(std::size_t first) {
+  // The first position past the listed slots before `first` (an empty slot's position may be 0, as
+  // the constructor from a list leaves it).
+  std::uint32_t at = 0;
+  for (std::size_t s = first; s-- > 0;)
+    if (count_[s] != 0) {
+      at = word_begin_[s][0] + count_[s];
+      break;
+    }
+  for (std::size_t s = first; s < masks_.size(); ++s) {
+    const std::uint32_t start = at;
+    for (int w = 0; w < kMaskWords; ++w) {
+      word_begin_[s][w] = at;
+      at += static_cast<std::uint32_t>(bitCount(masks_[s].words[w]));
+    }
+    count_[s] = at - start;
+  }
+  size_ = at;
 }
 
 }  // namespace surfront

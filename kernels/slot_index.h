@@ -46,6 +46,13 @@ class SlotIndex {
   [[nodiscard]] static SlotIndex ofMasks(const VoxelStore& store, std::span<const BlockMask> masks);
   // The same, taking the masks over.
   [[nodiscard]] static SlotIndex ofMasks(const VoxelStore& store, std::vector<BlockMask>&& masks);
+  // The index `previous` becomes when the masks of `slots` (ascending) change to `masks` (aligned
+  // with `slots`) and the store gained blocks (their slots, past previous.slotCount(), empty unless
+  // listed): previous's arrays taken over, the positions rewritten from the first listed slot on
+  // only. Equal to ofMasks of the edited masks. std::invalid_argument when the store has fewer blocks
+  // than `previous` covers, a slot is out of range or out of order, or the spans differ in length.
+  [[nodiscard]] static SlotIndex edited(const VoxelStore& store, SlotIndex&& previous,
+                                        std::span<const std::size_t> slots, std::span<const BlockMask> masks);
 
   // True when built over this store object's blocks (not a copy of it).
   [[nodiscard]] bool builtFor(const VoxelStore& store) const {
@@ -57,6 +64,8 @@ class SlotIndex {
   [[nodiscard]] std::uint32_t begin(std::size_t slot) const { return word_begin_[slot][0]; }
   [[nodiscard]] bool empty(std::size_t slot) const { return count_[slot] == 0; }
   [[nodiscard]] std::uint32_t count(std::size_t slot) const { return count_[slot]; }
+  // The length of the list.
+  [[nodiscard]] std::size_t size() const { return size_; }
   // The number of slots it covers (the store's block count when it was built).
   [[nodiscard]] std::size_t slotCount() const { return masks_.size(); }
   // The slot of a block of the store the index was built for (b must not be nullptr).
@@ -98,11 +107,16 @@ class SlotIndex {
   }
 
  private:
+  // Writes the positions (word_begin_, count_) of the slots from `first` on from their masks, those
+  // before being right.
+  void positionsFrom(std::size_t first);
+
   const VoxelBlock* base_ = nullptr;
   std::vector<BlockMask> masks_;
   // Per slot and mask word, the position of the word's first listed voxel.
   std::vector<std::array<std::uint32_t, kMaskWords>> word_begin_;
   std::vector<std::uint32_t> count_;
+  std::size_t size_ = 0;
 };
 
 }  // namespace surfront

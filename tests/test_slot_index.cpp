@@ -51,6 +51,7 @@ void expectIndexes(const VoxelStore& store, const std::vector<Index3>& listed, c
     found += count;
   }
   EXPECT_EQ(found, listed.size());
+  EXPECT_EQ(index.size(), listed.size());
   EXPECT_EQ(index.find(nullptr, 0), -1);
 }
 
@@ -100,6 +101,81 @@ TEST(SlotIndex, FromMasksEqualsFromList) {
   VoxelStore edited = store;
   edited.setState(Index3(0, 0, 0), VoxelState::kUnknown);
   EXPECT_THROW(ExposedIndex{edited}, std::logic_error);
+}
+
+// An index edited in some slots, over a store that gained blocks since, equals the index built from
+// the edited masks; edits out of order or out of range are refused.
+TEST(SlotIndex, EditedEqualsRebuilt) {
+  VoxelStore store = randomStore(10);
+  std::mt19937 rng(11);
+  auto randomMask = [&] {
+    BlockMask m;
+    for (int l = 0; l < kBlockVoxels; ++l)
+      if (rng() % 5 == 0) m.set(l);
+    return m;
+  };
+  // Half the slots empty, and slots 3 to 9; the index built from the list (which leaves an empty
+  // slot's position 0). The first round edits slot 5 first.
+  std::vector<BlockMask> masks(store.blockCount());
+  for (std::size_t s = 0; s < masks.size(); ++s)
+    if (s < 3 || (s >= 10 && rng() % 2 == 0)) masks[s] = randomMask();
+  std::vector<Index3> first_list;
+  for (std::size_t s = 0; s < store.blockCount(); ++s)
+    masks[s].forEachSet([&](int l) { first_list.push_back(store.blocks()[s].voxelIndex(l)); });
+  SlotIndex index(store, first_list);
+  for (int round = 0; round < 4; ++round) {
+    // New blocks far from the others (round 0 adds none).
+    for (int k = 0; k < round * 3; ++k) store.setState(Index3(200 + 9 * k, 100 * round, 0), VoxelState::kOccupied);
+    store.refreshExposed();
+    masks.resize(store.blockCount());
+    std::vector<std::size_t> slots;
+    std::vector<BlockMask> changed;
+    for (std::size_t s = 0; s < store.blockCount(); ++s)
+      if ((round == 0 && s == 5) || rng() % (round == 3 ? 1000 : 40) == 0 ||
+          (s >= index.slotCount() && rng() % 2 == 0)) {
+        slots.push_back(s);
+        changed.push_back(round == 2 && slots.size() == 1 ? BlockMask{} : randomMask());
+        masks[s] = changed.back();
+      }
+    index = SlotIndex::edited(store, std::move(index), slots, changed);
+    EXPECT_TRUE(index.builtFor(store));
+    std::vector<Index3> listed;
+    for (std::size_t s = 0; s < store.blockCount(); ++s)
+      masks[s].forEachSet([&](int l) { listed.push_back(store.blocks()[s].voxelIndex(l)); });
+    expectIndexes(store, listed, index);
+  }
+  const std::vector<std::size_t> unordered{3, 1};
+  const std::vector<BlockMask> two(2);
+  EXPECT_THROW((void)SlotIndex::edited(store, SlotIndex::ofMasks(store, masks), unordered, two), std::invalid_argument);
+  const std::vector<std::size_t> outside{store.blockCount()};
+  EXPECT_THROW((void)SlotIndex::edited(store, SlotIndex::ofMasks(store, masks), outside, std::span(two).first(1)),
+               std::invalid_argument);
+  EXPECT_THROW((void)SlotIndex::edited(store, SlotIndex::ofMasks(store, masks), outside, two), std::invalid_argument);
+  const VoxelStore smaller = randomStore(8);
+  ASSERT_LT(smaller.blockCount(), store.blockCount());
+  EXPECT_THROW((void)SlotIndex::edited(smaller, SlotIndex::ofMasks(store, masks), {}, {}), std::invalid_argument);
+}
+
+// The exposed list's index, edited after the store's edits in the slots whose exposed voxels changed
+// (and the new blocks'), finds every voxel where a fresh one does.
+TEST(SlotIndex, EditedExposedIndexEqualsFresh) {
+  VoxelStore store = randomStore(12);
+  ExposedIndex index(store);
+  std::mt19937 rng(13);
+  std::uniform_int_distribution<int> c(-40, 39);
+  for (int round = 0; round < 3; ++round) {
+    const std::vector<BlockMask> before = store.exposedMasks();
+    for (int k = 0; k < 200; ++k) store.setState(Index3(c(rng), c(rng), c(rng)), VoxelState::kFree);
+    store.setState(Index3(300 + 20 * round, 0, 0), VoxelState::kOccupied);
+    store.refreshExposed();
+    std::vector<std::size_t> reread;
+    for (std::size_t s = 0; s < store.blockCount(); ++s)
+      if (s >= before.size() || !(before[s] == store.exposedMasks()[s])) reread.push_back(s);
+    ASSERT_GT(reread.size(), 1u);
+    index = ExposedIndex::edited(store, std::move(index), reread);
+    EXPECT_EQ(index.size(), store.exposedVoxels().size());
+    expectIndexes(store, store.exposedVoxels(), index.slots());
+  }
 }
 
 // The first i >= from with exposed[i - 1] and exposed[i] in one block.

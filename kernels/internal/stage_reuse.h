@@ -8,12 +8,14 @@
 #include <algorithm>
 #include <cstddef>
 #include <cstdint>
+#include <cstring>
 #include <utility>
 #include <vector>
 
 #include <tsl/robin_map.h>
 
 #include <surfront/core/parallel.h>
+#include <surfront/core/relayout.h>
 #include <surfront/kernels/boundary_filter.h>
 #include <surfront/kernels/edges.h>
 #include <surfront/kernels/frontier_types.h>
@@ -53,15 +55,23 @@ struct StageReuse {
 // The store's slots that `reuse` recomputes, ascending.
 [[nodiscard]] inline std::vector<std::size_t> recomputedSlots(const VoxelStore& store, const StageReuse& reuse) {
   std::vector<std::size_t> out;
-  for (std::size_t s = 0; s < store.blockCount(); ++s)
-    if (reuse.recompute(s)) out.push_back(s);
+  const std::size_t n = store.blockCount();
+  const std::size_t flagged = reuse.dirty == nullptr ? 0 : std::min({n, reuse.prior_slots, reuse.dirty->size()});
+  // The flags eight at a time: a few slots of thousands are set.
+  const std::uint8_t* d = flagged == 0 ? nullptr : reuse.dirty->data();
+  std::size_t s = 0;
+  for (; s + 8 <= flagged; s += 8) {
+    std::uint64_t word = 0;
+    std::memcpy(&word, d + s, 8);
+    if (word == 0) continue;
+    for (std::size_t k = s; k < s + 8; ++k)
+      if (d[k] != 0) out.push_back(k);
+  }
+  for (; s < flagged; ++s)
+    if (d[s] != 0) out.push_back(s);
+  for (; s < n; ++s) out.push_back(s);
   return out;
 }
-
-// Slots per range where a reusing stage walks all the store's slots (copies, masks): a few
-// instructions a slot, so a range is large and a map of a few thousand blocks is one range (on the
-// FarGrowth benchmark's 3588 blocks, seven ranges of 512 on two threads were slower than one).
-inline constexpr std::size_t kReuseSlotRange = 8192;
 
 // Listed slots below which a reusing stage stays on the calling thread: a few dozen blocks are tens
 // of microseconds of work, about what handing ranges to the pool costs, and the normals' fit cache
@@ -82,63 +92,66 @@ void forEachListedBlock(const VoxelStore& store, const std::vector<std::size_t>&
 }
 
 // The output of a selection stage (a subset of a base list: the edges of the exposed voxels, the
-// frontier of the edges) that ran on the slots `reuse` recomputes only: there, the base voxels whose
-// flag is set (flags aligned with the base list, `base` its index); elsewhere, the slot's part of the
-// previous output (`previous`, indexed by previous_index), which a slot outside the stage's halo of
-// every change keeps. Returns the set in exposed order and writes its index to *index, both from the
-// per-slot masks: a kept slot costs its copy only.
+// frontier of the edges) that ran on the slots `redo` only (recomputedSlots(store, reuse)): there,
+// the base voxels whose flag is set (flags aligned with the base list, `base` its index); elsewhere,
+// the slot's part of the previous output (`previous`, indexed by previous_index), which a slot outside
+// the stage's halo of every change keeps. The previous output and its index are taken over and brought
+// to the new layout in place (what moves is what shifted). Returns the set in exposed order and writes
+// its index to *index. When `changed` is given, it receives, per slot, the voxels whose membership or
+// normal differs from the previous output (only recomputed slots can have one).
 [[nodiscard]] inline VoxelSet assembleSelection(const VoxelStore& store, const SlotIndex& base,
                                                 const std::vector<Index3>& base_voxels,
                                                 const std::vector<Eigen::Vector3f>& base_normals,
                                                 const std::vector<std::uint8_t>& flags, const StageReuse& reuse,
-                                                const VoxelSet& previous, const SlotIndex& previous_index,
-                                                SlotIndex* index, bool threaded) {
-  const std::size_t n = store.blockCount();
-  std::vector<BlockMask> masks(n);
-  forRanges(n, kReuseSlotRange, threaded, [&](std::size_t first, std::size_t last) {
-    for (std::size_t s = first; s < last; ++s) {
-      if (!reuse.recompute(s)) {
-        masks[s] = previous_index.mask(s);
-        continue;
-      }
-      // Outside the recomputed voxels, the previous membership.
-      const BlockMask* which = reuse.which(s);
-      std::uint32_t pos = base.begin(s);
-      base.mask(s).forEachSet([&](int l) {
-        const bool in = which == nullptr || which->test(l) ? flags[pos] != 0 : previous_index.mask(s).test(l);
-        ++pos;
-        if (in) masks[s].set(l);
+                                                const std::vector<std::size_t>& redo, VoxelSet&& previous,
+                                                SlotIndex&& previous_index, SlotIndex* index, SlotMasks* changed) {
+  const std::size_t before = previous_index.slotCount();
+  // The recomputed slots' new masks: outside the recomputed voxels, the previous membership.
+  std::vector<BlockMask> masks(redo.size());
+  for (std::size_t i = 0; i < redo.size(); ++i) {
+    const std::size_t s = redo[i];
+    const BlockMask* which = reuse.which(s);
+    const BlockMask was = s < before ? previous_index.mask(s) : BlockMask{};
+    std::uint32_t pos = base.begin(s);
+    base.mask(s).forEachSet([&](int l) {
+      const bool in = which == nullptr || which->test(l) ? flags[pos] != 0 : was.test(l);
+      ++pos;
+      if (in) masks[i].set(l);
+    });
+    if (changed == nullptr) continue;
+    BlockMask d;
+    for (int w = 0; w < kMaskWords; ++w) d.words[w] = was.words[w] ^ masks[i].words[w];
+    if (s < before) {
+      // Listed both times: compare the normals.
+      const SlotIndex::BlockView old_view = previous_index.viewOfSlot(s), base_view = base.viewOfSlot(s);
+      BlockMask both;
+      for (int w = 0; w < kMaskWords; ++w) both.words[w] = was.words[w] & masks[i].words[w];
+      both.forEachSet([&](int l) {
+        if (previous.normals[old_view.position(l)] != base_normals[base_view.position(l)]) d.set(l);
       });
     }
-  });
-  *index = SlotIndex::ofMasks(store, std::move(masks));
-  VoxelSet out;
-  const std::size_t total = n == 0 ? 0 : index->begin(n - 1) + index->count(n - 1);
-  out.voxels.resize(total);
-  out.normals.resize(total);
-  forRanges(n, kReuseSlotRange, threaded, [&](std::size_t first, std::size_t last) {
-    for (std::size_t s = first; s < last; ++s) {
-      const std::uint32_t count = index->count(s);
-      if (count == 0) continue;
-      std::uint32_t k = index->begin(s);
-      if (!reuse.recompute(s)) {
-        const std::uint32_t from = previous_index.begin(s);
-        std::copy_n(previous.voxels.begin() + from, count, out.voxels.begin() + k);
-        std::copy_n(previous.normals.begin() + from, count, out.normals.begin() + k);
-        continue;
+    if (d.any()) changed->emplace(static_cast<std::uint32_t>(s), d);
+  }
+  std::vector<std::uint32_t> old_begin(before);
+  for (std::size_t s = 0; s < before; ++s) old_begin[s] = previous_index.begin(s);
+  *index = SlotIndex::edited(store, std::move(previous_index), redo, masks);
+  VoxelSet out = std::move(previous);
+  moveKeptRuns(
+      before, index->size(), [&](std::size_t s) { return old_begin[s]; }, [&](std::size_t s) { return index->begin(s); },
+      [&](std::size_t s) { return index->count(s); }, [&](std::size_t s) { return !reuse.recompute(s); }, out.voxels,
+      out.normals);
+  for (const std::size_t s : redo) {
+    std::uint32_t k = index->begin(s), pos = base.begin(s);
+    const BlockMask& in = index->mask(s);
+    base.mask(s).forEachSet([&](int l) {
+      if (in.test(l)) {
+        out.voxels[k] = base_voxels[pos];
+        out.normals[k] = base_normals[pos];
+        ++k;
       }
-      std::uint32_t pos = base.begin(s);
-      const BlockMask& in = index->mask(s);
-      base.mask(s).forEachSet([&](int l) {
-        if (in.test(l)) {
-          out.voxels[k] = base_voxels[pos];
-          out.normals[k] = base_normals[pos];
-          ++k;
-        }
-        ++pos;
-      });
-    }
-  });
+      ++pos;
+    });
+  }
   return out;
 }
 
@@ -150,19 +163,21 @@ void forEachListedBlock(const VoxelStore& store, const std::vector<std::size_t>&
                                                    bool threaded = true);
 
 // detectEdges, recomputing only the slots `reuse` names; elsewhere a slot's edges are the previous
-// ones (previous_edges, indexed by previous_index). Writes the edges' SlotIndex to *index.
+// ones (previous_edges, indexed by previous_index, both taken over). Writes the edges' SlotIndex to
+// *index.
 [[nodiscard]] VoxelSet detectEdgesReusing(const VoxelStore& store, const SurfaceNormals& normals,
-                                          const EdgeParams& params, const VoxelSet& previous_edges,
-                                          const SlotIndex& previous_index, const StageReuse& reuse,
-                                          SlotIndex* index, bool threaded = true);
+                                          const EdgeParams& params, VoxelSet&& previous_edges,
+                                          SlotIndex&& previous_index, const StageReuse& reuse, SlotIndex* index,
+                                          bool threaded = true);
 
 // filterBoundary, recomputing only the slots `reuse` names; elsewhere a slot's frontier voxels are the
-// previous ones (previous_frontier, indexed by previous_index). `edge_index` is the SlotIndex of
-// `edges` on `store`. Writes the frontier's SlotIndex to *index.
+// previous ones (previous_frontier, indexed by previous_index, both taken over). `edge_index` is the
+// SlotIndex of `edges` on `store`. Writes the frontier's SlotIndex to *index and, per slot, the
+// frontier voxels that appeared, went or changed their normal to *changed.
 [[nodiscard]] VoxelSet filterBoundaryReusing(const VoxelStore& store, const SurfaceNormals& normals,
                                              const VoxelSet& edges, const SlotIndex& edge_index,
-                                             const BoundaryParams& params, const VoxelSet& previous_frontier,
-                                             const SlotIndex& previous_index, const StageReuse& reuse,
-                                             SlotIndex* index, bool threaded = true);
+                                             const BoundaryParams& params, VoxelSet&& previous_frontier,
+                                             SlotIndex&& previous_index, const StageReuse& reuse,
+                                             SlotIndex* index, SlotMasks* changed, bool threaded = true);
 
 }  // namespace surfront
