@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cstddef>
+#include <utility>
 #include <vector>
 
 namespace surfront {
@@ -33,6 +34,48 @@ void moveKeptRuns(std::size_t slots, std::size_t new_size, OldBegin old_begin, N
     if (!keep(s) || new_begin(s) <= old_begin(s) || count(s) == 0) continue;
     const auto from = static_cast<std::ptrdiff_t>(old_begin(s)), n = static_cast<std::ptrdiff_t>(count(s));
     const auto to = static_cast<std::ptrdiff_t>(new_begin(s));
+    (std::copy_backward(arrays.begin() + from, arrays.begin() + from + n, arrays.begin() + to + n), ...);
+  }
+  (arrays.resize(new_size), ...);
+}
+
+// A range of consecutive slots that keep their elements: its old and new first positions and its
+// element count (the same in both layouts).
+struct KeptRange {
+  std::size_t from = 0, to = 0, count = 0;
+};
+
+// The ranges of slots below `slots` between the rewritten ones (ascending; those at or past `slots`
+// ignored), as [first, last) slot pairs, in slot order, empty ranges left out.
+[[nodiscard]] inline std::vector<std::pair<std::size_t, std::size_t>> keptSlotRanges(
+    std::size_t slots, const std::vector<std::size_t>& rewritten) {
+  std::vector<std::pair<std::size_t, std::size_t>> out;
+  std::size_t first = 0;
+  for (const std::size_t r : rewritten) {
+    if (r >= slots) break;
+    if (r > first) out.emplace_back(first, r);
+    first = r + 1;
+  }
+  if (first < slots) out.emplace_back(first, slots);
+  return out;
+}
+
+// moveKeptRuns for kept slots given as ranges (in slot order, disjoint, each contiguous in both
+// layouts): a range moves as one block, so the cost follows the rewritten slots, not the slot count.
+template <class... T>
+void moveKeptRanges(const std::vector<KeptRange>& ranges, std::size_t new_size, std::vector<T>&... arrays) {
+  ((arrays.size() < new_size ? arrays.resize(new_size) : void()), ...);
+  for (const KeptRange& r : ranges) {
+    if (r.to >= r.from || r.count == 0) continue;
+    const auto from = static_cast<std::ptrdiff_t>(r.from), n = static_cast<std::ptrdiff_t>(r.count);
+    const auto to = static_cast<std::ptrdiff_t>(r.to);
+    (std::copy(arrays.begin() + from, arrays.begin() + from + n, arrays.begin() + to), ...);
+  }
+  for (auto it = ranges.rbegin(); it != ranges.rend(); ++it) {
+    const KeptRange& r = *it;
+    if (r.to <= r.from || r.count == 0) continue;
+    const auto from = static_cast<std::ptrdiff_t>(r.from), n = static_cast<std::ptrdiff_t>(r.count);
+    const auto to = static_cast<std::ptrdiff_t>(r.to);
     (std::copy_backward(arrays.begin() + from, arrays.begin() + from + n, arrays.begin() + to + n), ...);
   }
   (arrays.resize(new_size), ...);

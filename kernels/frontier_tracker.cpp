@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numeric>
 #include <stdexcept>
 
@@ -509,7 +510,6 @@ FrontierUpdate SurfaceFrontierTracker::updateIncremental(const VoxelStore& store
   rewrite.erase(std::unique(rewrite.begin(), rewrite.end()), rewrite.end());
   const std::size_t thinned_before = thinned_index_.slotCount();
   std::vector<BlockMask> rewritten(rewrite.size());
-  std::vector<std::uint8_t> keep_run(thinned_before, 1);
   for (std::size_t i = 0; i < rewrite.size(); ++i) {
     const std::size_t s = rewrite[i];
     BlockMask m = s < thinned_before ? thinned_index_.mask(s) : BlockMask{};
@@ -522,16 +522,12 @@ FrontierUpdate SurfaceFrontierTracker::updateIncremental(const VoxelStore& store
       if (t != thinned_now.end()) m.words[w] |= t->second.words[w];
     }
     rewritten[i] = m;
-    if (s < thinned_before) keep_run[s] = 0;
   }
-  std::vector<std::uint32_t> thinned_begin(thinned_before);
-  for (std::size_t s = 0; s < thinned_before; ++s) thinned_begin[s] = thinned_index_.begin(s);
+  KeptRuns kept_runs(thinned_index_, rewrite);
   thinned_index_ = SlotIndex::edited(store, std::move(thinned_index_), rewrite, rewritten);
+  kept_runs.place(thinned_index_);
   VoxelSet thinned = std::move(result_.thinned);
-  moveKeptRuns(
-      thinned_before, thinned_index_.size(), [&](std::size_t s) { return thinned_begin[s]; },
-      [&](std::size_t s) { return thinned_index_.begin(s); }, [&](std::size_t s) { return thinned_index_.count(s); },
-      [&](std::size_t s) { return keep_run[s] != 0; }, thinned.voxels, thinned.normals);
+  moveKeptRanges(kept_runs.moves, thinned_index_.size(), thinned.voxels, thinned.normals);
   for (const std::size_t s : rewrite) {
     const SlotIndex::BlockView view = frontier_index.viewOfSlot(s);
     std::uint32_t k = thinned_index_.begin(s);
@@ -636,10 +632,30 @@ FrontierUpdate SurfaceFrontierTracker::updateIncremental(const VoxelStore& store
       if (((box.lo - reach).array() <= v.array()).all() && (v.array() <= (box.hi + reach).array()).all()) return true;
     return false;
   };
+  // The change boxes' hull, widened by the probes' reach: a contour whose representatives all lie
+  // outside it has none with a changed probe.
+  Index3 hull_lo = Index3::Constant(std::numeric_limits<int>::max());
+  Index3 hull_hi = Index3::Constant(std::numeric_limits<int>::min());
+  for (const ChangeBox& box : boxes) {
+    hull_lo = hull_lo.cwiseMin(box.lo - Index3::Constant(halo.representatives));
+    hull_hi = hull_hi.cwiseMax(box.hi + Index3::Constant(halo.representatives));
+  }
   std::vector<std::uint32_t> redo_of;  // per batch segment after the new ones: its segment in its part
   for (std::size_t i = 0; i < contours.size(); ++i) {
     if (!known[i]) continue;
-    const ContourPart& part = parts[i];
+    ContourPart& part = parts[i];
+    if (part.representatives.empty()) continue;
+    if (!part.bounded) {
+      part.lo = Index3::Constant(std::numeric_limits<int>::max());
+      part.hi = Index3::Constant(std::numeric_limits<int>::min());
+      for (const Representative& r : part.representatives) {
+        const Index3 v = store.indexOf(r.p);
+        part.lo = part.lo.cwiseMin(v);
+        part.hi = part.hi.cwiseMax(v);
+      }
+      part.bounded = true;
+    }
+    if (!((part.lo.array() <= hull_hi.array()).all() && (hull_lo.array() <= part.hi.array()).all())) continue;
     std::vector<std::uint8_t> redo(part.segments.size(), 0);
     bool any = false;
     for (const Representative& r : part.representatives)

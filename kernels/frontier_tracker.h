@@ -86,6 +86,9 @@ class SurfaceFrontierTracker {
     std::vector<Segment> segments;
     std::vector<Representative> representatives;
     std::vector<std::uint64_t> ids;
+    // The box of the representatives' voxels, once `bounded` (worked out when first needed).
+    Index3 lo = Index3::Zero(), hi = Index3::Zero();
+    bool bounded = false;
   };
 
   FrontierUpdate runFull(const VoxelStore& store, bool threaded);

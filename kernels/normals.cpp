@@ -394,7 +394,6 @@ SurfaceNormals normalsImpl(const VoxelStore& store, const NormalParams& params, 
     // runs move.
     redo = recomputedSlots(store, reuse);
     const SlotIndex& was = previous->index.slots();
-    const std::size_t before = was.slotCount();
     struct Kept {
       std::size_t slot;
       BlockMask mask;  // the slot's exposed voxels before
@@ -409,17 +408,14 @@ SurfaceNormals normalsImpl(const VoxelStore& store, const NormalParams& params, 
                          std::vector<Eigen::Vector3f>(previous->normals.begin() + from, previous->normals.begin() + from + n),
                          std::vector<std::uint8_t>(previous->valid.begin() + from, previous->valid.begin() + from + n)});
     }
-    std::vector<std::uint32_t> old_begin(before);
-    for (std::size_t s = 0; s < before; ++s) old_begin[s] = was.begin(s);
+    KeptRuns kept(was, redo);
     out.index = ExposedIndex::edited(store, std::move(previous->index), redo);
     const SlotIndex& exposed = out.index.slots();
+    kept.place(exposed);
     out.voxels = std::move(previous->voxels);
     out.normals = std::move(previous->normals);
     out.valid = std::move(previous->valid);
-    moveKeptRuns(
-        before, exposed_list.size(), [&](std::size_t s) { return old_begin[s]; },
-        [&](std::size_t s) { return exposed.begin(s); }, [&](std::size_t s) { return exposed.count(s); },
-        [&](std::size_t s) { return !reuse.recompute(s); }, out.voxels, out.normals, out.valid);
+    moveKeptRanges(kept.moves, exposed_list.size(), out.voxels, out.normals, out.valid);
     for (const std::size_t s : redo)
       std::copy_n(exposed_list.begin() + exposed.begin(s), exposed.count(s), out.voxels.begin() + exposed.begin(s));
     for (const Kept& k : partial) {

@@ -64,6 +64,15 @@ SlotIndex::SlotIndex(const VoxelStore& store, const std::vector<Index3>& voxels,
       }
     }
   });
+  // An empty slot's position: past the listed voxels of the slots before it.
+  std::uint32_t at = 0;
+  for (std::size_t s = 0; s < count_.size(); ++s) {
+    if (count_[s] == 0) {
+      word_begin_[s].fill(at);
+    } else {
+      at = word_begin_[s][0] + count_[s];
+    }
+  }
 }
 
 SlotIndex SlotIndex::ofMasks(const VoxelStore& store, std::span<const BlockMask> masks) {
@@ -104,14 +113,7 @@ SlotIndex SlotIndex::edited(const VoxelStore& store, SlotIndex&& previous, std::
 }
 
 void SlotIndex::positionsFrom(std::size_t first) {
-  // The first position past the listed slots before `first` (an empty slot's position may be 0, as
-  // the constructor from a list leaves it).
-  std::uint32_t at = 0;
-  for (std::size_t s = first; s-- > 0;)
-    if (count_[s] != 0) {
-      at = word_begin_[s][0] + count_[s];
-      break;
-    }
+  std::uint32_t at = first == 0 ? 0 : word_begin_[first - 1][0] + count_[first - 1];
   for (std::size_t s = first; s < masks_.size(); ++s) {
     const std::uint32_t start = at;
     for (int w = 0; w < kMaskWords; ++w) {

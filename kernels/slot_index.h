@@ -59,7 +59,8 @@ class SlotIndex {
     return base_ == store.blocks().data() && masks_.size() == store.blockCount();
   }
   // Per block slot of the store: the mask of its listed voxels, the position of its first listed
-  // voxel, whether it has none, and how many it has.
+  // voxel (of an empty slot: past the listed voxels of the slots before it, which for a list in slot
+  // order is where its voxels would go), whether it has none, and how many it has.
   [[nodiscard]] const BlockMask& mask(std::size_t slot) const { return masks_[slot]; }
   [[nodiscard]] std::uint32_t begin(std::size_t slot) const { return word_begin_[slot][0]; }
   [[nodiscard]] bool empty(std::size_t slot) const { return count_[slot] == 0; }

@@ -48,6 +48,7 @@ void expectIndexes(const VoxelStore& store, const std::vector<Index3>& listed, c
     }
     EXPECT_EQ(index.count(slot), count);
     EXPECT_EQ(index.empty(slot), count == 0);
+    EXPECT_EQ(index.begin(slot), found) << "slot " << slot;  // lists here are in slot order
     found += count;
   }
   EXPECT_EQ(found, listed.size());
@@ -114,8 +115,8 @@ TEST(SlotIndex, EditedEqualsRebuilt) {
       if (rng() % 5 == 0) m.set(l);
     return m;
   };
-  // Half the slots empty, and slots 3 to 9; the index built from the list (which leaves an empty
-  // slot's position 0). The first round edits slot 5 first.
+  // Half the slots empty, and slots 3 to 9; the index built from the list. The first round edits
+  // slot 5 first, so an empty slot's position before it is read.
   std::vector<BlockMask> masks(store.blockCount());
   for (std::size_t s = 0; s < masks.size(); ++s)
     if (s < 3 || (s >= 10 && rng() % 2 == 0)) masks[s] = randomMask();

@@ -208,6 +208,53 @@ TEST(MoveKeptRuns, EqualsCopyIntoAFreshLayout) {
   }
 }
 
+// moveKeptRanges over the ranges keptSlotRanges finds between rewritten slots equals moveKeptRuns
+// (and so a copy into a fresh layout), the layout gaining slots as well.
+TEST(MoveKeptRuns, RangesBetweenRewrittenSlotsEqualPerSlotMoves) {
+  std::mt19937 rng(4);
+  for (int round = 0; round < 300; ++round) {
+    const std::size_t slots = rng() % 40, added = rng() % 3;
+    std::vector<std::size_t> old_count(slots), new_count(slots + added), old_begin(slots + 1, 0),
+        new_begin(slots + added + 1, 0);
+    std::vector<std::size_t> rewritten;
+    for (std::size_t s = 0; s < slots + added; ++s) {
+      const bool keep = s < slots && rng() % 3 != 0;
+      if (!keep) rewritten.push_back(s);
+      if (s < slots) {
+        old_count[s] = rng() % 6;
+        old_begin[s + 1] = old_begin[s] + old_count[s];
+      }
+      new_count[s] = keep ? old_count[s] : rng() % 6;
+      new_begin[s + 1] = new_begin[s] + new_count[s];
+    }
+    const auto ranges = keptSlotRanges(slots, rewritten);
+    std::vector<KeptRange> moves;
+    std::size_t covered = 0;
+    for (const auto& [first, last] : ranges) {
+      ASSERT_LT(first, last);
+      for (std::size_t s = first; s < last; ++s) ASSERT_FALSE(std::binary_search(rewritten.begin(), rewritten.end(), s));
+      covered += last - first;
+      moves.push_back({old_begin[first], new_begin[first], old_begin[last] - old_begin[first]});
+    }
+    ASSERT_EQ(covered + static_cast<std::size_t>(std::count_if(rewritten.begin(), rewritten.end(),
+                                                               [&](std::size_t r) { return r < slots; })),
+              slots);
+    std::vector<int> a(old_begin[slots]);
+    for (std::size_t i = 0; i < a.size(); ++i) a[i] = static_cast<int>(i) * 5 + round;
+    std::vector<int> b = a;
+    moveKeptRanges(moves, new_begin[slots + added], a);
+    moveKeptRuns(
+        slots, new_begin[slots + added], [&](std::size_t s) { return old_begin[s]; },
+        [&](std::size_t s) { return new_begin[s]; }, [&](std::size_t s) { return new_count[s]; },
+        [&](std::size_t s) { return !std::binary_search(rewritten.begin(), rewritten.end(), s); }, b);
+    ASSERT_EQ(a.size(), new_begin[slots + added]);
+    for (std::size_t s = 0; s < slots; ++s) {
+      if (std::binary_search(rewritten.begin(), rewritten.end(), s)) continue;
+      for (std::size_t k = 0; k < new_count[s]; ++k) ASSERT_EQ(a[new_begin[s] + k], b[new_begin[s] + k]) << round;
+    }
+  }
+}
+
 TEST(VoxelStore, ForEachBlockVisitsEveryBlockOnce) {
   const VoxelStore s = randomScene(9);
   std::vector<int> visits(s.blockCount(), 0);

@@ -73,6 +73,24 @@ struct StageReuse {
   return out;
 }
 
+// The runs of a list (indexed by `before`) that stay through an edit: the ranges of slots between the
+// rewritten ones (ascending), with their positions in the list before. Once the index is edited,
+// place() sets their positions after, and moveKeptRanges moves each range's runs as one block.
+struct KeptRuns {
+  std::vector<std::pair<std::size_t, std::size_t>> slots;  // [first, last) slot ranges
+  std::vector<KeptRange> moves;
+
+  KeptRuns(const SlotIndex& before, const std::vector<std::size_t>& rewritten)
+      : slots(keptSlotRanges(before.slotCount(), rewritten)), moves(slots.size()) {
+    const auto at = [&](std::size_t s) { return s < before.slotCount() ? before.begin(s) : before.size(); };
+    for (std::size_t i = 0; i < slots.size(); ++i)
+      moves[i] = {at(slots[i].first), 0, at(slots[i].second) - at(slots[i].first)};
+  }
+  void place(const SlotIndex& after) {
+    for (std::size_t i = 0; i < slots.size(); ++i) moves[i].to = after.begin(slots[i].first);
+  }
+};
+
 // Listed slots below which a reusing stage stays on the calling thread: a few dozen blocks are tens
 // of microseconds of work, about what handing ranges to the pool costs, and the normals' fit cache
 // (per thread) stays warm on one thread.
@@ -132,14 +150,12 @@ void forEachListedBlock(const VoxelStore& store, const std::vector<std::size_t>&
     }
     if (d.any()) changed->emplace(static_cast<std::uint32_t>(s), d);
   }
-  std::vector<std::uint32_t> old_begin(before);
-  for (std::size_t s = 0; s < before; ++s) old_begin[s] = previous_index.begin(s);
+  // The slots between the recomputed ones keep their runs.
+  KeptRuns kept(previous_index, redo);
   *index = SlotIndex::edited(store, std::move(previous_index), redo, masks);
+  kept.place(*index);
   VoxelSet out = std::move(previous);
-  moveKeptRuns(
-      before, index->size(), [&](std::size_t s) { return old_begin[s]; }, [&](std::size_t s) { return index->begin(s); },
-      [&](std::size_t s) { return index->count(s); }, [&](std::size_t s) { return !reuse.recompute(s); }, out.voxels,
-      out.normals);
+  moveKeptRanges(kept.moves, index->size(), out.voxels, out.normals);
   for (const std::size_t s : redo) {
     std::uint32_t k = index->begin(s), pos = base.begin(s);
     const BlockMask& in = index->mask(s);
