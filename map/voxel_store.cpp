@@ -53,7 +53,7 @@ void VoxelStore::setState(const Index3& voxel, VoxelState s) {
     case VoxelState::kFree: b.known.set(l); b.occupied.reset(l); break;
     case VoxelState::kOccupied: b.known.set(l); b.occupied.set(l); break;
   }
-  b.version = version_;
+  stamp(b);
 }
 
 void VoxelStore::fillBox(const Index3& lo, const Index3& hi, VoxelState s) {
@@ -78,7 +78,7 @@ void VoxelStore::fillBox(const Index3& lo, const Index3& hi, VoxelState s) {
                 case VoxelState::kOccupied: b.known.set(l); b.occupied.set(l); break;
               }
             }
-        b.version = version_;
+        stamp(b);
       }
     }
   }
@@ -96,7 +96,7 @@ void VoxelStore::adoptBlocks(std::vector<VoxelBlock> blocks) {
       if (!slots_.emplace(packBlockIndex(b.index), static_cast<std::uint32_t>(s)).second) {
         throw std::logic_error("adoptBlocks: duplicate block index");
       }
-      b.version = version_;
+      stamp(b);
     }
     return;
   }
@@ -104,8 +104,13 @@ void VoxelStore::adoptBlocks(std::vector<VoxelBlock> blocks) {
     VoxelBlock& b = touchBlock(nb.index);
     b.occupied = nb.occupied;
     b.known = nb.known;
-    b.version = version_;
+    stamp(b);
   }
+}
+
+void VoxelStore::stamp(VoxelBlock& b) {
+  if (b.version <= exposed_version_) touched_.push_back(static_cast<std::uint32_t>(&b - blocks_.data()));
+  b.version = version_;
 }
 
 std::vector<std::size_t> VoxelStore::changedSince(std::uint64_t version) const {
@@ -143,6 +148,7 @@ void VoxelStore::refreshExposed(bool threaded) {
   if (!incremental) {
     neighbor_slots_.clear();
     exposed_masks_.clear();
+    exposed_offset_.clear();
   }
   if (incremental && old_count == blocks_.size() && exposed_version_ == version_) return;  // no edit since
   const std::size_t first_new = incremental ? old_count : 0;
@@ -198,8 +204,7 @@ void VoxelStore::refreshExposed(bool threaded) {
   } else {
     // The edited blocks and their six face neighbours (table indices 4, 10, 12, 14, 16, 22), once each.
     std::vector<std::size_t> dirty;
-    for (std::size_t s = 0; s < blocks_.size(); ++s) {
-      if (blocks_[s].version <= exposed_version_) continue;
+    for (const std::uint32_t s : touched_) {
       dirty.push_back(s);
       for (int i : {4, 10, 12, 14, 16, 22}) {
         const std::int32_t n = neighbor_slots_[s][static_cast<std::size_t>(i)];
@@ -208,22 +213,20 @@ void VoxelStore::refreshExposed(bool threaded) {
     }
     std::sort(dirty.begin(), dirty.end());
     dirty.erase(std::unique(dirty.begin(), dirty.end()), dirty.end());
-    // The list as it is, by slot, before the masks change: its blocks that keep their voxels move
-    // within it instead of being written again.
-    std::vector<std::size_t> old_offset(old_count + 1, 0);
-    for (std::size_t s = 0; s < old_count; ++s)
-      old_offset[s + 1] = old_offset[s] + static_cast<std::size_t>(exposed_masks_[s].count());
-    std::vector<std::uint8_t> rewrite(blocks_.size(), 0);
-    for (std::size_t s = old_count; s < blocks_.size(); ++s) rewrite[s] = 1;
+    // The blocks whose exposed voxels change are written anew in the list (with every new block);
+    // the others keep their runs, which move.
     std::vector<BlockMask> before(dirty.size());
     for (std::size_t i = 0; i < dirty.size(); ++i) before[i] = exposed_masks_[dirty[i]];
     forRanges(dirty.size(), 32, threaded && dirty.size() > 64, [&](std::size_t first, std::size_t last) {
       for (std::size_t i = first; i < last; ++i) exposed_of(dirty[i]);
     });
+    std::vector<std::size_t> rewrite;
     for (std::size_t i = 0; i < dirty.size(); ++i)
-      if (!(before[i] == exposed_masks_[dirty[i]])) rewrite[dirty[i]] = 1;
-    if (old_offset.back() == exposed_.size()) {
-      refreshList(old_offset, rewrite);
+      if (dirty[i] < old_count && !(before[i] == exposed_masks_[dirty[i]])) rewrite.push_back(dirty[i]);
+    for (std::size_t s = old_count; s < blocks_.size(); ++s) rewrite.push_back(s);
+    if (exposed_offset_.size() == old_count + 1 && exposed_offset_.back() == exposed_.size()) {
+      refreshList(old_count, rewrite);
+      touched_.clear();
       exposed_version_ = version_;
       return;
     }
@@ -231,7 +234,8 @@ void VoxelStore::refreshExposed(bool threaded) {
 
   // The list: each block's exposed voxels in local order, blocks in slot order, so it does not depend
   // on the thread count or on how the masks were brought up to date.
-  std::vector<std::size_t> offset(blocks_.size() + 1, 0);
+  std::vector<std::size_t>& offset = exposed_offset_;
+  offset.assign(blocks_.size() + 1, 0);
   for (std::size_t s = 0; s < blocks_.size(); ++s)
     offset[s + 1] = offset[s] + static_cast<std::size_t>(exposed_masks_[s].count());
   exposed_.resize(offset.back());
@@ -241,21 +245,26 @@ void VoxelStore::refreshExposed(bool threaded) {
         exposed_masks_[slot].forEachSet([&](int l) { exposed_[i++] = b.voxelIndex(l); });
       },
       threaded, 64);
+  touched_.clear();
   exposed_version_ = version_;
 }
 
-void VoxelStore::refreshList(const std::vector<std::size_t>& old_offset, const std::vector<std::uint8_t>& rewrite) {
-  // The same list as a full rewrite gives: the blocks that keep their voxels move in place, then the
-  // others are written.
+void VoxelStore::refreshList(std::size_t old_count, const std::vector<std::size_t>& rewrite) {
+  // The same list as a full rewrite gives: the blocks that keep their voxels move in place (a range
+  // of them between two rewritten blocks as one block), then the others are written. The offsets
+  // change from the first rewritten block on only.
   const std::size_t n = blocks_.size();
-  std::vector<std::size_t> offset(n + 1, 0);
-  for (std::size_t s = 0; s < n; ++s) offset[s + 1] = offset[s] + static_cast<std::size_t>(exposed_masks_[s].count());
-  moveKeptRuns(
-      n, offset.back(), [&](std::size_t s) { return old_offset[s]; }, [&](std::size_t s) { return offset[s]; },
-      [&](std::size_t s) { return offset[s + 1] - offset[s]; }, [&](std::size_t s) { return rewrite[s] == 0; },
-      exposed_);
-  for (std::size_t s = 0; s < n; ++s) {
-    if (!rewrite[s]) continue;
+  std::vector<std::size_t>& offset = exposed_offset_;
+  const std::vector<std::pair<std::size_t, std::size_t>> kept = keptSlotRanges(old_count, rewrite);
+  std::vector<KeptRange> moves(kept.size());
+  for (std::size_t i = 0; i < kept.size(); ++i)
+    moves[i] = {offset[kept[i].first], 0, offset[kept[i].second] - offset[kept[i].first]};
+  const std::size_t first = rewrite.empty() ? n : std::min(rewrite.front(), old_count);
+  offset.resize(n + 1);
+  for (std::size_t s = first; s < n; ++s) offset[s + 1] = offset[s] + static_cast<std::size_t>(exposed_masks_[s].count());
+  for (std::size_t i = 0; i < kept.size(); ++i) moves[i].to = offset[kept[i].first];
+  moveKeptRanges(moves, offset.back(), exposed_);
+  for (const std::size_t s : rewrite) {
     std::size_t i = offset[s];
     const VoxelBlock& b = blocks_[s];
     exposed_masks_[s].forEachSet([&](int l) { exposed_[i++] = b.voxelIndex(l); });
@@ -286,6 +295,7 @@ std::size_t VoxelStore::memoryBytes() const {
   constexpr std::size_t kBucketBytes = sizeof(std::uint64_t) + sizeof(std::uint32_t) + 8;
   return blocks_.capacity() * sizeof(VoxelBlock) + slots_.bucket_count() * kBucketBytes +
          exposed_.capacity() * sizeof(Index3) + exposed_masks_.capacity() * sizeof(BlockMask) + neighbor_slots_.capacity() * sizeof(neighbor_slots_[0]) +
+         exposed_offset_.capacity() * sizeof(std::size_t) + touched_.capacity() * sizeof(std::uint32_t) +
          sizeof(*this);
 }
 

@@ -320,9 +320,13 @@ class VoxelStore {
 
  private:
   VoxelBlock& touchBlock(const Index3& block_index);
-  // refreshExposed's list after an incremental refresh: old_offset, per slot seen before, where its
-  // voxels start in the list as it is; rewrite, per slot, 1 where the list is written anew.
-  void refreshList(const std::vector<std::size_t>& old_offset, const std::vector<std::uint8_t>& rewrite);
+  // Stamps an edited block with the current version (and notes it among the blocks touched since the
+  // last refresh).
+  void stamp(VoxelBlock& b);
+  // refreshExposed's list after an incremental refresh, from the list of the first old_count slots
+  // (exposed_offset_ their offsets in it): the slots in `rewrite` (ascending; those whose exposed
+  // voxels changed, and every slot from old_count on) are written anew, the others move.
+  void refreshList(std::size_t old_count, const std::vector<std::size_t>& rewrite);
   [[nodiscard]] BlockNeighborhood fromTable(std::size_t slot) const;
 
   double resolution_m_;
@@ -331,7 +335,9 @@ class VoxelStore {
   std::uint64_t version_ = 0;
   std::vector<Index3> exposed_;
   std::vector<BlockMask> exposed_masks_;  // per slot, as of exposed_version_
+  std::vector<std::size_t> exposed_offset_;  // per slot (and one past the last), where its run starts in exposed_
   std::uint64_t exposed_version_ = 0;
+  std::vector<std::uint32_t> touched_;  // the slots edited since the last refresh, each once
   // Per block, the slots of its 27 neighbours (-1: absent), built by refreshExposed and valid while
   // exposed_version_ == version_; saves the 26 hash lookups of each neighborhood() call.
   std::vector<std::array<std::int32_t, 27>> neighbor_slots_;

@@ -149,8 +149,16 @@ TEST(VoxelStore, IncrementalRefreshEqualsFullRefresh) {
       std::mt19937 rng(7);
       std::uniform_int_distribution<int> c(-45, 45), st(0, 2), len(0, 6);
       for (int round = 0; round < 12; ++round) {
-        for (int i = 0; i < 300 * (round % 4 + 1); ++i)
+        // Every third round a few edits only: long runs of blocks keep their voxels and move.
+        for (int i = 0; i < (round % 3 == 2 ? 3 : 300 * (round % 4 + 1)); ++i)
           s.setState(Index3(c(rng), c(rng), c(rng)), static_cast<VoxelState>(st(rng)));
+        if (round == 7) {  // blocks adopted into a store that has some
+          VoxelBlock b;
+          b.index = Index3(-30, 20, 1);
+          b.known.set(3);
+          b.occupied.set(3);
+          s.adoptBlocks({b});
+        }
         const Index3 lo(c(rng), c(rng), c(rng));
         s.fillBox(lo, lo + Index3(len(rng), len(rng), len(rng)), static_cast<VoxelState>(st(rng)));
         if (round == 5) s.setState(Index3(4000, -3000, 200), VoxelState::kOccupied);  // a lone far block
