@@ -125,7 +125,7 @@ TEST(CliExplore, KilledRunsLeaveOutputsWholeOrUntouched) {
         ASSERT_GE(b.size(), 20u);
         EXPECT_EQ(b.compare(b.size() - 8, 4, "IEND"), 0);  // the PNG's last chunk is there
       } else if (f.ends_with(".json")) {
-        EXPECT_NO_THROW((void)nlohmann::json::parse(b));
+        EXPECT_TRUE(nlohmann::json::accept(b));  // whole, parseable JSON
       } else if (f.ends_with(".csv")) {
         EXPECT_EQ(b.back(), '\n');
       } else {
