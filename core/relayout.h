@@ -1,7 +1,8 @@
 // Arrays laid out as runs, one run per slot in slot order (a block's exposed voxels, its normals), are
-// brought to a new layout in place: the runs of the slots that keep their elements move, the others
-// are left for the caller to write. What moves is what shifted, not the whole array: an edit near the
-// end of the slot order moves almost nothing.
+// brought to a new layout in place: the runs of the slots that keep their elements move, a range of
+// them between two rewritten slots as one block, and the rewritten slots are left for the caller to
+// write. What moves is what shifted, not the whole array: an edit near the end of the slot order moves
+// almost nothing.
 #pragma once
 
 #include <algorithm>
@@ -10,34 +11,6 @@
 #include <vector>
 
 namespace surfront {
-
-// Moves, in each of `arrays`, the run of every slot s < slots with keep(s) from old_begin(s) to
-// new_begin(s) (count(s) elements, the same in both layouts), and sizes the arrays to new_size. Both
-// layouts put the runs in slot order without overlaps. The elements of the other slots' new runs are
-// unspecified. Runs moving towards the front go first, in slot order, then those moving towards the
-// back, in reverse: a run moving to the front lands past the old run of every earlier slot moving to
-// the back (and the reverse), so no run is overwritten before it moves. old_begin is called for kept
-// slots only (a slot new since the old layout has none).
-template <class OldBegin, class NewBegin, class Count, class Keep, class... T>
-void moveKeptRuns(std::size_t slots, std::size_t new_size, OldBegin old_begin, NewBegin new_begin, Count count,
-                  Keep keep, std::vector<T>&... arrays) {
-  ((arrays.size() < new_size ? arrays.resize(new_size) : void()), ...);
-  // A run overlaps its old place: copied from its front when it moves to the front, from its back
-  // when it moves to the back.
-  for (std::size_t s = 0; s < slots; ++s) {
-    if (!keep(s) || new_begin(s) >= old_begin(s) || count(s) == 0) continue;
-    const auto from = static_cast<std::ptrdiff_t>(old_begin(s)), n = static_cast<std::ptrdiff_t>(count(s));
-    const auto to = static_cast<std::ptrdiff_t>(new_begin(s));
-    (std::copy(arrays.begin() + from, arrays.begin() + from + n, arrays.begin() + to), ...);
-  }
-  for (std::size_t s = slots; s-- > 0;) {
-    if (!keep(s) || new_begin(s) <= old_begin(s) || count(s) == 0) continue;
-    const auto from = static_cast<std::ptrdiff_t>(old_begin(s)), n = static_cast<std::ptrdiff_t>(count(s));
-    const auto to = static_cast<std::ptrdiff_t>(new_begin(s));
-    (std::copy_backward(arrays.begin() + from, arrays.begin() + from + n, arrays.begin() + to + n), ...);
-  }
-  (arrays.resize(new_size), ...);
-}
 
 // A range of consecutive slots that keep their elements: its old and new first positions and its
 // element count (the same in both layouts).
@@ -60,11 +33,17 @@ struct KeptRange {
   return out;
 }
 
-// moveKeptRuns for kept slots given as ranges (in slot order, disjoint, each contiguous in both
-// layouts): a range moves as one block, so the cost follows the rewritten slots, not the slot count.
+// Moves, in each of `arrays`, every range of kept slots (in slot order, disjoint, each contiguous in
+// both layouts) from its old to its new first position, as one block, and sizes the arrays to
+// new_size; the elements of the rewritten slots' new runs are unspecified. So the cost follows the
+// rewritten slots, not the slot count. Ranges moving towards the front go first, in slot order, then
+// those moving towards the back, in reverse: a range moving to the front lands past the old place of
+// every earlier range moving to the back (and the reverse), so none is overwritten before it moves.
 template <class... T>
 void moveKeptRanges(const std::vector<KeptRange>& ranges, std::size_t new_size, std::vector<T>&... arrays) {
   ((arrays.size() < new_size ? arrays.resize(new_size) : void()), ...);
+  // A range overlaps its old place: copied from its front when it moves to the front, from its back
+  // when it moves to the back.
   for (const KeptRange& r : ranges) {
     if (r.to >= r.from || r.count == 0) continue;
     const auto from = static_cast<std::ptrdiff_t>(r.from), n = static_cast<std::ptrdiff_t>(r.count);

@@ -5,6 +5,7 @@
 #include <bit>
 #include <cmath>
 #include <string>
+#include <utility>
 
 #include <surfront/core/error.h>
 #include <surfront/kernels/internal/stage_reuse.h>
@@ -12,7 +13,6 @@
 
 #if defined(__SSE2__)
 #include <immintrin.h>
-#include <utility>
 #endif
 
 namespace surfront {

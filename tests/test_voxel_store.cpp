@@ -178,21 +178,40 @@ TEST(VoxelStore, IncrementalRefreshEqualsFullRefresh) {
   }
 }
 
-// moveKeptRuns against a copy into a fresh array: random layouts whose kept runs shift both ways,
-// arrays growing and shrinking, two arrays of different types moved together.
-TEST(MoveKeptRuns, EqualsCopyIntoAFreshLayout) {
+// moveKeptRanges, over the ranges keptSlotRanges finds between the rewritten slots, against a copy
+// into a fresh array: random layouts whose kept runs shift both ways, arrays growing and shrinking,
+// layouts gaining slots, two arrays of different types moved together.
+TEST(MoveKeptRanges, EqualsCopyIntoAFreshLayout) {
   std::mt19937 rng(3);
-  for (int round = 0; round < 200; ++round) {
-    const std::size_t slots = rng() % 40;
-    std::vector<std::size_t> old_count(slots), new_count(slots), old_begin(slots + 1, 0), new_begin(slots + 1, 0);
-    std::vector<std::uint8_t> keep(slots);
-    for (std::size_t s = 0; s < slots; ++s) {
-      old_count[s] = rng() % 6;
-      keep[s] = rng() % 3 != 0;
+  for (int round = 0; round < 300; ++round) {
+    const std::size_t slots = rng() % 40, added = rng() % 3;
+    std::vector<std::size_t> old_count(slots), new_count(slots + added), old_begin(slots + 1, 0),
+        new_begin(slots + added + 1, 0);
+    std::vector<std::uint8_t> keep(slots + added, 0);
+    std::vector<std::size_t> rewritten;
+    for (std::size_t s = 0; s < slots + added; ++s) {
+      keep[s] = s < slots && rng() % 3 != 0;
+      if (!keep[s]) rewritten.push_back(s);
+      if (s < slots) {
+        old_count[s] = rng() % 6;
+        old_begin[s + 1] = old_begin[s] + old_count[s];
+      }
       new_count[s] = keep[s] ? old_count[s] : rng() % 6;
-      old_begin[s + 1] = old_begin[s] + old_count[s];
       new_begin[s + 1] = new_begin[s] + new_count[s];
     }
+    // The ranges hold every kept slot below `slots` and no rewritten one.
+    const auto ranges = keptSlotRanges(slots, rewritten);
+    std::vector<KeptRange> moves;
+    std::size_t covered = 0;
+    for (const auto& [first, last] : ranges) {
+      ASSERT_LT(first, last);
+      for (std::size_t s = first; s < last; ++s) ASSERT_TRUE(keep[s]) << "round " << round << " slot " << s;
+      covered += last - first;
+      moves.push_back({old_begin[first], new_begin[first], old_begin[last] - old_begin[first]});
+    }
+    ASSERT_EQ(covered + static_cast<std::size_t>(std::count_if(rewritten.begin(), rewritten.end(),
+                                                               [&](std::size_t r) { return r < slots; })),
+              slots);
     std::vector<Index3> a(old_begin[slots]);
     std::vector<int> b(old_begin[slots]);
     for (std::size_t i = 0; i < a.size(); ++i) {
@@ -201,64 +220,15 @@ TEST(MoveKeptRuns, EqualsCopyIntoAFreshLayout) {
     }
     const std::vector<Index3> a0 = a;
     const std::vector<int> b0 = b;
-    moveKeptRuns(
-        slots, new_begin[slots], [&](std::size_t s) { return old_begin[s]; }, [&](std::size_t s) { return new_begin[s]; },
-        [&](std::size_t s) { return new_count[s]; }, [&](std::size_t s) { return keep[s] != 0; }, a, b);
-    ASSERT_EQ(a.size(), new_begin[slots]);
-    ASSERT_EQ(b.size(), new_begin[slots]);
+    moveKeptRanges(moves, new_begin[slots + added], a, b);
+    ASSERT_EQ(a.size(), new_begin[slots + added]);
+    ASSERT_EQ(b.size(), new_begin[slots + added]);
     for (std::size_t s = 0; s < slots; ++s) {
       if (!keep[s]) continue;
       for (std::size_t k = 0; k < new_count[s]; ++k) {
         ASSERT_EQ(a[new_begin[s] + k], a0[old_begin[s] + k]) << "round " << round << " slot " << s;
         ASSERT_EQ(b[new_begin[s] + k], b0[old_begin[s] + k]) << "round " << round << " slot " << s;
       }
-    }
-  }
-}
-
-// moveKeptRanges over the ranges keptSlotRanges finds between rewritten slots equals moveKeptRuns
-// (and so a copy into a fresh layout), the layout gaining slots as well.
-TEST(MoveKeptRuns, RangesBetweenRewrittenSlotsEqualPerSlotMoves) {
-  std::mt19937 rng(4);
-  for (int round = 0; round < 300; ++round) {
-    const std::size_t slots = rng() % 40, added = rng() % 3;
-    std::vector<std::size_t> old_count(slots), new_count(slots + added), old_begin(slots + 1, 0),
-        new_begin(slots + added + 1, 0);
-    std::vector<std::size_t> rewritten;
-    for (std::size_t s = 0; s < slots + added; ++s) {
-      const bool keep = s < slots && rng() % 3 != 0;
-      if (!keep) rewritten.push_back(s);
-      if (s < slots) {
-        old_count[s] = rng() % 6;
-        old_begin[s + 1] = old_begin[s] + old_count[s];
-      }
-      new_count[s] = keep ? old_count[s] : rng() % 6;
-      new_begin[s + 1] = new_begin[s] + new_count[s];
-    }
-    const auto ranges = keptSlotRanges(slots, rewritten);
-    std::vector<KeptRange> moves;
-    std::size_t covered = 0;
-    for (const auto& [first, last] : ranges) {
-      ASSERT_LT(first, last);
-      for (std::size_t s = first; s < last; ++s) ASSERT_FALSE(std::binary_search(rewritten.begin(), rewritten.end(), s));
-      covered += last - first;
-      moves.push_back({old_begin[first], new_begin[first], old_begin[last] - old_begin[first]});
-    }
-    ASSERT_EQ(covered + static_cast<std::size_t>(std::count_if(rewritten.begin(), rewritten.end(),
-                                                               [&](std::size_t r) { return r < slots; })),
-              slots);
-    std::vector<int> a(old_begin[slots]);
-    for (std::size_t i = 0; i < a.size(); ++i) a[i] = static_cast<int>(i) * 5 + round;
-    std::vector<int> b = a;
-    moveKeptRanges(moves, new_begin[slots + added], a);
-    moveKeptRuns(
-        slots, new_begin[slots + added], [&](std::size_t s) { return old_begin[s]; },
-        [&](std::size_t s) { return new_begin[s]; }, [&](std::size_t s) { return new_count[s]; },
-        [&](std::size_t s) { return !std::binary_search(rewritten.begin(), rewritten.end(), s); }, b);
-    ASSERT_EQ(a.size(), new_begin[slots + added]);
-    for (std::size_t s = 0; s < slots; ++s) {
-      if (std::binary_search(rewritten.begin(), rewritten.end(), s)) continue;
-      for (std::size_t k = 0; k < new_count[s]; ++k) ASSERT_EQ(a[new_begin[s] + k], b[new_begin[s] + k]) << round;
     }
   }
 }
