@@ -159,7 +159,10 @@ std::string missionStepsCsv(const MissionResult& r, const MissionParams& p) {
     o << buf;
     auto list = [](const std::vector<std::uint32_t>& v) {
       std::string t;
-      for (std::uint32_t x : v) t += (t.empty() ? "" : ";") + std::to_string(x);
+      for (std::uint32_t x : v) {
+        if (!t.empty()) t += ';';
+        t += std::to_string(x);
+      }
       return t;
     };
     std::snprintf(buf, sizeof buf, ",%.3f,%.4f,%zu,%zu,%zu,%u,", s.plan.tour_ms, s.predicted_gain, s.predicted_cells,

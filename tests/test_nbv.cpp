@@ -39,6 +39,13 @@ NbvParams paperParams() {
 
 constexpr double kRes = 0.1;
 
+// Visibility options for rays that start at height z (m), as the planner's views do.
+VisibilityOptions raysFromHeight(double z) {
+  VisibilityOptions o;
+  o.rays_from_z_m = z;
+  return o;
+}
+
 // A floor (voxels z = 0, top at 0.1 m) with Free space above it over voxel x, y in [lo, hi].
 VoxelStore openFloor(const Index3& lo, const Index3& hi) {
   VoxelStore s(kRes);
@@ -393,8 +400,7 @@ TEST(Nbv, SceneLeavesOutChunksBeyondReachOfTheReachableCells) {
   const NbvResult full = planNextBestView(store, f, poseAt(0.05, 0.05), paperParams(), 3, &samples);
   const NbvResult fast = planNextBestView(store, f, poseAt(0.05, 0.05), paperParams(), 3);
   // Every chunk, less the faces no ray from the views' height enters first.
-  const Visibility all(store,
-                       VisibilityOptions{.rays_from_z_m = full.ground.floorZ() + paperParams().sampler.sensor_height_m});
+  const Visibility all(store, raysFromHeight(full.ground.floorZ() + paperParams().sampler.sensor_height_m));
   EXPECT_EQ(full.scene_quads, all.stats().quads);
   EXPECT_LT(all.stats().quads, Visibility(store).stats().quads);
   EXPECT_LT(fast.scene_quads, full.scene_quads);
@@ -558,8 +564,7 @@ TEST(Nbv, SetupWithATooSmallBoundOrWithSamplesStillGivesTheSameViews) {
       NbvSetup(corner.store, pose, paperParams(), representativeTargetOffset(kRes)), corner.frontiers, 2, &samples);
   expectSameViews(seq, b);
   EXPECT_FALSE(samples.empty());
-  const Visibility all(corner.store,
-                       VisibilityOptions{.rays_from_z_m = b.ground.floorZ() + paperParams().sampler.sensor_height_m});
+  const Visibility all(corner.store, raysFromHeight(b.ground.floorZ() + paperParams().sampler.sensor_height_m));
   EXPECT_EQ(b.scene_quads, all.stats().quads);
 }
 
