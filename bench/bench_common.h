@@ -17,11 +17,15 @@ inline bool shortMode() {
   return v != nullptr && std::string(v) == "1";
 }
 
-// SURFRONT_DATA_DIR in the environment overrides the folder configured at build time.
-inline std::string mapPath(const std::string& name) {
+// A file of the shared data folder, by its path there; SURFRONT_DATA_DIR in the environment
+// overrides the folder configured at build time.
+inline std::string dataPath(const std::string& relative) {
   const char* env = std::getenv("SURFRONT_DATA_DIR");
-  return std::string(env != nullptr ? env : SURFRONT_DATA_DIR) + "/maps/" + name;
+  return std::string(env != nullptr ? env : SURFRONT_DATA_DIR) + "/" + relative;
 }
+
+// A real map of the data folder's maps/.
+inline std::string mapPath(const std::string& name) { return dataPath("maps/" + name); }
 
 // The store of a real map, loaded on first use; nullptr when the map cannot be read.
 inline const VoxelStore* loadedStore(const std::string& name) {

@@ -9,7 +9,8 @@
 //   update_ms (mean per scan), sync_ms (its LiveMap::sync part), changed_voxels (mean per scan),
 //   final_full_ms (the full run on the final map, median of five), representatives (representatives or
 //   patches, at the end); for the surface tracker, <stage>_ms: each stage's mean time per scan.
-//   <case>: office_mission (tiny_mission in short mode): the scans of an office mission (sf, seed 1, the mission's defaults:
+//   <case>: office_mission (tiny_mission in short mode), house_mission (not in short mode; the shared
+//           turtlebot3_house world, where the data folder has it): the scans of a mission (sf, seed 1, the mission's defaults:
 //           160 x 120 depth images, 3.5 m, 0.1 m map), recorded by the mapper.
 //   FarGrowth/incremental/rooms_<n>: n mapped rooms 20 m apart, one small box 20 m from all of them
 //           revealed and forgotten in turn; per iteration refreshExposed + the tracker's update (ff_:
@@ -20,6 +21,7 @@
 // mission and two iterations per case, so CI runs the binary in seconds.
 #include <algorithm>
 #include <chrono>
+#include <filesystem>
 #include <cstdint>
 #include <map>
 #include <string>
@@ -29,6 +31,7 @@
 
 #include "bench_common.h"
 #include <surfront/core/timing.h>
+#include <surfront/io/world_loader.h>
 #include <surfront/kernels/free_space_tracker.h>
 #include <surfront/kernels/frontier_tracker.h>
 #include <surfront/kernels/pipeline.h>
@@ -44,9 +47,21 @@ namespace {
 using namespace surfront;
 using surfront::bench::shortMode;
 
-const std::vector<RecordedScan>& missionScans() {
-  static const std::vector<RecordedScan> scans = [] {
-    const World world = builtinWorld(shortMode() ? "tiny" : "office");
+// The world of a mission case: the built-in office (tiny in short mode), or the shared Gazebo house
+// (worlds/turtlebot3_house under the data folder), loaded as `surfront explore` loads a world file.
+const char* const kHouseWorld = "worlds/turtlebot3_house/worlds/turtlebot3_house.world";
+
+World missionWorld(const std::string& name) {
+  return name == "house" ? loadMissionWorld(bench::dataPath(kHouseWorld)) : builtinWorld(name);
+}
+
+// The scans of a mission in that world (sf, seed 1, the mission's defaults), recorded by the mapper;
+// computed once per world.
+const std::vector<RecordedScan>& missionScans(const std::string& name) {
+  static std::map<std::string, std::vector<RecordedScan>> cache;
+  auto it = cache.find(name);
+  if (it == cache.end()) {
+    const World world = missionWorld(name);
     const WorldTracer tracer(world.mesh);
     MissionParams p;
     p.seed = 1;
@@ -54,9 +69,9 @@ const std::vector<RecordedScan>& missionScans() {
     const GroundTruth truth(world, tracer, p.groundTruth());
     Mapper map;
     (void)runMission(world, tracer, truth, p, {}, &map);
-    return map.recordedScans();
-  }();
-  return scans;
+    it = cache.emplace(name, map.recordedScans()).first;
+  }
+  return it->second;
 }
 
 // The two methods' full run and tracker, behind one interface for the benchmarks.
@@ -90,8 +105,8 @@ struct Detector {
   }
 };
 
-void liveUpdate(benchmark::State& state, bool ff, bool incremental) {
-  const std::vector<RecordedScan>& scans = missionScans();
+void liveUpdate(benchmark::State& state, const std::string& world, bool ff, bool incremental) {
+  const std::vector<RecordedScan>& scans = missionScans(world);
   double update_ms = 0.0, sync_ms = 0.0, changed = 0.0, final_full_ms = 0.0;
   std::size_t reps = 0;
   std::map<std::string, double> stage_sum;
@@ -177,12 +192,17 @@ int main(int argc, char** argv) {
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   const bool quick = shortMode();
-  for (const bool ff : {false, true}) {
-    for (const bool inc : {false, true}) {
-      const std::string name = std::string(ff ? "ff_" : "") + (inc ? "incremental" : "baseline_full");
-      auto* b = benchmark::RegisterBenchmark(
-          ("LiveUpdate/" + name + (quick ? "/tiny_mission" : "/office_mission")).c_str(), liveUpdate, ff, inc);
-      b->UseRealTime()->Unit(benchmark::kMillisecond)->Iterations(quick ? 1 : 3);
+  // The house only in full runs, and only where the shared data is.
+  std::vector<std::string> worlds{quick ? "tiny" : "office"};
+  if (!quick && std::filesystem::exists(bench::dataPath(kHouseWorld))) worlds.emplace_back("house");
+  for (const std::string& world : worlds) {
+    for (const bool ff : {false, true}) {
+      for (const bool inc : {false, true}) {
+        const std::string name = std::string(ff ? "ff_" : "") + (inc ? "incremental" : "baseline_full");
+        auto* b = benchmark::RegisterBenchmark(("LiveUpdate/" + name + "/" + world + "_mission").c_str(), liveUpdate,
+                                               world, ff, inc);
+        b->UseRealTime()->Unit(benchmark::kMillisecond)->Iterations(quick ? 1 : 3);
+      }
     }
   }
   for (const bool ff : {false, true}) {
