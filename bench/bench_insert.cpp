@@ -2,7 +2,8 @@
 //   Insert/baseline_octomap/<case>: tree.insertPointCloud(cloud, origin, range, false, false).
 //   Insert/surfront/<case>:         surfront::insertPointCloud's two steps, each timed in a
 //                                   counter: computeScanUpdates (keys_ms, parallel) and
-//                                   applyMortonUpdates (apply_ms, one walk of the tree, serial).
+//                                   applyMortonUpdates (apply_ms, one walk of the tree, its
+//                                   subtrees in parallel).
 // Every iteration inserts into a fresh tree (its destruction is not timed); items are points. Both
 // implementations report a hash of the last tree's .ot bytes (ot_hash), which must agree.
 // <case>:

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <bit>
 #include <cmath>
 #include <cstdio>
@@ -10,10 +11,12 @@
 #include <new>
 #include <numeric>
 #include <string>
+#include <typeinfo>
 #include <utility>
 #include <vector>
 
 #include <Eigen/Core>
+#include <tbb/blocked_range.h>
 #include <tbb/task_arena.h>
 
 #include <surfront/core/error.h>
@@ -665,12 +668,35 @@ std::vector<KeyUpdate> computeScanUpdates(double resolution, const octomap::Poin
 
 namespace {
 
-// OctoMap keeps the root, the node count and the changed keys protected. A pointer to member formed
-// through a derived class reaches them on any OcTree; the derived class is never made.
+// OctoMap keeps the root, the node count, its change flag, the changed keys and the occupancy
+// parameters protected. A pointer to member formed through a derived class reaches them on any OcTree;
+// the derived class is never made.
 struct TreeAccess : octomap::OcTree {
   static octomap::OcTreeNode*& rootOf(octomap::OcTree& t) { return t.*(&TreeAccess::root); }
   static std::size_t& sizeOf(octomap::OcTree& t) { return t.*(&TreeAccess::tree_size); }
+  static bool& sizeChangedOf(octomap::OcTree& t) { return t.*(&TreeAccess::size_changed); }
   static octomap::KeyBoolMap& changedKeysOf(octomap::OcTree& t) { return t.*(&TreeAccess::changed_keys); }
+  // The log-odds parameters, bit for bit (the probability setters round through logodds()).
+  static void copyParameters(const octomap::OcTree& from, octomap::OcTree& to) {
+    to.*(&TreeAccess::clamping_thres_min) = from.*(&TreeAccess::clamping_thres_min);
+    to.*(&TreeAccess::clamping_thres_max) = from.*(&TreeAccess::clamping_thres_max);
+    to.*(&TreeAccess::prob_hit_log) = from.*(&TreeAccess::prob_hit_log);
+    to.*(&TreeAccess::prob_miss_log) = from.*(&TreeAccess::prob_miss_log);
+    to.*(&TreeAccess::occ_prob_thres_log) = from.*(&TreeAccess::occ_prob_thres_log);
+  }
+};
+
+// The walk below splits into independent subtrees at this depth (nodes of 32^3 voxels), which run in
+// parallel when there are enough updates to pay for the pool.
+constexpr unsigned kSplitDepth = 11;
+constexpr std::size_t kParallelApplyFrom = 8192;
+
+// What updateNode does to the change set for one key, recorded by a subtree walked in parallel and
+// replayed afterwards in the updates' order (each key once, so what the key finds in the set is the
+// same whenever its step runs; replayed in order, the set is the one the serial walk builds).
+struct ChangeStep {
+  octomap::OcTreeKey key;
+  bool created;  // a new leaf: insert (key, true); else its occupancy flipped
 };
 
 // updateNode(key, occupied, false) for every update of a Morton-ordered list, in one depth-first walk:
@@ -679,6 +705,12 @@ struct TreeAccess : octomap::OcTree {
 // is the one the updates give one by one (see the file comment); so is the early return at the
 // clamping bounds, decided as OctoMap's search decides it: on the leaf the key falls in before the
 // call, whose value no other update of the list changes (an expanded node copies it).
+//
+// In parallel, the walk above kSplitDepth runs on the calling thread and the subtrees below it are
+// tasks. OctoMap's node operations count nodes in the tree object they are called on, so a task calls
+// them on a scratch OcTree of the same parameters (its node count, a difference, is added to the
+// tree's afterwards) and records its change-set steps; the nodes above are pruned or re-summarised
+// once the tasks are done, children before parents, as the serial walk does.
 class MortonApplier {
  public:
   MortonApplier(octomap::OcTree& tree, std::span<const KeyUpdate> updates)
@@ -691,7 +723,7 @@ class MortonApplier {
         max_(tree.getClampingThresMaxLog()),
         detect_(tree.isChangeDetectionEnabled()) {}
 
-  void run() {
+  void run(bool threaded) {
     if (u_.empty()) return;
     octomap::OcTreeNode*& root = TreeAccess::rootOf(tree_);
     bool created = false;
@@ -700,10 +732,42 @@ class MortonApplier {
       ++TreeAccess::sizeOf(tree_);
       created = true;
     }
-    (void)apply(root, created, 0, 0, u_.size());
+    // A subclass may override the node operations; the scratch trees would not.
+    const bool parallel = threaded && u_.size() >= kParallelApplyFrom && depth_ > kSplitDepth &&
+                          typeid(tree_) == typeid(octomap::OcTree);
+    Walk serial{tree_, nullptr};
+    if (!parallel) {
+      (void)apply(serial, root, created, 0, 0, u_.size());
+      return;
+    }
+    plan(root, created, 0, 0, u_.size(), kNoFrame);
+    runTasks();
+    finish();
   }
 
  private:
+  static constexpr std::uint32_t kNoFrame = 0xFFFFFFFFu;
+
+  // Where a walk's node operations and change-set steps go: the tree itself (steps null), or a task's
+  // scratch tree and step list.
+  struct Walk {
+    octomap::OcTree& ops;
+    std::vector<ChangeStep>* steps;
+  };
+
+  // A node of the walk above kSplitDepth (task false), or a subtree below it to walk as a task.
+  struct Frame {
+    Frame(octomap::OcTreeNode* n, std::uint32_t up, bool is_task, bool created, std::size_t first, std::size_t last)
+        : node(n), parent(up), task(is_task), just_created(created), b(first), e(last) {}
+    octomap::OcTreeNode* node;
+    std::uint32_t parent;
+    bool task;
+    bool just_created;
+    std::size_t b, e;
+    bool applied = false;
+    std::vector<ChangeStep> steps;
+  };
+
   [[nodiscard]] float logOdds(const KeyUpdate& k) const { return k.occupied ? hit_ : miss_; }
   // updateNode's early return for a key whose leaf has log-odds v.
   [[nodiscard]] bool skips(float v, const KeyUpdate& k) const {
@@ -711,56 +775,157 @@ class MortonApplier {
     return (lu >= 0 && v >= max_) || (lu <= 0 && v <= min_);
   }
 
-  // Applies updates [b, e), whose keys share the path to `node` at `depth`; false when all of them
-  // returned early (then OctoMap touches nothing on their paths).
-  bool apply(octomap::OcTreeNode* node, bool just_created, unsigned depth, std::size_t b, std::size_t e) {
-    if (depth == depth_) return applyLeaf(node, just_created, u_[b]);
-    if (!just_created && !tree_.nodeHasChildren(node)) {
-      // A leaf above the last level: where search stops for these keys.
-      const float v = node->getLogOdds();
-      bool any = false;
-      for (std::size_t i = b; i < e && !any; ++i) any = !skips(v, u_[i]);
-      if (!any) return false;
-      tree_.expandNode(node);
-    }
+  // A leaf above the last level, where search stops for keys [b, e): true when one of them would not
+  // return early, so the leaf is expanded.
+  [[nodiscard]] bool anyApplies(const octomap::OcTreeNode* node, std::size_t b, std::size_t e) const {
+    const float v = node->getLogOdds();
+    for (std::size_t i = b; i < e; ++i)
+      if (!skips(v, u_[i])) return true;
+    return false;
+  }
+
+  // Calls f(pos, i, j) for each run [i, j) of updates in [b, e) below child `pos` of a node at `depth`.
+  template <class F>
+  void forChildren(unsigned depth, std::size_t b, std::size_t e, const F& f) const {
     const int level = static_cast<int>(depth_ - 1 - depth);
-    bool applied = false;
     for (std::size_t i = b; i < e;) {
       const unsigned pos = octomap::computeChildIdx(u_[i].key, level);
       std::size_t j = i + 1;
       while (j < e && octomap::computeChildIdx(u_[j].key, level) == pos) ++j;
+      f(pos, i, j);
+      i = j;
+    }
+  }
+
+  // Applies updates [b, e), whose keys share the path to `node` at `depth`; false when all of them
+  // returned early (then OctoMap touches nothing on their paths).
+  bool apply(Walk& w, octomap::OcTreeNode* node, bool just_created, unsigned depth, std::size_t b, std::size_t e) {
+    if (depth == depth_) return applyLeaf(w, node, just_created, u_[b]);
+    if (!just_created && !w.ops.nodeHasChildren(node)) {
+      if (!anyApplies(node, b, e)) return false;
+      w.ops.expandNode(node);
+    }
+    bool applied = false;
+    forChildren(depth, b, e, [&](unsigned pos, std::size_t i, std::size_t j) {
+      bool created = false;
+      if (!w.ops.nodeChildExists(node, pos)) {
+        w.ops.createNodeChild(node, pos);
+        created = true;
+      }
+      applied = apply(w, w.ops.getNodeChild(node, pos), created, depth + 1, i, j) || applied;
+    });
+    if (applied && !w.ops.pruneNode(node)) node->updateOccupancyChildren();
+    return applied;
+  }
+
+  bool applyLeaf(Walk& w, octomap::OcTreeNode* node, bool just_created, const KeyUpdate& k) {
+    if (!just_created && skips(node->getLogOdds(), k)) return false;
+    if (!detect_) {
+      w.ops.updateNodeLogOdds(node, logOdds(k));
+      return true;
+    }
+    const bool before = w.ops.isNodeOccupied(node);
+    w.ops.updateNodeLogOdds(node, logOdds(k));
+    if (just_created || before != w.ops.isNodeOccupied(node)) {
+      if (w.steps != nullptr) {
+        w.steps->push_back({k.key, just_created});
+      } else {
+        step(k.key, just_created);
+      }
+    }
+    return true;
+  }
+
+  // updateNode's change-set step for a key.
+  void step(const octomap::OcTreeKey& key, bool created) {
+    octomap::KeyBoolMap& changed = TreeAccess::changedKeysOf(tree_);
+    if (created) {
+      changed.insert({key, true});
+      return;
+    }
+    auto it = changed.find(key);
+    if (it == changed.end()) {
+      changed.insert({key, false});
+    } else if (!it->second) {
+      changed.erase(it);
+    }
+  }
+
+  // The walk above kSplitDepth, on the tree itself: nodes expanded and children made as apply() does,
+  // each node a frame after its parent's, the subtrees at kSplitDepth task frames.
+  void plan(octomap::OcTreeNode* node, bool just_created, unsigned depth, std::size_t b, std::size_t e,
+            std::uint32_t parent) {
+    if (depth == kSplitDepth) {
+      frames_.emplace_back(node, parent, true, just_created, b, e);
+      return;
+    }
+    if (!just_created && !tree_.nodeHasChildren(node)) {
+      if (!anyApplies(node, b, e)) return;
+      tree_.expandNode(node);
+    }
+    const auto self = static_cast<std::uint32_t>(frames_.size());
+    frames_.emplace_back(node, parent, false, just_created, b, e);
+    forChildren(depth, b, e, [&](unsigned pos, std::size_t i, std::size_t j) {
       bool created = false;
       if (!tree_.nodeChildExists(node, pos)) {
         tree_.createNodeChild(node, pos);
         created = true;
       }
-      applied = apply(tree_.getNodeChild(node, pos), created, depth + 1, i, j) || applied;
-      i = j;
-    }
-    if (applied && !tree_.pruneNode(node)) node->updateOccupancyChildren();
-    return applied;
+      plan(tree_.getNodeChild(node, pos), created, depth + 1, i, j, self);
+    });
   }
 
-  bool applyLeaf(octomap::OcTreeNode* node, bool just_created, const KeyUpdate& k) {
-    if (!just_created && skips(node->getLogOdds(), k)) return false;
-    if (!detect_) {
-      tree_.updateNodeLogOdds(node, logOdds(k));
-      return true;
-    }
-    const bool before = tree_.isNodeOccupied(node);
-    tree_.updateNodeLogOdds(node, logOdds(k));
-    octomap::KeyBoolMap& changed = TreeAccess::changedKeysOf(tree_);
-    if (just_created) {
-      changed.insert({k.key, true});
-    } else if (before != tree_.isNodeOccupied(node)) {
-      auto it = changed.find(k.key);
-      if (it == changed.end()) {
-        changed.insert({k.key, false});
-      } else if (!it->second) {
-        changed.erase(it);
+  // The task frames in parallel, each thread with its scratch tree (made on its first task).
+  void runTasks() {
+    std::vector<std::uint32_t> tasks;
+    for (std::uint32_t f = 0; f < frames_.size(); ++f)
+      if (frames_[f].task) tasks.push_back(f);
+    const auto threads = static_cast<std::size_t>(std::max(1, tbb::this_task_arena::max_concurrency()));
+    std::vector<std::unique_ptr<octomap::OcTree>> scratch(threads);
+    // The scratch trees count the nodes their tasks make and delete, modulo 2^64: the sum of their
+    // counts' changes is the tree's.
+    std::atomic<std::size_t> grown{0};
+    std::atomic<bool> size_changed{false};
+    const auto scratchTree = [&] {
+      auto t = std::make_unique<octomap::OcTree>(tree_.getResolution());
+      TreeAccess::copyParameters(tree_, *t);
+      return t;
+    };
+    parallelFor(tbb::blocked_range<std::size_t>(0, tasks.size(), 1), [&](const tbb::blocked_range<std::size_t>& r) {
+      const int index = tbb::this_task_arena::current_thread_index();
+      std::unique_ptr<octomap::OcTree> own;  // for a thread outside the arena's index range
+      octomap::OcTree* ops = nullptr;
+      if (index >= 0 && static_cast<std::size_t>(index) < threads) {
+        std::unique_ptr<octomap::OcTree>& mine = scratch[static_cast<std::size_t>(index)];
+        if (!mine) mine = scratchTree();
+        ops = mine.get();
+      } else {
+        own = scratchTree();
+        ops = own.get();
       }
+      const std::size_t before = TreeAccess::sizeOf(*ops);
+      for (std::size_t k = r.begin(); k != r.end(); ++k) {
+        Frame& f = frames_[tasks[k]];
+        Walk w{*ops, &f.steps};
+        f.applied = apply(w, f.node, f.just_created, kSplitDepth, f.b, f.e);
+      }
+      grown.fetch_add(TreeAccess::sizeOf(*ops) - before, std::memory_order_relaxed);
+      if (TreeAccess::sizeChangedOf(*ops)) size_changed.store(true, std::memory_order_relaxed);
+    });
+    TreeAccess::sizeOf(tree_) += grown.load();
+    if (size_changed.load()) TreeAccess::sizeChangedOf(tree_) = true;
+    // Their roots are empty: destroying them touches none of the tree's nodes.
+  }
+
+  // The change-set steps in the updates' order, then the nodes above the split, children first.
+  void finish() {
+    for (const Frame& f : frames_)
+      for (const ChangeStep& c : f.steps) step(c.key, c.created);
+    for (std::size_t k = frames_.size(); k-- > 0;) {
+      Frame& f = frames_[k];
+      if (!f.task && f.applied && !tree_.pruneNode(f.node)) f.node->updateOccupancyChildren();
+      if (f.applied && f.parent != kNoFrame) frames_[f.parent].applied = true;
     }
-    return true;
   }
 
   octomap::OcTree& tree_;
@@ -768,6 +933,7 @@ class MortonApplier {
   unsigned depth_;
   float hit_, miss_, min_, max_;
   bool detect_;
+  std::vector<Frame> frames_;
 };
 
 }  // namespace
@@ -776,8 +942,8 @@ void applyScanUpdates(octomap::OcTree& tree, std::span<const KeyUpdate> updates)
   for (const KeyUpdate& u : updates) tree.updateNode(u.key, u.occupied, false);
 }
 
-void applyMortonUpdates(octomap::OcTree& tree, std::span<const KeyUpdate> updates) {
-  MortonApplier(tree, updates).run();
+void applyMortonUpdates(octomap::OcTree& tree, std::span<const KeyUpdate> updates, bool threaded) {
+  MortonApplier(tree, updates).run(threaded);
 }
 
 void insertPointCloud(octomap::OcTree& tree, const octomap::Pointcloud& cloud,
@@ -789,7 +955,7 @@ void insertPointCloud(octomap::OcTree& tree, const octomap::Pointcloud& cloud,
   }
   const std::vector<KeyUpdate> updates =
       computeScanUpdates(tree.getResolution(), cloud, origin, max_range, threaded);
-  applyMortonUpdates(tree, updates);
+  applyMortonUpdates(tree, updates, threaded);
 }
 
 }  // namespace surfront

@@ -1,11 +1,12 @@
-// OcTree::insertPointCloud with its keys computed in parallel: the same tree, node for node.
+// OcTree::insertPointCloud with its keys computed and applied in parallel: the same tree, node for
+// node.
 //
 // OctoMap's insertPointCloud(cloud, origin, max_range, lazy_eval = false, discretize = false) first
 // computes the scan's updates (computeUpdate: every ray's cells hashed one by one into a free and
 // an occupied KeySet, on one thread), then applies them with updateNode. Here the rays are
 // traversed in parallel with OctoMap's own DDA (traverseRayKeys, voxel_traversal.h), the keys are
-// deduplicated in a bit grid (or sorted lists), and the same updates go to the tree through
-// OctoMap's updateNode.
+// deduplicated in a bit grid (or sorted lists), and the same updates go to the tree in one walk with
+// OctoMap's node operations (applyMortonUpdates), its disjoint subtrees in parallel.
 //
 // The updates are applied in Morton order (the tree's depth-first order, so consecutive updates
 // share their path from the root) where OctoMap iterates its hash sets. The final tree does not
@@ -84,12 +85,15 @@ void applyScanUpdates(octomap::OcTree& tree, std::span<const KeyUpdate> updates)
 // each key once (what computeScanUpdates returns), in one depth-first walk of the tree: every node
 // on the updates' paths is visited, and pruned or re-summarised, once, where updateNode walks the
 // whole path and re-summarises it for every update. Updates out of Morton order or repeated break
-// the result.
-void applyMortonUpdates(octomap::OcTree& tree, std::span<const KeyUpdate> updates);
+// the result. With `threaded`, large lists (8192 updates or more) walk the subtrees of 32^3 voxels in
+// parallel; the tree, its node count and its changed keys (their set and the order they were made
+// in) are the same for any thread count. A subclass of OcTree is always walked serially (its own node
+// operations may differ).
+void applyMortonUpdates(octomap::OcTree& tree, std::span<const KeyUpdate> updates, bool threaded = true);
 
 // Drop-in for tree.insertPointCloud(cloud, origin, max_range, false, false): afterwards the tree,
 // its .ot and .bt bytes and its changed keys (when change detection is on) are those OctoMap's call
-// gives. computeScanUpdates (in parallel when `threaded`) then applyMortonUpdates. A tree with a
+// gives. computeScanUpdates then applyMortonUpdates (both in parallel when `threaded`). A tree with a
 // bounding-box limit (bbxSet) goes through OctoMap's own call. Throws ParameterError as
 // computeScanUpdates does, leaving the tree unchanged. OctoMap's warnings on stderr for rays that
 // leave the key range are not printed.

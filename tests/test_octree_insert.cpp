@@ -63,6 +63,13 @@ ChangedKeys changedKeys(const OcTree& tree) {
   return out;
 }
 
+// The changed keys in the order the tree's set iterates them.
+ChangedKeys changedKeysInOrder(const OcTree& tree) {
+  ChangedKeys out;
+  for (auto it = tree.changedKeysBegin(); it != tree.changedKeysEnd(); ++it) out.emplace_back(packKey(it->first), it->second);
+  return out;
+}
+
 // Both trees the same: the .ot and .bt bytes, the node count and the changed keys.
 void expectSameTrees(const OcTree& expected, const OcTree& actual, const std::string& what) {
   ASSERT_EQ(expected.size(), actual.size()) << what;
@@ -378,8 +385,16 @@ TEST(OctreeInsert, UpdateOrderDoesNotMatter) {
     auto reference = std::make_unique<OcTree>(*base);
     reference->enableChangeDetection(true);
     applyScanUpdates(*reference, morton);
-    applyMortonUpdates(walked, morton);
+    applyMortonUpdates(walked, morton, false);
     expectSameTrees(*reference, walked, "one walk");
+    // The walk split into subtrees in parallel (there are enough updates for it): the same tree, and
+    // the change set made in the same order, so that even its iteration order is the serial walk's.
+    ASSERT_GE(morton.size(), 8192u);
+    OcTree split(*base);
+    split.enableChangeDetection(true);
+    tbb::task_arena(2).execute([&] { applyMortonUpdates(split, morton, true); });
+    expectSameTrees(walked, split, "parallel walk");
+    ASSERT_TRUE(changedKeysInOrder(walked) == changedKeysInOrder(split)) << "the change sets' order differs";
     base = std::move(expected);
   }
 }
