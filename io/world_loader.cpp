@@ -10,7 +10,9 @@
 #include <map>
 #include <numbers>
 #include <sstream>
+#include <string>
 #include <system_error>
+#include <vector>
 
 #include <assimp/Importer.hpp>
 #include <assimp/config.h>
@@ -654,7 +656,33 @@ World loadSdfWorldFromString(const std::string& xml, const std::string& base_dir
   return reader.read(xml, Source{source_name, fs::path(base_dir)});
 }
 
+namespace {
+
+// A folder given as a world (a Gazebo world package, say): an IoError that names the world files in
+// it and in its worlds/ subfolder, for the user to pick one.
+[[noreturn]] void throwFolderGiven(const std::string& path) {
+  std::vector<std::string> found;
+  for (const fs::path& dir : {fs::path(path), fs::path(path) / "worlds"}) {
+    std::error_code ec;
+    for (fs::directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+      const std::string ext = extensionOf(it->path().string());
+      if ((ext == ".world" || ext == ".sdf") && isFile(it->path())) {
+        found.push_back(it->path().lexically_relative(path).string());
+      }
+    }
+  }
+  std::sort(found.begin(), found.end());
+  std::string list;
+  for (const std::string& f : found) list += (list.empty() ? "" : ", ") + f;
+  throw IoError(path, found.empty() ? "is a folder, not a world file, and holds no .world or .sdf file (nor does its "
+                                      "worlds/ subfolder)"
+                                    : "is a folder, not a world file; the world files in it: " + list);
+}
+
+}  // namespace
+
 World loadWorld(const std::string& path, const WorldLoadOptions& options) {
+  if (isDirectory(path)) throwFolderGiven(path);
   const std::string ext = extensionOf(path);
   if (ext == ".world" || ext == ".sdf") {
     std::ifstream in(path, std::ios::binary);

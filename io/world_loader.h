@@ -78,7 +78,9 @@ struct WorldLoadOptions {
 // lowest 0.5 m of the mesh (a floor slab's top face; has_floor), else the mesh's min z (has_floor false
 // unless add_floor); the start is the point
 // nearest the bounds' centre, searched outwards on a 0.1 m grid, that has 0.4 m of clearance (a 0.3 m
-// robot plus 0.1 m) from floor_z + 0.05 to floor_z + 1.5 m, else the centre itself.
+// robot plus 0.1 m) from floor_z + 0.05 to floor_z + 1.5 m, else the centre itself. A folder (a
+// Gazebo world package, say) is an IoError that names the .world and .sdf files in it and in its
+// worlds/ subfolder.
 [[nodiscard]] World loadWorld(const std::string& path, const WorldLoadOptions& options = {});
 
 // The world of a ground-robot mission: the built-in world of that name (builtinWorld; options.start,

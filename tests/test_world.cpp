@@ -446,6 +446,38 @@ TEST(WorldMeshFile, ErrorsNameTheFile) {
   expectIoError(d.file("bad.dae"), "");
 }
 
+// A folder given as a world is an IoError naming it and the world files it (or its worlds/) holds.
+TEST(WorldMeshFile, AFolderIsAnErrorListingItsWorldFiles) {
+  TempDir d;
+  auto message = [](const std::string& path) -> std::string {
+    try {
+      (void)loadWorld(path);
+    } catch (const IoError& e) {
+      return e.what();
+    }
+    ADD_FAILURE() << "no exception for " << path;
+    return {};
+  };
+  std::string m = message(d.path());
+  EXPECT_NE(m.find(d.path()), std::string::npos) << m;
+  EXPECT_NE(m.find("holds no .world or .sdf file"), std::string::npos) << m;
+  std::filesystem::create_directories(d.file("worlds"));
+  test::writeBytes(d.file("worlds/house.world"), "<sdf/>");
+  test::writeBytes(d.file("b.sdf"), "<sdf/>");
+  test::writeBytes(d.file("readme.txt"), "not a world");
+  m = message(d.path());
+  EXPECT_NE(m.find("is a folder, not a world file; the world files in it: b.sdf, worlds/house.world"),
+            std::string::npos)
+      << m;
+  // As the mission's world (surfront explore --world) too.
+  try {
+    (void)loadMissionWorld(d.path());
+    ADD_FAILURE() << "no exception";
+  } catch (const IoError& e) {
+    EXPECT_NE(std::string(e.what()).find("worlds/house.world"), std::string::npos) << e.what();
+  }
+}
+
 TEST(WorldMeshFile, LoadWorldFromAMesh) {
   TempDir d;
   test::writeBytes(d.file("box.ply"), kPlyBox);
