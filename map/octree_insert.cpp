@@ -151,11 +151,12 @@ void checkArguments(double resolution, const octomap::Pointcloud& cloud,
                          " is not finite (OctoMap's result is undefined for it)");
   }
   // One pass without branches; only when it finds something are the points searched for the first.
-  bool bad = false;
+  unsigned bad = 0;
   for (const octomap::point3d& p : cloud) {
-    bad |= nonFinite(p.x()) | nonFinite(p.y()) | nonFinite(p.z());
+    bad |= static_cast<unsigned>(nonFinite(p.x())) | static_cast<unsigned>(nonFinite(p.y())) |
+           static_cast<unsigned>(nonFinite(p.z()));
   }
-  if (!bad) return;
+  if (bad == 0) return;
   for (std::size_t i = 0; i < cloud.size(); ++i) {
     const octomap::point3d& p = cloud[i];
     if (nonFinite(p.x()) || nonFinite(p.y()) || nonFinite(p.z())) {

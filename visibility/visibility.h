@@ -109,7 +109,7 @@ struct VisibilityOptions {
   // stay in one part of the map leaves the rest out; rays through a left-out chunk see nothing
   // there). Called with the chunk's voxel index box [lo, hi] on every build and update of the chunk,
   // on the calling thread, before the scene is changed: if it throws, the scene stays as it was.
-  std::function<bool(const Index3& lo, const Index3& hi)> include_chunk;
+  std::function<bool(const Index3& lo, const Index3& hi)> include_chunk{};
   // When set, every ray asked of the scene starts at this height (z, metres), as a ground robot's
   // views do, and the faces no such ray can reach before it has crossed another face are left out:
   // those facing up that lie above the height and those facing down that lie below it (a ray rising
@@ -117,7 +117,7 @@ struct VisibilityOptions {
   // ray, through its top or a side). Occlusion answers (occluded, visible) are unchanged for rays
   // from that height that start outside occupied voxels, up to ties on the left-out faces' edges;
   // rays from other heights may slip through the missing faces.
-  std::optional<double> rays_from_z_m;
+  std::optional<double> rays_from_z_m{};
   // With rays_from_z_m: how far above or below that height any point of a ray lies at most (a
   // sensor's range times the sine of half its vertical field of view, plus the targets' offset).
   // The faces of voxel layers entirely beyond that band are left out too. Set without rays_from_z_m:
@@ -132,7 +132,7 @@ struct VisibilityOptions {
   // that start outside occupied voxels, up to ties on the left-out faces' edges. Combines with the
   // other cuts (a face goes when any of them leaves it out). Called like include_chunk; a box with a
   // NaN coordinate is a ParameterError, thrown before the scene is changed.
-  std::function<Eigen::AlignedBox3d(const Index3& lo, const Index3& hi)> ray_origins;
+  std::function<Eigen::AlignedBox3d(const Index3& lo, const Index3& hi)> ray_origins{};
 };
 
 // Face of a voxel: 2 * axis + (1 for the + side).
