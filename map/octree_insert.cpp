@@ -336,6 +336,7 @@ void markChunk(const PointRay* rays, std::size_t begin, std::size_t end, const E
 constexpr int kLanes = 8;
 using LaneD = double __attribute__((vector_size(8 * kLanes)));
 using LaneI = std::int64_t __attribute__((vector_size(8 * kLanes)));
+using LaneU = std::uint64_t __attribute__((vector_size(8 * kLanes)));
 
 // The lanes' walk is compiled for AVX-512 (F, VL, DQ: 64-bit lane compares into mask registers and
 // blends); only insertLanesAvailable() lets it run. This file is compiled with -ffp-contract=off
@@ -438,7 +439,10 @@ void markChunkLanes(const PointRay* rays, std::size_t begin, std::size_t end, co
     const LaneI visit = active & ~stop;
     const LaneI kx = s.cx + kOctomapKeyOffset, ky = s.cy + kOctomapKeyOffset, kz = s.cz + kOctomapKeyOffset;
     const LaneI sx = (kx >> kSuperBits) - lo_x, sy = (ky >> kSuperBits) - lo_y, sz = (kz >> kSuperBits) - lo_z;
-    const LaneI in_grid = (sx >= 0) & (sx < n_x) & (sy >= 0) & (sy < n_y) & (sz >= 0) & (sz < n_z);
+    // As KeyMarker::mark tests it: unsigned, a super-brick below the box wraps around past its end.
+    const LaneI in_grid = (reinterpret_cast<LaneU>(sx) < reinterpret_cast<LaneU>(n_x)) &
+                          (reinterpret_cast<LaneU>(sy) < reinterpret_cast<LaneU>(n_y)) &
+                          (reinterpret_cast<LaneU>(sz) < reinterpret_cast<LaneU>(n_z));
     const LaneI local = spread6(kx & kLow) | (spread6(ky & kLow) << 1) | (spread6(kz & kLow) << 2);
     const LaneI word = ((sz * n_y + sy) * n_x + sx) * static_cast<std::int64_t>(2 * kSuperWords) + (local >> 6);
     const LaneI bit = local & 63;
