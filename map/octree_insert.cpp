@@ -802,22 +802,33 @@ class MortonApplier {
     }
   }
 
+  // Before the children of a node on the paths of keys [b, e) are walked: a leaf above the last level
+  // (where search stops for these keys) is expanded when one of them applies. False when none does;
+  // then nothing is touched.
+  bool open(octomap::OcTree& ops, octomap::OcTreeNode* node, bool just_created, std::size_t b, std::size_t e) const {
+    if (just_created || ops.nodeHasChildren(node)) return true;
+    if (!anyApplies(node, b, e)) return false;
+    ops.expandNode(node);
+    return true;
+  }
+
+  // Child `pos` of a node, made when missing (*created true then).
+  static octomap::OcTreeNode* child(octomap::OcTree& ops, octomap::OcTreeNode* node, unsigned pos, bool* created) {
+    *created = !ops.nodeChildExists(node, pos);
+    if (*created) ops.createNodeChild(node, pos);
+    return ops.getNodeChild(node, pos);
+  }
+
   // Applies updates [b, e), whose keys share the path to `node` at `depth`; false when all of them
   // returned early (then OctoMap touches nothing on their paths).
   bool apply(Walk& w, octomap::OcTreeNode* node, bool just_created, unsigned depth, std::size_t b, std::size_t e) {
     if (depth == depth_) return applyLeaf(w, node, just_created, u_[b]);
-    if (!just_created && !w.ops.nodeHasChildren(node)) {
-      if (!anyApplies(node, b, e)) return false;
-      w.ops.expandNode(node);
-    }
+    if (!open(w.ops, node, just_created, b, e)) return false;
     bool applied = false;
     forChildren(depth, b, e, [&](unsigned pos, std::size_t i, std::size_t j) {
       bool created = false;
-      if (!w.ops.nodeChildExists(node, pos)) {
-        w.ops.createNodeChild(node, pos);
-        created = true;
-      }
-      applied = apply(w, w.ops.getNodeChild(node, pos), created, depth + 1, i, j) || applied;
+      octomap::OcTreeNode* c = child(w.ops, node, pos, &created);
+      applied = apply(w, c, created, depth + 1, i, j) || applied;
     });
     if (applied && !w.ops.pruneNode(node)) node->updateOccupancyChildren();
     return applied;
@@ -864,19 +875,13 @@ class MortonApplier {
       frames_.emplace_back(node, parent, true, just_created, b, e);
       return;
     }
-    if (!just_created && !tree_.nodeHasChildren(node)) {
-      if (!anyApplies(node, b, e)) return;
-      tree_.expandNode(node);
-    }
+    if (!open(tree_, node, just_created, b, e)) return;
     const auto self = static_cast<std::uint32_t>(frames_.size());
     frames_.emplace_back(node, parent, false, just_created, b, e);
     forChildren(depth, b, e, [&](unsigned pos, std::size_t i, std::size_t j) {
       bool created = false;
-      if (!tree_.nodeChildExists(node, pos)) {
-        tree_.createNodeChild(node, pos);
-        created = true;
-      }
-      plan(tree_.getNodeChild(node, pos), created, depth + 1, i, j, self);
+      octomap::OcTreeNode* c = child(tree_, node, pos, &created);
+      plan(c, created, depth + 1, i, j, self);
     });
   }
 
