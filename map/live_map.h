@@ -10,6 +10,7 @@
 
 #include <cstddef>
 #include <memory>
+#include <vector>
 
 #include <octomap/OcTree.h>
 #include <octomap/Pointcloud.h>
@@ -76,6 +77,9 @@ class LiveMap {
   std::unique_ptr<octomap::OcTree> owned_;
   octomap::OcTree* tree_;
   VoxelStore store_;
+  // sync()'s changed voxels and their states, kept for their capacity.
+  std::vector<Index3> voxels_;
+  std::vector<VoxelState> states_;
 };
 
 }  // namespace surfront

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
+#include <string>
 
 #include <tbb/combinable.h>
 #include <tbb/parallel_reduce.h>
@@ -54,6 +55,43 @@ void VoxelStore::setState(const Index3& voxel, VoxelState s) {
     case VoxelState::kOccupied: b.known.set(l); b.occupied.set(l); break;
   }
   stamp(b);
+}
+
+void VoxelStore::setStates(std::span<const Index3> voxels, std::span<const VoxelState> states) {
+  if (voxels.size() != states.size()) {
+    throw ParameterError("VoxelStore::setStates: " + std::to_string(voxels.size()) + " voxels but " +
+                         std::to_string(states.size()) + " states");
+  }
+  bool bumped = false;  // the version, once something is written
+  // The slot of the run's block (-1: absent, so far only Unknown written to it).
+  if (voxels.empty()) return;
+  Index3 run_block = blockIndexOf(voxels[0]) + Index3::Ones();
+  std::int64_t slot = -1;
+  for (std::size_t i = 0; i < voxels.size(); ++i) {
+    const Index3 bi = blockIndexOf(voxels[i]);
+    const VoxelState s = states[i];
+    if (bi != run_block) {
+      run_block = bi;
+      slot = findSlot(bi);
+    }
+    if (slot < 0) {
+      if (s == VoxelState::kUnknown) continue;
+      touchBlock(bi);
+      slot = static_cast<std::int64_t>(blocks_.size()) - 1;
+    }
+    if (!bumped) {
+      ++version_;
+      bumped = true;
+    }
+    VoxelBlock& b = blocks_[static_cast<std::size_t>(slot)];
+    const int l = localIndexOf(voxels[i]);
+    switch (s) {
+      case VoxelState::kUnknown: b.known.reset(l); b.occupied.reset(l); break;
+      case VoxelState::kFree: b.known.set(l); b.occupied.reset(l); break;
+      case VoxelState::kOccupied: b.known.set(l); b.occupied.set(l); break;
+    }
+    if (b.version != version_) stamp(b);
+  }
 }
 
 void VoxelStore::fillBox(const Index3& lo, const Index3& hi, VoxelState s) {

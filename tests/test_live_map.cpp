@@ -112,6 +112,19 @@ TEST(LiveMap, FollowsTheCallersTreeAndItsContentBefore) {
       for (float x = -1.0f; x < 1.0f; x += 0.1f)
         for (float y = -1.0f; y < 1.0f; y += 0.1f) tree.updateNode(point3d(x, y, 1.95f), false);
     }
+    if (round % 4 == 2) {
+      // An aligned cube of 8^3 voxels updated to the clamping bound: pruned to one node, so the
+      // changed keys inside it find that node, not a leaf.
+      const bool occupied = round % 8 == 2;
+      // From either bound to the other: 14 misses (3.5 down to -2 by 0.4), 7 hits.
+      for (int rep = 0; rep < 16; ++rep)
+        for (int z = 0; z < 8; ++z)
+          for (int y = 0; y < 8; ++y)
+            for (int x = 0; x < 8; ++x) tree.updateNode(point3d(1.6f + 0.1f * x + 0.05f, 0.05f + 0.1f * y, 0.05f + 0.1f * z), occupied);
+      const octomap::OcTreeNode* cube = tree.search(point3d(1.65f, 0.05f, 0.05f), 13);
+      ASSERT_NE(cube, nullptr);
+      EXPECT_FALSE(tree.nodeHasChildren(cube)) << "round " << round << ": the cube is not pruned";
+    }
     if (round % 4 == 3) {
       const point3d o(u(rng) * 0.5f, u(rng) * 0.5f, 0.2f);
       tree.insertPointCloud(roomCloud(rng, o, 1500), o, 2.5);

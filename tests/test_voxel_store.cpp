@@ -251,5 +251,46 @@ TEST(VoxelStore, SameStatesIgnoresOrder) {
   EXPECT_FALSE(a.sameStates(b));
 }
 
+// setStates is setState voxel by voxel: the same states, blocks in the same slots, the same blocks
+// changed and the same exposed voxels, on voxels in runs of one block and scattered, with Unknown
+// written to absent blocks (which creates none) and voxels written twice (the last state wins).
+TEST(VoxelStore, SetStatesEqualsSetStateOneByOne) {
+  for (const std::uint32_t seed : {1u, 2u, 3u}) {
+    VoxelStore one = randomScene(seed, 3000, 30), batch = randomScene(seed, 3000, 30);
+    std::mt19937 rng(seed + 10);
+    std::uniform_int_distribution<int> c(-45, 45), st(0, 2), run(1, 12);
+    std::vector<Index3> voxels;
+    std::vector<VoxelState> states;
+    while (voxels.size() < 4000) {
+      // A run of neighbours (mostly one block), then a jump.
+      const Index3 start(c(rng), c(rng), c(rng));
+      for (int k = run(rng); k > 0; --k) {
+        voxels.push_back(start + Index3(k % 3, (k / 3) % 2, 0));
+        states.push_back(static_cast<VoxelState>(st(rng)));
+      }
+    }
+    const std::uint64_t v_one = one.version(), v_batch = batch.version();
+    for (std::size_t i = 0; i < voxels.size(); ++i) one.setState(voxels[i], states[i]);
+    batch.setStates(voxels, states);
+    EXPECT_TRUE(one.sameStates(batch));
+    ASSERT_EQ(one.blockCount(), batch.blockCount());
+    for (std::size_t s = 0; s < one.blockCount(); ++s) EXPECT_EQ(one.block(s).index, batch.block(s).index);
+    EXPECT_EQ(one.changedSince(v_one), batch.changedSince(v_batch));
+    one.refreshExposed();
+    batch.refreshExposed();
+    EXPECT_EQ(one.exposedVoxels(), batch.exposedVoxels());
+  }
+  // Nothing written: no new version, the exposed list stays current.
+  VoxelStore s = randomScene(4, 200, 5);
+  const std::uint64_t v = s.version();
+  const std::vector<Index3> far{Index3(500, 500, 500)};
+  const std::vector<VoxelState> unknown{VoxelState::kUnknown};
+  s.setStates(far, unknown);
+  EXPECT_EQ(s.version(), v);
+  EXPECT_TRUE(s.exposedUpToDate());
+  const std::vector<VoxelState> two(2, VoxelState::kFree);
+  EXPECT_THROW(s.setStates(far, two), ParameterError);
+}
+
 }  // namespace
 }  // namespace surfront
