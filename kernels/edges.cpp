@@ -145,9 +145,10 @@ inline int longestCircularRun(std::uint32_t m) {
 // per-task copies; it lasts one detectEdges call (CallCache), so its entries never outlive the angles
 // they were computed with.
 struct GapEntry {
-  std::uint32_t tag = 0;  // neighbour mask | kFilled; 0: empty
+  std::uint32_t tag = 0;  // neighbour mask | kFilled
   std::array<std::uint32_t, 3> n{};
   bool result = false;
+  std::uint32_t generation = 0;  // CallCache's: 0 empty
 };
 struct GapCache : CallCache<GapEntry, 15> {
   using Entry = GapEntry;
@@ -253,10 +254,11 @@ class EdgeOp {
                                                  std::bit_cast<std::uint32_t>(n.y()),
                                                  std::bit_cast<std::uint32_t>(n.z())};
     GapCache::Entry& e = cache_->slot(tag, nbits);
-    if (e.tag != tag || e.n != nbits) {
+    if (!cache_->current(e) || e.tag != tag || e.n != nbits) {
       e.tag = tag;
       e.n = nbits;
       e.result = largestGapExceeds(n, present);
+      cache_->stamp(e);
     }
     return e.result;
   }

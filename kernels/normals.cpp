@@ -147,8 +147,9 @@ constexpr std::array<PlaneMoments, 512> kPlaneMoments = [] {
 // lasts one computeNormals call (CallCache), so a call's time does not depend on the calls before
 // it. A larger table does not make a call that starts empty any faster.
 struct FitEntry {
-  std::uint32_t pattern = 0;  // 0: empty (a real pattern has the centre bit)
+  std::uint32_t pattern = 0;
   Eigen::Vector3f fit = Eigen::Vector3f::Zero();
+  std::uint32_t generation = 0;  // CallCache's: 0 empty
 };
 struct FitCache : CallCache<FitEntry, 15> {
   using Entry = FitEntry;
@@ -205,7 +206,7 @@ class NormalOp {
         const std::uint32_t pattern = patterns[i];
         if (bitCount(pattern) - 1 < 3) continue;  // too few neighbours: no fit (n counts the voxel)
         const FitEntry& e = cache.slot(pattern);
-        if (e.pattern == pattern) {
+        if (cache.current(e) && e.pattern == pattern) {
           fits[i] = e.fit;
         } else {
           missed[misses++] = static_cast<std::uint16_t>(i);
@@ -329,6 +330,7 @@ class NormalOp {
       FitEntry& e = cache.slot(patterns[which[j]]);
       e.pattern = patterns[which[j]];
       e.fit = fit;
+      cache.stamp(e);
     }
   }
 

@@ -251,23 +251,34 @@ void checkNormalsMatch(const VoxelStore& store, const SurfaceNormals& normals, c
 [[nodiscard]] BlockNeighborhood neighborhoodOf(const VoxelStore& store, const Index3& block_index);
 
 // Per-thread, direct-mapped caches of the kernels (the normals' fits, the edge stage's gap tests) last
-// one kernel call: a task starts a call with startCall(number), which empties what an earlier call
-// left, so that a call's time does not depend on earlier calls (a benchmark repeating one map would
-// otherwise time a cache already holding that map's entries). The entries never change a result.
+// one kernel call: a task starts a call with startCall(number), after which what an earlier call left
+// reads as empty, so that a call's time does not depend on earlier calls (a benchmark repeating one map
+// would otherwise time a cache already holding that map's entries). The entries never change a result.
+// Each entry carries the generation it was written in (Entry::generation, 0 in an empty one) and counts
+// only in its own: starting a call costs nothing, where emptying the 2^15 entries (half a megabyte) cost
+// more than an incremental update's few hundred lookups.
 template <class Entry, int Bits>
 struct CallCache {
   static constexpr int kBits = Bits;
   std::array<Entry, 1 << Bits> entries{};
 
-  // Empties the cache unless it already holds the entries of call c.
+  // Starts call c unless it is the current one: entries written before read as empty.
   void startCall(std::uint64_t c) {
     if (call_ == c) return;
-    entries.fill(Entry{});
     call_ = c;
+    if (++generation_ == 0) {  // wrapped: the old entries' generations come round again
+      entries.fill(Entry{});
+      generation_ = 1;
+    }
   }
+  // Whether entry e was written in the current call (and then holds its key and value).
+  [[nodiscard]] bool current(const Entry& e) const { return e.generation == generation_; }
+  // Marks e as written in the current call.
+  void stamp(Entry& e) const { e.generation = generation_; }
 
  private:
-  std::uint64_t call_ = 0;  // 0: none yet
+  std::uint64_t call_ = 0;        // 0: none yet
+  std::uint32_t generation_ = 0;  // of call_; entries start at 0, never current
 };
 
 // A number for a new kernel call, for CallCache::startCall: from 1, never the same twice.
