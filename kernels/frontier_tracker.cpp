@@ -1,6 +1,7 @@
 #include <surfront/kernels/frontier_tracker.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <numeric>
@@ -22,6 +23,12 @@ namespace {
 struct Halos {
   int normals = 1, edges = 1, boundary = 1, representatives = 1;
 };
+
+// Below these sizes an update's thinning and contour extraction (voxels) and its segmentation and
+// representatives (contours, segments) run on the calling thread: the few hundred voxels or few
+// dozen segments of a scan take less time than handing ranges to the pool costs.
+constexpr std::size_t kParallelVoxelsFrom = 4096;
+constexpr std::size_t kParallelPiecesFrom = 64;
 
 // The same in blocks.
 int blocksOf(int voxels) { return std::max(1, (voxels + kBlockSide - 1) / kBlockSide); }
@@ -90,15 +97,20 @@ std::vector<ChangeBox> changedVoxelBoxes(const VoxelStore& store, const std::vec
   return boxes;
 }
 
-// Per slot, the voxels within Chebyshev distance r of a box (and in `dirty`, 1 for the slots with
-// one, and for every slot from first_new on: blocks new since the previous update).
-SlotMasks dilateBoxes(const VoxelStore& store, const std::vector<ChangeBox>& boxes, int r, std::size_t first_new,
-                      std::vector<std::uint8_t>* dirty) {
-  SlotMasks masks;
-  dirty->assign(store.blockCount(), 0);
-  for (std::size_t s = first_new; s < store.blockCount(); ++s) (*dirty)[s] = 1;
+// Per slot, the voxels within Chebyshev distance radii[k] of a box, for each k: masks[k], and in
+// dirty[k] 1 for the slots with one and for every slot from first_new on (blocks new since the
+// previous update). One pass over the boxes and the blocks the widest radius reaches.
+template <std::size_t N>
+void dilateBoxes(const VoxelStore& store, const std::vector<ChangeBox>& boxes, const std::array<int, N>& radii,
+                 std::size_t first_new, std::array<SlotMasks, N>* masks, std::array<std::vector<std::uint8_t>, N>* dirty) {
+  const int widest = *std::max_element(radii.begin(), radii.end());
+  for (std::size_t k = 0; k < N; ++k) {
+    (*masks)[k].reserve(4 * boxes.size());
+    (*dirty)[k].assign(store.blockCount(), 0);
+    for (std::size_t s = first_new; s < store.blockCount(); ++s) (*dirty)[k][s] = 1;
+  }
   for (const ChangeBox& box : boxes) {
-    const Index3 lo = box.lo - Index3::Constant(r), hi = box.hi + Index3::Constant(r);
+    const Index3 lo = box.lo - Index3::Constant(widest), hi = box.hi + Index3::Constant(widest);
     const Index3 home = store.block(box.slot).index;
     for (int bz = lo.z() >> kBlockBits; bz <= hi.z() >> kBlockBits; ++bz)
       for (int by = lo.y() >> kBlockBits; by <= hi.y() >> kBlockBits; ++by)
@@ -110,16 +122,20 @@ SlotMasks dilateBoxes(const VoxelStore& store, const std::vector<ChangeBox>& box
                                         ? store.neighborSlot(box.slot, (d.x() + 1) + 3 * (d.y() + 1) + 9 * (d.z() + 1))
                                         : store.findSlot(bi);
           if (slot < 0) continue;
-          const Index3 first = (lo - bi * kBlockSide).cwiseMax(0), last = (hi - bi * kBlockSide).cwiseMin(kBlockSide - 1);
-          const std::uint64_t xs = ((std::uint64_t{2} << last.x()) - 1) & ~((std::uint64_t{1} << first.x()) - 1);
-          std::uint64_t plane = 0;
-          for (int y = first.y(); y <= last.y(); ++y) plane |= xs << (kBlockSide * y);
-          BlockMask& m = masks[static_cast<std::uint32_t>(slot)];
-          for (int z = first.z(); z <= last.z(); ++z) m.words[z] |= plane;
-          (*dirty)[static_cast<std::size_t>(slot)] = 1;
+          const Index3 base = bi * kBlockSide;
+          for (std::size_t k = 0; k < N; ++k) {
+            const Index3 first = (box.lo - Index3::Constant(radii[k]) - base).cwiseMax(0);
+            const Index3 last = (box.hi + Index3::Constant(radii[k]) - base).cwiseMin(kBlockSide - 1);
+            if ((first.array() > last.array()).any()) continue;  // the block is beyond this radius
+            const std::uint64_t xs = ((std::uint64_t{2} << last.x()) - 1) & ~((std::uint64_t{1} << first.x()) - 1);
+            std::uint64_t plane = 0;
+            for (int y = first.y(); y <= last.y(); ++y) plane |= xs << (kBlockSide * y);
+            BlockMask& m = (*masks)[k][static_cast<std::uint32_t>(slot)];
+            for (int z = first.z(); z <= last.z(); ++z) m.words[z] |= plane;
+            (*dirty)[k][static_cast<std::size_t>(slot)] = 1;
+          }
         }
   }
-  return masks;
 }
 
 // Per slot, 1 for the blocks within `rings` blocks of a seed slot.
@@ -427,10 +443,12 @@ FrontierUpdate SurfaceFrontierTracker::updateIncremental(const VoxelStore& store
   // since the last update, against the states seen then).
   std::vector<std::size_t> changed;
   const std::vector<ChangeBox> boxes = changedVoxelBoxes(store, edited, seen_occupied_, seen_known_, &changed);
-  std::vector<std::uint8_t> dirty_n, dirty_e, dirty_b;
-  const SlotMasks voxels_n = dilateBoxes(store, boxes, halo.normals, block_count_, &dirty_n);
-  const SlotMasks voxels_e = dilateBoxes(store, boxes, halo.edges, block_count_, &dirty_e);
-  const SlotMasks voxels_b = dilateBoxes(store, boxes, halo.boundary, block_count_, &dirty_b);
+  std::array<SlotMasks, 3> halo_voxels;
+  std::array<std::vector<std::uint8_t>, 3> halo_dirty;
+  dilateBoxes(store, boxes, std::array<int, 3>{halo.normals, halo.edges, halo.boundary}, block_count_, &halo_voxels,
+              &halo_dirty);
+  const SlotMasks &voxels_n = halo_voxels[0], &voxels_e = halo_voxels[1], &voxels_b = halo_voxels[2];
+  const std::vector<std::uint8_t> &dirty_n = halo_dirty[0], &dirty_e = halo_dirty[1], &dirty_b = halo_dirty[2];
   up.recomputed_blocks = static_cast<std::size_t>(std::count(dirty_b.begin(), dirty_b.end(), 1));
   SurfaceNormals normals =
       computeNormalsReusing(store, p.normals, std::move(result_.normals), {&dirty_n, block_count_, &voxels_n}, threaded);
@@ -480,7 +498,7 @@ FrontierUpdate SurfaceFrontierTracker::updateIncremental(const VoxelStore& store
     });
   }
   up.rethinned_voxels = to_thin.voxels.size();
-  const VoxelSet thinned_part = thinFrontier(to_thin, p.thinning, threaded);
+  const VoxelSet thinned_part = thinFrontier(to_thin, p.thinning, threaded && to_thin.voxels.size() >= kParallelVoxelsFrom);
   SlotMasks thinned_now;
   for (const Index3& v : thinned_part.voxels)
     thinned_now[static_cast<std::uint32_t>(store.findSlot(blockIndexOf(v)))].set(localIndexOf(v));
@@ -563,7 +581,7 @@ FrontierUpdate SurfaceFrontierTracker::updateIncremental(const VoxelStore& store
       const auto slot = static_cast<std::size_t>(store.findSlot(blockIndexOf(v)));
       part.normals.push_back(frontier.normals[frontier_index.viewOfSlot(slot).position(localIndexOf(v))]);
     }
-    fresh = extractContours(part, res, p.contours, threaded);
+    fresh = extractContours(part, res, p.contours, threaded && part.voxels.size() >= kParallelVoxelsFrom);
   }
   record("contours", result_.contours.size() - static_cast<std::size_t>(std::count(kept.begin(), kept.end(), 0)) +
                          fresh.size());
@@ -618,7 +636,7 @@ FrontierUpdate SurfaceFrontierTracker::updateIncremental(const VoxelStore& store
       batch.push_back(std::move(contours[i]));
     }
   const std::size_t new_count = batch.size();
-  std::vector<Segment> batch_segments = segmentContours(batch, res, p.segmentation, threaded);
+  std::vector<Segment> batch_segments = segmentContours(batch, res, p.segmentation, threaded && batch.size() >= kParallelPiecesFrom);
   record("segmentation", batch_segments.size());
   const std::size_t new_segment_count = batch_segments.size();
   const std::vector<std::uint8_t> dirty_r = dilateSlots(store, changed, blocksOf(halo.representatives));
@@ -674,7 +692,8 @@ FrontierUpdate SurfaceFrontierTracker::updateIncremental(const VoxelStore& store
     batch_of.push_back(static_cast<std::uint32_t>(i));
     batch.push_back(std::move(contours[i]));
   }
-  std::vector<Representative> reps = makeRepresentatives(store, batch, batch_segments, p.representatives, threaded);
+  std::vector<Representative> reps = makeRepresentatives(store, batch, batch_segments, p.representatives,
+                                                               threaded && batch_segments.size() >= kParallelPiecesFrom);
   for (std::size_t k = 0; k < batch.size(); ++k) contours[batch_of[k]] = std::move(batch[k]);
   up.recomputed_contours = fresh.size();
   for (std::size_t k = new_count; k < batch_of.size(); ++k) up.recomputed_contours += batch_of[k] < kept_count;

@@ -25,7 +25,45 @@
 
 namespace surfront {
 
-using SlotMasks = tsl::robin_map<std::uint32_t, BlockMask>;  // masks of some slots, by slot
+// Masks of some slots, by slot: the (slot, mask) entries in a vector, in the order their slots were
+// first given (which is the order of iteration), found through a hash of slot to entry. An update
+// makes a few dozen of these over tens of blocks each; with the masks out of the hash table its
+// buckets are small, so making and probing it costs little.
+class SlotMasks {
+ public:
+  using Entry = std::pair<std::uint32_t, BlockMask>;
+  using const_iterator = std::vector<Entry>::const_iterator;
+
+  // The slot's mask, an empty one made when it has none.
+  BlockMask& operator[](std::uint32_t slot) {
+    const auto [it, made] = index_.try_emplace(slot, static_cast<std::uint32_t>(entries_.size()));
+    if (made) entries_.emplace_back(slot, BlockMask{});
+    return entries_[it->second].second;
+  }
+  // Gives the slot mask m unless it has one.
+  void emplace(std::uint32_t slot, const BlockMask& m) {
+    if (index_.try_emplace(slot, static_cast<std::uint32_t>(entries_.size())).second) entries_.emplace_back(slot, m);
+  }
+  // The slot's entry, end() when it has none.
+  [[nodiscard]] const_iterator find(std::uint32_t slot) const {
+    const auto it = index_.find(slot);
+    return it == index_.end() ? entries_.end() : entries_.begin() + it->second;
+  }
+  // The slot's mask, which must exist.
+  [[nodiscard]] const BlockMask& at(std::uint32_t slot) const { return entries_[index_.at(slot)].second; }
+  [[nodiscard]] const_iterator begin() const { return entries_.begin(); }
+  [[nodiscard]] const_iterator end() const { return entries_.end(); }
+  [[nodiscard]] std::size_t size() const { return entries_.size(); }
+  [[nodiscard]] bool empty() const { return entries_.empty(); }
+  void reserve(std::size_t n) {
+    entries_.reserve(n);
+    index_.reserve(n);
+  }
+
+ private:
+  std::vector<Entry> entries_;
+  tsl::robin_map<std::uint32_t, std::uint32_t> index_;
+};
 
 // Which slots of the store a stage recomputes: those flagged in `dirty`, and every slot at or beyond
 // prior_slots or the length of `dirty` (blocks added since the previous run). In a recomputed slot
