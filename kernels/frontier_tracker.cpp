@@ -577,9 +577,15 @@ FrontierUpdate SurfaceFrontierTracker::updateIncremental(const VoxelStore& store
     VoxelSet part;
     part.voxels = clusters.relabel(near);
     part.normals.reserve(part.voxels.size());
+    // The voxels come cluster by cluster in search order, so mostly several of one block in a row.
+    Index3 block = Index3::Constant(std::numeric_limits<int>::min());
+    SlotIndex::BlockView view{};
     for (const Index3& v : part.voxels) {
-      const auto slot = static_cast<std::size_t>(store.findSlot(blockIndexOf(v)));
-      part.normals.push_back(frontier.normals[frontier_index.viewOfSlot(slot).position(localIndexOf(v))]);
+      if (blockIndexOf(v) != block) {
+        block = blockIndexOf(v);
+        view = frontier_index.viewOfSlot(static_cast<std::size_t>(store.findSlot(block)));
+      }
+      part.normals.push_back(frontier.normals[view.position(localIndexOf(v))]);
     }
     fresh = extractContours(part, res, p.contours, threaded && part.voxels.size() >= kParallelVoxelsFrom);
   }
@@ -783,7 +789,13 @@ FrontierUpdate SurfaceFrontierTracker::updateIncremental(const VoxelStore& store
   result_.edges = std::move(edges);
   result_.frontier = std::move(frontier);
   result_.thinned = std::move(thinned);
-  assemble(std::move(contours), std::move(parts), kept_count);
+  if (batch_of.empty() && kept_count == contours.size() && kept_count == result_.contours.size()) {
+    // Every contour kept, in its place, and no representative redone: the lists stand as they are.
+    result_.contours = std::move(contours);
+    parts_ = std::move(parts);
+  } else {
+    assemble(std::move(contours), std::move(parts), kept_count);
+  }
   record("representatives", result_.representatives.size());
   // The stage records count the stage's whole output, as Pipeline::run's do.
   up.stages[3].count = result_.thinned.voxels.size();

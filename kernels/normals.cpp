@@ -421,16 +421,21 @@ SurfaceNormals normalsImpl(const VoxelStore& store, const NormalParams& params, 
     for (const std::size_t s : redo)
       std::copy_n(exposed_list.begin() + exposed.begin(s), exposed.count(s), out.voxels.begin() + exposed.begin(s));
     for (const Kept& k : partial) {
+      // The kept voxels (exposed now, not recomputed: exposed before too), word by word, each at its
+      // rank among the voxels now (to) and before (at).
       const BlockMask& which = *reuse.which(k.slot);
-      std::uint32_t to = exposed.begin(k.slot), at = 0;  // at: the rank of l among the voxels before
-      for (int l = 0; l < kBlockVoxels; ++l) {
-        const bool is = exposed.mask(k.slot).test(l), had = k.mask.test(l);
-        if (is && !which.test(l)) {
-          out.normals[to] = k.normals[at];
-          out.valid[to] = k.valid[at];
+      const BlockMask& is = exposed.mask(k.slot);
+      std::uint32_t to = exposed.begin(k.slot), at = 0;  // the ranks of the word's first voxel
+      for (int w = 0; w < kMaskWords; ++w) {
+        for (std::uint64_t bits = is.words[w] & ~which.words[w]; bits != 0; bits &= bits - 1) {
+          const std::uint64_t below = (bits & (~bits + 1)) - 1;
+          const auto i = to + static_cast<std::uint32_t>(std::popcount(is.words[w] & below));
+          const auto j = at + static_cast<std::uint32_t>(std::popcount(k.mask.words[w] & below));
+          out.normals[i] = k.normals[j];
+          out.valid[i] = k.valid[j];
         }
-        to += is ? 1 : 0;
-        at += had ? 1 : 0;
+        to += static_cast<std::uint32_t>(std::popcount(is.words[w]));
+        at += static_cast<std::uint32_t>(std::popcount(k.mask.words[w]));
       }
     }
   }
