@@ -217,23 +217,32 @@ void VoxelStore::refreshExposed(bool threaded) {
       }
   }
 
-  // The exposed voxels of a block: occupied with a face neighbour that is not.
+  // The exposed voxels of a block: occupied with a face neighbour that is not. Word by word (a word
+  // is a z slice of eight rows y of eight bits x): each face neighbour's occupancy is the slice
+  // shifted by one voxel along its axis, the voxels shifted in from the neighbour block's facing
+  // side (none from an absent block).
   exposed_masks_.resize(blocks_.size());
   auto exposed_of = [&](std::size_t slot) {
     const VoxelBlock& b = blocks_[slot];
     BlockMask out;
     if (b.occupied.any()) {
       const BlockNeighborhood nb = fromTable(slot);
-      b.occupied.forEachSet([&](int l) {
-        const Index3 p = localCoords(l);
-        for (int i = 0; i < 6; ++i) {
-          const auto& o = kNeighborOffsets[i];
-          if (!nb.occupied(p.x() + o[0], p.y() + o[1], p.z() + o[2])) {
-            out.set(l);
-            return;
-          }
-        }
-      });
+      static const BlockMask kEmpty{};
+      auto occ = [&](int i) -> const BlockMask& { return nb.blocks[i] != nullptr ? nb.blocks[i]->occupied : kEmpty; };
+      const BlockMask &xm = occ(12), &xp = occ(14), &ym = occ(10), &yp = occ(16), &zm = occ(4), &zp = occ(22);
+      constexpr std::uint64_t kCol0 = 0x0101010101010101ULL, kCol7 = 0x8080808080808080ULL;
+      const auto& o = b.occupied.words;
+      for (int z = 0; z < kMaskWords; ++z) {
+        const std::uint64_t w = o[z];
+        if (w == 0) continue;
+        const std::uint64_t at_xm = ((w << 1) & ~kCol0) | ((xm.words[z] >> 7) & kCol0);
+        const std::uint64_t at_xp = ((w >> 1) & ~kCol7) | ((xp.words[z] << 7) & kCol7);
+        const std::uint64_t at_ym = (w << 8) | (ym.words[z] >> 56);
+        const std::uint64_t at_yp = (w >> 8) | (yp.words[z] << 56);
+        const std::uint64_t at_zm = z > 0 ? o[z - 1] : zm.words[kMaskWords - 1];
+        const std::uint64_t at_zp = z + 1 < kMaskWords ? o[z + 1] : zp.words[0];
+        out.words[z] = w & ~(at_xm & at_xp & at_ym & at_yp & at_zm & at_zp);
+      }
     }
     exposed_masks_[slot] = out;
   };

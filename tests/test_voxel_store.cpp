@@ -129,6 +129,19 @@ TEST(VoxelStore, ExposedVoxelsEqualSerialReference) {
   EXPECT_EQ(solid.exposedVoxels().size(), 1000u - 512u);  // all but the 8^3 interior
   solid.setState(Index3(0, 0, 0), VoxelState::kFree);
   EXPECT_THROW((void)solid.exposedVoxels(), std::logic_error);
+  // Mostly occupied, with scattered Free and Unknown holes and one block emptied: a voxel is
+  // exposed through one face or none, so every face across every block side counts.
+  for (const std::uint32_t seed : {1u, 2u}) {
+    VoxelStore dense(0.1);
+    dense.fillBox(Index3(-20, -20, -20), Index3(19, 19, 19), VoxelState::kOccupied);
+    dense.fillBox(Index3(0, 8, -8), Index3(7, 15, -1), VoxelState::kUnknown);  // a block emptied
+    std::mt19937 rng(seed);
+    std::uniform_int_distribution<int> c(-21, 20), st(0, 1);
+    for (int i = 0; i < 3000; ++i)
+      dense.setState(Index3(c(rng), c(rng), c(rng)), st(rng) == 0 ? VoxelState::kFree : VoxelState::kUnknown);
+    dense.refreshExposed();
+    EXPECT_EQ(dense.exposedVoxels(), test::referenceExposed(dense)) << "seed " << seed;
+  }
 }
 
 TEST(VoxelStore, ExposedIdenticalForOneAndTwoThreads) {
