@@ -34,7 +34,8 @@ class SlotMasks {
   using Entry = std::pair<std::uint32_t, BlockMask>;
   using const_iterator = std::vector<Entry>::const_iterator;
 
-  // The slot's mask, an empty one made when it has none.
+  // The slot's mask, an empty one made when it has none. The reference lasts until the next entry is
+  // made (the entries are a vector).
   BlockMask& operator[](std::uint32_t slot) {
     const auto [it, made] = index_.try_emplace(slot, static_cast<std::uint32_t>(entries_.size()));
     if (made) entries_.emplace_back(slot, BlockMask{});
