@@ -581,8 +581,8 @@ FrontierUpdate SurfaceFrontierTracker::updateIncremental(const VoxelStore& store
     Index3 block = Index3::Constant(std::numeric_limits<int>::min());
     SlotIndex::BlockView view{};
     for (const Index3& v : part.voxels) {
-      if (blockIndexOf(v) != block) {
-        block = blockIndexOf(v);
+      if (const Index3 b = blockIndexOf(v); b != block) {
+        block = b;
         view = frontier_index.viewOfSlot(static_cast<std::size_t>(store.findSlot(block)));
       }
       part.normals.push_back(frontier.normals[view.position(localIndexOf(v))]);

@@ -43,28 +43,16 @@ VoxelBlock& VoxelStore::touchBlock(const Index3& block_index) {
   return b;
 }
 
-void VoxelStore::setState(const Index3& voxel, VoxelState s) {
-  const Index3 bi = blockIndexOf(voxel);
-  if (s == VoxelState::kUnknown && findSlot(bi) < 0) return;
-  ++version_;
-  VoxelBlock& b = touchBlock(bi);
-  const int l = localIndexOf(voxel);
-  switch (s) {
-    case VoxelState::kUnknown: b.known.reset(l); b.occupied.reset(l); break;
-    case VoxelState::kFree: b.known.set(l); b.occupied.reset(l); break;
-    case VoxelState::kOccupied: b.known.set(l); b.occupied.set(l); break;
-  }
-  stamp(b);
-}
+void VoxelStore::setState(const Index3& voxel, VoxelState s) { setStates({&voxel, 1}, {&s, 1}); }
 
 void VoxelStore::setStates(std::span<const Index3> voxels, std::span<const VoxelState> states) {
   if (voxels.size() != states.size()) {
     throw ParameterError("VoxelStore::setStates: " + std::to_string(voxels.size()) + " voxels but " +
                          std::to_string(states.size()) + " states");
   }
-  bool bumped = false;  // the version, once something is written
-  // The slot of the run's block (-1: absent, so far only Unknown written to it).
   if (voxels.empty()) return;
+  bool bumped = false;  // the version, once something is written
+  // The run's block and its slot (-1: absent, so far only Unknown written to it).
   Index3 run_block = blockIndexOf(voxels[0]) + Index3::Ones();
   std::int64_t slot = -1;
   for (std::size_t i = 0; i < voxels.size(); ++i) {

@@ -258,8 +258,9 @@ class VoxelStore {
   // Edits. Each bumps the store version and stamps the touched blocks with it. Blocks are appended,
   // so references to blocks and accessors made before an edit must not be used after it.
   void setState(const Index3& voxel, VoxelState s);
-  // setState(voxels[i], states[i]) for every i (the spans have one length), as one edit: one version
-  // bump, and one block lookup per run of voxels in the same block.
+  // setState(voxels[i], states[i]) for every i (the spans have one length; the last state of a voxel
+  // given twice wins), as one edit: one version bump, one block lookup per run of voxels in the same
+  // block. Unknown written to an absent block makes none, and an edit that writes nothing bumps nothing.
   void setStates(std::span<const Index3> voxels, std::span<const VoxelState> states);
   // Sets every voxel of the inclusive box [lo, hi].
   void fillBox(const Index3& lo, const Index3& hi, VoxelState s);
