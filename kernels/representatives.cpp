@@ -74,25 +74,31 @@ struct Polyline {
   }
 };
 
-Polyline polylineOf(const VoxelStore& store, const Contour& c, const Segment& s) {
-  Polyline pl;
-  pl.elements = segmentPolyline(c, s);
-  pl.own = s.end - s.begin;
-  pl.points.reserve(pl.elements.size());
-  pl.arc.reserve(pl.elements.size());
-  for (std::size_t t = 0; t < pl.elements.size(); ++t) {
-    pl.points.push_back(store.centre(c.voxels[pl.elements[t]]));
-    pl.arc.push_back(t == 0 ? 0.0 : pl.arc.back() + (pl.points[t] - pl.points[t - 1]).norm());
+// The polyline of segment s of c into *pl, whose lists keep their capacity from one segment to the
+// next.
+void polylineOf(const VoxelStore& store, const Contour& c, const Segment& s, Polyline* pl) {
+  const auto n = static_cast<std::uint32_t>(c.voxels.size());
+  const std::uint32_t end = segmentPolylineEnd(c, s);
+  pl->elements.clear();
+  pl->points.clear();
+  pl->arc.clear();
+  pl->own = s.end - s.begin;
+  for (std::uint32_t i = s.begin; i < end; ++i) {
+    const std::uint32_t e = i % n;
+    pl->elements.push_back(e);
+    pl->points.push_back(store.centre(c.voxels[e]));
+    const std::size_t t = pl->points.size() - 1;
+    pl->arc.push_back(t == 0 ? 0.0 : pl->arc.back() + (pl->points[t] - pl->points[t - 1]).norm());
   }
-  return pl;
 }
 
-// polylineOf(store, c, s).length(), the same sum, without building the polyline.
+// The length of polylineOf(store, c, s), the same sum, without building the polyline.
 double polylineLength(const VoxelStore& store, const Contour& c, const Segment& s) {
-  const std::vector<std::uint32_t> elements = segmentPolyline(c, s);
+  const auto n = static_cast<std::uint32_t>(c.voxels.size());
+  const std::uint32_t end = segmentPolylineEnd(c, s);
   double arc = 0.0;
-  for (std::size_t t = 1; t < elements.size(); ++t)
-    arc += (store.centre(c.voxels[elements[t]]) - store.centre(c.voxels[elements[t - 1]])).norm();
+  for (std::uint32_t t = s.begin + 1; t < end; ++t)
+    arc += (store.centre(c.voxels[t % n]) - store.centre(c.voxels[(t - 1) % n])).norm();
   return arc;
 }
 
@@ -216,10 +222,11 @@ std::vector<Representative> makeRepresentatives(const VoxelStore& store,
   std::vector<Representative> reps(first.back());
   forRanges(segments.size(), kSegmentGrain, threaded, [&](std::size_t begin, std::size_t end) {
                 VoxelAccessor acc(store);
+                Polyline pl;
                 for (std::size_t i = begin; i != end; ++i) {
                   const Segment& s = segments[i];
                   const Contour& c = contours[s.contour];
-                  const Polyline pl = polylineOf(store, c, s);
+                  polylineOf(store, c, s, &pl);
                   const std::size_t pieces = first[i + 1] - first[i];
                   for (std::size_t q = 0; q < pieces; ++q) {
                     Representative& rep = reps[first[i] + q];

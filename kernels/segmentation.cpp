@@ -109,12 +109,17 @@ std::vector<double> curvatureAngles(const Contour& c, int k) {
   return angle;
 }
 
+std::uint32_t segmentPolylineEnd(const Contour& c, const Segment& s) {
+  const auto n = static_cast<std::uint32_t>(c.voxels.size());
+  if (n == 0) return s.begin;
+  return (c.closed || s.end < n) ? s.end + 1 : s.end;
+}
+
 std::vector<std::uint32_t> segmentPolyline(const Contour& c, const Segment& s) {
   const auto n = static_cast<std::uint32_t>(c.voxels.size());
   std::vector<std::uint32_t> out;
-  if (n == 0) return out;
-  const std::uint32_t last = (c.closed || s.end < n) ? s.end : s.end - 1;
-  for (std::uint32_t i = s.begin; i <= last; ++i) out.push_back(i % n);
+  const std::uint32_t end = segmentPolylineEnd(c, s);
+  for (std::uint32_t i = s.begin; i < end; ++i) out.push_back(i % n);
   return out;
 }
 
@@ -140,9 +145,10 @@ std::vector<Segment> segmentContours(const std::vector<Contour>& contours, doubl
             s.contour = static_cast<std::uint32_t>(ci);
             s.begin = begin;
             s.end = end;
-            const std::vector<std::uint32_t> poly = segmentPolyline(c, s);
-            for (std::size_t t = 1; t < poly.size(); ++t)
-              s.length_m += (c.voxels[poly[t]] - c.voxels[poly[t - 1]]).cast<double>().norm();
+            // Along segmentPolyline's elements, without the list.
+            const std::uint32_t poly_end = segmentPolylineEnd(c, s);
+            for (std::uint32_t t = s.begin + 1; t < poly_end; ++t)
+              s.length_m += (c.voxels[t % n] - c.voxels[(t - 1) % n]).cast<double>().norm();
             s.length_m *= resolution_m;
             out.push_back(s);
           };

@@ -41,6 +41,9 @@ void validateSegmentationParams(const SegmentationParams& params);
 // segments of a contour share their corner points and their lengths add up to the contour's length.
 [[nodiscard]] std::vector<std::uint32_t> segmentPolyline(const Contour& contour,
                                                          const Segment& segment);
+// The same elements without a list: they are i % contour.voxels.size() for i in [segment.begin,
+// segmentPolylineEnd(contour, segment)) (an empty range for an empty contour).
+[[nodiscard]] std::uint32_t segmentPolylineEnd(const Contour& contour, const Segment& segment);
 
 // Splits every contour at its corners: candidates below theta_corner_rad, kept only where they are
 // the strict minimum within k elements (the earlier one on ties), then the spurious ones dropped,

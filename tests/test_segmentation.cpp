@@ -209,6 +209,28 @@ TEST(Segmentation, EqualsSerialReferenceAndIsThreadCountIndependent) {
   }
 }
 
+TEST(Segmentation, PolylineEndBoundsThePolylinesElements) {
+  // An open contour of 6 elements split at 3, and a closed one of 8 whose last segment wraps.
+  Contour open, closed;
+  for (int i = 0; i < 6; ++i) open.voxels.emplace_back(i, 0, 0);
+  for (int i = 0; i < 8; ++i) closed.voxels.emplace_back(i % 4, i / 4, 0);
+  closed.closed = true;
+  const auto elements = [](const Contour& c, std::uint32_t begin, std::uint32_t end) {
+    Segment s;
+    s.begin = begin;
+    s.end = end;
+    std::vector<std::uint32_t> range;
+    for (std::uint32_t i = begin; i < segmentPolylineEnd(c, s); ++i)
+      range.push_back(i % static_cast<std::uint32_t>(c.voxels.size()));
+    EXPECT_EQ(range, segmentPolyline(c, s)) << begin << ".." << end;
+    return range;
+  };
+  EXPECT_EQ(elements(open, 0, 3), (std::vector<std::uint32_t>{0, 1, 2, 3}));  // shares the corner at 3
+  EXPECT_EQ(elements(open, 3, 6), (std::vector<std::uint32_t>{3, 4, 5}));     // ends at the last element
+  EXPECT_EQ(elements(closed, 5, 10), (std::vector<std::uint32_t>{5, 6, 7, 0, 1, 2}));  // wraps to its end
+  EXPECT_EQ(elements(Contour{}, 0, 0), std::vector<std::uint32_t>{});
+}
+
 TEST(Segmentation, BadParametersThrowNamingThem) {
   const std::vector<Contour> cs{contourOf({Index3(0, 0, 0), Index3(1, 0, 0)})};
   const auto expectNamed = [&](const SegmentationParams& p, const std::string& name) {
