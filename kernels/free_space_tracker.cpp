@@ -275,11 +275,16 @@ FreeSpaceUpdate FreeSpaceFrontierTracker::update(const VoxelStore& store, bool t
     std::sort(slots.begin(), slots.end());
     slots.erase(std::unique(slots.begin(), slots.end()), slots.end());
     std::vector<Index3> voxels;
+    std::vector<Index3> blocks;
+    std::vector<const BlockMask*> block_masks;
     for (const std::size_t s : slots) {
       const VoxelBlock& b = store.block(s);
       masks_[s].forEachSet([&](int l) { voxels.push_back(b.voxelIndex(l)); });
+      blocks.push_back(b.index);
+      block_masks.push_back(&masks_[s]);
     }
-    FrontierHash hash(voxels, tb);
+    // The hash of `voxels`, from the masks they were listed from.
+    FrontierHash hash(blocks, block_masks, tb);
     // What the tiles of earlier colours claimed there.
     tsl::robin_set<std::uint64_t, BlockKeyHash> earlier;
     for (const Index3& t : phase) {

@@ -9,6 +9,7 @@
 #include <surfront/core/error.h>
 #include <surfront/kernels/clustering.h>
 #include <surfront/kernels/free_space_frontiers.h>
+#include <surfront/kernels/internal/cluster_tiles.h>
 #include <surfront/kernels/frontier_types.h>
 #include <surfront/map/octomap_io.h>
 #include "test_utils.h"
@@ -204,6 +205,50 @@ TEST(Clustering, OneAndTwoThreadsIdentical) {
   expectSamePatches(one, two);
   expectSamePatches(one, clusterFrontiers(s, f, {}, false));
   expectPatchInvariants(s, f, one, ClusterParams{});
+}
+
+TEST(Clustering, FrontierHashFromBlockMasksEqualsTheVoxelListOne) {
+  // Random voxels in blocks on both sides of the origin, over several tiles, with an empty mask among
+  // them; the voxel list is the masks' voxels, block by block in local order.
+  std::mt19937 rng(7);
+  std::vector<Index3> blocks;
+  std::vector<BlockMask> masks;
+  for (int bz = -2; bz <= 1; ++bz)
+    for (int by = -1; by <= 2; ++by)
+      for (int bx = -3; bx <= 2; ++bx) {
+        blocks.emplace_back(bx, by, bz);
+        BlockMask m;
+        const int n = (bx + by + bz) % 5 == 0 ? 0 : static_cast<int>(rng() % 40);
+        for (int k = 0; k < n; ++k) m.set(static_cast<int>(rng() % kBlockVoxels));
+        masks.push_back(m);
+      }
+  std::shuffle(blocks.begin(), blocks.end(), rng);  // any order of blocks
+  std::vector<Index3> voxels;
+  std::vector<const BlockMask*> refs;
+  for (std::size_t k = 0; k < blocks.size(); ++k) {
+    masks[k].forEachSet([&](int l) { voxels.push_back(blocks[k] * kBlockSide + localCoords(l)); });
+    refs.push_back(&masks[k]);
+  }
+  for (const int tile_blocks : {1, 2, 3}) {
+    detail::FrontierHash a(voxels, tile_blocks), b(blocks, refs, tile_blocks);
+    for (std::size_t k = 0; k < blocks.size(); ++k) {
+      ASSERT_EQ(a.find(blocks[k]), b.find(blocks[k])) << k;
+      if (a.find(blocks[k]) < 0) continue;
+      const auto slot = static_cast<std::size_t>(a.find(blocks[k]));
+      const detail::FrontierBlock &x = a.block(slot), &y = b.block(slot);
+      EXPECT_EQ(x.index, y.index);
+      EXPECT_TRUE(x.member == y.member && x.unclaimed == y.unclaimed);
+      EXPECT_EQ(x.first, y.first);
+      EXPECT_EQ(x.word_rank, y.word_rank);
+      x.member.forEachSet([&](int l) { EXPECT_EQ(a.idAt(x, l), b.idAt(y, l)); });
+    }
+    ASSERT_EQ(a.tileCount(), b.tileCount());
+    for (std::size_t t = 0; t < a.tileCount(); ++t) {
+      EXPECT_EQ(a.tile(t), b.tile(t));
+      EXPECT_EQ(std::vector<std::uint32_t>(a.tileBegin(t), a.tileEnd(t)),
+                std::vector<std::uint32_t>(b.tileBegin(t), b.tileEnd(t)));
+    }
+  }
 }
 
 TEST(Clustering, RealMapsSatisfyInvariants) {

@@ -10,6 +10,8 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <numeric>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -77,17 +79,7 @@ class FrontierHash {
       fb.member.set(l);
       block_of[i] = last_slot;
     }
-    std::uint32_t total = 0;
-    for (FrontierBlock& fb : blocks_) {
-      fb.unclaimed = fb.member;
-      fb.first = total;
-      std::uint32_t below = 0;
-      for (int w = 0; w < kMaskWords; ++w) {
-        fb.word_rank[w] = below;
-        below += static_cast<std::uint32_t>(std::popcount(fb.member.words[w]));
-      }
-      total += below;
-    }
+    rankBlocks();
     ids_by_local_.resize(voxels.size());
     for (std::size_t i = 0; i < voxels.size(); ++i) {
       ids_by_local_[idPosition(blocks_[block_of[i]], localIndexOf(voxels[i]))] =
@@ -119,6 +111,50 @@ class FrontierHash {
     std::vector<std::uint32_t> fill(tile_start_.begin(), tile_start_.end() - 1);
     for (std::size_t i = 0; i < voxels.size(); ++i)
       tile_ids_[fill[tile_of[i]]++] = static_cast<std::uint32_t>(i);
+  }
+
+  // The same hash for the list of the voxels of masks[k] in block blocks[k] (distinct blocks), block
+  // by block, each in local order, as the blocks' masks give them: without a lookup per voxel. Empty
+  // masks add nothing, as their blocks add no voxel to the list.
+  FrontierHash(const std::vector<Index3>& blocks, const std::vector<const BlockMask*>& masks, int tile_blocks) {
+    if (masks.size() != blocks.size()) throw std::logic_error("FrontierHash: the masks and the blocks differ in length");
+    for (std::size_t k = 0; k < blocks.size(); ++k) {
+      if (!masks[k]->any()) continue;
+      const auto [it, inserted] =
+          slots_.try_emplace(packBlockIndex(blocks[k]), static_cast<std::uint32_t>(blocks_.size()));
+      if (!inserted) throw std::logic_error("FrontierHash: a block listed twice");
+      FrontierBlock& fb = blocks_.emplace_back();
+      fb.index = blocks[k];
+      fb.member = *masks[k];
+    }
+    const std::uint32_t total = rankBlocks();
+    // Voxel i of the list is the i-th by (block, rank): its id is its position.
+    ids_by_local_.resize(total);
+    std::iota(ids_by_local_.begin(), ids_by_local_.end(), 0u);
+    // A block's voxels lie in one tile and come in a row: tiles in order of first appearance, each
+    // listing its blocks' ranges of ids in order.
+    std::vector<std::uint32_t> tile_of(blocks_.size());
+    std::vector<std::uint32_t> count;
+    for (std::size_t b = 0; b < blocks_.size(); ++b) {
+      const Index3 t = floorDiv(blocks_[b].index, tile_blocks);
+      const auto [it, inserted] = tile_slots_.try_emplace(packBlockIndex(t), static_cast<std::uint32_t>(tiles_.size()));
+      if (inserted) {
+        tiles_.push_back(t);
+        count.push_back(0);
+      }
+      tile_of[b] = it->second;
+      count[it->second] += static_cast<std::uint32_t>(blocks_[b].member.count());
+    }
+    tile_start_.assign(tiles_.size() + 1, 0);
+    for (std::size_t t = 0; t < tiles_.size(); ++t) tile_start_[t + 1] = tile_start_[t] + count[t];
+    tile_ids_.resize(total);
+    std::vector<std::uint32_t> fill(tile_start_.begin(), tile_start_.end() - 1);
+    for (std::size_t b = 0; b < blocks_.size(); ++b) {
+      const auto n = static_cast<std::uint32_t>(blocks_[b].member.count());
+      std::uint32_t& at = fill[tile_of[b]];
+      std::iota(tile_ids_.begin() + at, tile_ids_.begin() + at + n, blocks_[b].first);
+      at += n;
+    }
   }
 
   [[nodiscard]] std::int64_t find(const Index3& block_index) const {
@@ -155,6 +191,23 @@ class FrontierHash {
   }
 
  private:
+  // Each block's unclaimed voxels (all), its first id and its words' ranks, blocks in order; returns
+  // the voxel count.
+  std::uint32_t rankBlocks() {
+    std::uint32_t total = 0;
+    for (FrontierBlock& fb : blocks_) {
+      fb.unclaimed = fb.member;
+      fb.first = total;
+      std::uint32_t below = 0;
+      for (int w = 0; w < kMaskWords; ++w) {
+        fb.word_rank[w] = below;
+        below += static_cast<std::uint32_t>(std::popcount(fb.member.words[w]));
+      }
+      total += below;
+    }
+    return total;
+  }
+
   [[nodiscard]] static std::size_t idPosition(const FrontierBlock& b, int local) {
     const int w = local >> 6;
     const std::uint64_t below = (std::uint64_t{1} << (local & 63)) - 1;
