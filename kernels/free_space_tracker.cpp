@@ -227,7 +227,10 @@ FreeSpaceUpdate FreeSpaceFrontierTracker::update(const VoxelStore& store, bool t
   runRange(redo.size(), 64, threaded, [&](const tbb::blocked_range<std::size_t>& r) {
     for (std::size_t i = r.begin(); i != r.end(); ++i) fresh[i] = freeSpaceFrontierMask(store, redo[i]);
   });
+  std::vector<std::size_t> remasked;  // the redetected blocks whose frontier changed
   for (std::size_t i = 0; i < redo.size(); ++i) {
+    if (fresh[i] == masks_[redo[i]]) continue;
+    remasked.push_back(redo[i]);
     frontier_count_ += static_cast<std::size_t>(fresh[i].count());
     frontier_count_ -= static_cast<std::size_t>(masks_[redo[i]].count());
     masks_[redo[i]] = fresh[i];
@@ -235,17 +238,24 @@ FreeSpaceUpdate FreeSpaceFrontierTracker::update(const VoxelStore& store, bool t
   assembled_ = false;
   clock.record("detect", frontier_count_);
 
-  // Clustering. A tile reads the blocks within `ring` of it; it is redone when one of them was
-  // redetected (their frontier voxels, and the normals of the patches there, may differ).
+  // Clustering. A tile's patches depend on the frontier within `reach` voxels of it (the blocks
+  // within `ring`) and, through their normals, on the states of its patch voxels' face neighbours,
+  // one voxel farther (within `stats_ring` blocks). So a tile is redone when a block within `ring`
+  // of it has a changed frontier, or a block within `stats_ring` was edited; a face neighbour of an
+  // edited block whose frontier came out the same changes neither.
   const ClusterGeometry g(params_.cluster.radius_m, store.resolution());
   const int tb = g.tile_blocks;
   const Index3 ring = Index3::Constant(g.ring);
+  const Index3 stats_ring = Index3::Constant((g.reach + 1 + kBlockSide - 1) / kBlockSide);
   tsl::robin_map<std::uint64_t, Index3, BlockKeyHash> dirty;
-  for (const std::size_t s : redo) {
-    const Index3 b = store.block(s).index;
-    forEachIndexIn(floorDiv(b - ring, tb), floorDiv(b + ring, tb),
-                   [&](const Index3& t) { dirty.emplace(packBlockIndex(t), t); });
-  }
+  const auto markAround = [&](const std::vector<std::size_t>& slots, const Index3& r) {
+    for (const std::size_t s : slots) {
+      const Index3 b = store.block(s).index;
+      forEachIndexIn(floorDiv(b - r, tb), floorDiv(b + r, tb), [&](const Index3& t) { dirty.emplace(packBlockIndex(t), t); });
+    }
+  };
+  markAround(changed, stats_ring);
+  markAround(remasked, ring);
   // Only face, edge or corner neighbours read each other's claims: a voxel claimed by one tile and
   // read by another lies within `reach` of a voxel of each, but tiles two apart are at least
   // 8 tile_blocks >= 2 reach voxels apart, one voxel more than that allows.

@@ -151,6 +151,27 @@ TEST(FreeSpaceTracker, EqualsFullBaselineWhenFreeSpaceVanishes) {
   }
 }
 
+// An edit that changes no block's frontier but a patch's normal: an Unknown voxel across a block face
+// from a frontier voxel becomes Occupied, and the frontier voxel stays one (Unknown above it). The
+// tile of the patch, in the next block, is redone all the same.
+TEST(FreeSpaceTracker, EqualsFullBaselineWhenOnlyAPatchNormalChanges) {
+  for (const double radius : {0.25, 0.5}) {
+    VoxelStore map(0.1);
+    map.fillBox(Index3(-8, -8, -8), Index3(15, 15, 11), VoxelState::kUnknown);
+    map.fillBox(Index3(0, 0, 0), Index3(7, 7, 3), VoxelState::kFree);
+    FreeSpaceFrontierTracker tracker(withRadius(radius));
+    (void)tracker.update(map);
+    map.setState(Index3(8, 3, 3), VoxelState::kOccupied);
+    const FreeSpaceResult full = runFreeSpacePipeline(map, withRadius(radius));
+    const FreeSpaceUpdate up = tracker.update(map);
+    SCOPED_TRACE("radius " + std::to_string(radius));
+    expectSameResult(tracker.result(), full);
+    EXPECT_FALSE(up.full);
+    // The frontier is the same as before the edit: only the patch's normal could tell.
+    EXPECT_TRUE(up.added.size() == 1 && up.removed.size() == 1);
+  }
+}
+
 // A real map, carved and refilled box by box: equal to the full baseline, and the blocks detected
 // again are a small part of the map.
 TEST(FreeSpaceTracker, EqualsFullBaselineOnARealMapUnderEdits) {
