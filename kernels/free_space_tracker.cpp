@@ -154,7 +154,11 @@ FreeSpaceUpdate FreeSpaceFrontierTracker::runFull(const VoxelStore& store, bool 
   StageClock clock(&up.stages);
   masks_ = freeSpaceFrontierMasks(store, threaded);
   block_index_.resize(store.blockCount());
-  for (std::size_t s = 0; s < store.blockCount(); ++s) block_index_[s] = store.block(s).index;
+  seen_known_.resize(store.blockCount());
+  for (std::size_t s = 0; s < store.blockCount(); ++s) {
+    block_index_[s] = store.block(s).index;
+    seen_known_[s] = store.block(s).known;
+  }
   result_.frontier = maskedVoxels(store, masks_, threaded);
   frontier_count_ = result_.frontier.size();
   clock.record("detect", result_.frontier.size());
@@ -227,10 +231,9 @@ FreeSpaceUpdate FreeSpaceFrontierTracker::update(const VoxelStore& store, bool t
   runRange(redo.size(), 64, threaded, [&](const tbb::blocked_range<std::size_t>& r) {
     for (std::size_t i = r.begin(); i != r.end(); ++i) fresh[i] = freeSpaceFrontierMask(store, redo[i]);
   });
-  std::vector<std::size_t> remasked;  // the redetected blocks whose frontier changed
+  std::vector<BlockMask> diff(redo.size());  // per redetected block, its frontier voxels that changed
   for (std::size_t i = 0; i < redo.size(); ++i) {
-    if (fresh[i] == masks_[redo[i]]) continue;
-    remasked.push_back(redo[i]);
+    for (int w = 0; w < kMaskWords; ++w) diff[i].words[w] = fresh[i].words[w] ^ masks_[redo[i]].words[w];
     frontier_count_ += static_cast<std::size_t>(fresh[i].count());
     frontier_count_ -= static_cast<std::size_t>(masks_[redo[i]].count());
     masks_[redo[i]] = fresh[i];
@@ -238,24 +241,38 @@ FreeSpaceUpdate FreeSpaceFrontierTracker::update(const VoxelStore& store, bool t
   assembled_ = false;
   clock.record("detect", frontier_count_);
 
-  // Clustering. A tile's patches depend on the frontier within `reach` voxels of it (the blocks
-  // within `ring`) and, through their normals, on the states of its patch voxels' face neighbours,
-  // one voxel farther (within `stats_ring` blocks). So a tile is redone when a block within `ring`
-  // of it has a changed frontier, or a block within `stats_ring` was edited; a face neighbour of an
-  // edited block whose frontier came out the same changes neither.
+  // Clustering. A tile's patches depend on the frontier within `reach` voxels of it and, through
+  // their normals, on which face neighbours of its patch voxels are Unknown, one voxel farther. So a
+  // tile is redone when a frontier voxel within `reach` of it changed, or the knownness of a voxel
+  // within `reach` + 1; each block's changed voxels count by their box.
   const ClusterGeometry g(params_.cluster.radius_m, store.resolution());
   const int tb = g.tile_blocks;
   const Index3 ring = Index3::Constant(g.ring);
-  const Index3 stats_ring = Index3::Constant((g.reach + 1 + kBlockSide - 1) / kBlockSide);
   tsl::robin_map<std::uint64_t, Index3, BlockKeyHash> dirty;
-  const auto markAround = [&](const std::vector<std::size_t>& slots, const Index3& r) {
-    for (const std::size_t s : slots) {
-      const Index3 b = store.block(s).index;
-      forEachIndexIn(floorDiv(b - r, tb), floorDiv(b + r, tb), [&](const Index3& t) { dirty.emplace(packBlockIndex(t), t); });
-    }
+  // The tiles within `reach` voxels of the voxels of `d`, a mask of the block in `slot`.
+  const auto markNear = [&](std::size_t slot, const BlockMask& d, int reach) {
+    if (!d.any()) return;
+    Index3 lo = Index3::Constant(kBlockSide), hi = Index3::Constant(-1);
+    d.forEachSet([&](int l) {
+      const Index3 c = localCoords(l);
+      lo = lo.cwiseMin(c);
+      hi = hi.cwiseMax(c);
+    });
+    const Index3 base = store.block(slot).index * kBlockSide;
+    const auto tileOf = [&](const Index3& v) {
+      return floorDiv(Index3(floorDiv(v.x(), kBlockSide), floorDiv(v.y(), kBlockSide), floorDiv(v.z(), kBlockSide)), tb);
+    };
+    forEachIndexIn(tileOf(base + lo - Index3::Constant(reach)), tileOf(base + hi + Index3::Constant(reach)),
+                   [&](const Index3& t) { dirty.emplace(packBlockIndex(t), t); });
   };
-  markAround(changed, stats_ring);
-  markAround(remasked, ring);
+  for (std::size_t i = 0; i < redo.size(); ++i) markNear(redo[i], diff[i], g.reach);
+  seen_known_.resize(store.blockCount());
+  for (const std::size_t s : changed) {
+    BlockMask d;
+    for (int w = 0; w < kMaskWords; ++w) d.words[w] = store.block(s).known.words[w] ^ seen_known_[s].words[w];
+    markNear(s, d, g.reach + 1);
+    seen_known_[s] = store.block(s).known;
+  }
   // Only face, edge or corner neighbours read each other's claims: a voxel claimed by one tile and
   // read by another lies within `reach` of a voxel of each, but tiles two apart are at least
   // 8 tile_blocks >= 2 reach voxels apart, one voxel more than that allows.

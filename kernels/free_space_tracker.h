@@ -95,6 +95,7 @@ class FreeSpaceFrontierTracker {
   std::size_t frontier_count_ = 0, patch_count_ = 0;
   std::uint64_t next_id_ = 0;
   std::vector<BlockMask> masks_;    // per slot, the frontier voxels
+  std::vector<BlockMask> seen_known_;  // per slot, the known voxels as of the last update
   std::vector<Index3> block_index_;  // per slot, the block's index
   tsl::robin_map<std::uint64_t, Tile, BlockKeyHash> tiles_;  // the tiles with patches, by packed coordinates
   // The followed store as of the last update.
