@@ -172,6 +172,24 @@ TEST(FreeSpaceTracker, EqualsFullBaselineWhenOnlyAPatchNormalChanges) {
   }
 }
 
+// A frontier voxel that turns Occupied, known before and after, at the farthest distance a seed of the
+// next tile claims it from: that tile's patch loses it, though no voxel within its reach changed
+// knownness. (A row of free voxels in Unknown space, x = 1 .. 9 across the block face at x = 8; at
+// radius 0.25 m the seeds at x = 1, 4, 7 claim three voxels each, the last one x = 9.)
+TEST(FreeSpaceTracker, EqualsFullBaselineWhenAFrontierVoxelAtTheReachTurnsOccupied) {
+  VoxelStore map(0.1);
+  map.fillBox(Index3(-8, -8, -8), Index3(23, 15, 15), VoxelState::kUnknown);
+  map.fillBox(Index3(1, 0, 0), Index3(9, 0, 0), VoxelState::kFree);
+  FreeSpaceFrontierTracker tracker(withRadius(0.25));
+  (void)tracker.update(map);
+  ASSERT_EQ(tracker.result().patches.size(), 3u);
+  ASSERT_EQ(tracker.result().patches.back().voxels.back(), Index3(9, 0, 0));
+  map.setState(Index3(9, 0, 0), VoxelState::kOccupied);
+  const FreeSpaceUpdate up = tracker.update(map);
+  EXPECT_FALSE(up.full);
+  expectSameResult(tracker.result(), runFreeSpacePipeline(map, withRadius(0.25)));
+}
+
 // A real map, carved and refilled box by box: equal to the full baseline, and the blocks detected
 // again are a small part of the map.
 TEST(FreeSpaceTracker, EqualsFullBaselineOnARealMapUnderEdits) {
