@@ -259,9 +259,7 @@ FreeSpaceUpdate FreeSpaceFrontierTracker::update(const VoxelStore& store, bool t
       hi = hi.cwiseMax(c);
     });
     const Index3 base = store.block(slot).index * kBlockSide;
-    const auto tileOf = [&](const Index3& v) {
-      return floorDiv(Index3(floorDiv(v.x(), kBlockSide), floorDiv(v.y(), kBlockSide), floorDiv(v.z(), kBlockSide)), tb);
-    };
+    const auto tileOf = [&](const Index3& v) { return floorDiv(blockIndexOf(v), tb); };
     forEachIndexIn(tileOf(base + lo - Index3::Constant(reach)), tileOf(base + hi + Index3::Constant(reach)),
                    [&](const Index3& t) { dirty.emplace(packBlockIndex(t), t); });
   };
